@@ -1,0 +1,4 @@
+"""``python -m app``: the ``skylight`` command."""
+from app.cli import main
+
+raise SystemExit(main())

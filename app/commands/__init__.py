@@ -1,0 +1,1 @@
+"""Subcommands of the ``skylight`` CLI, one module each."""
