@@ -1,0 +1,480 @@
+"""Atomic file exports: PNG (display images), OpenEXR (float illuminance and linear view), CSV.
+
+Every writer goes through :func:`atomic_write` / :func:`atomic_path`: the data is written to a
+temporary file in the target's directory, flushed and fsynced, then renamed over the target with
+``os.replace``. A failure at any point removes the temporary file and leaves an existing target
+untouched; a missing or unwritable directory is reported before anything is written.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import numbers
+import os
+import tempfile
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO
+
+import numpy as np
+
+from sky_models.errors import InputError
+
+__all__ = [
+    "EXR_SETTINGS_ATTRIBUTE",
+    "ExportError",
+    "atomic_path",
+    "atomic_write",
+    "read_exr",
+    "read_exr_channels",
+    "write_csv",
+    "write_exr",
+    "write_png",
+]
+
+#: EXR header attribute holding the render settings as a JSON string.
+EXR_SETTINGS_ATTRIBUTE = "skylight_settings"
+#: EXR channels written by :func:`write_exr`; extra channels may not reuse these names.
+EXR_CHANNELS = ("illuminance", "R", "G", "B")
+
+
+class ExportError(InputError):
+    """A file could not be written (or read back): the message names the path and the reason."""
+
+
+def _file_mode() -> int:
+    """Permission bits for a new file under the process umask (mkstemp makes 0o600)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    return 0o644
+
+
+def _check_target(path: Path) -> None:
+    parent = path.parent
+    if not parent.exists():
+        raise ExportError(f"cannot write {path}: directory {parent} does not exist")
+    if not parent.is_dir():
+        raise ExportError(f"cannot write {path}: {parent} is not a directory")
+    if path.is_dir():
+        raise ExportError(f"cannot write {path}: it is a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ExportError(f"cannot write {path}: directory {parent} is not writable")
+
+
+def _remove_quietly(tmp: Path) -> None:
+    try:
+        tmp.unlink()
+    except FileNotFoundError:
+        pass
+    except OSError:  # pragma: no cover - nothing more we can do
+        pass
+
+
+def _fsync_dir(directory: Path) -> None:
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:  # pragma: no cover - e.g. platforms without directory fds
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # pragma: no cover
+        pass
+    finally:
+        os.close(fd)
+
+
+@contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path beside ``path``; rename it over ``path`` when the block succeeds.
+
+    For libraries that insist on a file name (OpenEXR). The caller writes the temporary file
+    and closes it inside the block; it is then fsynced and renamed.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The final file.
+
+    Yields
+    ------
+    Path
+        The temporary file (already created, empty) in the same directory.
+
+    Raises
+    ------
+    ExportError
+        The directory is missing, not a directory or not writable (before anything is
+        written), or an OS error while writing or renaming. Any other exception from the block
+        propagates unchanged; in every failure the temporary file is removed and an existing
+        target is left as it was.
+    """
+    path = Path(path)
+    _check_target(path)
+    try:
+        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise ExportError(f"cannot write {path}: {exc.strerror or exc}") from exc
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        try:
+            yield tmp
+            os.chmod(tmp, _file_mode())
+            fd = os.open(tmp, os.O_RDONLY)
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+            os.replace(tmp, path)
+        except OSError as exc:
+            raise ExportError(f"cannot write {path}: {exc.strerror or exc}") from exc
+    except BaseException:
+        _remove_quietly(tmp)
+        raise
+    _fsync_dir(path.parent)
+
+
+@contextmanager
+def atomic_write(
+    path: str | os.PathLike,
+    mode: str = "wb",
+    *,
+    encoding: str | None = None,
+    newline: str | None = None,
+) -> Iterator[IO]:
+    """Open a temporary file beside ``path`` for writing; replace ``path`` with it on success.
+
+    Parameters
+    ----------
+    path : str or PathLike
+        The final file.
+    mode : {"wb", "w", "wt"}
+        Binary or text.
+    encoding, newline : str, optional
+        For text mode, as for :func:`open` (encoding defaults to UTF-8).
+
+    Yields
+    ------
+    file object
+        Open on the temporary file (its ``name`` is the temporary path).
+
+    Raises
+    ------
+    ExportError
+        As for :func:`atomic_path`; the target is untouched on any failure.
+    InputError
+        An unsupported mode.
+    """
+    if mode not in ("wb", "w", "wt"):
+        raise InputError(f"atomic_write mode must be 'wb', 'w' or 'wt', got {mode!r}")
+    if "b" not in mode and encoding is None:
+        encoding = "utf-8"
+    with atomic_path(path) as tmp:
+        kwargs = {} if "b" in mode else {"encoding": encoding, "newline": newline}
+        with open(tmp, mode, **kwargs) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+
+
+# --- PNG ---------------------------------------------------------------------------------------
+
+
+def write_png(
+    path: str | os.PathLike, rgb_uint8: np.ndarray, metadata: Mapping[str, str] | None = None
+) -> Path:
+    """Write an 8-bit image as PNG, with optional text chunks.
+
+    Parameters
+    ----------
+    path : str or PathLike
+    rgb_uint8 : ndarray of uint8, shape (H, W, 3), (H, W, 4) or (H, W)
+        Row 0 is the top of the image.
+    metadata : mapping of str to str, optional
+        Stored as PNG text chunks (tEXt, or iTXt for non-Latin-1 text), e.g. the settings JSON.
+        Keys are 1-79 Latin-1 characters.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    InputError
+        Wrong dtype or shape, or invalid metadata.
+    ExportError
+        The file cannot be written.
+    """
+    from PIL import Image
+    from PIL.PngImagePlugin import PngInfo
+
+    arr = np.asarray(rgb_uint8)
+    if arr.dtype != np.uint8:
+        raise InputError(f"PNG image must be uint8, got {arr.dtype} (for {path})")
+    if not (arr.ndim == 2 or (arr.ndim == 3 and arr.shape[2] in (3, 4))) or 0 in arr.shape:
+        raise InputError(f"PNG image must be (H, W), (H, W, 3) or (H, W, 4), got {arr.shape} (for {path})")
+    info = PngInfo()
+    for key, value in (metadata or {}).items():
+        if not isinstance(key, str) or not isinstance(value, str):
+            raise InputError(f"PNG metadata must map str to str, got {key!r}: {type(value).__name__}")
+        try:
+            key.encode("latin-1")
+        except UnicodeEncodeError as exc:
+            raise InputError(f"PNG metadata key {key!r} is not Latin-1") from exc
+        if not 1 <= len(key) <= 79:
+            raise InputError(f"PNG metadata key {key!r} must be 1-79 characters")
+        info.add_text(key, value)
+    image = Image.fromarray(np.ascontiguousarray(arr))
+    with atomic_write(path, "wb") as fh:
+        image.save(fh, format="PNG", pnginfo=info)
+    return Path(path)
+
+
+# --- EXR ---------------------------------------------------------------------------------------
+
+
+def _as_float32_image(name: str, a, shape: tuple[int, ...] | None, path) -> np.ndarray:
+    arr = np.asarray(a)
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise InputError(f"EXR channel {name!r} must be real numbers, got {arr.dtype} (for {path})")
+    if shape is not None and arr.shape != shape:
+        raise InputError(
+            f"EXR channel {name!r} has shape {arr.shape}, expected {shape} (for {path})"
+        )
+    return np.ascontiguousarray(arr, dtype=np.float32)
+
+
+def write_exr(
+    path: str | os.PathLike,
+    illuminance: np.ndarray,
+    rgb_linear: np.ndarray,
+    settings: Mapping,
+    extra_channels: Mapping[str, np.ndarray] | None = None,
+) -> Path:
+    """Write the float results as a single-part scanline OpenEXR file (ZIP compression).
+
+    Parameters
+    ----------
+    path : str or PathLike
+    illuminance : ndarray, shape (H, W)
+        Illuminance [lx], row 0 at the top; stored as channel "illuminance" (FLOAT).
+    rgb_linear : ndarray, shape (H, W, 3)
+        Linear view (``albedo / π · E``) [cd/m²]; stored as channels "R", "G", "B" (FLOAT).
+    settings : mapping
+        JSON-serialisable render settings; stored as the string attribute
+        ``skylight_settings``. The attribute ``units`` is ``"illuminance: lx"``, and
+        ``rgb_units`` is ``"cd/m2"``.
+    extra_channels : mapping of str to ndarray (H, W), optional
+        More FLOAT channels (e.g. a sky-component ratio); names may not clash with the above.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    InputError
+        Wrong shapes or dtypes, clashing channel names, settings that are not JSON.
+    ExportError
+        The file cannot be written.
+    """
+    import OpenEXR
+
+    E = np.asarray(illuminance)
+    if E.ndim != 2 or 0 in E.shape:
+        raise InputError(f"illuminance must be a non-empty (H, W) array, got {E.shape} (for {path})")
+    E = _as_float32_image("illuminance", E, None, path)
+    rgb = _as_float32_image("rgb_linear", rgb_linear, E.shape + (3,), path)
+    channels = {
+        "illuminance": E,
+        "R": np.ascontiguousarray(rgb[..., 0]),
+        "G": np.ascontiguousarray(rgb[..., 1]),
+        "B": np.ascontiguousarray(rgb[..., 2]),
+    }
+    for name, arr in (extra_channels or {}).items():
+        if not isinstance(name, str) or not name or name in EXR_CHANNELS:
+            raise InputError(
+                f"extra EXR channel name {name!r} must be a non-empty str other than "
+                f"{', '.join(EXR_CHANNELS)} (for {path})"
+            )
+        channels[name] = _as_float32_image(name, arr, E.shape, path)
+    if not isinstance(settings, Mapping):
+        raise InputError(f"EXR settings must be a dict, got {type(settings).__name__} (for {path})")
+    try:
+        settings_json = json.dumps(dict(settings), ensure_ascii=True, sort_keys=True, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"EXR settings are not JSON-serialisable ({exc}) (for {path})") from exc
+    header = {
+        "compression": OpenEXR.ZIP_COMPRESSION,
+        "type": OpenEXR.scanlineimage,
+        EXR_SETTINGS_ATTRIBUTE: settings_json,
+        "units": "illuminance: lx",
+        "rgb_units": "cd/m2",
+    }
+    with atomic_path(path) as tmp:
+        try:
+            with OpenEXR.File(header, channels) as exr:
+                exr.write(str(tmp))
+        except (RuntimeError, ValueError) as exc:
+            raise ExportError(f"cannot write {path}: OpenEXR failed: {exc}") from exc
+    return Path(path)
+
+
+def _open_exr(path):
+    import OpenEXR
+
+    path = Path(path)
+    if not path.is_file():
+        raise ExportError(f"cannot read {path}: no such file")
+    try:
+        return OpenEXR.File(str(path), separate_channels=True)
+    except (RuntimeError, ValueError, OSError) as exc:
+        raise ExportError(f"cannot read {path}: not a readable OpenEXR file ({exc})") from exc
+
+
+def read_exr_channels(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """All channels of an EXR file, each as an (H, W) array in its stored dtype.
+
+    Parameters
+    ----------
+    path : str or PathLike
+
+    Returns
+    -------
+    dict of str to ndarray
+
+    Raises
+    ------
+    ExportError
+        Missing or unreadable file.
+    """
+    with _open_exr(path) as exr:
+        return {name: np.array(ch.pixels) for name, ch in exr.channels().items()}
+
+
+def read_exr(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, dict]:
+    """Read a file written by :func:`write_exr`.
+
+    Parameters
+    ----------
+    path : str or PathLike
+
+    Returns
+    -------
+    illuminance : ndarray of float32, shape (H, W)
+        [lx]
+    rgb : ndarray of float32, shape (H, W, 3)
+        Linear view [cd/m²].
+    settings : dict
+        Parsed from the ``skylight_settings`` attribute.
+
+    Raises
+    ------
+    ExportError
+        Missing or unreadable file, or one without the Skylight channels or settings.
+    """
+    with _open_exr(path) as exr:
+        channels = exr.channels()
+        header = dict(exr.header())  # __exit__ empties the live dict
+        missing = [c for c in EXR_CHANNELS if c not in channels]
+        if missing:
+            raise ExportError(f"cannot read {path}: not a Skylight EXR, missing channels {missing}")
+        E = np.array(channels["illuminance"].pixels)
+        rgb = np.stack([np.asarray(channels[c].pixels) for c in "RGB"], axis=-1)
+    raw = header.get(EXR_SETTINGS_ATTRIBUTE)
+    if not isinstance(raw, str):
+        raise ExportError(f"cannot read {path}: no string attribute {EXR_SETTINGS_ATTRIBUTE!r}")
+    try:
+        settings = json.loads(raw)
+    except json.JSONDecodeError as exc:
+        raise ExportError(f"cannot read {path}: {EXR_SETTINGS_ATTRIBUTE!r} is not JSON ({exc})") from exc
+    return E, rgb, settings
+
+
+# --- CSV ---------------------------------------------------------------------------------------
+
+
+def _cell(v, float_format: str) -> str:
+    if isinstance(v, str):
+        return v
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, numbers.Integral):
+        return str(int(v))
+    if isinstance(v, numbers.Real):
+        f = float(v)
+        if math.isnan(f):
+            return "nan"
+        if math.isinf(f):
+            return "inf" if f > 0 else "-inf"
+        return float_format % f
+    if v is None:
+        return ""
+    raise InputError(f"CSV cell must be a number, str, bool or None, got {type(v).__name__}")
+
+
+def write_csv(
+    path: str | os.PathLike,
+    header: list[str],
+    rows: np.ndarray | list,
+    float_format: str = "%.6g",
+) -> Path:
+    """Write a table as CSV (comma separated, ``\\n`` line ends, UTF-8, one header row).
+
+    Parameters
+    ----------
+    path : str or PathLike
+    header : list of str
+        Column names; put units in brackets, e.g. ``"E [lx]"``.
+    rows : ndarray, shape (N, len(header)), or list of sequences
+        Numbers (floats written with ``float_format``; NaN as ``nan``), strings, bools, None.
+    float_format : str
+        printf-style format for floats.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    InputError
+        A row of the wrong length, an unsupported cell or a bad format.
+    ExportError
+        The file cannot be written.
+    """
+    header = [str(h) for h in header]
+    if not header:
+        raise InputError(f"CSV header must name at least one column (for {path})")
+    try:
+        float_format % 1.0
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"float_format {float_format!r} does not format a float") from exc
+    if isinstance(rows, np.ndarray):
+        if rows.ndim == 1 and rows.size == 0:
+            rows = rows.reshape(0, len(header))
+        if rows.ndim != 2:
+            raise InputError(f"CSV rows must be a 2-D array, got shape {rows.shape} (for {path})")
+        rows = rows.tolist()
+    table = []
+    for i, row in enumerate(rows):
+        row = list(row)
+        if len(row) != len(header):
+            raise InputError(
+                f"CSV row {i} has {len(row)} cells, the header has {len(header)} (for {path})"
+            )
+        table.append([_cell(v, float_format) for v in row])
+    with atomic_write(path, "w", newline="") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(header)
+        writer.writerows(table)
+    return Path(path)
