@@ -44,8 +44,13 @@ class ExportError(InputError):
     """A file could not be written (or read back): the message names the path and the reason."""
 
 
-def _file_mode() -> int:
-    """Permission bits for a new file under the process umask (mkstemp makes 0o600)."""
+def _file_mode(path: Path) -> int:
+    """Permission bits for the result: those of the file it replaces, else 0o666 less the umask
+    (mkstemp makes 0o600)."""
+    try:
+        return os.stat(path).st_mode & 0o7777
+    except OSError:
+        pass
     try:
         with open("/proc/self/status", encoding="ascii") as fh:
             for line in fh:
@@ -126,7 +131,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     try:
         try:
             yield tmp
-            os.chmod(tmp, _file_mode())
+            os.chmod(tmp, _file_mode(path))
             fd = os.open(tmp, os.O_RDONLY)
             try:
                 os.fsync(fd)

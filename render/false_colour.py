@@ -12,6 +12,7 @@ Nothing here imports Qt or GL; the GUI shows the uint8 arrays, the CLI and
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, replace
 
 import matplotlib
@@ -100,15 +101,25 @@ class FalseColourSettings:
         if self.lux_range is not None:
             object.__setattr__(self, "lux_range", _check_range(self.lux_range, bool(self.log)))
         object.__setattr__(self, "log", bool(self.log))
-        if isinstance(self.contours, bool) or int(self.contours) != self.contours:
+        if not _is_whole(self.contours):
             raise InputError(f"contours must be a whole number, got {self.contours!r}")
         if self.contours < 0:
             raise InputError(f"contours must be >= 0, got {self.contours}")
         object.__setattr__(self, "contours", int(self.contours))
-        bg = tuple(self.background)
-        if len(bg) != 3 or any(int(c) != c or not 0 <= c <= 255 for c in bg):
+        try:
+            bg = tuple(self.background)
+        except TypeError:
+            bg = ()
+        if len(bg) != 3 or not all(_is_whole(c) and 0 <= c <= 255 for c in bg):
             raise InputError(f"background must be three integers 0-255, got {self.background!r}")
         object.__setattr__(self, "background", tuple(int(c) for c in bg))
+
+
+def _is_whole(v) -> bool:
+    """A real number with an integer value (not bool, not str)."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+        return False
+    return math.isfinite(float(v)) and float(v) == int(v)
 
 
 def _valid(E: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -224,6 +235,11 @@ def lux_to_unit(E: np.ndarray, lux_range: tuple[float, float], log: bool) -> np.
 _NICE_MANTISSAS = (1.0, 2.0, 2.5, 5.0)
 
 
+def _clean(vals: np.ndarray) -> np.ndarray:
+    """Round to 12 significant digits: 3 * 0.1 -> 0.3, whatever the magnitude."""
+    return np.array([float(f"{v:.12g}") for v in np.asarray(vals, dtype=np.float64)])
+
+
 def _nice_linear(lo: float, hi: float, max_count: int, inclusive: bool) -> np.ndarray:
     """Multiples of the finest nice step (1, 2, 2.5, 5 x 10^k) giving <= max_count values."""
     if max_count <= 0 or hi <= lo:
@@ -236,7 +252,7 @@ def _nice_linear(lo: float, hi: float, max_count: int, inclusive: bool) -> np.nd
             first = math.ceil(lo / step)
             last = math.floor(hi / step)
             idx = np.arange(first, last + 1)
-            vals = np.round(idx * step, 12)
+            vals = _clean(idx * step)
             if not inclusive:
                 vals = vals[(vals > lo) & (vals < hi)]
             else:
@@ -254,7 +270,7 @@ def _nice_log(lo: float, hi: float, max_count: int, inclusive: bool) -> np.ndarr
     d1 = math.ceil(math.log10(hi))
 
     def pick(vals: np.ndarray) -> np.ndarray:
-        vals = np.unique(np.round(vals, 12))
+        vals = np.unique(_clean(vals))
         if inclusive:
             return vals[(vals >= lo * (1 - 1e-12)) & (vals <= hi * (1 + 1e-12))]
         return vals[(vals > lo) & (vals < hi)]
@@ -304,7 +320,7 @@ def contour_levels(lux_range: tuple[float, float], log: bool, count: int) -> np.
         For an invalid range or a negative count.
     """
     lo, hi = _check_range(lux_range, log)
-    if int(count) != count or count < 0:
+    if not _is_whole(count) or count < 0:
         raise InputError(f"contour count must be a whole number >= 0, got {count!r}")
     if count == 0:
         return np.empty(0)
@@ -423,7 +439,7 @@ def legend_image(settings: FalseColourSettings, height: int, width: int = 110) -
         For an unresolved or invalid range, or a size < 1 px.
     """
     lo, hi = _require_range(settings)
-    if int(height) != height or int(width) != width or height < 1 or width < 1:
+    if not (_is_whole(height) and _is_whole(width)) or height < 1 or width < 1:
         raise InputError(f"legend size must be whole numbers >= 1 px, got {height} x {width}")
     height, width = int(height), int(width)
     bg = tuple(settings.background)

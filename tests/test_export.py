@@ -160,6 +160,17 @@ def test_exr_bad_input_leaves_existing_target_untouched(tmp_path, kwargs, messag
     assert _listing(tmp_path) == ["result.exr"]
 
 
+def test_exr_library_failure_leaves_target_untouched_and_no_temp_file(tmp_path):
+    # a NUL in a channel name passes our checks but OpenEXR refuses it while writing
+    target = tmp_path / "result.exr"
+    target.write_bytes(b"previous export")
+    E, rgb = _exr_data()
+    with pytest.raises(ExportError, match="result.exr.*OpenEXR"):
+        write_exr(target, E, rgb, SETTINGS, {"a\x00b": E})
+    assert target.read_bytes() == b"previous export"
+    assert _listing(tmp_path) == ["result.exr"]
+
+
 def test_read_exr_errors_name_the_path(tmp_path):
     missing = tmp_path / "none.exr"
     with pytest.raises(ExportError, match="none.exr"):
@@ -247,13 +258,15 @@ def test_oserror_midway_becomes_export_error_and_cleans_up(tmp_path):
     assert _listing(tmp_path) == ["t.bin"]
 
 
-def test_successful_write_replaces_target(tmp_path):
+def test_successful_write_replaces_target_and_keeps_its_mode(tmp_path):
     target = tmp_path / "t.bin"
     target.write_bytes(b"old")
+    target.chmod(0o640)
     with atomic_write(target) as fh:
         fh.write(b"new bytes")
         assert target.read_bytes() == b"old"  # not visible until the block ends
     assert target.read_bytes() == b"new bytes"
+    assert os.stat(target).st_mode & 0o777 == 0o640
     assert _listing(tmp_path) == ["t.bin"]
 
 

@@ -133,6 +133,9 @@ def test_contour_levels_are_nice_and_inside():
     )
     np.testing.assert_allclose(contour_levels((1.0, 1e8), True, 3), [1e2, 1e4, 1e6])
     assert contour_levels((0.0, 1000.0), False, 0).size == 0
+    # nice values at any magnitude, no float artefacts such as 0.30000000000000004
+    np.testing.assert_array_equal(contour_levels((0.0, 1.0), False, 9), [k / 10 for k in range(1, 10)])
+    np.testing.assert_allclose(contour_levels((1e-14, 1e-13), False, 4), [2e-14, 4e-14, 6e-14, 8e-14])
 
 
 @pytest.mark.parametrize("log", [False, True])
@@ -264,6 +267,10 @@ def test_resolve_range_keeps_explicit_range():
         ({"contours": -2}, "contours must be >= 0"),
         ({"contours": 2.5}, "whole number"),
         ({"background": (0, 0, 300)}, "background"),
+        ({"background": ("a", 0, 0)}, "background"),
+        ({"background": 7}, "background"),
+        ({"contours": "3"}, "whole number"),
+        ({"contours": True}, "whole number"),
     ],
 )
 def test_bad_settings_raise_input_error(kwargs, message):
