@@ -1,0 +1,916 @@
+"""Scenes for the renderer: meshes and scene files loaded, validated and put in the local frame.
+
+No GL here. A :class:`Scene` holds triangles in the *local* frame: metres, +X east, +Y north,
++Z up, shifted so that large georeferenced coordinates become small (``world = local + origin``,
+all in float64) before anything is converted to float32 by the renderer.
+
+Inputs
+------
+- ``scene.toml``: names the mesh, its units and up axis, an optional site, a default camera and
+  per-material reflectance (see :func:`load_scene`).
+- A bare mesh path (OBJ, glTF/GLB, STL, PLY) with ``up`` and ``units`` arguments. glTF/GLB
+  defaults to ``up="y"`` (the glTF specification says +Y is up); every other format refuses to
+  load without an explicit ``up``: the loader never guesses silently. ``units`` defaults to
+  metres for every format (stated in the load report's notes).
+
+Y-up inputs are rotated on load as glTF defines them: file +Y is up, file -Z is north, file +X
+is east, i.e. ``(x, y, z)_file -> (x, -z, y)_local``.
+
+OBJ files are read by a small reader in this module (faces, ``usemtl``/``o``/``g`` names,
+negative indices), so that errors can name the line and material names survive without an
+``.mtl`` file; glTF/GLB, STL and PLY are read through trimesh.
+
+Validation, in order: finite vertices; face indices in range; exact duplicate vertices merged
+(counted); zero-area faces dropped (counted; a mesh left with no face is refused); winding made
+consistent across each edge-connected component and closed components oriented outward
+(counted as ``normals_fixed``). Open surfaces keep their orientation: the renderer treats them as
+two-sided receivers.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from sky_models.errors import InputError
+
+__all__ = [
+    "SceneError",
+    "Camera",
+    "Site",
+    "LoadReport",
+    "Scene",
+    "UNITS",
+    "MESH_SUFFIXES",
+    "load_scene",
+    "scene_from_arrays",
+    "load_probe_points",
+]
+
+#: Metres per file unit.
+UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "ft": 0.3048, "in": 0.0254}
+#: Mesh formats the loader accepts.
+MESH_SUFFIXES = (".obj", ".gltf", ".glb", ".stl", ".ply")
+#: Coordinates farther than this from 0 [m] are shifted to a local origin.
+LARGE_COORDINATE_M = 1.0e4
+#: Default reflectance of a material that scene.toml does not name [-].
+DEFAULT_ALBEDO = 0.5
+
+# file frame -> local frame rotation (applied to column vectors)
+_ROT = {
+    "z": np.eye(3),
+    # glTF: +X east, +Y up, -Z north  =>  local (x, y, z) = (x_f, -z_f, y_f)
+    "y": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]]),
+}
+
+
+class SceneError(InputError):
+    """A mesh, scene file or probe file that cannot be used; the message names file and problem."""
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera in the local frame.
+
+    Attributes
+    ----------
+    position, target : ndarray (3,)
+        Eye and look-at point, local frame [m], Z up.
+    up : ndarray (3,)
+        Up direction, unit, local frame [-].
+    fov_deg : float
+        Vertical field of view [°].
+    """
+
+    position: np.ndarray
+    target: np.ndarray
+    up: np.ndarray
+    fov_deg: float
+
+
+@dataclass(frozen=True)
+class Site:
+    """Where the scene stands.
+
+    Attributes
+    ----------
+    latitude_deg : float
+        Latitude, north positive [°].
+    longitude_deg : float
+        Longitude, east positive [°].
+    elevation_m : float
+        Elevation above sea level [m].
+    timezone : str
+        IANA time zone name, e.g. ``"Europe/London"``.
+    """
+
+    latitude_deg: float
+    longitude_deg: float
+    elevation_m: float
+    timezone: str
+
+
+@dataclass(frozen=True)
+class LoadReport:
+    """What the loader changed in the mesh.
+
+    Attributes
+    ----------
+    zero_area_faces_dropped : int
+        Faces with zero area (or repeated vertices) removed.
+    normals_fixed : int
+        Faces whose winding was flipped (consistency within a component, outward orientation of
+        closed components).
+    duplicate_vertices_merged : int
+        Vertices removed because another vertex had exactly the same position.
+    notes : tuple of str
+        Human-readable notes (defaults taken, rotations applied, ...).
+    """
+
+    zero_area_faces_dropped: int
+    normals_fixed: int
+    duplicate_vertices_merged: int
+    notes: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated triangle scene in the local frame (metres, +X east, +Y north, +Z up).
+
+    Attributes
+    ----------
+    name : str
+        Scene name.
+    source : Path
+        The scene.toml or the mesh file it was loaded from.
+    vertices : ndarray (V, 3) float64
+        Vertex positions, local frame [m]; ``world = local + origin``.
+    faces : ndarray (F, 3) int32
+        Triangle vertex indices.
+    face_normals : ndarray (F, 3) float64
+        Unit face normals (right-hand rule on the winding) [-].
+    face_albedo : ndarray (F,) float32
+        Reflectance of each face [-], 0..1.
+    face_material : ndarray (F,) int32
+        Index of each face's material in ``material_names``.
+    material_names : tuple of str
+        Material names.
+    origin : ndarray (3,) float64
+        Local origin in the world frame [m].
+    unit_scale : float
+        Metres per file unit [m].
+    up_axis : str
+        ``'z'`` or ``'y'``: the up axis of the file.
+    site : Site or None
+        The site, if the scene file gives one.
+    camera : Camera
+        Default camera, local frame.
+    report : LoadReport
+        What the loader changed.
+    file_offset : ndarray (3,) float64
+        World translation [m] applied after the unit and axis conversion of file coordinates
+        (zero unless made by :meth:`translated`).
+    """
+
+    name: str
+    source: Path
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_normals: np.ndarray
+    face_albedo: np.ndarray
+    face_material: np.ndarray
+    material_names: tuple[str, ...]
+    origin: np.ndarray
+    unit_scale: float
+    up_axis: str
+    site: Site | None
+    camera: Camera
+    report: LoadReport
+    file_offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) min and max corner of the vertices, local frame [m]."""
+        return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+    def points_to_local(self, points) -> np.ndarray:
+        """Scene/file coordinates (file units, file up axis, absolute) -> local frame [m], float64.
+
+        Parameters
+        ----------
+        points : array_like (..., 3)
+            Points in the scene's file coordinates [file units].
+
+        Returns
+        -------
+        ndarray (..., 3) float64
+            The same points in the local frame [m].
+        """
+        p = np.asarray(points, dtype=np.float64)
+        world = (p * self.unit_scale) @ _ROT[self.up_axis].T + self.file_offset
+        return world - self.origin
+
+    def points_from_local(self, points) -> np.ndarray:
+        """Local frame [m] -> scene/file coordinates [file units]; inverse of :meth:`points_to_local`."""
+        p = np.asarray(points, dtype=np.float64)
+        world = p + self.origin - self.file_offset
+        return (world @ _ROT[self.up_axis]) / self.unit_scale
+
+    def directions_to_local(self, normals) -> np.ndarray:
+        """Rotate directions from the file frame to the local frame and normalise them.
+
+        Parameters
+        ----------
+        normals : array_like (..., 3)
+            Directions in the file frame [-]; must be non-zero.
+
+        Returns
+        -------
+        ndarray (..., 3) float64
+            Unit directions in the local frame [-].
+        """
+        d = np.asarray(normals, dtype=np.float64) @ _ROT[self.up_axis].T
+        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
+    def translated(self, offset_world_m) -> "Scene":
+        """The same scene moved by ``offset_world_m`` [m] in the world frame.
+
+        The local origin is chosen again for the moved geometry (so a move by 10^6 m gives small
+        local coordinates again); file coordinates map onto the moved geometry.
+        """
+        offset = np.asarray(offset_world_m, dtype=np.float64).reshape(3)
+        world = self.vertices + self.origin + offset
+        origin = _choose_origin(world)
+        shift = self.origin + offset - origin  # new local = old local + shift
+        cam = Camera(self.camera.position + shift, self.camera.target + shift,
+                     self.camera.up, self.camera.fov_deg)
+        return replace(self, vertices=world - origin, origin=origin, camera=cam,
+                       file_offset=self.file_offset + offset)
+
+
+# --------------------------------------------------------------------------- mesh readers
+
+def _read_obj(path: Path):
+    """Read an OBJ: returns vertices (V,3) float64, faces (F,3) int64, face group names."""
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot read mesh file ({exc.strerror or exc})") from exc
+    verts: list[tuple[float, float, float]] = []
+    faces: list[tuple[int, int, int]] = []
+    face_group: list[str] = []
+    face_line: list[int] = []
+    obj_name = "default"
+    material: str | None = None
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        parts = line.split()
+        tag = parts[0]
+        if tag == "v":
+            if len(parts) < 4:
+                raise SceneError(f"{path}:{lineno}: vertex needs 3 coordinates: {raw.strip()!r}")
+            try:
+                verts.append((float(parts[1]), float(parts[2]), float(parts[3])))
+            except ValueError:
+                raise SceneError(f"{path}:{lineno}: vertex coordinate is not a number: "
+                                 f"{raw.strip()!r}") from None
+        elif tag == "f":
+            if len(parts) < 4:
+                raise SceneError(f"{path}:{lineno}: face needs at least 3 vertices: {raw.strip()!r}")
+            idx = []
+            for tok in parts[1:]:
+                try:
+                    i = int(tok.split("/", 1)[0])
+                except ValueError:
+                    raise SceneError(f"{path}:{lineno}: face index is not an integer: "
+                                     f"{tok!r}") from None
+                if i == 0:
+                    raise SceneError(f"{path}:{lineno}: face index 0 is out of range "
+                                     "(OBJ indices start at 1)")
+                # negative indices are relative to the vertices read so far
+                idx.append(i - 1 if i > 0 else len(verts) + i)
+            for k in range(1, len(idx) - 1):  # fan triangulation of polygons
+                faces.append((idx[0], idx[k], idx[k + 1]))
+                face_group.append(material or obj_name)
+                face_line.append(lineno)
+        elif tag in ("o", "g"):
+            obj_name = " ".join(parts[1:]) or "default"
+        elif tag == "usemtl":
+            material = " ".join(parts[1:]) or None
+    v = np.array(verts, dtype=np.float64).reshape(-1, 3)
+    f = np.array(faces, dtype=np.int64).reshape(-1, 3)
+    bad = np.nonzero(((f < 0) | (f >= len(v))).any(axis=1))[0]
+    if bad.size:
+        k = bad[0]
+        raise SceneError(f"{path}:{face_line[k]}: face index out of range (the file has "
+                         f"{len(v)} vertices); {bad.size} face(s) affected")
+    return v, f, face_group
+
+
+def _read_trimesh(path: Path):
+    """Read glTF/GLB/STL/PLY through trimesh: vertices, faces, per-face group names."""
+    import trimesh
+
+    try:
+        loaded = trimesh.load(str(path), force="scene", process=False)
+    except Exception as exc:  # trimesh raises many types for a bad file
+        raise SceneError(f"{path}: cannot read mesh file ({type(exc).__name__}: {exc})") from exc
+    vs, fs, groups = [], [], []
+    n = 0
+    for node in loaded.graph.nodes_geometry:
+        transform, geom_name = loaded.graph[node]
+        geom = loaded.geometry[geom_name]
+        if not hasattr(geom, "faces") or len(geom.faces) == 0:
+            continue
+        v = np.asarray(geom.vertices, dtype=np.float64)
+        v = v @ np.asarray(transform[:3, :3], dtype=np.float64).T + transform[:3, 3]
+        f = np.asarray(geom.faces, dtype=np.int64)
+        mat = getattr(getattr(geom, "visual", None), "material", None)
+        name = getattr(mat, "name", None) or geom_name
+        vs.append(v)
+        fs.append(f + n)
+        groups.extend([str(name)] * len(f))
+        n += len(v)
+    if not vs:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), []
+    return np.concatenate(vs), np.concatenate(fs), groups
+
+
+def _read_mesh(path: Path):
+    if not path.exists():
+        raise SceneError(f"{path}: mesh file not found")
+    if not path.is_file():
+        raise SceneError(f"{path}: not a file")
+    suffix = path.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise SceneError(f"{path}: unsupported mesh format {suffix!r} "
+                         f"(supported: {', '.join(MESH_SUFFIXES)})")
+    if suffix == ".obj":
+        return _read_obj(path)
+    return _read_trimesh(path)
+
+
+# --------------------------------------------------------------------------- validation
+
+def _choose_origin(world: np.ndarray) -> np.ndarray:
+    """Local origin [m] for world vertices: zero unless an axis lies far from 0.
+
+    x, y: floor of the bounding-box centre; z: floor of the bounding-box minimum.
+    Integers, so that ``world - origin`` and its inverse are exact for nearby points.
+    """
+    lo, hi = world.min(axis=0), world.max(axis=0)
+    origin = np.zeros(3)
+    far = np.maximum(np.abs(lo), np.abs(hi)) > LARGE_COORDINATE_M
+    centre = np.floor(0.5 * (lo + hi))
+    origin[:2] = np.where(far[:2], centre[:2], 0.0)
+    origin[2] = math.floor(lo[2]) if far[2] else 0.0
+    return origin
+
+
+def _orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, int]:
+    """Make winding consistent per edge-connected component; orient closed components outward.
+
+    Returns the new faces and the number of faces flipped relative to the input.
+    """
+    nf = len(faces)
+    # directed edges (a->b) of each face, keyed by the undirected edge
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    fid = np.tile(np.arange(nf), 3)
+    lo, hi = e.min(axis=1), e.max(axis=1)
+    forward = e[:, 0] < e[:, 1]
+    key = lo.astype(np.int64) * (int(e.max()) + 1) + hi
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    uniq, start, counts = np.unique(ks, return_index=True, return_counts=True)
+    # manifold edges: exactly two faces. Pair them up.
+    two = counts == 2
+    i0 = order[start[two]]
+    i1 = order[start[two] + 1]
+    f0, f1 = fid[i0], fid[i1]
+    same_dir = forward[i0] == forward[i1]  # consistent neighbours traverse the edge oppositely
+    ok = f0 != f1
+    f0, f1, same_dir = f0[ok], f1[ok], same_dir[ok]
+    # edges per face with count != 2 mark open (or non-manifold) components
+    boundary_face = np.zeros(nf, dtype=bool)
+    boundary_face[fid[order[np.repeat(counts != 2, counts)]]] = True
+
+    flip = np.zeros(nf, dtype=bool)
+    if len(f0):
+        adj = coo_matrix((np.ones(len(f0)), (f0, f1)), shape=(nf, nf)).tocsr()
+        adj = adj + adj.T
+    else:
+        adj = coo_matrix((nf, nf)).tocsr()
+    ncomp, labels = connected_components(adj, directed=False)
+    # BFS over the face graph, propagating flip parity
+    nbr_f = np.concatenate([f0, f1])
+    nbr_g = np.concatenate([f1, f0])
+    nbr_s = np.concatenate([same_dir, same_dir])
+    o = np.argsort(nbr_f, kind="stable")
+    nbr_f, nbr_g, nbr_s = nbr_f[o], nbr_g[o], nbr_s[o]
+    ptr = np.searchsorted(nbr_f, np.arange(nf + 1))
+    visited = np.zeros(nf, dtype=bool)
+    for seed in range(nf):
+        if visited[seed]:
+            continue
+        visited[seed] = True
+        stack = [seed]
+        while stack:
+            a = stack.pop()
+            for j in range(ptr[a], ptr[a + 1]):
+                b = nbr_g[j]
+                if not visited[b]:
+                    visited[b] = True
+                    # b must be flipped relative to a if they run the edge the same way
+                    flip[b] = flip[a] ^ bool(nbr_s[j])
+                    stack.append(b)
+    new = faces.copy()
+    new[flip] = new[flip][:, ::-1]
+    # for each component keep the majority's original orientation before the outward test
+    for c in range(ncomp):
+        members = labels == c
+        if flip[members].sum() * 2 > members.sum():
+            new[members] = new[members][:, ::-1]
+            flip[members] = ~flip[members]
+    # closed components: signed volume must be positive (outward normals)
+    closed = np.ones(ncomp, dtype=bool)
+    closed[np.unique(labels[boundary_face])] = False
+    if closed.any():
+        tri = vertices[new]
+        centre = np.zeros((ncomp, 3))
+        np.add.at(centre, labels, tri.mean(axis=1))
+        centre /= np.bincount(labels, minlength=ncomp)[:, None]
+        t = tri - centre[labels][:, None, :]
+        vol6 = np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2]))
+        comp_vol = np.bincount(labels, weights=vol6, minlength=ncomp)
+        inward = closed & (comp_vol < 0)
+        sel = inward[labels]
+        new[sel] = new[sel][:, ::-1]
+        flip[sel] = ~flip[sel]
+    return new, int(flip.sum())
+
+
+def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
+           groups: list[str], *, unit_scale: float, up_axis: str,
+           albedo_by_material: dict[str, float], default_albedo: float,
+           site: Site | None, camera_spec: dict | None, notes: list[str],
+           where: str) -> Scene:
+    """Validate raw mesh arrays (file units, file frame) and assemble a Scene."""
+    if len(world_file) == 0 or len(faces) == 0:
+        raise SceneError(f"{where}: mesh is empty (no vertices or no faces)")
+    bad_v = ~np.isfinite(world_file).all(axis=1)
+    if bad_v.any():
+        k = int(np.nonzero(bad_v)[0][0])
+        raise SceneError(f"{where}: {int(bad_v.sum())} vertex/vertices with NaN or infinite "
+                         f"coordinates (first: vertex {k + 1})")
+    faces = np.asarray(faces, dtype=np.int64)
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise SceneError(f"{where}: faces must be triangles, shape (F, 3), got {faces.shape}")
+    bad_f = ((faces < 0) | (faces >= len(world_file))).any(axis=1)
+    if bad_f.any():
+        raise SceneError(f"{where}: {int(bad_f.sum())} face(s) with vertex indices out of range "
+                         f"(the mesh has {len(world_file)} vertices; first bad face "
+                         f"{int(np.nonzero(bad_f)[0][0]) + 1})")
+
+    # units and axes, in float64, then the local origin (before any float32 use)
+    world = (world_file * unit_scale) @ _ROT[up_axis].T
+    # vertices used by faces only
+    used = np.unique(faces)
+    origin = _choose_origin(world[used])
+    local = world - origin
+
+    # merge exact duplicates (in the local frame, float64)
+    uniq, inverse = np.unique(local[used], axis=0, return_inverse=True)
+    remap = np.full(len(local), -1, dtype=np.int64)
+    remap[used] = inverse.reshape(-1)
+    dup_merged = int(len(used) - len(uniq))
+    faces = remap[faces]
+    local = uniq
+
+    # zero-area faces
+    tri = local[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(cross, axis=1)
+    extent = float(np.max(local.max(axis=0) - local.min(axis=0)))
+    tol = 1e-12 * max(extent, 1e-9) ** 2
+    degenerate = (area2 <= tol) | (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) \
+        | (faces[:, 0] == faces[:, 2])
+    n_zero = int(degenerate.sum())
+    if n_zero == len(faces):
+        raise SceneError(f"{where}: no valid face left: all {n_zero} faces have zero area")
+    keep = ~degenerate
+    faces = faces[keep]
+    groups_arr = np.asarray(groups, dtype=object)[keep] if len(groups) else \
+        np.array(["default"] * len(faces), dtype=object)
+    if n_zero:
+        notes.append(f"dropped {n_zero} zero-area face(s)")
+    # drop vertices no longer referenced
+    used = np.unique(faces)
+    remap = np.full(len(local), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    local = local[used]
+    faces = remap[faces]
+
+    faces, n_fixed = _orient_faces(local, faces)
+    if n_fixed:
+        notes.append(f"flipped {n_fixed} face(s) to make normals consistent / outward")
+    if dup_merged:
+        notes.append(f"merged {dup_merged} duplicate vertex/vertices")
+    if np.any(origin != 0):
+        notes.append(f"large coordinates: local origin {origin.tolist()} m (world = local + origin)")
+
+    tri = local[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+
+    names = tuple(dict.fromkeys(str(g) for g in groups_arr))
+    index = {m: i for i, m in enumerate(names)}
+    face_material = np.array([index[str(g)] for g in groups_arr], dtype=np.int32)
+    mat_albedo = np.array([albedo_by_material.get(m, default_albedo) for m in names],
+                          dtype=np.float32)
+    unknown = sorted(set(albedo_by_material) - set(names) - {"default"})
+    if unknown:
+        notes.append(f"materials named in the scene file but not in the mesh: {', '.join(unknown)}")
+    face_albedo = mat_albedo[face_material]
+
+    proto = Scene(name=name, source=source, vertices=local, faces=faces.astype(np.int32),
+                  face_normals=n, face_albedo=face_albedo, face_material=face_material,
+                  material_names=names, origin=origin, unit_scale=float(unit_scale),
+                  up_axis=up_axis, site=site,
+                  camera=Camera(np.zeros(3), np.zeros(3), np.array([0.0, 0.0, 1.0]), 50.0),
+                  report=LoadReport(n_zero, n_fixed, dup_merged, tuple(notes)))
+    camera = _camera_from_spec(proto, camera_spec, where) if camera_spec is not None \
+        else _default_camera(proto.bounds)
+    return replace(proto, camera=camera)
+
+
+def _default_camera(bounds: np.ndarray) -> Camera:
+    """A view of the bounds from the south-east, above, 50° vertical field of view."""
+    centre = bounds.mean(axis=0)
+    radius = max(0.5 * float(np.linalg.norm(bounds[1] - bounds[0])), 1.0)
+    direction = np.array([1.0, -1.0, 0.8])
+    direction /= np.linalg.norm(direction)
+    dist = radius / math.sin(math.radians(25.0))
+    return Camera(centre + dist * direction, centre, np.array([0.0, 0.0, 1.0]), 50.0)
+
+
+def _vec3(value, where: str, key: str) -> np.ndarray:
+    try:
+        v = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise SceneError(f"{where}: [{key}] must be 3 numbers, got {value!r}") from None
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise SceneError(f"{where}: [{key}] must be 3 finite numbers, got {value!r}")
+    return v
+
+
+def _camera_from_spec(scene: Scene, spec: dict, where: str) -> Camera:
+    """Camera from scene.toml ([camera] position/target/up in scene coordinates, fov_deg)."""
+    for key in ("position", "target"):
+        if key not in spec:
+            raise SceneError(f"{where}: missing key camera.{key}")
+    pos = scene.points_to_local(_vec3(spec["position"], where, "camera.position"))
+    tgt = scene.points_to_local(_vec3(spec["target"], where, "camera.target"))
+    if np.allclose(pos, tgt):
+        raise SceneError(f"{where}: camera.position and camera.target coincide")
+    up_file = spec.get("up")
+    if up_file is None:
+        up = np.array([0.0, 0.0, 1.0])
+    else:
+        u = _vec3(up_file, where, "camera.up")
+        if np.linalg.norm(u) == 0:
+            raise SceneError(f"{where}: camera.up must not be zero")
+        up = scene.directions_to_local(u)
+    fov = _number(spec.get("fov_deg", 50.0), where, "camera.fov_deg")
+    if not 1.0 <= fov <= 170.0:
+        raise SceneError(f"{where}: camera.fov_deg must be in [1, 170] °, got {fov}")
+    return Camera(pos, tgt, up, fov)
+
+
+def _number(value, where: str, key: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SceneError(f"{where}: {key} must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise SceneError(f"{where}: {key} must be finite, got {value!r}")
+    return float(value)
+
+
+def _check_units(units: str | None, where: str, key: str = "units") -> float:
+    if units not in UNITS:
+        raise SceneError(f"{where}: unknown {key} {units!r} (expected one of: {', '.join(UNITS)})")
+    return UNITS[units]
+
+
+def _check_up(up: str | None, where: str, key: str = "up") -> str:
+    if not isinstance(up, str) or up.lower() not in _ROT:
+        raise SceneError(f"{where}: unknown {key} {up!r} (expected 'z' or 'y')")
+    return up.lower()
+
+
+# --------------------------------------------------------------------------- public loaders
+
+def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
+    """Load a scene file (``scene.toml``), a folder holding one, or a bare mesh.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``scene.toml``, a folder with a ``scene.toml``, or a mesh (.obj, .gltf, .glb, .stl, .ply).
+    up : {'z', 'y'}, optional
+        Up axis of a bare mesh (the CLI's ``--up``). Required except for glTF/GLB (default 'y').
+        For a scene file it overrides ``mesh.up``.
+    units : {'m', 'cm', 'mm', 'ft', 'in'}, optional
+        Units of a bare mesh (the CLI's ``--units``); default metres. For a scene file it
+        overrides ``mesh.units``.
+
+    Returns
+    -------
+    Scene
+
+    Raises
+    ------
+    SceneError
+        Missing or unreadable file, bad TOML, missing or bad keys, bad mesh; the message names
+        the file and the key or problem.
+
+    Notes
+    -----
+    scene.toml layout (coordinates in the mesh's own units and axes, like probe files)::
+
+        name = "courtyard"                 # optional, default: folder name
+        [mesh]
+        path = "courtyard.obj"             # relative to the scene file
+        units = "m"                        # m, cm, mm, ft, in
+        up = "z"                           # z or y
+        [site]                             # optional
+        latitude = 51.5                    # [°] north positive
+        longitude = -0.13                  # [°] east positive
+        elevation = 11.0                   # [m], optional (default 0)
+        timezone = "Europe/London"
+        [camera]                           # optional (default: from the south-east, above)
+        position = [40.0, -40.0, 30.0]
+        target = [0.0, 0.0, 5.0]
+        up = [0.0, 0.0, 1.0]               # optional
+        fov_deg = 50.0                     # optional
+        [materials]                        # optional; reflectance 0..1 per material name
+        default = 0.5
+        ground = 0.2
+        walls = { reflectance = 0.5 }
+    """
+    p = Path(path)
+    if p.is_dir():
+        p = p / "scene.toml"
+    if p.suffix.lower() == ".toml":
+        return _load_scene_toml(p, up, units)
+    where = str(p)
+    suffix = p.suffix.lower()
+    notes: list[str] = []
+    if up is None:
+        if suffix in (".gltf", ".glb"):
+            up = "y"
+            notes.append("up axis y (glTF default)")
+        else:
+            raise SceneError(f"{where}: the up axis of a bare {suffix or 'mesh'} file is not "
+                             "known; pass up='z' or up='y' (CLI: --up z|y) or use a scene.toml "
+                             "with mesh.up; the loader never guesses")
+    up_axis = _check_up(up, where, "up axis")
+    if units is None:
+        units = "m"
+        notes.append("units m (default for a bare mesh)")
+    scale = _check_units(units, where)
+    v, f, g = _read_mesh(p)
+    return _build(p.stem, p, v, f, g, unit_scale=scale, up_axis=up_axis,
+                  albedo_by_material={}, default_albedo=DEFAULT_ALBEDO, site=None,
+                  camera_spec=None, notes=notes, where=where)
+
+
+def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
+    where = str(p)
+    if not p.exists():
+        raise SceneError(f"{where}: scene file not found")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise SceneError(f"{where}: cannot read scene file ({exc})") from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SceneError(f"{where}: invalid TOML ({exc})") from exc
+    mesh = data.get("mesh")
+    if not isinstance(mesh, dict):
+        raise SceneError(f"{where}: missing table [mesh]")
+    for key in ("path", "units", "up"):
+        if key not in mesh and not (key == "units" and units) and not (key == "up" and up):
+            raise SceneError(f"{where}: missing key mesh.{key}")
+    if not isinstance(mesh["path"], str):
+        raise SceneError(f"{where}: mesh.path must be a string")
+    up_axis = _check_up(up if up is not None else mesh["up"], where, "mesh.up")
+    scale = _check_units(units if units is not None else mesh["units"], where, "mesh.units")
+    name = data.get("name", p.parent.name)
+    if not isinstance(name, str):
+        raise SceneError(f"{where}: name must be a string")
+
+    site = None
+    if "site" in data:
+        s = data["site"]
+        if not isinstance(s, dict):
+            raise SceneError(f"{where}: [site] must be a table")
+        for key in ("latitude", "longitude", "timezone"):
+            if key not in s:
+                raise SceneError(f"{where}: missing key site.{key}")
+        lat = _number(s["latitude"], where, "site.latitude")
+        lon = _number(s["longitude"], where, "site.longitude")
+        elev = _number(s.get("elevation", 0.0), where, "site.elevation")
+        if not -90.0 <= lat <= 90.0:
+            raise SceneError(f"{where}: site.latitude must be in [-90, 90] °, got {lat}")
+        if not -180.0 <= lon <= 180.0:
+            raise SceneError(f"{where}: site.longitude must be in [-180, 180] °, got {lon}")
+        tz = s["timezone"]
+        if not isinstance(tz, str) or not tz:
+            raise SceneError(f"{where}: site.timezone must be a time zone name, got {tz!r}")
+        try:
+            from zoneinfo import ZoneInfo, ZoneInfoNotFoundError
+
+            ZoneInfo(tz)
+        except ZoneInfoNotFoundError:
+            raise SceneError(f"{where}: site.timezone {tz!r} is not a known time zone") from None
+        except (ImportError, ValueError):
+            pass
+        site = Site(lat, lon, elev, tz)
+
+    mats = data.get("materials", {})
+    if not isinstance(mats, dict):
+        raise SceneError(f"{where}: [materials] must be a table")
+    albedo: dict[str, float] = {}
+    for mname, val in mats.items():
+        key = f"materials.{mname}"
+        if isinstance(val, dict):
+            if "reflectance" not in val:
+                raise SceneError(f"{where}: missing key {key}.reflectance")
+            val = val["reflectance"]
+            key += ".reflectance"
+        r = _number(val, where, key)
+        if not 0.0 <= r <= 1.0:
+            raise SceneError(f"{where}: {key} must be in [0, 1], got {r}")
+        albedo[mname] = r
+    default = albedo.get("default", DEFAULT_ALBEDO)
+
+    cam = data.get("camera")
+    if cam is not None and not isinstance(cam, dict):
+        raise SceneError(f"{where}: [camera] must be a table")
+
+    mesh_path = (p.parent / mesh["path"]).resolve() if not Path(mesh["path"]).is_absolute() \
+        else Path(mesh["path"])
+    try:
+        v, f, g = _read_mesh(mesh_path)
+    except SceneError as exc:
+        raise SceneError(f"{where}: mesh.path: {exc}") from exc
+    return _build(name, p, v, f, g, unit_scale=scale, up_axis=up_axis,
+                  albedo_by_material=albedo, default_albedo=default, site=site,
+                  camera_spec=cam, notes=[], where=f"{where} (mesh {mesh_path.name})")
+
+
+def scene_from_arrays(vertices, faces, name: str = "arrays", albedo=0.5, *,
+                      materials=None, material_names=None, units: str = "m", up: str = "z",
+                      site: Site | None = None, camera: Camera | None = None) -> Scene:
+    """Build a Scene from arrays, validated like a loaded mesh.
+
+    Parameters
+    ----------
+    vertices : array_like (V, 3)
+        Vertex positions in file coordinates [units], axes per ``up``.
+    faces : array_like (F, 3)
+        Triangle vertex indices (0-based).
+    name : str
+        Scene name.
+    albedo : float or dict
+        One reflectance [-] for every face, or a mapping material name -> reflectance.
+    materials : array_like (F,) of int, optional
+        Material index of each face into ``material_names``.
+    material_names : sequence of str, optional
+        Names for ``materials`` (default ``material0``, ``material1``, ...).
+    units : str
+        File units (m, cm, mm, ft, in).
+    up : {'z', 'y'}
+        Up axis of ``vertices``.
+    site : Site, optional
+    camera : Camera, optional
+        Default camera in the local frame; default: from the south-east, above.
+
+    Returns
+    -------
+    Scene
+    """
+    where = f"<{name}>"
+    v = np.asarray(vertices, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise SceneError(f"{where}: vertices must have shape (V, 3), got {v.shape}")
+    f = np.asarray(faces)
+    if f.size and not np.issubdtype(f.dtype, np.integer):
+        raise SceneError(f"{where}: face indices must be integers, got {f.dtype}")
+    f = f.astype(np.int64).reshape(-1, 3) if f.size else np.zeros((0, 3), dtype=np.int64)
+    if materials is None:
+        groups = ["default"] * len(f)
+    else:
+        m = np.asarray(materials, dtype=np.int64).reshape(-1)
+        if len(m) != len(f):
+            raise SceneError(f"{where}: materials must have one entry per face")
+        nm = list(material_names) if material_names is not None else \
+            [f"material{i}" for i in range(int(m.max()) + 1 if len(m) else 0)]
+        if len(m) and (m.min() < 0 or m.max() >= len(nm)):
+            raise SceneError(f"{where}: material index out of range")
+        groups = [nm[i] for i in m]
+    if isinstance(albedo, dict):
+        amap, default = dict(albedo), float(albedo.get("default", DEFAULT_ALBEDO))
+    else:
+        amap, default = {}, float(albedo)
+    for k, r in list(amap.items()) + [("default", default)]:
+        if not 0.0 <= r <= 1.0:
+            raise SceneError(f"{where}: albedo {k} must be in [0, 1], got {r}")
+    scene = _build(name, Path(where), v, f, groups, unit_scale=_check_units(units, where),
+                   up_axis=_check_up(up, where), albedo_by_material=amap,
+                   default_albedo=default, site=site, camera_spec=None, notes=[], where=where)
+    return replace(scene, camera=camera) if camera is not None else scene
+
+
+def load_probe_points(scene: Scene, path) -> tuple[np.ndarray, np.ndarray]:
+    """Read probe points from a CSV with header ``x,y,z,nx,ny,nz`` (other columns ignored).
+
+    Coordinates are in the scene's file coordinates (its units and up axis, absolute); blank
+    lines and lines starting with ``#`` are skipped.
+
+    Parameters
+    ----------
+    scene : Scene
+        The scene the probes belong to.
+    path : str or Path
+        The CSV file.
+
+    Returns
+    -------
+    points_local : ndarray (N, 3) float64
+        Probe positions, local frame [m].
+    normals_local : ndarray (N, 3) float64
+        Unit probe normals, local frame [-].
+
+    Raises
+    ------
+    SceneError
+        Missing file, missing columns, a value that is not a finite number, a zero normal, no
+        rows; the message names the file and line.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SceneError(f"{p}: probe file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SceneError(f"{p}: cannot read probe file ({exc})") from exc
+    wanted = ("x", "y", "z", "nx", "ny", "nz")
+    header = None
+    cols: list[int] = []
+    rows: list[list[float]] = []
+    for lineno, fields in _csv_lines(text):
+        if header is None:
+            header = [h.strip().lower() for h in fields]
+            missing = [w for w in wanted if w not in header]
+            if missing:
+                raise SceneError(f"{p}:{lineno}: header lacks column(s) {', '.join(missing)} "
+                                 f"(expected x,y,z,nx,ny,nz)")
+            cols = [header.index(w) for w in wanted]
+            continue
+        if len(fields) < len(header):
+            raise SceneError(f"{p}:{lineno}: expected {len(header)} values, got {len(fields)}")
+        vals = []
+        for w, c in zip(wanted, cols):
+            try:
+                x = float(fields[c])
+            except ValueError:
+                raise SceneError(f"{p}:{lineno}: column {w} is not a number: "
+                                 f"{fields[c].strip()!r}") from None
+            if not math.isfinite(x):
+                raise SceneError(f"{p}:{lineno}: column {w} is not finite: {fields[c].strip()!r}")
+            vals.append(x)
+        if vals[3] == 0.0 and vals[4] == 0.0 and vals[5] == 0.0:
+            raise SceneError(f"{p}:{lineno}: normal (nx, ny, nz) is zero")
+        rows.append(vals)
+    if header is None:
+        raise SceneError(f"{p}: probe file is empty (expected header x,y,z,nx,ny,nz)")
+    if not rows:
+        raise SceneError(f"{p}: probe file has a header but no rows")
+    a = np.array(rows, dtype=np.float64)
+    return scene.points_to_local(a[:, :3]), scene.directions_to_local(a[:, 3:])
+
+
+def _csv_lines(text: str):
+    """(line number, fields) for each non-blank, non-comment CSV line."""
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        s = line.strip()
+        if not s or s.startswith("#"):
+            continue
+        yield lineno, next(csv.reader([s]))
