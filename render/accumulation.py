@@ -1,0 +1,142 @@
+"""The four accumulation modes of DESIGN.md §3 and the `bits` slice planner.
+
+All modes form the same sum E = Σ_k f_k with f_k = H_k · max(0, n·V_k) [lx]; they differ in the
+arithmetic. Every mode's error bound is stated here and reported by the planner before rendering:
+
+``float``   float32 accumulation; relative rounding error ≲ n·2⁻²⁴.
+``naive8``  every f_k written with additive blending into an 8-bit UNORM target at the scale
+            s = (Σ_k |V_k|)/255 that cannot saturate. Each write rounds to the nearest unit: the
+            paper's problem (Takada et al. §3.2): error up to n/2 · s, and small terms vanish.
+``accum``   each element drawn into 8 bits, q_k = round(f_k / s), s = max_k |V_k| / 255, and added
+            into a float32 buffer (the paper's accumulation-buffer baseline). Error ≤ n/2 · s.
+``bits``    the paper's bit decomposition (eq. 4): q_k = round(f_k / s) in B-bit fixed point,
+            s = max_k |V_k| / (2^B − 1), split into S slices of b = B/S bits; each slice is summed
+            over a group of elements in an 8-bit target, groups chosen so that no 8-bit sum can
+            exceed 255, then the slice images are added into float32 slice totals (exact integers
+            below 2^24) and recombined as Σ_j 2^(b·j) T_j on the host in float64. The result is
+            exactly s · Σ_k q_k: the only error is the rounding of each f_k, at most n/2 · s.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sky_models.errors import InputError
+
+MODES = ("float", "naive8", "accum", "bits")
+# Relative safety margin on the bound |V_k| ≥ f_k, covering float32 rounding of n·V_k.
+BOUND_MARGIN = 1e-5
+FLOAT_EXACT_LIMIT = 2 ** 24
+
+
+@dataclass(frozen=True)
+class SlicePlan:
+    """The `bits` (or `accum`/`naive8`) arithmetic: scale, groups and the error bound."""
+
+    mode: str
+    total_bits: int
+    slices: int
+    slice_bits: int
+    scale: float                       # s [lx per unit]
+    groups: tuple[tuple[int, int], ...] = field(repr=False)  # [start, stop) over the active elements
+    element_passes: int                # draws into the 8-bit target
+    accumulations: int                 # additions of an 8-bit target into the float32 buffer
+    error_bound_lux: float             # worst-case |E_mode − E_exact| per pixel [lx]
+    max_group_sum: int                 # the largest 8-bit channel sum the planner allows (≤ 255)
+
+    @property
+    def inv_scale(self) -> float:
+        return 1.0 / self.scale if self.scale > 0 else 0.0
+
+    def summary(self) -> str:
+        if self.mode == "bits":
+            return (f"bits: B = {self.total_bits}, S = {self.slices} slices of {self.slice_bits} bits, "
+                    f"{len(self.groups)} groups, {self.element_passes} element passes + "
+                    f"{self.accumulations} accumulations, s = {self.scale:.4g} lx, "
+                    f"error bound {self.error_bound_lux:.4g} lx")
+        return (f"{self.mode}: {self.element_passes} element passes + {self.accumulations} accumulations, "
+                f"s = {self.scale:.4g} lx, error bound {self.error_bound_lux:.4g} lx")
+
+
+def validate_bits(total_bits: int, slices: int) -> int:
+    """Check B and S; return the slice width b = B/S."""
+    if not (1 <= slices <= 8):
+        raise InputError(f"slices must be between 1 and 8 (two RGBA8 targets), got {slices}")
+    if not (2 <= total_bits <= 24):
+        raise InputError(f"total bits must be between 2 and 24 (float32 keeps 24), got {total_bits}")
+    if total_bits % slices:
+        raise InputError(f"{total_bits} bits do not split into {slices} equal slices")
+    b = total_bits // slices
+    if b > 8:
+        raise InputError(f"{slices} slice(s) of {total_bits} bits are {b} bits wide; an 8-bit target holds at "
+                         f"most 8 (use at least {-(-total_bits // 8)} slices)")
+    return b
+
+
+def slice_digit_bounds(q_max: np.ndarray, slice_bits: int, slices: int) -> np.ndarray:
+    """(K,S) upper bound of slice j of any q ≤ q_max: min(2^b − 1, q_max >> b·j)."""
+    q_max = np.asarray(q_max, dtype=np.int64)
+    mask = (1 << slice_bits) - 1
+    shifts = slice_bits * np.arange(slices)
+    return np.minimum(mask, q_max[:, None] >> shifts[None, :])
+
+
+def plan_groups(digit_bounds: np.ndarray, capacity: int = 255) -> list[tuple[int, int]]:
+    """Greedy consecutive groups whose per-channel bound sums never exceed ``capacity``."""
+    groups = []
+    start = 0
+    running = np.zeros(digit_bounds.shape[1], dtype=np.int64)
+    for k, bound in enumerate(digit_bounds):
+        if np.any(running + bound > capacity):
+            groups.append((start, k))
+            start, running = k, np.zeros_like(running)
+        running += bound
+    if len(digit_bounds):
+        groups.append((start, len(digit_bounds)))
+    return groups
+
+
+def plan_accumulation(mode: str, max_contributions: np.ndarray, total_bits: int = 16, slices: int = 4) -> SlicePlan:
+    """Plan a quantised mode for elements whose contributions are bounded by ``max_contributions``.
+
+    ``max_contributions`` [lx] are upper bounds of f_k over every receiver (|V_k| is one).
+    """
+    bound = np.asarray(max_contributions, dtype=np.float64) * (1.0 + BOUND_MARGIN)
+    n = len(bound)
+    peak = float(bound.max()) if n else 0.0
+    if mode == "float":
+        return SlicePlan("float", 32, 1, 32, 0.0, ((0, n),), 0, 0, peak * n * 2.0 ** -23, 0)
+    if mode == "naive8":
+        scale = float(bound.sum()) / 255.0
+        return SlicePlan("naive8", 8, 1, 8, scale, ((0, n),), n, 0, n * scale / 2.0, 255)
+    if mode == "accum":
+        scale = peak / 255.0
+        if n * 255 >= FLOAT_EXACT_LIMIT:
+            raise InputError(f"accum with {n} elements could exceed 2^24 in the float32 buffer")
+        return SlicePlan("accum", 8, 1, 8, scale, tuple((k, k + 1) for k in range(n)), n, n, n * scale / 2.0, 255)
+    if mode != "bits":
+        raise InputError(f"unknown accumulation mode {mode!r}; choose one of {', '.join(MODES)}")
+    b = validate_bits(total_bits, slices)
+    scale = peak / float((1 << total_bits) - 1)
+    inv = 1.0 / scale if scale > 0 else 0.0
+    q_max = np.floor(bound * inv + 0.5).astype(np.int64) + 1 if n else np.zeros(0, np.int64)
+    q_max = np.minimum(q_max, (1 << total_bits) - 1)
+    digits = slice_digit_bounds(q_max, b, slices)
+    groups = plan_groups(digits)
+    if len(groups) * 255 >= FLOAT_EXACT_LIMIT:
+        raise InputError(f"{len(groups)} groups could exceed 2^24 in a float32 slice total")
+    max_sum = max((int(digits[a:z].sum(axis=0).max()) for a, z in groups), default=0)
+    return SlicePlan("bits", total_bits, slices, b, scale, tuple(groups), n, len(groups), n * scale / 2.0, max_sum)
+
+
+def exact_bits_sum(contributions: np.ndarray, plan: SlicePlan) -> np.ndarray:
+    """The planner's arithmetic on the CPU: s · Σ_k round(f_k / s), for checking the GPU.
+
+    ``contributions`` (K, ...) float32 f_k as the GPU computed them; rounding mirrors the shader
+    (float32 product, then floor(x + 0.5)).
+    """
+    f = np.asarray(contributions, dtype=np.float32)
+    scaled = f * np.float32(plan.inv_scale)
+    q = np.floor(scaled + np.float32(0.5)).astype(np.int64)
+    return plan.scale * q.sum(axis=0).astype(np.float64)

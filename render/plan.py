@@ -1,0 +1,58 @@
+"""The effect plan (DESIGN.md §6): which passes a render needs, why, and which it skips, and why."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class PlannedPass:
+    name: str
+    count: int
+    reason: str
+
+
+@dataclass(frozen=True)
+class SkippedPass:
+    name: str
+    count: int
+    reason: str
+
+
+@dataclass
+class EffectPlan:
+    """Passes to run and passes skipped, with reasons, plus the accuracy figures of the mode."""
+
+    passes: list[PlannedPass] = field(default_factory=list)
+    skipped: list[SkippedPass] = field(default_factory=list)
+    mode_summary: str = ""
+    error_bound_lux: float = 0.0
+
+    def run(self, name: str, count: int, reason: str) -> None:
+        self.passes.append(PlannedPass(name, int(count), reason))
+
+    def skip(self, name: str, count: int, reason: str) -> None:
+        self.skipped.append(SkippedPass(name, int(count), reason))
+
+    def count(self, name: str) -> int:
+        """Passes of ``name`` that will run (0 when none)."""
+        return sum(p.count for p in self.passes if p.name == name)
+
+    def skipped_count(self, name: str) -> int:
+        return sum(p.count for p in self.skipped if p.name == name)
+
+    def to_dict(self) -> dict:
+        return {
+            "passes": [p.__dict__ for p in self.passes],
+            "skipped": [p.__dict__ for p in self.skipped],
+            "mode": self.mode_summary,
+            "error_bound_lux": self.error_bound_lux,
+        }
+
+    def format(self) -> str:
+        lines = ["Effect plan", "  runs:"]
+        lines += [f"    {p.count:>7}  {p.name}: {p.reason}" for p in self.passes]
+        lines.append("  skips:")
+        lines += [f"    {p.count:>7}  {p.name}: {p.reason}" for p in self.skipped] or ["    (nothing)"]
+        if self.mode_summary:
+            lines.append(f"  accumulation: {self.mode_summary}")
+        return "\n".join(lines)

@@ -1,0 +1,728 @@
+"""Skylight illuminance on the GPU: shadow-map summation with bit decomposition.
+
+E(P, n) = Σ_k H_k(P) · max(0, n·V_k) [lx]   (DESIGN.md §2; Takada, Dobashi, Yamamoto eq. 3)
+
+with V_k = L_k ∫_k ω dΩ the irradiance vector of sky element k. A render runs in stages:
+
+1. receivers: a G-buffer of the camera view (world position, normal facing the camera, albedo),
+   or the probe points uploaded into the same kind of buffer;
+2. visibility: for each batch of elements, orthographic shadow maps into the tiles of an atlas
+   (``shadow_maps``), then a compute pass storing H_k as one bit per element and receiver. The
+   bits are kept while geometry, receivers and discretisation are unchanged, so a change of sky or
+   sun brightness redraws no shadow map (DESIGN.md §6);
+3. summation in the chosen accumulation mode (``accumulation``): a float32 compute loop, or the
+   paper's per-element passes into 8-bit targets with additive blending;
+4. the sun: one directional light with its own finer shadow map, added in float32.
+"""
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import moderngl
+import numpy as np
+
+from render.accumulation import MODES, SlicePlan, plan_accumulation, validate_bits
+from render.camera import gl_matrix_bytes, view_projection
+from render.plan import EffectPlan
+from render.shader_loader import load_compute, load_program
+from render.shadow_maps import LightFrames, fit_light_frames, occluder_face_mask, pack_frames
+from sky_models.errors import InputError
+
+MIB = 1 << 20
+SSBO_LIMIT_BYTES = 128 * MIB          # GL_MAX_SHADER_STORAGE_BLOCK_SIZE on llvmpipe
+MAX_TEXTURE = 16384
+LOCAL_SIZE = 8
+
+ProgressCallback = Callable[[float, str], None]
+CancelCallback = Callable[[], bool]
+
+
+class RenderCancelled(Exception):
+    """The user cancelled a render; nothing partial is returned."""
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """How the sum is formed (DESIGN.md §3) and the shadow-map parameters."""
+
+    mode: str = "bits"
+    slices: int = 4
+    bits: int = 16
+    shadow_resolution: int = 1024
+    sun_resolution: int = 2048
+    normal_offset_texels: float = 1.5
+    depth_bias_texels: float = 1.0
+    atlas_bytes: int = 256 * MIB
+    visibility_cache_bytes: int = 768 * MIB
+
+    def validate(self) -> None:
+        if self.mode not in MODES:
+            raise InputError(f"unknown accumulation mode {self.mode!r}; choose one of {', '.join(MODES)}")
+        if self.mode == "bits":
+            validate_bits(self.bits, self.slices)
+        for name in ("shadow_resolution", "sun_resolution"):
+            res = getattr(self, name)
+            if not (16 <= res <= 8192) or res & (res - 1):
+                raise InputError(f"{name.replace('_', ' ')} must be a power of two from 16 to 8192, got {res}")
+
+
+@dataclass
+class RenderStats:
+    shadow_maps_drawn: int = 0
+    element_passes: int = 0
+    accumulations: int = 0
+    visibility_reused: bool = False
+    seconds: dict = field(default_factory=dict)
+
+
+@dataclass
+class RenderResult:
+    """Illuminance [lx]: an (H,W) float32 image (row 0 at the top) or (N,) float64 probe values."""
+
+    illuminance: np.ndarray
+    sky_illuminance: np.ndarray
+    sun_illuminance: np.ndarray
+    plan: EffectPlan
+    stats: RenderStats
+    slice_plan: SlicePlan | None
+    mask: np.ndarray | None = None       # image: True where geometry was hit
+    normals: np.ndarray | None = None    # image: (H,W,3) normal facing the camera
+    positions: np.ndarray | None = None  # image: (H,W,3) local world position [m]
+    albedo: np.ndarray | None = None     # image: (H,W) reflectance
+
+
+@dataclass
+class _Receivers:
+    position: moderngl.Texture
+    normal: moderngl.Texture
+    size: tuple[int, int]
+    key: str
+    points: np.ndarray        # (M,3) receiver positions used to fit the maps
+    normals: np.ndarray       # (M,3) their normals
+    count: int                # valid receivers
+    host_position: np.ndarray  # (H,W,4)
+    host_normal: np.ndarray    # (H,W,4)
+
+    @property
+    def texels(self) -> int:
+        return self.size[0] * self.size[1]
+
+    def release(self) -> None:
+        self.position.release()
+        self.normal.release()
+
+
+@dataclass
+class _Chunk:
+    """Visibility bits of some elements: ``elements[i]`` has bit slot i in ``buffer``."""
+
+    elements: np.ndarray
+    buffer: moderngl.Buffer | None
+
+
+@dataclass
+class _Visibility:
+    key: str
+    chunks: list[_Chunk]
+    always_visible: np.ndarray   # elements no occluder can block (H = 1, no map)
+    maps_drawn: int
+
+    def release(self) -> None:
+        for chunk in self.chunks:
+            if chunk.buffer is not None:
+                chunk.buffer.release()
+
+
+def _digest(*arrays) -> str:
+    h = hashlib.sha1()
+    for a in arrays:
+        h.update(np.ascontiguousarray(a).tobytes() if isinstance(a, np.ndarray) else repr(a).encode())
+    return h.hexdigest()
+
+
+class Renderer:
+    """The GPU pipeline for one scene on one moderngl context (headless or a Qt widget's)."""
+
+    def __init__(self, ctx: moderngl.Context, scene, settings: RenderSettings | None = None):
+        if ctx.version_code < 430:
+            raise InputError(f"the renderer needs OpenGL 4.3 (compute shaders); this context has {ctx.version_code}")
+        if len(scene.faces) == 0:
+            raise InputError(f"scene {scene.name!r} has no faces to render")
+        self.ctx = ctx
+        self.scene = scene
+        self.settings = settings or RenderSettings()
+        self.settings.validate()
+        self._programs: dict = {}
+        tri = scene.vertices[scene.faces]                                  # (F,3,3) local metres
+        self._triangles = tri
+        normals = np.repeat(scene.face_normals, 3, axis=0)
+        albedo = np.repeat(np.asarray(scene.face_albedo, dtype=np.float64), 3)[:, None]
+        data = np.hstack([tri.reshape(-1, 3), normals, albedo]).astype("f4")
+        self._mesh_buffer = ctx.buffer(data.tobytes())
+        self._mesh_vao = ctx.vertex_array(
+            self._program("gbuffer.glsl"), [(self._mesh_buffer, "3f 3f 1f", "in_position", "in_normal", "in_albedo")]
+        )
+        self._occluders: tuple[str, moderngl.Buffer, moderngl.VertexArray, np.ndarray] | None = None
+        self._atlas: tuple[tuple, moderngl.Texture, moderngl.Framebuffer] | None = None
+        self._sky_visibility: _Visibility | None = None
+        self._sun_visibility: _Visibility | None = None
+        self._receivers: _Receivers | None = None
+
+    # ---------------------------------------------------------------- resources
+    def _program(self, name: str, **defines):
+        key = (name, tuple(sorted(defines.items())))
+        if key not in self._programs:
+            if name in ("visibility.glsl", "sum_float.glsl"):
+                self._programs[key] = load_compute(self.ctx, name, defines)
+            else:
+                self._programs[key] = load_program(self.ctx, name, defines)
+        return self._programs[key]
+
+    def release(self) -> None:
+        """Release every GL object this renderer owns."""
+        for vis in (self._sky_visibility, self._sun_visibility):
+            if vis is not None:
+                vis.release()
+        if self._receivers is not None:
+            self._receivers.release()
+        if self._occluders is not None:
+            self._occluders[1].release()
+            self._occluders[2].release()
+        if self._atlas is not None:
+            self._atlas[2].release()
+            self._atlas[1].release()
+        self._mesh_vao.release()
+        self._mesh_buffer.release()
+        for prog in self._programs.values():
+            prog.release()
+        self._programs.clear()
+        self._sky_visibility = self._sun_visibility = self._receivers = None
+        self._occluders = self._atlas = None
+
+    def invalidate_visibility(self) -> None:
+        """Forget cached visibility (the next render redraws every shadow map)."""
+        for vis in (self._sky_visibility, self._sun_visibility):
+            if vis is not None:
+                vis.release()
+        self._sky_visibility = self._sun_visibility = None
+
+    # ---------------------------------------------------------------- receivers
+    def _set_receivers(self, receivers: _Receivers) -> _Receivers:
+        if self._receivers is not None and self._receivers.key == receivers.key:
+            receivers.release()
+            return self._receivers
+        if self._receivers is not None:
+            self._receivers.release()
+        self._receivers = receivers
+        return receivers
+
+    def _image_receivers(self, camera, width: int, height: int) -> _Receivers:
+        if width < 1 or height < 1 or width > MAX_TEXTURE or height > MAX_TEXTURE:
+            raise InputError(f"image size must be 1..{MAX_TEXTURE} pixels a side, got {width}×{height}")
+        bounds = np.array([self.scene.vertices.min(0), self.scene.vertices.max(0)])
+        vp = view_projection(camera, width, height, bounds)
+        key = _digest("image", vp, width, height, self.scene.vertices, self.scene.faces)
+        if self._receivers is not None and self._receivers.key == key:
+            return self._receivers
+        ctx = self.ctx
+        position = ctx.texture((width, height), 4, dtype="f4")
+        normal = ctx.texture((width, height), 4, dtype="f4")
+        for tex in (position, normal):
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        depth = ctx.depth_renderbuffer((width, height))
+        fbo = ctx.framebuffer(color_attachments=[position, normal], depth_attachment=depth)
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        prog = self._program("gbuffer.glsl")
+        prog["view_projection"].write(gl_matrix_bytes(vp))
+        prog["camera_position"].value = tuple(float(x) for x in camera.position)
+        self._mesh_vao.render(moderngl.TRIANGLES)
+        host_pos = np.frombuffer(position.read(), dtype="f4").reshape(height, width, 4).copy()
+        host_nrm = np.frombuffer(normal.read(), dtype="f4").reshape(height, width, 4).copy()
+        fbo.release()
+        depth.release()
+        ctx.disable(moderngl.DEPTH_TEST)
+        hit = host_pos[..., 3] > 0.5
+        points = host_pos[hit][:, :3].astype(np.float64)
+        normals = host_nrm[hit][:, :3].astype(np.float64)
+        return self._set_receivers(_Receivers(position, normal, (width, height), key,
+                                              _fit_points(points), _distinct_normals(normals),
+                                              int(hit.sum()), host_pos, host_nrm))
+
+    def _probe_receivers(self, points: np.ndarray, normals: np.ndarray) -> _Receivers:
+        points = np.asarray(points, dtype=np.float64)
+        normals = np.asarray(normals, dtype=np.float64)
+        if points.ndim != 2 or points.shape[1] != 3 or normals.shape != points.shape:
+            raise InputError("probe points and normals must both be (N, 3) arrays")
+        if len(points) == 0:
+            raise InputError("no probe points given")
+        if not (np.isfinite(points).all() and np.isfinite(normals).all()):
+            raise InputError("probe points and normals must be finite (NaN or inf found)")
+        lengths = np.linalg.norm(normals, axis=1)
+        if np.any(lengths < 1e-12):
+            raise InputError(f"probe {int(np.argmin(lengths))} has a zero normal")
+        normals = normals / lengths[:, None]
+        key = _digest("probes", points, normals)
+        if self._receivers is not None and self._receivers.key == key:
+            return self._receivers
+        n = len(points)
+        width = min(n, 1024)
+        height = -(-n // width)
+        pos = np.zeros((height * width, 4), dtype="f4")
+        nrm = np.zeros((height * width, 4), dtype="f4")
+        pos[:n, :3], pos[:n, 3] = points, 1.0
+        nrm[:n, :3] = normals
+        position = self.ctx.texture((width, height), 4, data=pos.tobytes(), dtype="f4")
+        normal = self.ctx.texture((width, height), 4, data=nrm.tobytes(), dtype="f4")
+        for tex in (position, normal):
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        return self._set_receivers(_Receivers(position, normal, (width, height), key, points, normals, n,
+                                              pos.reshape(height, width, 4), nrm.reshape(height, width, 4)))
+
+    # ---------------------------------------------------------------- visibility
+    def _occluder_vao(self, receiver_points: np.ndarray):
+        scene = self.scene
+        mask = occluder_face_mask(scene.vertices, scene.faces, scene.face_normals, receiver_points)
+        key = _digest(mask)
+        if self._occluders is None or self._occluders[0] != key:
+            if self._occluders is not None:
+                self._occluders[2].release()
+                self._occluders[1].release()
+            tri = self._triangles[mask].reshape(-1, 3).astype("f4")
+            buffer = self.ctx.buffer(tri.tobytes() if len(tri) else np.zeros(9, "f4").tobytes())
+            vao = self.ctx.vertex_array(self._program("shadow_depth.glsl"), [(buffer, "3f", "in_position")])
+            self._occluders = (key, buffer, vao, self._triangles[mask].reshape(-1, 3))
+        return self._occluders[2], self._occluders[3]
+
+    def _atlas_for(self, tiles: int, resolution: int):
+        cols = min(tiles, MAX_TEXTURE // resolution)
+        rows = -(-tiles // cols)
+        key = (cols, rows, resolution)
+        if self._atlas is None or self._atlas[0] != key:
+            if self._atlas is not None:
+                self._atlas[2].release()
+                self._atlas[1].release()
+            tex = self.ctx.depth_texture((cols * resolution, rows * resolution))
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            tex.compare_func = ""
+            fbo = self.ctx.framebuffer(depth_attachment=tex)
+            self._atlas = (key, tex, fbo)
+        return self._atlas
+
+    def _fit(self, directions: np.ndarray, receivers: _Receivers, resolution: int) -> tuple[LightFrames, np.ndarray]:
+        _, occluder_points = self._occluder_vao(receivers.points)
+        frames = []
+        for start in range(0, len(directions), 256):
+            frames.append(fit_light_frames(directions[start:start + 256], occluder_points, receivers.points, resolution))
+        merged = LightFrames(*(np.concatenate([getattr(f, name) for f in frames]) for name in LightFrames.__dataclass_fields__))
+        return merged, merged.needs_map
+
+    def _visibility(self, directions: np.ndarray, contributes: np.ndarray, receivers: _Receivers, resolution: int,
+                    cached: _Visibility | None, progress, cancel, progress_span=(0.0, 0.8)) -> tuple[_Visibility, bool]:
+        """Visibility bits for the contributing elements; reuses ``cached`` when nothing changed."""
+        key = _digest(directions, contributes, receivers.key, resolution, self.settings.normal_offset_texels,
+                      self.settings.depth_bias_texels)
+        if cached is not None and cached.key == key:
+            return cached, True
+        if cached is not None:
+            cached.release()
+        frames, needs_map = self._fit(directions, receivers, resolution)
+        mapped = np.nonzero(needs_map & contributes)[0]
+        always = np.nonzero(~needs_map & contributes)[0]
+        texels = receivers.texels
+        per_chunk = max(32, (SSBO_LIMIT_BYTES // (4 * texels)) // 32 * 32)
+        tiles = int(max(1, min(128, self.settings.atlas_bytes // (4 * resolution * resolution), len(mapped) or 1)))
+        vao, _ = self._occluder_vao(receivers.points)
+        vis_prog = self._program("visibility.glsl")
+        chunks = []
+        drawn = 0
+        t_lo, t_hi = progress_span
+        for c0 in range(0, len(mapped), per_chunk):
+            elements = mapped[c0:c0 + per_chunk]
+            words = -(-len(elements) // 32)
+            buffer = self.ctx.buffer(reserve=4 * words * texels)
+            for b0 in range(0, len(elements), tiles):
+                if cancel is not None and cancel():
+                    buffer.release()
+                    for chunk in chunks:
+                        chunk.buffer.release()
+                    raise RenderCancelled()
+                batch = elements[b0:b0 + tiles]
+                _, atlas, fbo = self._atlas_for(tiles, resolution)
+                cols = atlas.size[0] // resolution
+                origins = np.array([[(i % cols) * resolution, (i // cols) * resolution] for i in range(len(batch))],
+                                   dtype=np.float64)
+                self._draw_shadow_maps(fbo, vao, frames, batch, origins, resolution)
+                drawn += len(batch)
+                frame_buffer = self.ctx.buffer(pack_frames(frames, batch, resolution, origins))
+                frame_buffer.bind_to_storage_buffer(0)
+                buffer.bind_to_storage_buffer(1)
+                atlas.use(location=0)
+                receivers.position.use(location=1)
+                receivers.normal.use(location=2)
+                vis_prog["shadow_atlas"].value = 0
+                vis_prog["receiver_position"].value = 1
+                vis_prog["receiver_normal"].value = 2
+                vis_prog["receiver_size"].value = receivers.size
+                vis_prog["batch_count"].value = len(batch)
+                vis_prog["first_slot"].value = b0
+                vis_prog["normal_offset_texels"].value = self.settings.normal_offset_texels
+                vis_prog["depth_bias_texels"].value = self.settings.depth_bias_texels
+                vis_prog.run(*_groups(receivers.size))
+                frame_buffer.release()
+                if progress is not None:
+                    done = (c0 + b0 + len(batch)) / len(mapped)
+                    progress(t_lo + (t_hi - t_lo) * done, f"shadow maps {c0 + b0 + len(batch)}/{len(mapped)}")
+            chunks.append(_Chunk(elements, buffer))
+        vis = _Visibility(key, chunks, always, drawn)
+        total_bytes = sum(c.buffer.size for c in chunks)
+        vis.cacheable = total_bytes <= self.settings.visibility_cache_bytes  # type: ignore[attr-defined]
+        return vis, False
+
+    def _draw_shadow_maps(self, fbo, vao, frames: LightFrames, batch: np.ndarray, origins: np.ndarray, resolution: int):
+        ctx = self.ctx
+        fbo.use()
+        fbo.viewport = (0, 0, *fbo.size)
+        fbo.clear(depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        prog = self._program("shadow_depth.glsl")
+        matrices = frames.matrices()
+        for i, k in enumerate(batch):
+            fbo.viewport = (int(origins[i, 0]), int(origins[i, 1]), resolution, resolution)
+            prog["light_matrix"].write(gl_matrix_bytes(matrices[k]))
+            vao.render(moderngl.TRIANGLES)
+        ctx.disable(moderngl.DEPTH_TEST)
+
+    # ---------------------------------------------------------------- summation
+    def _element_table(self, vectors: np.ndarray, elements: np.ndarray, with_slots: bool) -> moderngl.Buffer:
+        table = np.zeros((max(len(elements), 1), 4), dtype="f4")
+        table[:len(elements), :3] = vectors[elements]
+        table[:len(elements), 3] = np.arange(len(elements)) if with_slots else -1.0
+        return self.ctx.buffer(table.tobytes())
+
+    def _segments(self, vis: _Visibility):
+        """(elements, visibility buffer or None, slotted) in the summation order."""
+        segments = [(chunk.elements, chunk.buffer, True) for chunk in vis.chunks]
+        if len(vis.always_visible):
+            segments.append((vis.always_visible, None, False))
+        return segments
+
+    def _sum_float(self, vis: _Visibility, vectors: np.ndarray, receivers: _Receivers) -> np.ndarray:
+        texels = receivers.texels
+        out = self.ctx.buffer(reserve=4 * texels)
+        out.clear()
+        dummy = self.ctx.buffer(reserve=4)
+        prog = self._program("sum_float.glsl")
+        receivers.position.use(location=1)
+        receivers.normal.use(location=2)
+        prog["receiver_position"].value = 1
+        prog["receiver_normal"].value = 2
+        prog["receiver_size"].value = receivers.size
+        for elements, buffer, slotted in self._segments(vis):
+            table = self._element_table(vectors, elements, slotted)
+            table.bind_to_storage_buffer(0)
+            (buffer or dummy).bind_to_storage_buffer(1)
+            out.bind_to_storage_buffer(2)
+            prog["element_count"].value = len(elements)
+            prog.run(*_groups(receivers.size))
+            table.release()
+        result = np.frombuffer(out.read(), dtype="f4").astype(np.float64)
+        out.release()
+        dummy.release()
+        return result
+
+    def _sum_quantised(self, vis: _Visibility, vectors: np.ndarray, receivers: _Receivers, plan: SlicePlan,
+                       stats: RenderStats, cancel) -> np.ndarray:
+        ctx = self.ctx
+        w, h = receivers.size
+        mode = plan.mode
+        targets = 1 if mode != "bits" else -(-plan.slices // 4)
+        output_mode = {"naive8": 1, "accum": 2, "bits": 3}[mode]
+        prog = self._program("element_pass.glsl", OUTPUT_MODE=output_mode, SLICE_BITS=plan.slice_bits,
+                             SLICE_TARGETS=targets)
+        eight = [ctx.texture((w, h), 4, dtype="f1") for _ in range(targets)]
+        wide = [ctx.texture((w, h), 4, dtype="f4") for _ in range(targets)]
+        for tex in eight + wide:
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        eight_fbo = ctx.framebuffer(color_attachments=eight)
+        wide_fbo = ctx.framebuffer(color_attachments=wide)
+        wide_fbo.clear(0.0, 0.0, 0.0, 0.0)
+        eight_fbo.clear(0.0, 0.0, 0.0, 0.0)
+        accumulate = self._program("accumulate.glsl", SLICE_TARGETS=targets)
+        empty_vao = ctx.vertex_array(prog, [])
+        acc_vao = ctx.vertex_array(accumulate, [])
+        dummy = ctx.buffer(reserve=4)
+        receivers.position.use(location=1)
+        receivers.normal.use(location=2)
+        prog["receiver_position"].value = 1
+        prog["receiver_normal"].value = 2
+        prog["receiver_size"].value = receivers.size
+        prog["inv_scale"].value = plan.inv_scale
+        for i, tex in enumerate(eight):
+            accumulate[f"source{i}"].value = 3 + i
+        group_ends = {stop - 1 for _, stop in plan.groups}
+        group_starts = {start for start, _ in plan.groups}
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = moderngl.ONE, moderngl.ONE
+        ctx.blend_equation = moderngl.FUNC_ADD
+        position = 0
+        try:
+            for elements, buffer, slotted in self._segments(vis):
+                table = self._element_table(vectors, elements, slotted)
+                table.bind_to_storage_buffer(0)
+                (buffer or dummy).bind_to_storage_buffer(1)
+                for i in range(len(elements)):
+                    if cancel is not None and position % 64 == 0 and cancel():
+                        raise RenderCancelled()
+                    if mode != "naive8" and position in group_starts:
+                        eight_fbo.use()
+                        eight_fbo.clear(0.0, 0.0, 0.0, 0.0)
+                    eight_fbo.use()
+                    prog["element_index"].value = i
+                    empty_vao.render(moderngl.TRIANGLES, vertices=3)
+                    stats.element_passes += 1
+                    if mode != "naive8" and position in group_ends:
+                        wide_fbo.use()
+                        for j, tex in enumerate(eight):
+                            tex.use(location=3 + j)
+                        acc_vao.render(moderngl.TRIANGLES, vertices=3)
+                        stats.accumulations += 1
+                    position += 1
+                table.release()
+        finally:
+            ctx.disable(moderngl.BLEND)
+        if mode == "naive8":
+            units = np.frombuffer(eight[0].read(), dtype=np.uint8).reshape(-1, 4)[:, 0].astype(np.float64)
+            result = plan.scale * units
+        else:
+            totals = [np.frombuffer(t.read(), dtype="f4").reshape(-1, 4).astype(np.int64) for t in wide]
+            slices = np.concatenate(totals, axis=1)[:, : (plan.slices if mode == "bits" else 1)]
+            weights = (1 << (plan.slice_bits * np.arange(slices.shape[1]))).astype(np.float64)
+            result = plan.scale * (slices.astype(np.float64) @ weights)
+        for obj in [empty_vao, acc_vao, eight_fbo, wide_fbo, dummy, *eight, *wide]:
+            obj.release()
+        return result
+
+    def element_contributions(self, vis_elements: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Per-element float32 f_k of the last render's sky, as the GPU computes them.
+
+        Returns (element ids in summation order, (K, texels) float32). For tests of the planner's
+        arithmetic (``accumulation.exact_bits_sum``); uses the cached visibility and receivers.
+        """
+        vis, receivers, vectors = self._sky_visibility, self._receivers, self._last_vectors
+        if vis is None or receivers is None:
+            raise RuntimeError("render first: no cached visibility")
+        ctx = self.ctx
+        w, h = receivers.size
+        prog = self._program("element_pass.glsl", OUTPUT_MODE=0, SLICE_BITS=8, SLICE_TARGETS=1)
+        target = ctx.texture((w, h), 4, dtype="f4")
+        fbo = ctx.framebuffer(color_attachments=[target])
+        vao = ctx.vertex_array(prog, [])
+        dummy = ctx.buffer(reserve=4)
+        receivers.position.use(location=1)
+        receivers.normal.use(location=2)
+        prog["receiver_position"].value = 1
+        prog["receiver_normal"].value = 2
+        prog["receiver_size"].value = receivers.size
+        ids, images = [], []
+        for elements, buffer, slotted in self._segments(vis):
+            table = self._element_table(vectors, elements, slotted)
+            table.bind_to_storage_buffer(0)
+            (buffer or dummy).bind_to_storage_buffer(1)
+            for i, k in enumerate(elements):
+                fbo.use()
+                fbo.clear(0.0, 0.0, 0.0, 0.0)
+                prog["element_index"].value = i
+                vao.render(moderngl.TRIANGLES, vertices=3)
+                images.append(np.frombuffer(target.read(), dtype="f4").reshape(-1, 4)[:, 0].copy())
+                ids.append(k)
+            table.release()
+        for obj in (vao, fbo, target, dummy):
+            obj.release()
+        return np.array(ids), np.array(images)
+
+    # ---------------------------------------------------------------- public API
+    def plan_image(self, camera, width, height, sky_elements, sun, settings: RenderSettings | None = None) -> EffectPlan:
+        """The effect plan of an image render, without rendering any shadow map."""
+        receivers = self._image_receivers(camera, width, height)
+        return self._plan(receivers, sky_elements, sun, settings or self.settings, f"camera view {width}×{height}")[0]
+
+    def plan_probes(self, points, normals, sky_elements, sun, settings: RenderSettings | None = None) -> EffectPlan:
+        receivers = self._probe_receivers(points, normals)
+        return self._plan(receivers, sky_elements, sun, settings or self.settings, f"{len(points)} probe points")[0]
+
+    def render_image(self, camera, width: int, height: int, sky_elements, sun, settings: RenderSettings | None = None,
+                     progress: ProgressCallback | None = None, cancel: CancelCallback | None = None) -> RenderResult:
+        """Illuminance image [lx] of the camera view, (height, width) float32, row 0 at the top."""
+        t0 = time.perf_counter()
+        receivers = self._image_receivers(camera, width, height)
+        result = self._render(receivers, sky_elements, sun, settings, progress, cancel, f"camera view {width}×{height}")
+        flip = lambda a: np.ascontiguousarray(a.reshape(height, width, *a.shape[1:])[::-1])  # noqa: E731
+        result.illuminance = flip(result.illuminance).astype(np.float32)
+        result.sky_illuminance = flip(result.sky_illuminance).astype(np.float32)
+        result.sun_illuminance = flip(result.sun_illuminance).astype(np.float32)
+        pos, nrm = receivers.host_position[::-1], receivers.host_normal[::-1]
+        result.mask = np.ascontiguousarray(pos[..., 3] > 0.5)
+        result.positions = np.ascontiguousarray(pos[..., :3])
+        result.normals = np.ascontiguousarray(nrm[..., :3])
+        result.albedo = np.ascontiguousarray(nrm[..., 3])
+        result.stats.seconds["total"] = time.perf_counter() - t0
+        return result
+
+    def render_probes(self, points, normals, sky_elements, sun, settings: RenderSettings | None = None,
+                      progress: ProgressCallback | None = None, cancel: CancelCallback | None = None) -> RenderResult:
+        """Illuminance [lx] at probe points (local metres) with unit normals: (N,) float64."""
+        t0 = time.perf_counter()
+        receivers = self._probe_receivers(points, normals)
+        n = len(points)
+        result = self._render(receivers, sky_elements, sun, settings, progress, cancel, f"{n} probe points")
+        result.illuminance = result.illuminance[:n]
+        result.sky_illuminance = result.sky_illuminance[:n]
+        result.sun_illuminance = result.sun_illuminance[:n]
+        result.stats.seconds["total"] = time.perf_counter() - t0
+        return result
+
+    # ---------------------------------------------------------------- internals
+    def _sky_arrays(self, sky_elements):
+        if sky_elements is None:
+            return np.zeros((0, 3)), np.zeros((0, 3))
+        return (np.asarray(sky_elements.directions, dtype=np.float64),
+                np.asarray(sky_elements.irradiance_vectors, dtype=np.float64))
+
+    @staticmethod
+    def _sun_vector(sun):
+        """(direction, V) of the sun, or a reason it is skipped."""
+        if sun is None:
+            return None, "no sun in these settings"
+        altitude = sun.position.altitude_deg
+        if altitude <= 0.0:
+            return None, f"the sun is below the horizon (altitude {altitude:.2f}°)"
+        e_dn = sun.direct_normal_illuminance
+        if e_dn is None or e_dn <= 0.0:
+            return None, "no direct normal illuminance for the sun (give --sun-illuminance)"
+        d = np.asarray(sun.position.direction, dtype=np.float64)
+        return d, None
+
+    def _plan(self, receivers: _Receivers, sky_elements, sun, settings: RenderSettings, what: str):
+        settings.validate()
+        plan = EffectPlan()
+        plan.run("receiver buffer", 1, what)
+        plan.skip("camera image", 1, "probe-only request") if "probe" in what else None
+        directions, vectors = self._sky_arrays(sky_elements)
+        slice_plan = None
+        contributes = np.zeros(len(directions), dtype=bool)
+        if len(directions):
+            magnitude = np.linalg.norm(vectors, axis=1)
+            facing = (receivers.normals @ vectors.T > -2e-3 * magnitude).any(axis=0) if len(receivers.normals) else np.zeros(len(vectors), bool)
+            contributes = (magnitude > 0.0) & facing
+            if (~contributes).any():
+                plan.skip("sky element", int((~contributes).sum()),
+                          "contributes nothing: zero luminance, or behind every receiver's surface")
+            cached = self._sky_visibility
+            key = _digest(directions, contributes, receivers.key, settings.shadow_resolution,
+                          settings.normal_offset_texels, settings.depth_bias_texels)
+            if cached is not None and cached.key == key:
+                reused = sum(len(c.elements) for c in cached.chunks)
+                if reused:
+                    plan.skip("shadow map", reused,
+                              "visibility unchanged since the last render (same geometry, receivers and discretisation): reused")
+                unblockable = len(cached.always_visible)
+            else:
+                _, needs = self._fit(directions, receivers, settings.shadow_resolution)
+                mapped = int((needs & contributes).sum())
+                unblockable = int((~needs & contributes).sum())
+                plan.run("shadow map", mapped, f"sky elements some occluder can block ({settings.shadow_resolution}² each)")
+                plan.run("visibility pass", -(-mapped // max(1, min(128, settings.atlas_bytes // (4 * settings.shadow_resolution ** 2)))),
+                         "one compute pass per atlas of shadow maps")
+            if unblockable:
+                plan.skip("shadow map", unblockable, "no geometry can block these elements from any receiver (H = 1)")
+            slice_plan = plan_accumulation(settings.mode, magnitude[contributes], settings.bits, settings.slices)
+            plan.mode_summary = slice_plan.summary()
+            plan.error_bound_lux = slice_plan.error_bound_lux
+            if settings.mode == "float":
+                plan.run("sky summation", 1, "float32 compute loop over every contributing element")
+            else:
+                plan.run("sky element pass", slice_plan.element_passes, f"{settings.mode}: one 8-bit blended draw per element")
+                if slice_plan.accumulations:
+                    plan.run("accumulation", slice_plan.accumulations, "8-bit target added into the float32 buffer")
+        else:
+            plan.skip("sky", 1, "no sky in these settings (sun only)")
+        _, reason = self._sun_vector(sun)
+        if reason:
+            plan.skip("sun", 1, reason)
+        else:
+            plan.run("sun", 1, f"direct sun, its own {settings.sun_resolution}² shadow map, added in float32")
+        plan.skip("ground-reflected light", 1, "not computed: values are the sky component (SC) of the daylight factor")
+        plan.skip("interreflections", 1, "not computed")
+        return plan, slice_plan, contributes
+
+    def _render(self, receivers, sky_elements, sun, settings, progress, cancel, what) -> RenderResult:
+        settings = settings or self.settings
+        old_settings = self.settings
+        self.settings = settings
+        try:
+            plan, slice_plan, contributes = self._plan(receivers, sky_elements, sun, settings, what)
+            stats = RenderStats()
+            texels = receivers.texels
+            directions, vectors = self._sky_arrays(sky_elements)
+            self._last_vectors = vectors
+            sky = np.zeros(texels)
+            if len(directions) and contributes.any():
+                t = time.perf_counter()
+                vis, reused = self._visibility(directions, contributes, receivers, settings.shadow_resolution,
+                                               self._sky_visibility, progress, cancel)
+                stats.visibility_reused = reused
+                stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
+                self._sky_visibility = vis
+                stats.seconds["visibility"] = time.perf_counter() - t
+                t = time.perf_counter()
+                if settings.mode == "float":
+                    sky = self._sum_float(vis, vectors, receivers)
+                else:
+                    sky = self._sum_quantised(vis, vectors, receivers, slice_plan, stats, cancel)
+                stats.seconds["summation"] = time.perf_counter() - t
+                if not getattr(vis, "cacheable", True):
+                    vis.release()
+                    self._sky_visibility = None
+            sun_values = np.zeros(texels)
+            sun_direction, _ = self._sun_vector(sun)
+            if sun_direction is not None:
+                t = time.perf_counter()
+                vector = sun_direction[None, :] * float(sun.direct_normal_illuminance)
+                facing = np.array([(receivers.normals @ sun_direction > 0).any()]) if len(receivers.normals) else np.array([False])
+                vis, reused = self._visibility(sun_direction[None, :], facing, receivers, settings.sun_resolution,
+                                               self._sun_visibility, None, cancel)
+                stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
+                self._sun_visibility = vis
+                sun_values = self._sum_float(vis, vector, receivers)
+                stats.seconds["sun"] = time.perf_counter() - t
+            if progress is not None:
+                progress(1.0, "done")
+            return RenderResult(sky + sun_values, sky, sun_values, plan, stats, slice_plan)
+        finally:
+            self.settings = old_settings
+
+
+def _groups(size: tuple[int, int]) -> tuple[int, int, int]:
+    return (-(-size[0] // LOCAL_SIZE), -(-size[1] // LOCAL_SIZE), 1)
+
+
+def _distinct_normals(normals: np.ndarray) -> np.ndarray:
+    """The distinct receiver normals (to 1e-3), for deciding which elements can contribute."""
+    if len(normals) == 0:
+        return normals
+    return np.unique(np.round(normals, 3), axis=0)
+
+
+def _fit_points(points: np.ndarray) -> np.ndarray:
+    """Receiver points for fitting maps: the bounding-box corners of the visible points."""
+    if len(points) == 0:
+        return points
+    lo, hi = points.min(0), points.max(0)
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])

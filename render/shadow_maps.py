@@ -1,0 +1,128 @@
+"""Orthographic shadow maps, one per sky element, fitted to what can occlude the receivers.
+
+Each sky element k is a directional light along its mean direction d_k (Takada, Dobashi,
+Yamamoto, §3.1). Its map covers the intersection of two regions in the light's image plane: the
+projection of the occluder geometry and the projection of the receivers (plus a margin), so a
+large ground plane never dilutes the resolution spent on a thin wall. Faces that cannot occlude
+any receiver (an upward-facing plane with every receiver on or above it: the ground) are not
+drawn at all, which also keeps open ground free of shadow acne.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# Margin added around the receivers' projection, in texels, to cover the normal offset.
+RECEIVER_MARGIN_TEXELS = 4.0
+
+
+@dataclass(frozen=True)
+class LightFrames:
+    """Light-space frames of a batch of elements (arrays over elements)."""
+
+    u: np.ndarray          # (K,3) light-space x axis
+    v: np.ndarray          # (K,3) light-space y axis
+    d: np.ndarray          # (K,3) unit direction towards the element
+    u_range: np.ndarray    # (K,2) [m]
+    v_range: np.ndarray    # (K,2) [m]
+    depth_range: np.ndarray  # (K,2) depth −X·d of near and far planes [m]
+    needs_map: np.ndarray  # (K,) bool: some occluder can block some receiver
+
+    def texel_size(self, resolution: int) -> np.ndarray:
+        """World size of one texel [m] (the larger of the two axes)."""
+        return np.maximum(np.ptp(self.u_range, axis=1), np.ptp(self.v_range, axis=1)) / resolution
+
+    def matrices(self) -> np.ndarray:
+        """(K,4,4) orthographic world-to-clip matrices (depth: near plane → −1, far → +1)."""
+        k = len(self.d)
+        m = np.zeros((k, 4, 4))
+        du = np.ptp(self.u_range, axis=1)
+        dv = np.ptp(self.v_range, axis=1)
+        dz = np.ptp(self.depth_range, axis=1)
+        m[:, 0, :3] = 2.0 * self.u / du[:, None]
+        m[:, 0, 3] = -2.0 * self.u_range[:, 0] / du - 1.0
+        m[:, 1, :3] = 2.0 * self.v / dv[:, None]
+        m[:, 1, 3] = -2.0 * self.v_range[:, 0] / dv - 1.0
+        m[:, 2, :3] = -2.0 * self.d / dz[:, None]
+        m[:, 2, 3] = -2.0 * self.depth_range[:, 0] / dz - 1.0
+        m[:, 3, 3] = 1.0
+        return m
+
+
+def light_basis(directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal (u, v) completing each unit direction d to a right-handed frame."""
+    d = np.asarray(directions, dtype=np.float64)
+    helper = np.where(np.abs(d[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    u = np.cross(helper, d)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(d, u)
+    return u, v
+
+
+def occluder_face_mask(vertices: np.ndarray, faces: np.ndarray, face_normals: np.ndarray,
+                       receiver_points: np.ndarray, tolerance: float = 1e-4) -> np.ndarray:
+    """Faces that can block some sky direction for some receiver.
+
+    An upward-facing horizontal face with every receiver on or above its plane cannot: a ray
+    from such a receiver towards the sky only moves away from that plane. That is the ground.
+    """
+    upward = face_normals[:, 2] > 1.0 - 1e-6
+    face_height = vertices[faces[:, 0], 2]
+    lowest_receiver = float(np.min(receiver_points[:, 2])) if len(receiver_points) else np.inf
+    cannot_block = upward & (lowest_receiver >= face_height - tolerance)
+    return ~cannot_block
+
+
+def fit_light_frames(directions: np.ndarray, occluder_points: np.ndarray, receiver_points: np.ndarray,
+                     resolution: int) -> LightFrames:
+    """Fit one orthographic frame per direction to occluders ∩ receivers (see module doc)."""
+    d = np.asarray(directions, dtype=np.float64)
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    u, v = light_basis(d)
+    k = len(d)
+    if len(occluder_points) == 0 or len(receiver_points) == 0:
+        zero = np.tile([0.0, 1.0], (k, 1))
+        return LightFrames(u, v, d, zero, zero, zero, np.zeros(k, dtype=bool))
+    o_u, o_v, o_d = occluder_points @ u.T, occluder_points @ v.T, occluder_points @ d.T  # (M,K)
+    r_u, r_v, r_d = receiver_points @ u.T, receiver_points @ v.T, receiver_points @ d.T
+    occ_u = np.stack([o_u.min(0), o_u.max(0)], axis=1)
+    occ_v = np.stack([o_v.min(0), o_v.max(0)], axis=1)
+    rec_u = np.stack([r_u.min(0), r_u.max(0)], axis=1)
+    rec_v = np.stack([r_v.min(0), r_v.max(0)], axis=1)
+    # Margin for the receivers' normal offset: a few texels of the occluder extent's resolution.
+    margin = RECEIVER_MARGIN_TEXELS * np.maximum(np.ptp(occ_u, 1), np.ptp(occ_v, 1)) / resolution + 1e-4
+    u_lo = np.maximum(occ_u[:, 0], rec_u[:, 0] - margin)
+    u_hi = np.minimum(occ_u[:, 1], rec_u[:, 1] + margin)
+    v_lo = np.maximum(occ_v[:, 0], rec_v[:, 0] - margin)
+    v_hi = np.minimum(occ_v[:, 1], rec_v[:, 1] + margin)
+    overlaps = (u_hi > u_lo) & (v_hi > v_lo)
+    # An occluder can block only if part of it is nearer the sky (larger X·d) than some receiver.
+    in_front = o_d.max(0) > r_d.min(0) + 1e-6
+    needs_map = overlaps & in_front
+    # Square texels: grow the shorter side so both axes have the same texel size.
+    size = np.maximum(u_hi - u_lo, v_hi - v_lo)
+    size = np.where(needs_map, np.maximum(size, 1e-3), 1.0)
+    u_mid, v_mid = (u_lo + u_hi) / 2, (v_lo + v_hi) / 2
+    u_range = np.stack([u_mid - size / 2, u_mid + size / 2], axis=1)
+    v_range = np.stack([v_mid - size / 2, v_mid + size / 2], axis=1)
+    depth = -o_d
+    pad = 1e-3 + 1e-3 * np.ptp(depth, axis=0)
+    depth_range = np.stack([depth.min(0) - pad, depth.max(0) + pad], axis=1)
+    return LightFrames(u, v, d, u_range, v_range, depth_range, needs_map)
+
+
+def pack_frames(frames: LightFrames, indices: np.ndarray, resolution: int, tile_origins: np.ndarray) -> bytes:
+    """The std430 ``LightFrame`` records (5 vec4 each) of ``indices`` for the visibility shader."""
+    n = len(indices)
+    rec = np.zeros((n, 5, 4), dtype=np.float32)
+    rec[:, 0, :3], rec[:, 0, 3] = frames.u[indices], frames.u_range[indices, 0]
+    rec[:, 1, :3], rec[:, 1, 3] = frames.v[indices], frames.v_range[indices, 0]
+    rec[:, 2, :3], rec[:, 2, 3] = frames.d[indices], frames.depth_range[indices, 0]
+    rec[:, 3, 0] = 1.0 / np.ptp(frames.u_range[indices], axis=1)
+    rec[:, 3, 1] = 1.0 / np.ptp(frames.v_range[indices], axis=1)
+    rec[:, 3, 2] = np.ptp(frames.depth_range[indices], axis=1)
+    rec[:, 3, 3] = frames.texel_size(resolution)[indices]
+    rec[:, 4, 0:2] = tile_origins
+    rec[:, 4, 2] = resolution
+    return rec.tobytes()
