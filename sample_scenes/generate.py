@@ -8,7 +8,8 @@ roof from boxes around the opening. Dimensions are in metres, world frame +X eas
 and camera are then in the glTF frame too.
 
 Probe points: floors 0.01-0.8 m above a surface with normal up, facades 0.02 m in front of a
-wall with the wall's outward normal, some in deep shade, some in the open.
+wall with the wall's outward normal, some in deep shade, some in the open; labels starting with
+``free_`` are free-standing receivers with no surface behind them.
 """
 from __future__ import annotations
 
@@ -153,9 +154,12 @@ def write_toml(path: Path, name, description, mesh, up, site, camera, materials)
     path.write_text("\n".join(text) + "\n")
 
 
+OUT = HERE  # where emit() writes; main(out) changes it
+
+
 def emit(name, description, parts, probes, site, camera, materials, y_up=False):
-    folder = HERE / name
-    folder.mkdir(exist_ok=True)
+    folder = OUT / name
+    folder.mkdir(parents=True, exist_ok=True)
     mesh = f"{name}.gltf" if y_up else f"{name}.obj"
     if y_up:
         write_gltf_y_up(folder / mesh, parts)
@@ -179,7 +183,8 @@ def open_ground():
     parts = [("ground", "ground", ground(100.0))]
     probes = [(f"grid_{x:+.0f}_{y:+.0f}", (x, y, 0.01), UP)
               for x in (-40.0, 0.0, 40.0) for y in (-40.0, 0.0, 40.0)]
-    probes += [(f"vertical_{lbl}", (0.0, 0.0, 1.0), n) for lbl, n in
+    # free-standing vertical receivers (no surface behind them): half the horizontal value
+    probes += [(f"free_vertical_{lbl}", (0.0, 0.0, 1.0), n) for lbl, n in
                (("n", N), ("e", E), ("s", S), ("w", W))]
     emit("open_ground", "Open ground: a 200 m × 200 m plane, nothing else.", parts, probes,
          (-33.8688, 151.2093, 58.0, "Australia/Sydney", "Sydney"),
@@ -260,7 +265,7 @@ def pavilion():
               ("roof_underside", (0, 0, 3.5 - d), (0.0, 0.0, -1.0)),
               ("just_outside_south_floor", (0, -5, 0.01), UP),
               ("open_ground_nw", (-30, 30, 0.01), UP),
-              ("vertical_under_roof_facing_south", (0, 0, 1.5), S)]
+              ("free_vertical_under_roof_facing_south", (0, 0, 1.5), S)]
     emit("pavilion", "Pavilion: 12 m × 8 m roof slab on six columns, 3.5 m clear (Barcelona); "
          "glTF, Y up.", parts, probes, (41.3851, 2.1734, 12.0, "Europe/Madrid", "Barcelona"),
          ((20.0, -22.0, 12.0), (0.0, 0.0, 1.5)), MATERIALS, y_up=True)
@@ -325,7 +330,7 @@ def house():
               ("room_deep_nw_corner_floor", (-3.5, 2.5, 0.01), UP),
               ("room_ne_workplane", (3.0, 2.0, 0.8), UP),
               ("inner_north_wall_facing_south", (-2.0, y1 - t - d, 1.5), S),
-              ("sw_window_sill_outer", (-2.4, y0 - d, 0.89), UP),
+              ("sw_window_sill", (-2.4, y0 + t / 2, 0.91), UP),
               ("south_facade_under_overhang", (-1.2, y0 - d, 1.5), S),
               ("south_facade_under_overhang_high", (-1.2, y0 - d, 2.8), S),
               ("east_facade", (x1 + d, 2.0, 1.5), E),
@@ -340,10 +345,21 @@ def house():
          ((14.0, -16.0, 8.0), (0.0, 0.0, 1.5)), MATERIALS)
 
 
-def main():
-    for make in (open_ground, courtyard, street_canyon, pavilion, atrium, house):
-        make()
+SCENES = ("open_ground", "courtyard", "street_canyon", "pavilion", "atrium", "house")
+
+
+def main(out: Path | None = None):
+    """Write every sample scene under ``out`` (default: beside this script)."""
+    global OUT
+    OUT = Path(out) if out is not None else HERE
+    try:
+        for name in SCENES:
+            globals()[name]()
+    finally:
+        OUT = HERE
 
 
 if __name__ == "__main__":
-    main()
+    import sys
+
+    main(sys.argv[1] if len(sys.argv) > 1 else None)
