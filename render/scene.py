@@ -23,8 +23,10 @@ negative indices), so that errors can name the line and material names survive w
 Validation, in order: finite vertices; face indices in range; exact duplicate vertices merged
 (counted); zero-area faces dropped (counted; a mesh left with no face is refused); winding made
 consistent across each edge-connected component and closed components oriented outward
-(counted as ``normals_fixed``). Open surfaces keep their orientation: the renderer treats them as
-two-sided receivers.
+(counted as ``normals_fixed``). Open surfaces keep their orientation (the majority's, within a
+component): the renderer treats them as two-sided receivers. Faces are joined only across edges
+used by exactly two faces; where solids touch (an edge used by four faces) the pieces count as
+open surfaces and keep their orientation, which does not change shadows.
 """
 from __future__ import annotations
 
@@ -217,7 +219,10 @@ class Scene:
         return world - self.origin
 
     def points_from_local(self, points) -> np.ndarray:
-        """Local frame [m] -> scene/file coordinates [file units]; inverse of :meth:`points_to_local`."""
+        """Local frame [m] -> scene/file coordinates [file units].
+
+        The inverse of :meth:`points_to_local`.
+        """
         p = np.asarray(points, dtype=np.float64)
         world = p + self.origin - self.file_offset
         return (world @ _ROT[self.up_axis]) / self.unit_scale
@@ -284,7 +289,8 @@ def _read_obj(path: Path):
                                  f"{raw.strip()!r}") from None
         elif tag == "f":
             if len(parts) < 4:
-                raise SceneError(f"{path}:{lineno}: face needs at least 3 vertices: {raw.strip()!r}")
+                raise SceneError(f"{path}:{lineno}: face needs at least 3 vertices: "
+                                 f"{raw.strip()!r}")
             idx = []
             for tok in parts[1:]:
                 try:
@@ -390,6 +396,7 @@ def _orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
     order = np.argsort(key, kind="stable")
     ks = key[order]
     uniq, start, counts = np.unique(ks, return_index=True, return_counts=True)
+    # (edges used by more than two faces, e.g. where boxes touch, join no faces)
     # manifold edges: exactly two faces. Pair them up.
     two = counts == 2
     i0 = order[start[two]]
@@ -398,55 +405,45 @@ def _orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
     same_dir = forward[i0] == forward[i1]  # consistent neighbours traverse the edge oppositely
     ok = f0 != f1
     f0, f1, same_dir = f0[ok], f1[ok], same_dir[ok]
-    # edges per face with count != 2 mark open (or non-manifold) components
-    boundary_face = np.zeros(nf, dtype=bool)
-    boundary_face[fid[order[np.repeat(counts != 2, counts)]]] = True
-
-    flip = np.zeros(nf, dtype=bool)
     if len(f0):
         adj = coo_matrix((np.ones(len(f0)), (f0, f1)), shape=(nf, nf)).tocsr()
-        adj = adj + adj.T
     else:
         adj = coo_matrix((nf, nf)).tocsr()
     ncomp, labels = connected_components(adj, directed=False)
-    # BFS over the face graph, propagating flip parity
-    nbr_f = np.concatenate([f0, f1])
-    nbr_g = np.concatenate([f1, f0])
-    nbr_s = np.concatenate([same_dir, same_dir])
-    o = np.argsort(nbr_f, kind="stable")
-    nbr_f, nbr_g, nbr_s = nbr_f[o], nbr_g[o], nbr_s[o]
-    ptr = np.searchsorted(nbr_f, np.arange(nf + 1))
-    visited = np.zeros(nf, dtype=bool)
-    for seed in range(nf):
-        if visited[seed]:
-            continue
-        visited[seed] = True
-        stack = [seed]
-        while stack:
-            a = stack.pop()
-            for j in range(ptr[a], ptr[a + 1]):
-                b = nbr_g[j]
-                if not visited[b]:
-                    visited[b] = True
-                    # b must be flipped relative to a if they run the edge the same way
-                    flip[b] = flip[a] ^ bool(nbr_s[j])
-                    stack.append(b)
+    # orientation parity without a Python traversal: node f = face f as given, node nf + f =
+    # face f flipped; a consistent neighbour pair joins (f0, s) with (f1, s), an inconsistent
+    # one (f0, s) with (f1, not s). Face b needs a flip iff its flipped node shares the
+    # component of its component's seed face.
+    s_ = same_dir.astype(np.int64)
+    rows = np.concatenate([f0, f0 + nf])
+    cols = np.concatenate([f1 + nf * s_, f1 + nf * (1 - s_)])
+    adj2 = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(2 * nf, 2 * nf)).tocsr()
+    _, lab2 = connected_components(adj2, directed=False)
+    seed = np.full(ncomp, nf, dtype=np.int64)
+    np.minimum.at(seed, labels, np.arange(nf))
+    flip = lab2[nf + np.arange(nf)] == lab2[seed[labels]]
+    flip &= lab2[:nf] != lab2[nf:]  # non-orientable pieces are left as they are
     new = faces.copy()
     new[flip] = new[flip][:, ::-1]
-    # for each component keep the majority's original orientation before the outward test
-    for c in range(ncomp):
-        members = labels == c
-        if flip[members].sum() * 2 > members.sum():
-            new[members] = new[members][:, ::-1]
-            flip[members] = ~flip[members]
-    # closed components: signed volume must be positive (outward normals)
+    # keep the majority's orientation of each component before the outward test
+    nflip = np.bincount(labels, weights=flip, minlength=ncomp)
+    size = np.bincount(labels, minlength=ncomp)
+    invert = (2 * nflip > size)[labels]
+    new[invert] = new[invert][:, ::-1]
+    flip ^= invert
+    # a component is closed when each of its edges is used by exactly two of its faces
+    edge_id = np.empty(len(e), dtype=np.int64)
+    edge_id[order] = np.repeat(np.arange(len(uniq)), counts)
+    ck, ccount = np.unique(labels[fid].astype(np.int64) * len(uniq) + edge_id,
+                           return_counts=True)
     closed = np.ones(ncomp, dtype=bool)
-    closed[np.unique(labels[boundary_face])] = False
+    closed[np.unique(ck[ccount != 2] // len(uniq))] = False
+    # closed components: signed volume must be positive (outward normals)
     if closed.any():
         tri = vertices[new]
         centre = np.zeros((ncomp, 3))
         np.add.at(centre, labels, tri.mean(axis=1))
-        centre /= np.bincount(labels, minlength=ncomp)[:, None]
+        centre /= size[:, None]
         t = tri - centre[labels][:, None, :]
         vol6 = np.einsum("ij,ij->i", t[:, 0], np.cross(t[:, 1], t[:, 2]))
         comp_vol = np.bincount(labels, weights=vol6, minlength=ncomp)
@@ -524,7 +521,8 @@ def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
     if dup_merged:
         notes.append(f"merged {dup_merged} duplicate vertex/vertices")
     if np.any(origin != 0):
-        notes.append(f"large coordinates: local origin {origin.tolist()} m (world = local + origin)")
+        notes.append(f"large coordinates: local origin {origin.tolist()} m "
+                     "(world = local + origin)")
 
     tri = local[faces]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])

@@ -358,3 +358,23 @@ def test_probe_csv_missing_file(tmp_path):
     s = scene_from_arrays(BOX.vertices, BOX.faces)
     with pytest.raises(SceneError, match=r"none\.csv: probe file not found"):
         load_probe_points(s, tmp_path / "none.csv")
+
+
+def test_touching_boxes_keep_a_correct_orientation():
+    # two outward boxes sharing a face: the shared edges are used by four faces, so the pieces
+    # count as open surfaces (documented); nothing correct is flipped
+    v = np.vstack([BOX.vertices, BOX.vertices + [2.0, 0.0, 0.0]])
+    s = scene_from_arrays(v, np.vstack([BOX.faces, BOX.faces + 8]))
+    assert s.report.duplicate_vertices_merged == 4 and s.report.normals_fixed == 0
+    assert len(s.faces) == 24
+
+
+def test_orientation_repair_is_vectorised_for_large_meshes():
+    sphere = trimesh.creation.icosphere(subdivisions=6)  # 81,920 faces
+    f = sphere.faces.copy()
+    rng = np.random.default_rng(1)
+    flip = rng.random(len(f)) < 0.3
+    f[flip] = f[flip][:, ::-1]
+    s = scene_from_arrays(sphere.vertices, f)
+    assert s.report.normals_fixed == flip.sum()
+    assert np.all(np.einsum("ij,ij->i", s.vertices[s.faces].mean(axis=1), s.face_normals) > 0)
