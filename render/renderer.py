@@ -35,6 +35,7 @@ MIB = 1 << 20
 SSBO_LIMIT_BYTES = 128 * MIB          # GL_MAX_SHADER_STORAGE_BLOCK_SIZE on llvmpipe
 MAX_TEXTURE = 16384
 LOCAL_SIZE = 8
+MAX_BATCH = 128                       # shadow maps per atlas (light frames in one uniform block)
 
 ProgressCallback = Callable[[float, str], None]
 CancelCallback = Callable[[], bool]
@@ -170,11 +171,14 @@ class Renderer:
         self._sky_visibility: _Visibility | None = None
         self._sun_visibility: _Visibility | None = None
         self._receivers: _Receivers | None = None
+        self.last_max_texel_size = 0.0   # [m] largest shadow-map texel of the last visibility pass
 
     # ---------------------------------------------------------------- resources
     def _program(self, name: str, **defines):
         key = (name, tuple(sorted(defines.items())))
         if key not in self._programs:
+            if name == "visibility.glsl":
+                defines = {"MAX_BATCH": MAX_BATCH, **defines}
             if name in ("visibility.glsl", "sum_float.glsl"):
                 self._programs[key] = load_compute(self.ctx, name, defines)
             else:
@@ -333,10 +337,12 @@ class Renderer:
             cached.release()
         frames, needs_map = self._fit(directions, receivers, resolution)
         mapped = np.nonzero(needs_map & contributes)[0]
+        if len(mapped):
+            self.last_max_texel_size = float(frames.texel_size(resolution)[mapped].max())
         always = np.nonzero(~needs_map & contributes)[0]
         texels = receivers.texels
         per_chunk = max(32, (SSBO_LIMIT_BYTES // (4 * texels)) // 32 * 32)
-        tiles = int(max(1, min(128, self.settings.atlas_bytes // (4 * resolution * resolution), len(mapped) or 1)))
+        tiles = int(max(1, min(MAX_BATCH, self.settings.atlas_bytes // (4 * resolution * resolution), len(mapped) or 1)))
         vao, _ = self._occluder_vao(receivers.points)
         vis_prog = self._program("visibility.glsl")
         chunks = []
@@ -359,8 +365,9 @@ class Renderer:
                                    dtype=np.float64)
                 self._draw_shadow_maps(fbo, vao, frames, batch, origins, resolution)
                 drawn += len(batch)
-                frame_buffer = self.ctx.buffer(pack_frames(frames, batch, resolution, origins))
-                frame_buffer.bind_to_storage_buffer(0)
+                packed = pack_frames(frames, batch, resolution, origins)
+                frame_buffer = self.ctx.buffer(packed + bytes(80 * MAX_BATCH - len(packed)))
+                frame_buffer.bind_to_uniform_block(0)
                 buffer.bind_to_storage_buffer(1)
                 atlas.use(location=0)
                 receivers.position.use(location=1)

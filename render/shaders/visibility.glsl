@@ -10,7 +10,7 @@ struct LightFrame {
     vec4 inv_extent;    // 1/(u1-u0), 1/(v1-v0), far-near [m], texel size [m]
     vec4 tile;          // tile origin in the atlas [texels] (x, y), tile size [texels], unused
 };
-layout(std430, binding = 0) readonly buffer LightFrames { LightFrame frames[]; };
+layout(std140, binding = 0) uniform LightFrames { LightFrame frames[MAX_BATCH]; };
 layout(std430, binding = 1) buffer Visibility { uint visibility[]; };
 
 uniform sampler2D receiver_position;   // xyz, w = 1 where a receiver exists
@@ -66,7 +66,8 @@ void main() {
             merge = false;
             bits = 0u;
         }
-        if (valid && lit(frames[k], p.xyz, n)) bits |= (1u << uint(slot & 31));
+        // Elements behind the receiver's surface contribute nothing: no lookup needed.
+        if (valid && (dot(n, frames[k].d_near.xyz) <= 0.0 || lit(frames[k], p.xyz, n))) bits |= (1u << uint(slot & 31));
     }
     store(word, index, count, bits, merge);
 }

@@ -1,0 +1,95 @@
+"""Renderer accuracy on the real GL stack, against closed forms and the CPU ray-cast reference."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from render.cpu_reference import cpu_sky_illuminance
+from render.renderer import Renderer, RenderSettings
+from render.scene import load_probe_points, load_scene
+from tests.sky_fixtures import uniform_sky
+
+SAMPLES = "sample_scenes"
+L = 10000.0 / np.pi  # cd/m²: unobstructed horizontal illuminance 10 000 lx
+
+
+@pytest.fixture(scope="module")
+def open_ground_renderer(gl_context):
+    scene = load_scene(f"{SAMPLES}/open_ground/scene.toml")
+    renderer = Renderer(gl_context, scene)
+    yield scene, renderer
+    renderer.release()
+
+
+@pytest.mark.parametrize("delta", [15.0, 5.0, 2.0])
+@pytest.mark.parametrize("mode", ["float", "bits"])
+def test_open_ground_receives_pi_L(open_ground_renderer, delta, mode):
+    scene, renderer = open_ground_renderer
+    sky = uniform_sky(L, delta)
+    points = np.array([[0.0, 0.0, 0.01], [20.0, -13.0, 0.01], [-40.0, 35.0, 0.5]])
+    normals = np.tile([0.0, 0.0, 1.0], (3, 1))
+    probes = renderer.render_probes(points, normals, sky, None, RenderSettings(mode=mode))
+    np.testing.assert_allclose(probes.illuminance, np.pi * L, rtol=5e-3)
+    image = renderer.render_image(scene.camera, 96, 64, sky, None, RenderSettings(mode=mode))
+    ground = image.illuminance[image.mask]
+    assert ground.size > 1000
+    np.testing.assert_allclose(ground, np.pi * L, rtol=5e-3)
+    assert image.stats.shadow_maps_drawn == 0  # the plan: nothing can block open ground
+
+
+def _edge_tolerance(scene, points, normals, sky, radius):
+    """Σ f_k over elements whose visibility changes within ``radius`` of the point (CPU ray casts).
+
+    Near a shadow edge the GPU's answer for those elements depends on the shadow map's texels;
+    elsewhere GPU and CPU must agree closely.
+    """
+    offsets = radius * np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+    from render.cpu_reference import visible
+
+    contributions = np.maximum(0.0, normals @ sky.irradiance_vectors.T)  # (N,K)
+    ambiguous = np.zeros_like(contributions, dtype=bool)
+    base = None
+    for off in [np.zeros(3), *offsets]:
+        shifted = points + off
+        # Keep the shifted origins on the receiver's side of its surface.
+        shifted = shifted + normals * max(0.0, -np.min(normals @ off)) * 1.0
+        vis = np.stack([visible(scene, shifted + 1e-4 * normals, np.broadcast_to(d, shifted.shape)) for d in sky.directions], axis=1)
+        base = vis if base is None else base
+        ambiguous |= vis != base
+    return (contributions * ambiguous).sum(axis=1)
+
+
+@pytest.mark.parametrize("name", ["courtyard", "street_canyon", "pavilion", "atrium", "house"])
+def test_sample_scene_probes_agree_with_cpu_ray_cast(gl_context, name):
+    scene = load_scene(f"{SAMPLES}/{name}/scene.toml")
+    points, normals = load_probe_points(scene, f"{SAMPLES}/{name}/probes.csv")
+    sky = uniform_sky(L, 5.0)
+    renderer = Renderer(gl_context, scene)
+    try:
+        gpu = renderer.render_probes(points, normals, sky, None, RenderSettings(mode="float", shadow_resolution=1024))
+        texel = renderer.last_max_texel_size
+    finally:
+        renderer.release()
+    cpu = cpu_sky_illuminance(scene, points, normals, sky.directions, sky.irradiance_vectors)
+    edge = _edge_tolerance(scene, points, normals, sky, 2.0 * texel)
+    error = np.abs(gpu.illuminance - cpu)
+    clear = edge == 0.0
+    # Away from shadow edges: 1 % (or 1 lx for points that see almost no sky).
+    assert np.all(error[clear] <= 0.01 * cpu[clear] + 1.0), (name, error[clear], cpu[clear])
+    # Near edges: bounded by the contributions of the elements whose visibility changes there.
+    assert np.all(error <= 0.01 * cpu + edge + 1.0), (name, error, edge)
+
+
+def test_translated_courtyard_gives_same_probes(gl_context):
+    scene = load_scene(f"{SAMPLES}/courtyard/scene.toml")
+    points, normals = load_probe_points(scene, f"{SAMPLES}/courtyard/probes.csv")
+    far = scene.translated([500_000.0, 5_000_000.0, 0.0])
+    world_points = scene.points_from_local(points)
+    far_points = far.points_to_local(world_points + np.array([500_000.0, 5_000_000.0, 0.0]))
+    sky = uniform_sky(L, 10.0)
+    values = []
+    for s, p in ((scene, points), (far, far_points)):
+        r = Renderer(gl_context, s)
+        values.append(r.render_probes(p, normals, sky, None, RenderSettings(mode="float")).illuminance)
+        r.release()
+    np.testing.assert_allclose(values[1], values[0], rtol=5e-3, atol=1.0)
