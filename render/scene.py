@@ -33,7 +33,7 @@ from __future__ import annotations
 import csv
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -175,9 +175,6 @@ class Scene:
         Default camera, local frame.
     report : LoadReport
         What the loader changed.
-    file_offset : ndarray (3,) float64
-        World translation [m] applied after the unit and axis conversion of file coordinates
-        (zero unless made by :meth:`translated`).
     """
 
     name: str
@@ -194,7 +191,6 @@ class Scene:
     site: Site | None
     camera: Camera
     report: LoadReport
-    file_offset: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @property
     def bounds(self) -> np.ndarray:
@@ -215,7 +211,7 @@ class Scene:
             The same points in the local frame [m].
         """
         p = np.asarray(points, dtype=np.float64)
-        world = (p * self.unit_scale) @ _ROT[self.up_axis].T + self.file_offset
+        world = (p * self.unit_scale) @ _ROT[self.up_axis].T
         return world - self.origin
 
     def points_from_local(self, points) -> np.ndarray:
@@ -224,7 +220,7 @@ class Scene:
         The inverse of :meth:`points_to_local`.
         """
         p = np.asarray(points, dtype=np.float64)
-        world = p + self.origin - self.file_offset
+        world = p + self.origin
         return (world @ _ROT[self.up_axis]) / self.unit_scale
 
     def directions_to_local(self, normals) -> np.ndarray:
@@ -244,10 +240,13 @@ class Scene:
         return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
     def translated(self, offset_world_m) -> "Scene":
-        """The same scene moved by ``offset_world_m`` [m] in the world frame.
+        """The scene as if its file's coordinates had been moved by ``offset_world_m`` [m].
 
-        The local origin is chosen again for the moved geometry (so a move by 10^6 m gives small
-        local coordinates again); file coordinates map onto the moved geometry.
+        The world geometry moves by the offset and the local origin is chosen again (a move by
+        10^6 m gives small local coordinates again). File coordinates of the moved scene are the
+        old ones moved by the same offset (expressed in file units and axes), so
+        ``moved.points_to_local(p + offset)`` is the same point on the geometry as
+        ``scene.points_to_local(p)`` for a metre, Z-up scene.
         """
         offset = np.asarray(offset_world_m, dtype=np.float64).reshape(3)
         world = self.vertices + self.origin + offset
@@ -255,8 +254,7 @@ class Scene:
         shift = self.origin + offset - origin  # new local = old local + shift
         cam = Camera(self.camera.position + shift, self.camera.target + shift,
                      self.camera.up, self.camera.fov_deg)
-        return replace(self, vertices=world - origin, origin=origin, camera=cam,
-                       file_offset=self.file_offset + offset)
+        return replace(self, vertices=world - origin, origin=origin, camera=cam)
 
 
 # --------------------------------------------------------------------------- mesh readers

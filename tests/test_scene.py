@@ -144,12 +144,18 @@ def test_large_coordinates_shifted_to_local_and_back_exactly(tmp_path):
     probe = np.array([[512_346.1, 6_123_457.2, 38.0], [512_344.9, 6_123_455.5, 37.3]])
     back = s.points_from_local(s.points_to_local(probe))
     np.testing.assert_array_equal(back, probe)
-    # translated(): 10^6 m move, still small local coordinates, file points follow
-    s2 = s.translated([1e6, -1e6, 0.0])
+    # translated(): 10^6 m move, still small local coordinates; moved file coordinates map
+    # onto the moved geometry at the same local place relative to it
+    move = np.array([1e6, -1e6, 0.0])
+    s2 = s.translated(move)
     assert np.all(np.abs(s2.vertices[:, :2]) < 10.0)
-    np.testing.assert_array_equal(s2.vertices + s2.origin, s.vertices + s.origin + [1e6, -1e6, 0])
-    np.testing.assert_allclose(s2.points_to_local(probe) + s2.origin,
-                               s.points_to_local(probe) + s.origin + [1e6, -1e6, 0])
+    np.testing.assert_array_equal(s2.vertices + s2.origin, s.vertices + s.origin + move)
+    np.testing.assert_allclose(s2.points_to_local(probe + move) + s2.origin,
+                               s.points_to_local(probe) + s.origin + move, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(s2.points_to_local(probe + move) - s2.vertices.min(axis=0),
+                               s.points_to_local(probe) - s.vertices.min(axis=0), atol=1e-9)
+    np.testing.assert_allclose(s2.camera.target - s2.vertices.min(axis=0),
+                               s.camera.target - s.vertices.min(axis=0), atol=1e-9)
 
 
 def test_scene_from_arrays_materials_and_albedo():
@@ -378,3 +384,16 @@ def test_orientation_repair_is_vectorised_for_large_meshes():
     s = scene_from_arrays(sphere.vertices, f)
     assert s.report.normals_fixed == flip.sum()
     assert np.all(np.einsum("ij,ij->i", s.vertices[s.faces].mean(axis=1), s.face_normals) > 0)
+
+
+def test_translated_y_up_scene_file_coordinates_follow():
+    from pathlib import Path
+
+    s = load_scene(Path(__file__).resolve().parents[1] / "sample_scenes" / "pavilion")
+    move = np.array([500_000.0, 5_000_000.0, 0.0])  # world metres: east, north
+    s2 = s.translated(move)
+    p_file = np.array([[0.0, 3.81, 0.0]])  # on the roof, glTF frame
+    file_move = np.array([500_000.0, 0.0, -5_000_000.0])  # the same move in glTF axes
+    np.testing.assert_allclose(s2.points_to_local(p_file + file_move) + s2.origin,
+                               s.points_to_local(p_file) + s.origin + move, atol=1e-6)
+    assert np.all(np.abs(s2.vertices) < 200.0)
