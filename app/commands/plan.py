@@ -1,0 +1,44 @@
+"""``skylight plan SCENE``: the effect plan (passes run and skipped, with reasons) without rendering."""
+from __future__ import annotations
+
+from app.render_options import (add_accuracy_arguments, add_display_arguments, add_scene_arguments,
+                                load_scene_from_args, settings_from_args)
+
+
+def add_parser(subparsers) -> None:
+    from app.sky_options import add_sky_arguments
+
+    parser = subparsers.add_parser("plan", help="print the effect plan of a render without rendering it")
+    add_scene_arguments(parser)
+    parser.add_argument("--points", metavar="FILE.csv", help="plan a probe request for these points instead of the view")
+    add_sky_arguments(parser)
+    add_accuracy_arguments(parser)
+    add_display_arguments(parser)
+    parser.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    from app.pipeline import build_inputs
+    from render.context import create_headless_context
+    from render.renderer import Renderer
+    from render.scene import load_probe_points
+
+    settings = settings_from_args(args)
+    scene = load_scene_from_args(args)
+    ctx = create_headless_context()
+    renderer = Renderer(ctx, scene, settings.render_settings())
+    try:
+        inputs = build_inputs(settings, scene)
+        if args.points:
+            points, normals = load_probe_points(scene, args.points)
+            plan = renderer.plan_probes(points, normals, inputs.elements, inputs.sun)
+        else:
+            plan = renderer.plan_image(inputs.camera, settings.display.width, settings.display.height,
+                                       inputs.elements, inputs.sun)
+    finally:
+        renderer.release()
+        ctx.release()
+    print(plan.format())
+    if plan.error_bound_lux:
+        print(f"error bound of the sky sum: {plan.error_bound_lux:.4g} lx per pixel")
+    return 0

@@ -1,0 +1,39 @@
+"""``skylight render SCENE --out FILE.png|FILE.exr``: an illuminance image of the scene's view."""
+from __future__ import annotations
+
+from app.render_options import (ProgressLine, add_accuracy_arguments, add_display_arguments, add_scene_arguments,
+                                load_scene_from_args, settings_from_args)
+
+
+def add_parser(subparsers) -> None:
+    from app.sky_options import add_sky_arguments
+
+    parser = subparsers.add_parser("render", help="render an illuminance image (PNG with legend, or EXR in lux)")
+    add_scene_arguments(parser)
+    parser.add_argument("--out", required=True, metavar="FILE", help="output .png (view + legend) or .exr (float32 lux)")
+    add_sky_arguments(parser)
+    add_accuracy_arguments(parser)
+    add_display_arguments(parser)
+    parser.set_defaults(handler=run)
+
+
+def run(args) -> int:
+    from app.pipeline import export_image, render_scene_image
+
+    settings = settings_from_args(args)
+    scene = load_scene_from_args(args)
+    result = render_scene_image(settings, scene, progress=ProgressLine("render"))
+    print(result.plan.format())
+    export_image(args.out, result, settings)
+    e = result.illuminance[result.mask]
+    if e.size:
+        print(f"illuminance: min {e.min():.1f} lx, median {float(_median(e)):.1f} lx, max {e.max():.1f} lx "
+              f"({result.stats.seconds.get('total', 0):.2f} s)")
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _median(values):
+    import numpy as np
+
+    return np.median(values)

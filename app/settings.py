@@ -1,0 +1,221 @@
+"""The one settings model (DESIGN.md §5): sky, sun, discretisation, mode, slices, display.
+
+The GUI, the CLI and the tests all drive a ``Settings`` object; it serialises to JSON, so a GUI
+state replays headless (``skylight render SCENE --settings FILE``).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+
+from render.export import atomic_write
+from render.false_colour import FalseColourSettings
+from render.renderer import RenderSettings
+from sky_models.errors import InputError
+
+SETTINGS_VERSION = 1
+
+
+@dataclass
+class SkySettings:
+    model: str = "cie"                                  # registry key, or "none" (sun only)
+    parameters: dict = field(default_factory=lambda: {"cie_type": 1, "diffuse_illuminance": 10000.0})
+
+
+@dataclass
+class SunSettings:
+    enabled: bool = True                                # False: no direct-sun pass (the sky still uses its position)
+    source: str = "angles"                              # "angles" or "site"
+    altitude_deg: float = 35.0                          # [°] above the horizon
+    azimuth_deg: float = 180.0                          # [°] clockwise from north
+    latitude_deg: float | None = None
+    longitude_deg: float | None = None
+    elevation_m: float = 0.0
+    local_time: str | None = None                       # ISO 8601 with UTC offset, e.g. 2026-06-21T12:00:00+01:00
+    direct_normal_illuminance: float | None = None      # [lx]; None: from the sky model where it defines one
+
+
+@dataclass
+class AccuracySettings:
+    dtheta_deg: float = 5.0
+    dphi_deg: float = 5.0
+    subsamples: int = 4
+    mode: str = "bits"
+    slices: int = 4
+    bits: int = 16
+    shadow_resolution: int = 1024
+    sun_resolution: int = 2048
+
+
+@dataclass
+class DisplaySettings:
+    view: str = "falsecolor"                            # "falsecolor" or "shaded"
+    colormap: str = "viridis"
+    lux_range: list | None = None                       # [lo, hi] in lx, None: automatic
+    log: bool = False
+    contours: int = 0
+    width: int = 640
+    height: int = 480
+
+
+@dataclass
+class CameraSettings:
+    position: list
+    target: list
+    up: list = field(default_factory=lambda: [0.0, 0.0, 1.0])
+    fov_deg: float = 50.0
+
+
+@dataclass
+class Settings:
+    sky: SkySettings = field(default_factory=SkySettings)
+    sun: SunSettings = field(default_factory=SunSettings)
+    accuracy: AccuracySettings = field(default_factory=AccuracySettings)
+    display: DisplaySettings = field(default_factory=DisplaySettings)
+    camera: CameraSettings | None = None                # local frame [m]; None: the scene's default view
+
+    # ------------------------------------------------------------ serialisation
+    def to_dict(self) -> dict:
+        return {"version": SETTINGS_VERSION, **asdict(self)}
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str = "settings") -> "Settings":
+        if not isinstance(data, dict):
+            raise InputError(f"{where}: expected a JSON object")
+        data = dict(data)
+        version = data.pop("version", SETTINGS_VERSION)
+        if version != SETTINGS_VERSION:
+            raise InputError(f"{where}: settings version {version} is not supported (expected {SETTINGS_VERSION})")
+        parts = {"sky": SkySettings, "sun": SunSettings, "accuracy": AccuracySettings, "display": DisplaySettings,
+                 "camera": CameraSettings}
+        unknown = set(data) - set(parts)
+        if unknown:
+            raise InputError(f"{where}: unknown section(s) {', '.join(sorted(unknown))}")
+        built = {}
+        for name, kind in parts.items():
+            section = data.get(name)
+            if section is None:
+                if name != "camera":
+                    built[name] = kind()
+                continue
+            if not isinstance(section, dict):
+                raise InputError(f"{where}: section {name!r} must be an object")
+            allowed = {f.name for f in fields(kind)}
+            bad = set(section) - allowed
+            if bad:
+                raise InputError(f"{where}: unknown key(s) in {name!r}: {', '.join(sorted(bad))}")
+            try:
+                built[name] = kind(**section)
+            except TypeError as exc:
+                raise InputError(f"{where}: section {name!r}: {exc}") from exc
+        settings = cls(**built)
+        settings.validate()
+        return settings
+
+    @classmethod
+    def load(cls, path) -> "Settings":
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise InputError(f"cannot read settings file {path}: {exc.strerror or exc}") from exc
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from exc
+        return cls.from_dict(data, where=str(path))
+
+    def save(self, path) -> Path:
+        with atomic_write(path, "w", encoding="utf-8") as handle:
+            handle.write(self.to_json() + "\n")
+        return Path(path)
+
+    def copy(self, **changes) -> "Settings":
+        return replace(Settings.from_dict(self.to_dict()), **changes)
+
+    # ------------------------------------------------------------ validation
+    def validate(self) -> None:
+        acc = self.accuracy
+        for name in ("dtheta_deg", "dphi_deg"):
+            value = getattr(acc, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise InputError(f"{name.replace('_deg', '')} must be a positive number of degrees, got {value!r}")
+        self.render_settings().validate()
+        if self.display.view not in ("falsecolor", "shaded"):
+            raise InputError(f"view must be 'falsecolor' or 'shaded', got {self.display.view!r}")
+        self.false_colour_settings()
+        if self.sun.source not in ("angles", "site"):
+            raise InputError(f"sun source must be 'angles' or 'site', got {self.sun.source!r}")
+        for name in ("width", "height"):
+            value = getattr(self.display, name)
+            if not isinstance(value, int) or not 1 <= value <= 8192:
+                raise InputError(f"image {name} must be an integer from 1 to 8192 pixels, got {value!r}")
+
+    # ------------------------------------------------------------ builders
+    def render_settings(self) -> RenderSettings:
+        acc = self.accuracy
+        return RenderSettings(mode=acc.mode, slices=int(acc.slices), bits=int(acc.bits),
+                              shadow_resolution=int(acc.shadow_resolution), sun_resolution=int(acc.sun_resolution))
+
+    def false_colour_settings(self) -> FalseColourSettings:
+        d = self.display
+        lux_range = tuple(float(x) for x in d.lux_range) if d.lux_range else None
+        return FalseColourSettings(colormap=d.colormap, lux_range=lux_range, log=bool(d.log), contours=int(d.contours))
+
+    def sun_position(self):
+        """The sun's position from angles or from site and time (pvlib SPA), or None."""
+        from sky_models.sun import SunPosition, parse_time, sun_position_from_site
+
+        sun = self.sun
+        if sun.source == "site":
+            if sun.latitude_deg is None or sun.longitude_deg is None or not sun.local_time:
+                raise InputError("sun from site needs latitude, longitude and a local time with UTC offset")
+            return sun_position_from_site(sun.latitude_deg, sun.longitude_deg, sun.elevation_m, parse_time(sun.local_time))
+        if sun.altitude_deg is None or sun.azimuth_deg is None:
+            return None
+        return SunPosition(float(sun.altitude_deg), float(sun.azimuth_deg))
+
+    def sky_model(self):
+        """The sky model, or None for ``model = "none"`` (sun only)."""
+        from sky_models.registry import SKY_MODELS, create_sky_model
+
+        if self.sky.model == "none":
+            return None
+        if self.sky.model not in SKY_MODELS:
+            raise InputError(f"unknown sky model {self.sky.model!r}; choose one of {', '.join(SKY_MODELS)} or none")
+        spec = SKY_MODELS[self.sky.model]
+        position = self.sun_position() if (spec.requires_sun or self.sun.source == "site" or True) else None
+        if position is not None and position.altitude_deg <= 0 and not spec.requires_sun:
+            position = None
+        return create_sky_model(self.sky.model, sun=position, sun_illuminance=self.sun.direct_normal_illuminance,
+                                **self.sky.parameters)
+
+    def sky_elements(self, model=None):
+        from sky_models.discretisation import discretise_sky
+
+        model = model if model is not None else self.sky_model()
+        if model is None:
+            return None
+        acc = self.accuracy
+        return discretise_sky(model, float(acc.dtheta_deg), float(acc.dphi_deg), subsamples=int(acc.subsamples))
+
+    def sun_light(self, model=None):
+        """The direct sun for the renderer's sun pass, or None (disabled, none given, below horizon)."""
+        from sky_models.sun import Sun
+
+        if not self.sun.enabled:
+            return None
+        sun = model.sun if model is not None else None
+        if sun is None:
+            position = self.sun_position()
+            if position is None:
+                return None
+            sun = Sun(position, self.sun.direct_normal_illuminance)
+        elif self.sun.direct_normal_illuminance is not None:
+            sun = Sun(sun.position, float(self.sun.direct_normal_illuminance))
+        return sun

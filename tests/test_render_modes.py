@@ -1,0 +1,144 @@
+"""The accumulation modes' numerical contracts (DESIGN.md §3) and the effect plan (§6), on real GL."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from render.accumulation import exact_bits_sum, plan_accumulation, slice_digit_bounds
+from render.renderer import Renderer, RenderSettings
+from render.scene import load_scene, scene_from_arrays
+from tests.sky_fixtures import uniform_sky, vector_solid_angles
+
+L = 10000.0 / np.pi
+
+
+@pytest.fixture(scope="module")
+def courtyard(gl_context):
+    scene = load_scene("sample_scenes/courtyard/scene.toml")
+    renderer = Renderer(gl_context, scene)
+    yield scene, renderer
+    renderer.release()
+
+
+def _gradient_sky(delta):
+    """A sky whose luminance varies 50× over the dome, so contributions span many magnitudes."""
+    sky = uniform_sky(L, delta)
+    weight = 0.1 + 4.9 * np.clip(sky.directions[:, 2], 0, 1) ** 2 * (1 + sky.directions[:, 0]) / 2
+    sky.irradiance_vectors = sky.irradiance_vectors * weight[:, None]
+    return sky
+
+
+@pytest.mark.parametrize("mode, slices", [("bits", 4), ("bits", 2), ("bits", 8), ("accum", 1)])
+def test_quantised_modes_equal_the_exact_integer_sum(courtyard, mode, slices):
+    scene, renderer = courtyard
+    sky = _gradient_sky(10.0)
+    settings = RenderSettings(mode=mode, slices=slices, bits=16, shadow_resolution=256)
+    result = renderer.render_image(scene.camera, 48, 40, sky, None, settings)
+    ids, contributions = renderer.element_contributions()
+    plan = result.slice_plan
+    # The planner's arithmetic on the CPU, from the GPU's own float32 f_k (read back per element).
+    expected = exact_bits_sum(contributions, plan).reshape(40, 48)[::-1]
+    np.testing.assert_array_equal(result.sky_illuminance.astype(np.float64), expected.astype(np.float32))
+    # And within the stated bound of the float-mode sum.
+    exact = contributions.astype(np.float64).sum(axis=0).reshape(40, 48)[::-1]
+    assert np.max(np.abs(result.sky_illuminance - exact)) <= plan.error_bound_lux + 1e-3
+
+
+def test_naive8_loses_light_growing_with_the_element_count(gl_context):
+    ground = scene_from_arrays(np.array([[-50, -50, 0], [50, -50, 0], [50, 50, 0], [-50, 50, 0.0]]),
+                               np.array([[0, 1, 2], [0, 2, 3]]))
+    renderer = Renderer(gl_context, ground)
+    points = np.array([[0.0, 0.0, 0.01]])
+    normals = np.array([[0.0, 0.0, 1.0]])
+    losses = []
+    try:
+        for delta in (30.0, 10.0, 5.0):
+            sky = uniform_sky(L, delta)
+            naive = renderer.render_probes(points, normals, sky, None, RenderSettings(mode="naive8")).illuminance[0]
+            bits = renderer.render_probes(points, normals, sky, None, RenderSettings(mode="bits")).illuminance[0]
+            assert bits == pytest.approx(np.pi * L, rel=1e-4)
+            losses.append(abs(np.pi * L - naive) / (np.pi * L))
+    finally:
+        renderer.release()
+    # Each element's write rounds to the 8-bit unit: the error grows with the number of elements.
+    assert all(b > a for a, b in zip(losses, losses[1:])), losses
+    assert losses[-1] > 0.5  # at 5° most of the light is gone: the paper's problem
+
+
+def test_planner_never_lets_an_8bit_sum_saturate_at_one_degree():
+    w = vector_solid_angles(1.0, 1.0)
+    assert len(w) == 32400
+    bounds = L * np.linalg.norm(w, axis=1)
+    plan = plan_accumulation("bits", bounds, total_bits=16, slices=4)
+    assert plan.max_group_sum <= 255
+    # Independent re-check of every group from the digit bounds.
+    q_max = np.floor(bounds * (1 + 1e-5) / plan.scale + 0.5).astype(np.int64) + 1
+    digits = slice_digit_bounds(np.minimum(q_max, 65535), 4, 4)
+    covered = 0
+    for start, stop in plan.groups:
+        assert start == covered
+        assert digits[start:stop].sum(axis=0).max() <= 255
+        covered = stop
+    assert covered == 32400
+    assert plan.error_bound_lux == pytest.approx(32400 / 2 * plan.scale)
+
+
+def test_bits_at_one_degree_stays_within_bound_of_float(gl_context):
+    ground = scene_from_arrays(np.array([[-50, -50, 0], [50, -50, 0], [50, 50, 0], [-50, 50, 0.0]]),
+                               np.array([[0, 1, 2], [0, 2, 3]]))
+    renderer = Renderer(gl_context, ground)
+    sky = _gradient_sky(1.0)
+    points = np.array([[0.0, 0.0, 0.01], [1.0, 2.0, 1.0]])
+    normals = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8]])
+    try:
+        exact = np.maximum(0.0, normals @ sky.irradiance_vectors.T).sum(axis=1)
+        bits = renderer.render_probes(points, normals, sky, None, RenderSettings(mode="bits"))
+        naive = renderer.render_probes(points, normals, sky, None, RenderSettings(mode="naive8"))
+    finally:
+        renderer.release()
+    assert np.all(np.abs(bits.illuminance - exact) <= bits.slice_plan.error_bound_lux)
+    assert np.all(naive.illuminance < 0.5 * exact)
+
+
+def test_scene_without_occluders_draws_no_shadow_map(gl_context):
+    scene = load_scene("sample_scenes/open_ground/scene.toml")
+    renderer = Renderer(gl_context, scene)
+    try:
+        sky = uniform_sky(L, 5.0)
+        plan = renderer.plan_image(scene.camera, 64, 48, sky, None)
+        assert plan.count("shadow map") == 0
+        assert plan.skipped_count("shadow map") == 1296
+        result = renderer.render_image(scene.camera, 64, 48, sky, None, RenderSettings(mode="float"))
+        assert result.stats.shadow_maps_drawn == 0
+        np.testing.assert_allclose(result.illuminance[result.mask], np.pi * L, rtol=5e-3)
+    finally:
+        renderer.release()
+
+
+def test_sky_only_change_reuses_visibility_and_equals_a_fresh_render(gl_context, courtyard):
+    scene, renderer = courtyard
+    first = uniform_sky(L, 10.0)
+    second = _gradient_sky(10.0)
+    settings = RenderSettings(mode="float", shadow_resolution=256)
+    renderer.invalidate_visibility()
+    full = renderer.render_image(scene.camera, 64, 48, first, None, settings)
+    assert full.stats.shadow_maps_drawn > 0
+    plan = renderer.plan_image(scene.camera, 64, 48, second, None, settings)
+    assert plan.count("shadow map") == 0
+    changed = renderer.render_image(scene.camera, 64, 48, second, None, settings)
+    assert changed.stats.shadow_maps_drawn == 0 and changed.stats.visibility_reused
+    fresh_renderer = Renderer(gl_context, scene)
+    try:
+        fresh = fresh_renderer.render_image(scene.camera, 64, 48, second, None, settings)
+    finally:
+        fresh_renderer.release()
+    assert fresh.stats.shadow_maps_drawn > 0
+    np.testing.assert_array_equal(changed.illuminance, fresh.illuminance)
+
+
+def test_plan_reports_sun_skips(courtyard):
+    scene, renderer = courtyard
+    sky = uniform_sky(L, 15.0)
+    plan = renderer.plan_image(scene.camera, 32, 32, sky, None)
+    assert any(s.name == "sun" and "no sun" in s.reason for s in plan.skipped)
+    assert plan.error_bound_lux > 0
