@@ -1,0 +1,459 @@
+"""Sensor grids: regular grids of probe points on a horizontal work plane or on a facade (no GL).
+
+A grid is only points and unit normals in the scene's local frame; the renderer's probe path
+(:meth:`render.renderer.Renderer.render_probes`) computes their illuminance.
+
+Conventions (what the numbers mean)
+-----------------------------------
+- **Ground level** is the lowest z of the scene's geometry (``scene.bounds[0, 2]``, local frame).
+- **Work plane** ``height`` is in metres above ground level; with a ``face`` boundary that is
+  horizontal (a floor slab, a courtyard floor) it is in metres above *that face's plane* instead.
+- **Ground faces** are horizontal faces (``|n_z| > 0.999``) lying at ground level (within
+  1 mm). The **default boundary** (the scene's *footprint*) is the XY bounding rectangle of every
+  face that is not a ground face; a scene made only of ground (open ground) uses its whole XY
+  bounds.
+- A ``rect`` boundary is ``(xmin, ymin, xmax, ymax)`` in metres east/north in the *world* frame
+  (local + origin; for a Z-up scene file in metres these are the file's own x, y).
+- A ``face`` boundary is either an integer face index, or a material name. A face index selects
+  that face and every face edge-connected to it in the same plane (one polygon of the model,
+  split into triangles); a material name selects that material's upward-facing horizontal
+  faces. The grid keeps the points whose XY position lies inside the selected triangles, so
+  non-rectangular floors work.
+- Points are **cell centred**: a side of length w carries ``max(1, floor(w / spacing))`` points,
+  spaced ``spacing`` apart and centred on the side.
+- Points **inside solid geometry** are dropped: for every closed (watertight) component of the
+  model, trimesh's ``contains`` (ray parity) tells which points lie inside it. The sample scenes'
+  buildings are closed boxes, so a footprint grid loses the points inside the blocks and keeps
+  the courtyard/street/room points. Open surfaces (a single roof sheet, a wall with holes) enclose
+  nothing and drop nothing.
+- A work plane at or above the top of the model's non-ground geometry is refused (nothing of the
+  model could shade it). A ground-only scene has no such top.
+- **Facade grids** lie on a non-horizontal face polygon (face index, or a material whose faces
+  share one plane), ``offset`` metres out along its outward normal, in rows along the horizontal
+  direction of the face and columns up its slope; their normals are the face's normal.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from sky_models.errors import InputError
+
+__all__ = [
+    "GridError",
+    "SensorGrid",
+    "MAX_POINTS",
+    "ground_level",
+    "footprint",
+    "select_faces",
+    "work_plane_grid",
+    "facade_grid",
+    "inside_solids",
+]
+
+#: Most points one grid may have (a guard against a spacing typed in the wrong unit).
+MAX_POINTS = 1_000_000
+#: |n_z| above which a face counts as horizontal.
+HORIZONTAL_NZ = 0.999
+#: Tolerance for "at the same height" / "in the same plane" [m].
+PLANE_TOL_M = 1e-3
+
+
+class GridError(InputError):
+    """Grid parameters that cannot make a grid: the message says which and why."""
+
+
+@dataclass(frozen=True)
+class SensorGrid:
+    """Probe points of one grid, local frame.
+
+    Attributes
+    ----------
+    points : ndarray (N, 3) float64
+        Sensor positions, local frame [m].
+    normals : ndarray (N, 3) float64
+        Unit sensor normals [-] (+Z for a work plane).
+    kind : str
+        ``'work plane'`` or ``'facade'``.
+    spacing : float
+        Distance between neighbouring points [m].
+    plane_z : float or None
+        Work plane height, local frame z [m] (None for a facade grid).
+    height : float or None
+        Work plane height above its base (ground level or the boundary face) [m].
+    boundary : str
+        Where the grid's boundary came from, in words.
+    excluded_inside : int
+        Points dropped because they lie inside solid geometry.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    kind: str
+    spacing: float
+    plane_z: float | None
+    height: float | None
+    boundary: str
+    excluded_inside: int = 0
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def describe(self) -> str:
+        """One line for CLI output."""
+        if self.kind == "work plane":
+            where = f"work plane {self.height:g} m above its base (z = {self.plane_z:g} m local)"
+        else:
+            where = "facade"
+        dropped = f", {self.excluded_inside} inside solids dropped" if self.excluded_inside else ""
+        return f"{len(self)} sensors, {where}, spacing {self.spacing:g} m, boundary: {self.boundary}{dropped}"
+
+
+# ------------------------------------------------------------------ checks and helpers
+def _check_number(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise GridError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise GridError(f"{name} must be finite, got {value!r}")
+    if positive and v <= 0.0:
+        raise GridError(f"{name} must be > 0 m, got {v:g} m")
+    if nonnegative and v < 0.0:
+        raise GridError(f"{name} must be >= 0 m, got {v:g} m")
+    return v
+
+
+def ground_level(scene) -> float:
+    """Local z of the scene's ground level: its lowest vertex [m]."""
+    return float(scene.bounds[0, 2])
+
+
+def _ground_faces(scene) -> np.ndarray:
+    z = np.asarray(scene.vertices)[np.asarray(scene.faces)][:, :, 2]  # (F, 3)
+    flat = np.abs(np.asarray(scene.face_normals)[:, 2]) > HORIZONTAL_NZ
+    return flat & (np.abs(z - ground_level(scene)).max(axis=1) <= PLANE_TOL_M)
+
+
+def _top(scene) -> float | None:
+    """Highest z of the non-ground geometry [m], or None for a ground-only scene."""
+    other = ~_ground_faces(scene)
+    if not other.any():
+        return None
+    return float(np.asarray(scene.vertices)[np.asarray(scene.faces)[other]][:, :, 2].max())
+
+
+def footprint(scene) -> tuple[float, float, float, float]:
+    """Default boundary, local frame: XY bounding rectangle of the non-ground faces (else all)."""
+    other = ~_ground_faces(scene)
+    tri = np.asarray(scene.vertices)[np.asarray(scene.faces)[other] if other.any() else np.asarray(scene.faces)]
+    lo, hi = tri.reshape(-1, 3).min(axis=0), tri.reshape(-1, 3).max(axis=0)
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+
+def _axis_points(lo: float, hi: float, spacing: float) -> np.ndarray:
+    width = hi - lo
+    n = max(1, int(math.floor(width / spacing + 1e-9)))
+    start = lo + (width - (n - 1) * spacing) / 2.0
+    return start + spacing * np.arange(n)
+
+
+def _grid_2d(lo_u, lo_v, hi_u, hi_v, spacing):
+    nu = max(1, int(math.floor((hi_u - lo_u) / spacing + 1e-9)))
+    nv = max(1, int(math.floor((hi_v - lo_v) / spacing + 1e-9)))
+    if nu * nv > MAX_POINTS:
+        raise GridError(
+            f"spacing {spacing:g} m over {hi_u - lo_u:g} m × {hi_v - lo_v:g} m gives {nu * nv:,} points; "
+            f"at most {MAX_POINTS:,} (use a larger spacing)")
+    u, v = np.meshgrid(_axis_points(lo_u, hi_u, spacing), _axis_points(lo_v, hi_v, spacing), indexing="xy")
+    return u.ravel(), v.ravel()
+
+
+def _inside_triangles_2d(p: np.ndarray, tri: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Whether 2D points (N,2) lie inside any of the 2D triangles (K,3,2) (edges included)."""
+    inside = np.zeros(len(p), dtype=bool)
+    for start in range(0, len(tri), 256):
+        t = tri[start:start + 256]
+        a, b, c = t[:, 0], t[:, 1], t[:, 2]                       # (k,2)
+        def cross(o, e, q):  # noqa: E306 - z of (e-o)×(q-o), q: (N,1,2) against (k,2)
+            return (e[..., 0] - o[..., 0]) * (q[..., 1] - o[..., 1]) - (e[..., 1] - o[..., 1]) * (q[..., 0] - o[..., 0])
+        q = p[:, None, :]
+        area = cross(a, b, c)                                       # (k,)
+        sign = np.where(area >= 0, 1.0, -1.0)
+        scale = tol * np.maximum(np.abs(area), 1e-30)
+        w0 = sign * cross(a, b, q) >= -scale
+        w1 = sign * cross(b, c, q) >= -scale
+        w2 = sign * cross(c, a, q) >= -scale
+        ok = w0 & w1 & w2 & (np.abs(area) > 0)
+        inside |= ok.any(axis=1)
+    return inside
+
+
+def _edge_adjacency(faces: np.ndarray):
+    """(unique edge id per face edge (F,3), edge use counts, face pairs sharing a 2-use edge)."""
+    f = np.asarray(faces, dtype=np.int64)
+    edges = np.sort(np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1).reshape(-1, 2), axis=1)
+    _, inv, counts = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
+    inv = inv.reshape(-1)
+    face_of = np.repeat(np.arange(len(f)), 3)
+    two = counts[inv] == 2
+    order = np.argsort(inv[two], kind="stable")
+    pairs = face_of[two][order].reshape(-1, 2)
+    return inv.reshape(-1, 3), counts, pairs
+
+
+def _closed_components(scene) -> list[np.ndarray]:
+    """Face index arrays of the scene's closed (each edge used by exactly two faces) components."""
+    faces = np.asarray(scene.faces)
+    edge_ids, counts, pairs = _edge_adjacency(faces)
+    n = len(faces)
+    adj = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    ncomp, labels = connected_components(adj, directed=False)
+    open_face = (counts[edge_ids] != 2).any(axis=1)
+    closed = np.ones(ncomp, dtype=bool)
+    closed[np.unique(labels[open_face])] = False
+    return [np.flatnonzero(labels == c) for c in np.flatnonzero(closed)]
+
+
+def inside_solids(scene, points) -> np.ndarray:
+    """Whether each point (local frame) lies inside a closed component of the scene.
+
+    Parameters
+    ----------
+    scene : Scene
+    points : array_like (N, 3)
+        Local frame [m].
+
+    Returns
+    -------
+    ndarray (N,) bool
+    """
+    import trimesh
+
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    inside = np.zeros(len(p), dtype=bool)
+    if len(p) == 0:
+        return inside
+    vertices = np.asarray(scene.vertices, dtype=np.float64)
+    faces = np.asarray(scene.faces)
+    for comp in _closed_components(scene):
+        tri = vertices[faces[comp]].reshape(-1, 3)
+        lo, hi = tri.min(axis=0), tri.max(axis=0)
+        cand = np.flatnonzero(~inside & np.all((p >= lo - 1e-9) & (p <= hi + 1e-9), axis=1))
+        if len(cand) == 0:
+            continue
+        mesh = trimesh.Trimesh(vertices=vertices, faces=faces[comp], process=False, validate=False)
+        inside[cand] = mesh.contains(p[cand])
+    return inside
+
+
+# ------------------------------------------------------------------ face selection
+def _coplanar_region(scene, face: int) -> np.ndarray:
+    """Faces edge-connected to ``face`` through faces in the same plane."""
+    faces = np.asarray(scene.faces)
+    normals = np.asarray(scene.face_normals)
+    vertices = np.asarray(scene.vertices)
+    n0 = normals[face]
+    d0 = float(n0 @ vertices[faces[face, 0]])
+    same = (normals @ n0 > 1.0 - 1e-6) & (np.abs(vertices[faces].reshape(-1, 3) @ n0 - d0).reshape(-1, 3).max(axis=1) <= PLANE_TOL_M)
+    _, _, pairs = _edge_adjacency(faces)
+    keep = same[pairs[:, 0]] & same[pairs[:, 1]]
+    pairs = pairs[keep]
+    n = len(faces)
+    adj = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = connected_components(adj, directed=False)
+    return np.flatnonzero((labels == labels[face]) & same)
+
+
+def select_faces(scene, spec, *, horizontal: bool | None = None) -> tuple[np.ndarray, str]:
+    """The faces that a ``face`` boundary names, and a description of them.
+
+    Parameters
+    ----------
+    scene : Scene
+    spec : int or str
+        A face index (``12`` or ``"12"``): that face and its coplanar edge-connected neighbours;
+        or a material name: that material's faces (upward-facing horizontal ones when
+        ``horizontal`` is True).
+    horizontal : bool, optional
+        True: a work-plane boundary (must be horizontal, facing up); False: a facade (must not
+        be horizontal); None: no check.
+
+    Raises
+    ------
+    GridError
+        No such face or material, or the selection has the wrong orientation.
+    """
+    normals = np.asarray(scene.face_normals)
+    nfaces = len(normals)
+    text = str(spec).strip()
+    index = None
+    if isinstance(spec, (int, np.integer)):
+        index = int(spec)
+    elif text.lstrip("-").isdigit():
+        index = int(text)
+    if index is not None:
+        if not 0 <= index < nfaces:
+            raise GridError(f"no face {index} in scene {scene.name!r}: face indices run 0..{nfaces - 1}")
+        sel = _coplanar_region(scene, index)
+        what = f"face {index} ({len(sel)} coplanar connected triangles)"
+        nz = normals[index, 2]
+        if horizontal is True and nz <= HORIZONTAL_NZ:
+            raise GridError(f"{what} is not a horizontal upward-facing face (normal z = {nz:.3f}); "
+                            "use a facade grid for walls")
+        if horizontal is False and abs(nz) > HORIZONTAL_NZ:
+            raise GridError(f"{what} is horizontal (normal z = {nz:.3f}); use a work-plane grid for floors")
+        return sel, what
+    names = tuple(scene.material_names)
+    if text not in names:
+        raise GridError(f"no face {text!r} in scene {scene.name!r}: give a face index (0..{nfaces - 1}) "
+                        f"or a material name ({', '.join(names)})")
+    sel = np.flatnonzero(np.asarray(scene.face_material) == names.index(text))
+    if horizontal is True:
+        sel = sel[normals[sel, 2] > HORIZONTAL_NZ]
+        if len(sel) == 0:
+            raise GridError(f"material {text!r} has no horizontal upward-facing face to bound a work plane")
+    elif horizontal is False:
+        sel = sel[np.abs(normals[sel, 2]) <= HORIZONTAL_NZ]
+        if len(sel) == 0:
+            raise GridError(f"material {text!r} has no non-horizontal face for a facade grid")
+    return sel, f"material {text!r} ({len(sel)} triangles)"
+
+
+# ------------------------------------------------------------------ grids
+def work_plane_grid(scene, height: float, spacing: float, *, face=None, rect=None,
+                    exclude_inside: bool = True) -> SensorGrid:
+    """A horizontal grid of upward-facing sensors.
+
+    Parameters
+    ----------
+    scene : Scene
+    height : float
+        Work plane height [m] above ground level, or above the ``face`` boundary's plane.
+    spacing : float
+        Distance between points [m], > 0.
+    face : int or str, optional
+        Boundary from a face of the model (see :func:`select_faces`).
+    rect : (xmin, ymin, xmax, ymax), optional
+        Boundary rectangle in world metres east/north. Not with ``face``. Default: the
+        scene's footprint (:func:`footprint`).
+    exclude_inside : bool
+        Drop points inside closed solids (default True).
+
+    Raises
+    ------
+    GridError
+        Bad spacing or height, a plane at or above the model's top, an empty or unknown face
+        selection, a bad rectangle, too many points, or no point left.
+    """
+    spacing = _check_number("spacing", spacing, positive=True)
+    height = _check_number("plane height", height, nonnegative=True)
+    if face is not None and rect is not None:
+        raise GridError("give either a face or a rectangle as the grid's boundary, not both")
+    vertices = np.asarray(scene.vertices)
+    faces = np.asarray(scene.faces)
+    tri2d = None
+    if face is not None:
+        sel, boundary = select_faces(scene, face, horizontal=True)
+        z = vertices[faces[sel]][:, :, 2]
+        if z.max() - z.min() > PLANE_TOL_M:
+            raise GridError(f"the faces of {boundary} lie at different heights "
+                            f"({z.min():g} to {z.max():g} m local): pick one face by index")
+        base = float(z.mean())
+        tri2d = vertices[faces[sel]][:, :, :2]
+        lo, hi = tri2d.reshape(-1, 2).min(axis=0), tri2d.reshape(-1, 2).max(axis=0)
+        box = (lo[0], lo[1], hi[0], hi[1])
+        boundary = f"{boundary}, height above its plane"
+    elif rect is not None:
+        try:
+            r = [float(v) for v in rect]
+        except (TypeError, ValueError):
+            raise GridError(f"rectangle must be four numbers xmin ymin xmax ymax, got {rect!r}") from None
+        if len(r) != 4 or not all(math.isfinite(v) for v in r):
+            raise GridError(f"rectangle must be four finite numbers xmin ymin xmax ymax, got {rect!r}")
+        if r[2] <= r[0] or r[3] <= r[1]:
+            raise GridError(f"rectangle needs xmin < xmax and ymin < ymax, got {r[0]:g} {r[1]:g} {r[2]:g} {r[3]:g}")
+        ox, oy = float(scene.origin[0]), float(scene.origin[1])
+        box = (r[0] - ox, r[1] - oy, r[2] - ox, r[3] - oy)
+        base = ground_level(scene)
+        boundary = f"rectangle x {r[0]:g}..{r[2]:g} m, y {r[1]:g}..{r[3]:g} m (world)"
+    else:
+        box = footprint(scene)
+        base = ground_level(scene)
+        boundary = ("scene footprint (XY bounds of the non-ground geometry)" if _top(scene) is not None
+                    else "the scene's XY bounds (ground only)")
+    plane_z = base + height
+    top = _top(scene)
+    if top is not None and plane_z >= top - 1e-9:
+        raise GridError(f"plane at {plane_z - ground_level(scene):g} m is above the model's top at "
+                        f"{top - ground_level(scene):g} m (heights above ground level): nothing could shade it")
+    u, v = _grid_2d(box[0], box[1], box[2], box[3], spacing)
+    if tri2d is not None:
+        keep = _inside_triangles_2d(np.stack([u, v], axis=1), tri2d)
+        u, v = u[keep], v[keep]
+        if len(u) == 0:
+            raise GridError(f"no grid point falls inside {boundary} at spacing {spacing:g} m (use a smaller spacing)")
+    points = np.stack([u, v, np.full(len(u), plane_z)], axis=1)
+    dropped = 0
+    if exclude_inside:
+        inside = inside_solids(scene, points)
+        dropped = int(inside.sum())
+        points = points[~inside]
+    if len(points) == 0:
+        raise GridError(f"every grid point lies inside solid geometry ({boundary}, plane "
+                        f"{height:g} m above its base): choose another boundary or height")
+    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    return SensorGrid(points, normals, "work plane", spacing, plane_z, height, boundary, dropped)
+
+
+def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorGrid:
+    """Sensors on a facade: a non-horizontal face polygon, ``offset`` m out along its normal.
+
+    Parameters
+    ----------
+    scene : Scene
+    face : int or str
+        Face index (its coplanar connected polygon) or a material name whose non-horizontal
+        faces share one plane.
+    spacing : float
+        Distance between points [m], > 0.
+    offset : float
+        Distance of the sensors from the surface along its normal [m], > 0.
+
+    Raises
+    ------
+    GridError
+        Bad spacing or offset, unknown face, a horizontal face, faces of a material in
+        different planes, too many points.
+    """
+    spacing = _check_number("spacing", spacing, positive=True)
+    offset = _check_number("facade offset", offset, positive=True)
+    sel, boundary = select_faces(scene, face, horizontal=False)
+    vertices = np.asarray(scene.vertices)
+    faces = np.asarray(scene.faces)
+    normals = np.asarray(scene.face_normals)[sel]
+    n = normals.mean(axis=0)
+    n /= np.linalg.norm(n)
+    tri = vertices[faces[sel]]                              # (k,3,3)
+    d = tri.reshape(-1, 3) @ n
+    if (normals @ n).min() < 1.0 - 1e-6 or d.max() - d.min() > PLANE_TOL_M:
+        raise GridError(f"the faces of {boundary} are not in one plane: pick one face by index")
+    u_axis = np.cross([0.0, 0.0, 1.0], n)
+    u_axis /= np.linalg.norm(u_axis)
+    v_axis = np.cross(n, u_axis)
+    origin = tri.reshape(-1, 3).mean(axis=0)
+    rel = tri - origin
+    tri2d = np.stack([rel @ u_axis, rel @ v_axis], axis=-1)  # (k,3,2)
+    lo, hi = tri2d.reshape(-1, 2).min(axis=0), tri2d.reshape(-1, 2).max(axis=0)
+    u, v = _grid_2d(lo[0], lo[1], hi[0], hi[1], spacing)
+    keep = _inside_triangles_2d(np.stack([u, v], axis=1), tri2d)
+    u, v = u[keep], v[keep]
+    if len(u) == 0:
+        raise GridError(f"no grid point falls inside {boundary} at spacing {spacing:g} m (use a smaller spacing)")
+    points = origin + u[:, None] * u_axis + v[:, None] * v_axis + offset * n
+    return SensorGrid(points, np.tile(n, (len(points), 1)), "facade", spacing, None, None,
+                      f"{boundary}, {offset:g} m out along its normal", 0)
