@@ -1,0 +1,135 @@
+"""Sensor grid generation (no GL): positions, boundaries, inside-solid exclusion and clear errors."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from render.scene import load_scene, scene_from_arrays
+from render.sensor_grid import GridError, facade_grid, inside_solids, work_plane_grid
+
+SAMPLES = "sample_scenes"
+
+
+def _box(x0, y0, z0, x1, y1, z1):
+    v = np.array([[x, y, z] for z in (z0, z1) for y in (y0, y1) for x in (x0, x1)], float)
+    quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+    f = [t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))]
+    return v, np.array(f)
+
+
+def _scene_box_on_ground(open_roof_sheet: bool = False):
+    """A 40 m ground square, a closed 4×4×3 m box at x,y in [0,4], optionally a loose roof sheet."""
+    g = np.array([[-20, -20, 0], [20, -20, 0], [20, 20, 0], [-20, 20, 0]], float)
+    parts_v, parts_f, n = [g], [np.array([[0, 1, 2], [0, 2, 3]])], 4
+    bv, bf = _box(0, 0, 0, 4, 4, 3)
+    parts_v.append(bv), parts_f.append(bf + n)
+    n += len(bv)
+    if open_roof_sheet:
+        parts_v.append(np.array([[-10, -10, 5], [-6, -10, 5], [-6, -6, 5], [-10, -6, 5]], float))
+        parts_f.append(np.array([[0, 1, 2], [0, 2, 3]]) + n)
+    return scene_from_arrays(np.vstack(parts_v), np.vstack(parts_f), name="box")
+
+
+@pytest.fixture(scope="module")
+def courtyard():
+    return load_scene(f"{SAMPLES}/courtyard/scene.toml")
+
+
+def test_courtyard_footprint_grid_keeps_only_the_courtyard(courtyard):
+    # blocks span ±20 m around a 20 m × 20 m courtyard: the footprint is 40 m × 40 m; at 2 m that is
+    # 20 × 20 cell-centred points, of which the 10 × 10 in the courtyard lie outside the blocks.
+    grid = work_plane_grid(courtyard, 0.8, 2.0)
+    assert len(grid) == 100 and grid.excluded_inside == 300
+    assert np.all(np.abs(grid.points[:, :2]) < 10.0)
+    np.testing.assert_allclose(grid.points[:, 2], 0.8)
+    np.testing.assert_array_equal(grid.normals, np.tile([0.0, 0.0, 1.0], (100, 1)))
+    assert sorted(set(grid.points[:, 0].round(6))) == [-9, -7, -5, -3, -1, 1, 3, 5, 7, 9]
+
+
+def test_rectangle_grid_is_cell_centred(courtyard):
+    grid = work_plane_grid(courtyard, 1.0, 2.0, rect=(0.0, 0.0, 10.0, 4.0))
+    xs, ys = np.meshgrid([1.0, 3.0, 5.0, 7.0, 9.0], [1.0, 3.0])
+    np.testing.assert_allclose(np.sort(grid.points[:, 0]), np.sort(xs.ravel()))
+    np.testing.assert_allclose(np.sort(grid.points[:, 1]), np.sort(ys.ravel()))
+    # a side not a multiple of the spacing: floor(5/2) = 2 points, centred (1.5, 3.5)
+    grid = work_plane_grid(courtyard, 1.0, 2.0, rect=(0.0, 0.0, 5.0, 2.0))
+    np.testing.assert_allclose(np.sort(grid.points[:, 0]), [1.5, 3.5])
+
+
+def test_points_inside_a_closed_box_are_dropped_open_sheets_drop_nothing():
+    scene = _scene_box_on_ground(open_roof_sheet=True)
+    pts = np.array([[2, 2, 1], [5, 2, 1], [2, 2, 3.5], [-8, -8, 1], [3.9, 0.1, 2.9]], float)
+    np.testing.assert_array_equal(inside_solids(scene, pts), [True, False, False, False, True])
+    # footprint: XY bounds of box and sheet = x,y in [-10, 4]; 1 m spacing → 14 × 14 points,
+    # 4 × 4 of them inside the box
+    grid = work_plane_grid(scene, 1.0, 1.0)
+    assert len(grid) == 14 * 14 - 16 and grid.excluded_inside == 16
+    assert not np.any(np.all((grid.points[:, :2] > 0) & (grid.points[:, :2] < 4), axis=1))
+
+
+def test_face_boundary_by_index_and_material(courtyard):
+    ground = courtyard.material_names.index("ground")
+    index = int(np.flatnonzero((courtyard.face_material == ground) & (courtyard.face_normals[:, 2] > 0.99))[0])
+    by_index = work_plane_grid(courtyard, 0.8, 10.0, face=index)
+    by_name = work_plane_grid(courtyard, 0.8, 10.0, face="ground")
+    np.testing.assert_allclose(by_index.points, by_name.points)
+    # the ground is 160 m square: 16 × 16 points, those inside the four blocks dropped
+    assert len(by_name) + by_name.excluded_inside == 256
+    assert "ground" in by_name.boundary
+
+
+def test_facade_grid_lies_on_the_face_offset_along_its_normal(courtyard):
+    wall = int(np.flatnonzero(np.abs(courtyard.face_normals[:, 2]) < 1e-6)[0])
+    n = courtyard.face_normals[wall]
+    grid = facade_grid(courtyard, wall, 1.0, offset=0.05)
+    assert len(grid) > 0 and grid.kind == "facade"
+    np.testing.assert_allclose(grid.normals, np.tile(n, (len(grid), 1)))
+    plane = float(courtyard.vertices[courtyard.faces[wall, 0]] @ n)
+    np.testing.assert_allclose(grid.points @ n - plane, 0.05, atol=1e-9)
+    # inside the wall's polygon: within its z range (0..10 m)
+    assert grid.points[:, 2].min() >= 0.0 and grid.points[:, 2].max() <= 10.0
+
+
+@pytest.mark.parametrize("spacing, message", [(0.0, "spacing must be > 0"), (-1.0, "spacing must be > 0"),
+                                              (float("nan"), "spacing must be finite"),
+                                              ("abc", "spacing must be a number"),
+                                              (1e-4, "at most 1,000,000")])
+def test_bad_spacing_is_refused(courtyard, spacing, message):
+    with pytest.raises(GridError, match=message):
+        work_plane_grid(courtyard, 0.8, spacing)
+
+
+def test_plane_above_the_model_is_refused(courtyard):
+    with pytest.raises(GridError, match="plane at 50 m is above the model's top at 10 m"):
+        work_plane_grid(courtyard, 50.0, 2.0)
+    with pytest.raises(GridError, match="must be >= 0"):
+        work_plane_grid(courtyard, -1.0, 2.0)
+
+
+def test_open_ground_has_no_top():
+    scene = load_scene(f"{SAMPLES}/open_ground/scene.toml")
+    grid = work_plane_grid(scene, 5.0, 50.0)
+    assert len(grid) == 16 and "ground only" in grid.boundary
+
+
+@pytest.mark.parametrize("face, message", [(9999, "no face 9999"), ("glass", "no face 'glass'.*ground, walls"),
+                                           # the walls' upward faces are the block roofs, 10 m up
+                                           ("walls", "plane at 10.8 m is above the model's top")])
+def test_face_not_found_is_refused(courtyard, face, message):
+    with pytest.raises(GridError, match=message):
+        work_plane_grid(courtyard, 0.8, 2.0, face=face)
+
+
+def test_other_bad_boundaries(courtyard):
+    wall = int(np.flatnonzero(np.abs(courtyard.face_normals[:, 2]) < 1e-6)[0])
+    with pytest.raises(GridError, match="not a horizontal"):
+        work_plane_grid(courtyard, 0.8, 2.0, face=wall)
+    with pytest.raises(GridError, match="is horizontal"):
+        facade_grid(courtyard, "0" if courtyard.face_normals[0, 2] > 0.99 else
+                    int(np.flatnonzero(courtyard.face_normals[:, 2] > 0.99)[0]), 1.0)
+    with pytest.raises(GridError, match="xmin < xmax"):
+        work_plane_grid(courtyard, 0.8, 2.0, rect=(5, 0, 1, 4))
+    with pytest.raises(GridError, match="not both"):
+        work_plane_grid(courtyard, 0.8, 2.0, rect=(0, 0, 1, 1), face="ground")
+    with pytest.raises(GridError, match="inside solid geometry"):
+        work_plane_grid(courtyard, 0.8, 2.0, rect=(12, 12, 18, 18))  # inside a block
