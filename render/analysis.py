@@ -19,15 +19,17 @@ Files
   scene's local origin [m].
 - Surface VTK (optional): the model's triangles, unshared, with illuminance at each corner.
 - Picture (PNG): the model in grey and the grid as false-colour tiles with a scalar bar, from the
-  scene's camera, rendered off screen by pyvista/VTK. Without a usable off-screen OpenGL (VTK's
-  EGL build, OSMesa, or an X display such as ``xvfb-run``) it raises :class:`PictureError`; the
-  CSV and VTK writers need no GL.
+  scene's camera, rendered off screen by pyvista/VTK through an EGL render window where VTK's
+  build has one (no X display needed, and no GLX beside the renderer's EGL context), else VTK's
+  default window (OSMesa, or an X display such as ``xvfb-run``). Without a usable off-screen
+  OpenGL it raises :class:`PictureError`; the CSV and VTK writers need no GL.
 Every file is written through :func:`render.export.atomic_path`: a failure leaves nothing
 half-written.
 """
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -335,6 +337,33 @@ def _tiles_local(grid):
     return pv.PolyData(corners.reshape(-1, 3), cells)
 
 
+@contextmanager
+def _egl_render_window():
+    """Make VTK create an EGL render window while the block runs, where VTK has one.
+
+    With an X display set (xvfb, pytest-xvfb), VTK would otherwise open a GLX window; GLX in a
+    process that also holds the renderer's EGL context fails with an X error that ends the
+    process (Xlib's default handler), which no ``except`` can catch. EGL needs no display at all.
+    ``VTK_DEFAULT_OPENGL_WINDOW`` set by the user wins.
+    """
+    import os
+
+    try:
+        from vtkmodules import vtkRenderingOpenGL2
+    except ImportError:  # pragma: no cover
+        yield
+        return
+    key = "VTK_DEFAULT_OPENGL_WINDOW"
+    if key in os.environ or not hasattr(vtkRenderingOpenGL2, "vtkEGLRenderWindow"):
+        yield
+        return
+    os.environ[key] = "vtkEGLRenderWindow"
+    try:
+        yield
+    finally:
+        os.environ.pop(key, None)
+
+
 def render_picture(path, scene, grid, values, *, title: str = "illuminance [lx]", clim=None,
                    cmap: str = "viridis", window_size=(1200, 900), camera=None):
     """A PNG of the model (grey) with the grid's false-colour values and a scalar bar.
@@ -373,7 +402,8 @@ def render_picture(path, scene, grid, values, *, title: str = "illuminance [lx]"
     plotter = None
     try:
         try:
-            plotter = pv.Plotter(off_screen=True, window_size=tuple(int(x) for x in window_size))
+            with _egl_render_window():
+                plotter = pv.Plotter(off_screen=True, window_size=tuple(int(x) for x in window_size))
             plotter.set_background("white")
             plotter.add_mesh(_model_polydata_local(scene), color="lightgrey", opacity=0.35, show_edges=False)
             plotter.add_mesh(tiles, scalars=title, cmap=cmap, clim=(lo, hi), show_edges=False,

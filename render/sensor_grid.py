@@ -24,7 +24,8 @@ Conventions (what the numbers mean)
 - Points **inside solid geometry** are dropped: for every closed (watertight) component of the
   model, trimesh's ``contains`` (ray parity) tells which points lie inside it. The sample scenes'
   buildings are closed boxes, so a footprint grid loses the points inside the blocks and keeps
-  the courtyard/street/room points. Open surfaces (a single roof sheet, a wall with holes) enclose
+  the courtyard/street/room points. Points on a solid's surface (within 1 mm, e.g. a grid line
+  that falls exactly on a wall) count as inside and are dropped too. Open surfaces (a single roof sheet, a wall with holes) enclose
   nothing and drop nothing.
 - A work plane at or above the top of the model's non-ground geometry is refused (nothing of the
   model could shade it). A ground-only scene has no such top.
@@ -61,6 +62,9 @@ MAX_POINTS = 1_000_000
 HORIZONTAL_NZ = 0.999
 #: Tolerance for "at the same height" / "in the same plane" [m].
 PLANE_TOL_M = 1e-3
+#: Points this close to (or on) a closed solid's surface count as inside it [m].
+SURFACE_TOL_M = 1e-3
+_SHIFTS = SURFACE_TOL_M * np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
 
 
 class GridError(InputError):
@@ -220,7 +224,7 @@ def _closed_components(scene) -> list[np.ndarray]:
 
 
 def inside_solids(scene, points) -> np.ndarray:
-    """Whether each point (local frame) lies inside a closed component of the scene.
+    """Whether each point (local frame) lies inside, or within 1 mm of, a closed component of the scene.
 
     Parameters
     ----------
@@ -247,7 +251,10 @@ def inside_solids(scene, points) -> np.ndarray:
         if len(cand) == 0:
             continue
         mesh = trimesh.Trimesh(vertices=vertices, faces=faces[comp], process=False, validate=False)
-        inside[cand] = mesh.contains(p[cand])
+        hit = np.zeros(len(cand), dtype=bool)
+        for shift in _SHIFTS:  # also points within SURFACE_TOL_M of the solid's walls (on a wall)
+            hit |= mesh.contains(p[cand] + shift)
+        inside[cand] = hit
     return inside
 
 
