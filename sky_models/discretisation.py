@@ -1,0 +1,236 @@
+"""Discretisation of the sky dome into Δθ × Δφ sky elements (DESIGN.md §2; the paper's eq. 3).
+
+Element k spans θ ∈ [θ_lo, θ_hi] (zenith angle) and φ ∈ [φ_lo, φ_hi] (azimuth clockwise from
+north). With ω = (sin θ sin φ, sin θ cos φ, cos θ) and dΩ = sin θ dθ dφ, the closed forms are
+
+.. math::
+
+    \\Delta\\Omega_k = \\Delta\\varphi\\,(\\cos\\theta_{lo} - \\cos\\theta_{hi}),\\qquad
+    \\mathbf V_k = \\int_k \\omega\\,d\\Omega = \\Big(S\\,(\\cos\\varphi_{lo} - \\cos\\varphi_{hi}),\\;
+    S\\,(\\sin\\varphi_{hi} - \\sin\\varphi_{lo}),\\; \\tfrac12 \\Delta\\varphi\\,
+    (\\sin^2\\theta_{hi} - \\sin^2\\theta_{lo})\\Big),
+
+with S = ∫ sin²θ dθ = [θ/2 − sin 2θ / 4]. A receiver with normal n gets max(0, n·V_k)·L_k from
+element k, unobstructed; for a horizontal receiver Σ V_k,z = π, so a uniform sky gives π·L for
+any Δθ, Δφ (to round-off).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sky_models.base import SkyModel
+from sky_models.errors import InputError
+from sky_models.quadrature import hemisphere_cosine_integral_adaptive
+from sky_models.sun import check_finite
+
+
+def _divisor_hint(total: float) -> str:
+    divisors = [d for d in range(1, int(total) + 1) if total % d == 0 and 2 <= d <= 30]
+    return ", ".join(str(d) for d in divisors[:6])
+
+
+def _check_step(name: str, value, total: float) -> float:
+    v = check_finite(name, value, "°")
+    if v <= 0:
+        raise InputError(f"{name} must be > 0°, got {v}°")
+    if v > total:
+        raise InputError(f"{name} = {v:g}° is larger than {total:g}°")
+    n = total / v
+    if abs(n - round(n)) > 1e-9 * max(1.0, n):
+        raise InputError(
+            f"{name} = {v:g}° does not divide {total:g}°; choose e.g. {_divisor_hint(total)}")
+    return v
+
+
+@dataclass(frozen=True)
+class SkyElements:
+    """A discretised sky: one row per Δθ × Δφ element.
+
+    Attributes
+    ----------
+    dtheta_deg, dphi_deg : float
+        Element size [°].
+    theta_bounds : ndarray (N, 2)
+        Zenith-angle bounds [rad].
+    phi_bounds : ndarray (N, 2)
+        Azimuth bounds, clockwise from north [rad].
+    directions : ndarray (N, 3)
+        Unit mean direction V_k / |V_k| (aims the element's shadow map).
+    solid_angles : ndarray (N,)
+        Exact ΔΩ_k = Δφ (cos θ_lo − cos θ_hi) [sr].
+    vector_solid_angles : ndarray (N, 3)
+        Exact V_k = ∫_k ω dΩ [sr].
+    luminance : ndarray (N,)
+        Mean luminance over the element [cd/m²].
+    subsamples : ndarray (N,)
+        Sub-samples per axis used for each element's mean.
+    luminous_vectors : ndarray (N, 3)
+        W_k = ∫_k L ω dΩ [lx], summed over the sub-cells (sub-cell luminance × the sub-cell's
+        exact vector solid angle). Equals ``luminance[:, None] * vector_solid_angles`` exactly
+        for a uniform sky; for a graded sky it keeps where inside the element the light comes
+        from, which the product L_k V_k loses (an O(Δ²) error of about 0.1–0.3 % of the
+        horizontal illuminance at Δ = 5° for the CIE clear skies).
+    """
+
+    dtheta_deg: float
+    dphi_deg: float
+    theta_bounds: np.ndarray
+    phi_bounds: np.ndarray
+    directions: np.ndarray
+    solid_angles: np.ndarray
+    vector_solid_angles: np.ndarray
+    luminance: np.ndarray
+    subsamples: np.ndarray
+    luminous_vectors: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.luminance.shape[0])
+
+    @property
+    def irradiance_vectors(self) -> np.ndarray:
+        """(N, 3) [lx]: element k gives max(0, n·F_k) to a receiver of normal n, unobstructed.
+
+        F_k = W_k = ∫_k L ω dΩ (``luminous_vectors``), sub-sampled inside the element. For a
+        uniform sky this is L·V_k exactly (π·L horizontal for any Δθ, Δφ); for a graded sky it
+        is the second-order-accurate version of the paper's L_k V_k (``paper_irradiance_vectors``).
+        """
+        return self.luminous_vectors
+
+    @property
+    def paper_irradiance_vectors(self) -> np.ndarray:
+        """L_k V_k (N, 3) [lx]: mean luminance times the exact vector solid angle."""
+        return self.luminance[:, None] * self.vector_solid_angles
+
+    def horizontal_illuminance(self) -> float:
+        """Unobstructed horizontal illuminance Σ_k F_k,z [lx] (π·L for a uniform sky)."""
+        return float(np.sum(self.irradiance_vectors[:, 2]))
+
+    def illuminance(self, normals) -> np.ndarray:
+        """Unobstructed illuminance Σ_k max(0, n·F_k) [lx] for normals (..., 3) (normalised here)."""
+        n = np.asarray(normals, dtype=np.float64)
+        if n.ndim == 0 or n.shape[-1] != 3 or not np.all(np.isfinite(n)):
+            raise InputError("normals must be finite vectors of shape (..., 3)")
+        norm = np.linalg.norm(n, axis=-1, keepdims=True)
+        if np.any(norm == 0):
+            raise InputError("normals contain a zero vector")
+        n = n / norm
+        return np.maximum(0.0, n @ self.irradiance_vectors.T).sum(axis=-1)
+
+
+def element_geometry(dtheta_deg: float, dphi_deg: float):
+    """Bounds, exact solid angles, vector solid angles and mean directions of the elements.
+
+    Returns
+    -------
+    theta_bounds, phi_bounds : ndarray (N, 2) [rad]
+    solid_angles : ndarray (N,) [sr]
+    vector_solid_angles : ndarray (N, 3) [sr]
+    directions : ndarray (N, 3)
+    """
+    dtheta_deg = _check_step("Δθ", dtheta_deg, 90.0)
+    dphi_deg = _check_step("Δφ", dphi_deg, 360.0)
+    nt = int(round(90.0 / dtheta_deg))
+    npf = int(round(360.0 / dphi_deg))
+    t_edges = np.radians(np.linspace(0.0, 90.0, nt + 1))
+    p_edges = np.radians(np.linspace(0.0, 360.0, npf + 1))
+    t0, p0 = np.meshgrid(t_edges[:-1], p_edges[:-1], indexing="ij")
+    t1, p1 = np.meshgrid(t_edges[1:], p_edges[1:], indexing="ij")
+    t0, t1, p0, p1 = (a.ravel() for a in (t0, t1, p0, p1))
+    dp = p1 - p0
+    solid = dp * (np.cos(t0) - np.cos(t1))
+    vec = _vector_solid_angles(t0, t1, p0, p1)
+    dirs = vec / np.linalg.norm(vec, axis=-1, keepdims=True)
+    return (np.stack([t0, t1], -1), np.stack([p0, p1], -1), solid, vec, dirs)
+
+
+def _vector_solid_angles(t0, t1, p0, p1) -> np.ndarray:
+    """Closed form of ∫ ω dΩ over θ ∈ [t0, t1], φ ∈ [p0, p1] (arrays broadcast) [sr]."""
+    s2 = (t1 - t0) / 2.0 - (np.sin(2 * t1) - np.sin(2 * t0)) / 4.0
+    return np.stack([s2 * (np.cos(p0) - np.cos(p1)), s2 * (np.sin(p1) - np.sin(p0)),
+                     0.5 * (p1 - p0) * (np.sin(t1) ** 2 - np.sin(t0) ** 2)], axis=-1)
+
+
+def _element_integrals(model: SkyModel, tb: np.ndarray, pb: np.ndarray, s: int):
+    """Mean luminance and ∫ L ω dΩ of each element on an s × s equal-solid-angle sub-grid.
+
+    The sub-cells are uniform in cos θ and φ (equal solid angles); each sub-cell's luminance is
+    sampled at its centre in (cos θ, φ) and multiplied by the sub-cell's exact vector solid angle.
+    """
+    n = len(tb)
+    if n == 0:
+        return np.zeros(0), np.zeros((0, 3))
+    f_edges = np.arange(s + 1) / s
+    c0, c1 = np.cos(tb[:, 0]), np.cos(tb[:, 1])
+    u_edges = c0[:, None] + (c1 - c0)[:, None] * f_edges[None, :]           # (N, s+1)
+    t_edges = np.arccos(np.clip(u_edges, -1.0, 1.0))
+    p_edges = pb[:, :1] + (pb[:, 1] - pb[:, 0])[:, None] * f_edges[None, :]  # (N, s+1)
+    u_mid = 0.5 * (u_edges[:, :-1] + u_edges[:, 1:])
+    p_mid = 0.5 * (p_edges[:, :-1] + p_edges[:, 1:])
+    uu = np.repeat(u_mid[:, :, None], s, axis=2)                             # (N, s, s)
+    pp = np.repeat(p_mid[:, None, :], s, axis=1)
+    sn = np.sqrt(np.clip(1.0 - uu * uu, 0.0, 1.0))
+    d = np.stack([sn * np.sin(pp), sn * np.cos(pp), uu], axis=-1)
+    lum = model.luminance(d)                                                 # (N, s, s)
+    vsub = _vector_solid_angles(t_edges[:, :-1, None], t_edges[:, 1:, None],
+                                p_edges[:, None, :-1], p_edges[:, None, 1:])  # (N, s, s, 3)
+    w = np.einsum("nij,nijk->nk", lum, vsub)
+    return lum.reshape(n, s * s).mean(axis=1), w
+
+
+def discretise_sky(model: SkyModel, dtheta_deg: float, dphi_deg: float,
+                   subsamples: int = 4) -> SkyElements:
+    """Cut the sky into Δθ × Δφ elements and average the model's luminance over each.
+
+    The mean luminance of an element is the plain average over an s × s sub-grid uniform in
+    cos θ and φ (equal solid angles). Elements within 3 element-sizes (and at least 10°) of the
+    sun use 4·s (at least 16) sub-samples per axis, since the circumsolar peak is where a coarse
+    average errs most.
+
+    Parameters
+    ----------
+    model : SkyModel
+    dtheta_deg, dphi_deg : float
+        Element size [°]; Δθ must divide 90° and Δφ 360°.
+    subsamples : int
+        Sub-samples per axis, >= 1.
+
+    Returns
+    -------
+    SkyElements
+    """
+    try:
+        s = int(subsamples)
+    except (TypeError, ValueError):
+        raise InputError(f"subsamples must be an integer >= 1, got {subsamples!r}") from None
+    if s != subsamples or s < 1 or s > 256:
+        raise InputError(f"subsamples must be an integer 1..256, got {subsamples!r}")
+    tb, pb, solid, vec, dirs = element_geometry(dtheta_deg, dphi_deg)
+    counts = np.full(len(solid), s)
+    sun = model.sun
+    if sun is not None and getattr(model, "requires_sun", False):
+        radius = math.radians(max(10.0, 3.0 * max(dtheta_deg, dphi_deg)))
+        near = (dirs @ sun.position.direction) > math.cos(radius)
+        counts[near] = max(16, 4 * s)
+    lum = np.empty(len(solid))
+    wvec = np.empty((len(solid), 3))
+    for c in np.unique(counts):
+        sel = counts == c
+        lum[sel], wvec[sel] = _element_integrals(model, tb[sel], pb[sel], int(c))
+    return SkyElements(float(dtheta_deg), float(dphi_deg), tb, pb, dirs, solid, vec, lum, counts,
+                       wvec)
+
+
+def horizontal_illuminance_quadrature(model: SkyModel, rtol: float = 1e-8) -> float:
+    """Unobstructed horizontal illuminance ∫ L cos θ dΩ [lx] by adaptive 2-D cubature.
+
+    Uses :func:`scipy.integrate.cubature` (Gauss–Kronrod product rule), split at the sun.
+    """
+    r = check_finite("rtol", rtol)
+    if not 0 < r < 1:
+        raise InputError(f"rtol must be within (0, 1), got {r}")
+    sun = model.sun
+    sd = sun.position.direction if (sun is not None and model.requires_sun) else None
+    return hemisphere_cosine_integral_adaptive(model.luminance, sd, rtol=r)
