@@ -1,0 +1,134 @@
+"""Command-line options for the sky, the sun and the discretisation, shared by every subcommand.
+
+``add_sky_arguments(parser)`` adds them (model flags come from the registry's schemas);
+``sky_from_args``, ``sun_from_args`` and ``discretisation_from_args`` turn parsed arguments into
+objects. ``--sky none`` means no sky (sun only): ``sky_from_args`` returns None then.
+"""
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+
+from sky_models.errors import InputError
+from sky_models.registry import SKY_MODELS, create_sky_model
+from sky_models.sun import SunPosition, parse_time, sun_position_from_site
+
+
+def _dest(flag: str) -> str:
+    return "sky_" + flag.lstrip("-").replace("-", "_")
+
+
+def add_sky_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add --sky, each model's flags, the sun flags and --dtheta/--dphi/--subsamples."""
+    g = parser.add_argument_group("sky")
+    g.add_argument("--sky", required=True, choices=[*SKY_MODELS, "none"],
+                   help="sky model ('none': no sky, only the sun)")
+    seen = set()
+    for spec in SKY_MODELS.values():
+        for p in spec.parameters:
+            if p.cli_flag in seen:
+                continue
+            seen.add(p.cli_flag)
+            unit = f" [{p.unit}]" if p.unit else ""
+            g.add_argument(p.cli_flag, dest=_dest(p.cli_flag), default=None,
+                           type=int if p.integer else float,
+                           metavar=p.unit.replace("/", "").replace("²", "2") or "X",
+                           help=f"{spec.name}: {p.description}{unit}")
+    g.add_argument("--weather", default=None, metavar="FILE",
+                   help="perez: EPW or TMY3 weather file (with --date and --hour)")
+    g.add_argument("--date", default=None, help="perez --weather: date YYYY-MM-DD or MM-DD")
+    g.add_argument("--hour", type=int, default=None, help="perez --weather: hour-ending 1..24")
+    s = parser.add_argument_group("sun")
+    s.add_argument("--sun-altitude", type=float, default=None, metavar="DEG")
+    s.add_argument("--sun-azimuth", type=float, default=None, metavar="DEG",
+                   help="clockwise from north (N 0, E 90, S 180, W 270)")
+    s.add_argument("--latitude", type=float, default=None, metavar="DEG")
+    s.add_argument("--longitude", type=float, default=None, metavar="DEG", help="east positive")
+    s.add_argument("--elevation", type=float, default=0.0, metavar="M")
+    s.add_argument("--time", default=None, metavar="ISO8601",
+                   help="local time with offset, e.g. 2024-06-21T12:00+02:00")
+    s.add_argument("--sun-illuminance", type=float, default=None, metavar="LUX",
+                   help="direct normal illuminance of the sun (overrides the model's)")
+    d = parser.add_argument_group("discretisation")
+    d.add_argument("--dtheta", type=float, default=5.0, metavar="DEG")
+    d.add_argument("--dphi", type=float, default=5.0, metavar="DEG")
+    d.add_argument("--subsamples", type=int, default=4)
+
+
+def sun_from_args(args) -> SunPosition | None:
+    """The sun position from --sun-altitude/--sun-azimuth or --latitude/--longitude/--time."""
+    by_angle = args.sun_altitude is not None or args.sun_azimuth is not None
+    by_site = args.latitude is not None or args.longitude is not None or args.time is not None
+    if by_angle and by_site:
+        raise InputError("give the sun either by --sun-altitude/--sun-azimuth or by "
+                         "--latitude/--longitude/--time, not both")
+    if by_angle:
+        if args.sun_altitude is None or args.sun_azimuth is None:
+            raise InputError("give both --sun-altitude and --sun-azimuth")
+        return SunPosition(args.sun_altitude, args.sun_azimuth)
+    if by_site:
+        if args.latitude is None or args.longitude is None or args.time is None:
+            raise InputError("give all of --latitude, --longitude and --time")
+        return sun_position_from_site(args.latitude, args.longitude, args.elevation,
+                                      parse_time(args.time))
+    return None
+
+
+def sky_from_args(args):
+    """The sky model the arguments describe, or None for ``--sky none``."""
+    name = args.sky
+    if name == "none":
+        return None
+    spec = SKY_MODELS[name]
+    params = {}
+    for p in spec.parameters:
+        v = getattr(args, _dest(p.cli_flag), None)
+        if v is not None:
+            params[p.name] = v
+    given = {_dest(p.cli_flag) for p in spec.parameters}
+    for other in SKY_MODELS.values():
+        for p in other.parameters:
+            if _dest(p.cli_flag) not in given and getattr(args, _dest(p.cli_flag), None) is not None:
+                raise InputError(f"{p.cli_flag} does not apply to --sky {name}")
+    sun = sun_from_args(args)
+    weather = getattr(args, "weather", None)
+    if weather is not None:
+        if name != "perez":
+            raise InputError("--weather drives only --sky perez")
+        if args.date is None or args.hour is None:
+            raise InputError("--weather needs --date and --hour")
+        if any(k in params for k in ("dhi", "dni", "epsilon", "delta")):
+            raise InputError("give --weather or --dhi/--dni (or --epsilon/--delta), not both")
+        from sky_models.weather import read_weather_hour
+
+        hour = read_weather_hour(weather, args.date, args.hour)
+        if sun is None:
+            sun = hour.sun
+        params.update(dhi=hour.dhi, dni=hour.dni)
+        params.setdefault("day_of_year", hour.day_of_year)
+        if hour.dew_point is not None and "precipitable_water" not in params:
+            params.setdefault("dew_point", hour.dew_point)
+    elif args.date is not None or args.hour is not None:
+        raise InputError("--date and --hour need --weather")
+    if name == "perez" and "day_of_year" not in params and args.time is not None:
+        params["day_of_year"] = parse_time(args.time).timetuple().tm_yday
+    return create_sky_model(name, sun, args.sun_illuminance, **params)
+
+
+@dataclass(frozen=True)
+class DiscretisationOptions:
+    """Δθ, Δφ [°] and sub-samples per axis of the sky elements."""
+
+    dtheta_deg: float
+    dphi_deg: float
+    subsamples: int
+
+
+def discretisation_from_args(args) -> DiscretisationOptions:
+    """The --dtheta/--dphi/--subsamples values, validated (InputError on bad values)."""
+    from sky_models.discretisation import element_geometry
+
+    element_geometry(args.dtheta, args.dphi)  # validates both steps
+    if args.subsamples is None or not 1 <= args.subsamples <= 256:
+        raise InputError(f"--subsamples must be 1..256, got {args.subsamples}")
+    return DiscretisationOptions(float(args.dtheta), float(args.dphi), int(args.subsamples))
