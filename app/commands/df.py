@@ -1,0 +1,44 @@
+"""``skylight df SCENE --plane HEIGHT --spacing S [--out DIR]``: daylight factor on a sensor grid.
+
+DF = E / E_unobstructed-horizontal × 100 % under the CIE standard overcast sky (type 1) unless a
+sky is given with ``--sky``; the denominator is the unobstructed horizontal illuminance of the
+same discretised sky, so open ground is exactly 100 %. No reflected light is computed: the value
+is the **sky component** of the DF, and the output says so ("daylight factor (sky component
+only: no reflected light)"); on a ``--facade`` grid it is the vertical sky component. No sun pass
+is run. Prints the statistics (mean, minimum, median, maximum, uniformity min/mean, share at or
+above ``--target``, default 2 %); with ``--out DIR`` writes ``df.csv``, ``df.vtp``, ``df.png``
+(and ``surfaces.vtp`` with ``--surfaces``). Grid flags as for ``skylight grid``.
+"""
+from __future__ import annotations
+
+from app.commands.grid import add_grid_arguments, run_analysis
+from app.render_options import add_accuracy_arguments, add_scene_arguments, settings_from_args
+
+#: The daylight factor's sky: CIE S 011 type 1 (standard overcast), 10 klx diffuse horizontal.
+CIE_OVERCAST = {"cie_type": 1, "diffuse_illuminance": 10000.0}
+
+
+def add_parser(subparsers) -> None:
+    from app.sky_options import add_sky_arguments
+
+    parser = subparsers.add_parser("df", help="daylight factor (sky component) [%] on a sensor grid under the CIE "
+                                              "overcast sky, with statistics, CSV, VTK and a 3D picture")
+    add_scene_arguments(parser)
+    add_grid_arguments(parser, out_required=False)
+    add_sky_arguments(parser)
+    add_accuracy_arguments(parser)
+    parser.set_defaults(handler=run)
+
+
+def _sky_given(args) -> bool:
+    """Whether the command line chose a sky model itself (then df uses it)."""
+    return getattr(args, "sky", None) not in (None, "")
+
+
+def run(args) -> int:
+    settings = settings_from_args(args)
+    if not _sky_given(args):
+        settings.sky.model = "cie"
+        settings.sky.parameters = dict(CIE_OVERCAST)
+    settings.sun.enabled = False  # the daylight factor is a sky-only quantity
+    return run_analysis(args, settings, daylight_factor=True, stem="df")

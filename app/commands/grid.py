@@ -1,0 +1,169 @@
+"""``skylight grid SCENE --plane HEIGHT --spacing S --out DIR``: illuminance on a sensor grid.
+
+The grid (see :mod:`render.sensor_grid` for every convention):
+
+- a horizontal work plane ``--plane`` metres above ground level (the scene's lowest z), or above
+  the ``--face`` boundary's plane; boundary: ``--face INDEX|MATERIAL``, ``--rect XMIN YMIN XMAX
+  YMAX`` (world metres east/north), or by default the scene's footprint (XY bounds of the
+  non-ground geometry; the whole bounds for a ground-only scene); points inside (or on) closed
+  solids are dropped;
+- or ``--facade INDEX|MATERIAL``: sensors 1 cm in front of a wall polygon, facing out.
+
+Computed through the renderer's probe path under the sky of the sky flags (as ``skylight
+render``), it prints the plan, the grid and the statistics table (mean, minimum, median,
+maximum, uniformity min/mean, share at or above ``--target``) and writes into DIR:
+``grid.csv`` (x,y,z,nx,ny,nz in scene coordinates, values), ``grid.vtp`` (world frame, values as
+point data), ``grid.png`` (3D picture, false colour and scalar bar; ``--no-picture`` skips it)
+and, with ``--surfaces``, ``surfaces.vtp`` (illuminance at every triangle corner of the model).
+
+``skylight df`` (app/commands/df.py) is the same with the CIE overcast sky by default and the
+daylight factor (sky component) as the main quantity.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from app.render_options import (ProgressLine, add_accuracy_arguments, add_scene_arguments, load_scene_from_args,
+                                settings_from_args)
+from sky_models.errors import InputError
+
+#: Default work-plane height [m] (EN 17037's reference plane 0.85 m above the floor).
+DEFAULT_PLANE_M = 0.85
+
+
+def add_grid_arguments(parser, *, out_required: bool) -> None:
+    """Grid geometry and output flags shared by ``grid`` and ``df``."""
+    group = parser.add_argument_group("sensor grid")
+    group.add_argument("--plane", type=float, metavar="HEIGHT",
+                       help=f"work plane height [m] above ground level (lowest z of the scene), or above the "
+                            f"--face boundary (default {DEFAULT_PLANE_M} m)")
+    group.add_argument("--spacing", type=float, required=True, metavar="S", help="distance between sensors [m]")
+    where = group.add_mutually_exclusive_group()
+    where.add_argument("--face", metavar="INDEX|MATERIAL",
+                       help="boundary from a face of the model: a face index (its coplanar connected polygon) "
+                            "or a material name (its upward-facing horizontal faces)")
+    where.add_argument("--rect", type=float, nargs=4, metavar=("XMIN", "YMIN", "XMAX", "YMAX"),
+                       help="boundary rectangle, world metres east/north")
+    where.add_argument("--facade", metavar="INDEX|MATERIAL",
+                       help="a facade grid on a wall polygon (face index) or a material's coplanar walls instead "
+                            "of a work plane")
+    group.add_argument("--target", type=float, help="threshold for the 'share >=' statistic (lx for grid, %% for df)")
+    group.add_argument("--surfaces", action="store_true",
+                       help="also write surfaces.vtp: illuminance at every triangle corner of the model")
+    group.add_argument("--no-picture", action="store_true", help="do not render the 3D picture")
+    group.add_argument("--out", required=out_required, metavar="DIR",
+                       help="folder for the CSV, VTK and PNG files (created if missing)")
+
+
+def add_parser(subparsers) -> None:
+    from app.sky_options import add_sky_arguments
+
+    parser = subparsers.add_parser("grid", help="illuminance [lx] on a work-plane or facade sensor grid, with "
+                                                "statistics, CSV, VTK and a 3D picture")
+    add_scene_arguments(parser)
+    add_grid_arguments(parser, out_required=True)
+    add_sky_arguments(parser)
+    add_accuracy_arguments(parser)
+    parser.set_defaults(handler=run)
+
+
+def make_grid(args, scene):
+    """The SensorGrid the flags describe."""
+    from render.sensor_grid import facade_grid, work_plane_grid
+
+    if args.facade is not None:
+        if args.plane is not None:
+            raise InputError("--plane does not apply to a facade grid (--facade): sensors sit 1 cm in front of the wall")
+        return facade_grid(scene, args.facade, args.spacing)
+    height = DEFAULT_PLANE_M if args.plane is None else args.plane
+    return work_plane_grid(scene, height, args.spacing, face=args.face, rect=args.rect)
+
+
+def _out_dir(path) -> Path | None:
+    if path is None:
+        return None
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot create the folder ({exc.strerror or exc})") from None
+    return out
+
+
+def run_analysis(args, settings, *, daylight_factor: bool, stem: str) -> int:
+    """Shared body of ``grid`` and ``df``: render the grid, print the table, write the files."""
+    from app.pipeline import build_inputs
+    from render.analysis import (DF_NAME, DF_SHORT, PictureError, compute_grid, format_statistics, grid_statistics,
+                                 render_picture, surface_samples, write_grid_csv, write_grid_vtk, write_surface_vtk)
+    from render.context import create_headless_context
+    from render.renderer import Renderer
+
+    scene = load_scene_from_args(args)
+    grid = make_grid(args, scene)
+    out = _out_dir(args.out)
+    inputs = build_inputs(settings, scene)
+    if daylight_factor and inputs.elements is None:
+        raise InputError("the daylight factor needs a sky (not --sky none)")
+    print(f"grid: {grid.describe()}", file=sys.stderr)
+    ctx = create_headless_context()
+    renderer = Renderer(ctx, scene, settings.render_settings())
+    try:
+        result = compute_grid(renderer, grid, inputs.elements, inputs.sun, settings.render_settings(),
+                              progress=ProgressLine(stem))
+        corner = None
+        if args.surfaces and out is not None:
+            points, normals = surface_samples(scene)
+            corner = renderer.render_probes(points, normals, inputs.elements, inputs.sun, settings.render_settings(),
+                                            progress=ProgressLine("surfaces")).illuminance
+    finally:
+        renderer.release()
+        ctx.release()
+    print(result.plan.format(), file=sys.stderr)
+
+    arrays = {"illuminance_lx": result.illuminance}
+    tables = []
+    if daylight_factor:
+        if result.daylight_factor is None:
+            raise InputError("the sky's unobstructed horizontal illuminance is 0 lx: no daylight factor")
+        name = DF_NAME if grid.kind == "work plane" else \
+            "vertical sky component (VSC: sky only, no reflected light)"
+        target = 2.0 if args.target is None else args.target
+        tables.append(grid_statistics(result.daylight_factor, quantity=name, unit="%", target=target))
+        arrays["df_sky_component_pct"] = result.daylight_factor
+        tables.append(grid_statistics(result.sky_illuminance, quantity="sky illuminance", unit="lx"))
+        print(f"unobstructed horizontal illuminance of the discretised sky: {result.unobstructed_horizontal:.1f} lx")
+    else:
+        tables.append(grid_statistics(result.illuminance, quantity="illuminance (sky + sun)", unit="lx",
+                                      target=args.target))
+    sky = settings.sky
+    params = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}" for k, v in sky.parameters.items())
+    print(format_statistics(*tables, title=f"{scene.name}: {grid.describe()}\nsky: {sky.model} ({params})"))
+
+    if out is None:
+        return 0
+    written = [write_grid_csv(out / f"{stem}.csv", scene, grid, arrays),
+               write_grid_vtk(out / f"{stem}.vtp", scene, grid, arrays)]
+    if corner is not None:
+        written.append(write_surface_vtk(out / "surfaces.vtp", scene, corner))
+    for path in written:
+        print(f"wrote {path}")
+    if args.no_picture:
+        return 0
+    if daylight_factor:
+        values, title = result.daylight_factor, f"{DF_SHORT} [%]"
+    else:
+        values, title = result.illuminance, "illuminance [lx]"
+    try:
+        print(f"wrote {render_picture(out / f'{stem}.png', scene, grid, values, title=title)}")
+    except PictureError as exc:
+        print(f"skylight: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def run(args) -> int:
+    settings = settings_from_args(args)
+    return run_analysis(args, settings, daylight_factor=False, stem="grid")

@@ -1,0 +1,86 @@
+"""``skylight grid`` and ``skylight df`` end to end: real GL, real files, clear errors."""
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from app.settings import Settings
+
+SAMPLES = "sample_scenes"
+
+
+@pytest.fixture
+def coarse(tmp_path):
+    """A settings file with a 15° × 15° sky discretisation and float summation (fast)."""
+    settings = Settings()
+    settings.accuracy.dtheta_deg = 15.0
+    settings.accuracy.dphi_deg = 15.0
+    settings.accuracy.mode = "float"
+    settings.accuracy.shadow_resolution = 512
+    path = tmp_path / "coarse.json"
+    path.write_text(settings.to_json())
+    return str(path)
+
+
+def _read_csv(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_df_on_open_ground_is_100_percent(gl_context, coarse, tmp_path, capsys):
+    out = tmp_path / "out"
+    rc = main(["df", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50",
+               "--settings", coarse, "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert "daylight factor (sky component only: no reflected light) [%]" in captured.out
+    assert "100.00%" in captured.out and "share >= 2.00%" in captured.out
+    rows = _read_csv(out / "df.csv")
+    assert len(rows) == 16
+    np.testing.assert_allclose([float(r["df_sky_component_pct"]) for r in rows], 100.0, rtol=5e-3)
+    np.testing.assert_allclose([float(r["z"]) for r in rows], 0.8)
+    assert sorted(p.name for p in out.iterdir()) == ["df.csv", "df.png", "df.vtp"]
+    assert "Effect plan" in captured.err  # the plan is shown
+
+
+def test_grid_files_agree_and_read_back(gl_context, coarse, tmp_path, capsys):
+    import pyvista as pv
+
+    out = tmp_path / "g"
+    rc = main(["grid", f"{SAMPLES}/courtyard/scene.toml", "--plane", "0.8", "--spacing", "5", "--settings", coarse,
+               "--target", "100", "--surfaces", "--no-picture", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert " lx" in captured.out and "uniformity (min/mean)" in captured.out
+    rows = _read_csv(out / "grid.csv")
+    mesh = pv.read(out / "grid.vtp")
+    assert mesh.n_points == len(rows) == 16  # 40 m footprint at 5 m: 8 × 8, the courtyard's 4 × 4 kept
+    np.testing.assert_allclose(mesh.points, [[float(r[c]) for c in "xyz"] for r in rows], atol=1e-6)
+    np.testing.assert_allclose(mesh.point_data["illuminance_lx"], [float(r["illuminance_lx"]) for r in rows],
+                               rtol=1e-6, atol=1e-6)
+    assert pv.read(out / "surfaces.vtp").n_cells > 0
+    assert not (out / "grid.png").exists()
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--spacing", "0"], "spacing must be > 0 m, got 0 m"),
+    (["--spacing", "2", "--plane", "50"], "plane at 50 m is above the model's top at 10 m"),
+    (["--spacing", "2", "--face", "glass"], "no face 'glass' in scene 'courtyard'"),
+    (["--spacing", "2", "--face", "9999"], "no face 9999 in scene 'courtyard'"),
+    (["--spacing", "2", "--facade", "3", "--plane", "1"], "--plane does not apply to a facade grid"),
+])
+def test_bad_grid_parameters_give_clear_errors(tmp_path, capsys, flags, message):
+    rc = main(["df", f"{SAMPLES}/courtyard/scene.toml", *flags, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("skylight: error: ") and message in err
+    assert not (tmp_path / "o").exists() or list((tmp_path / "o").iterdir()) == []
+
+
+def test_settings_fixture_is_what_it_says(coarse):
+    data = json.loads(open(coarse).read())
+    assert data["accuracy"]["dtheta_deg"] == 15.0
