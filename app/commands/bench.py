@@ -1,0 +1,84 @@
+"""``skylight bench [--quick] [--out DIR]``: what accuracy costs in time (a command, not a test).
+
+Prints the sweep table, writes it as CSV, draws the accuracy-versus-time chart, and reports the
+paper's experiment, the update paths, the Radiance comparison and the speed goals (met, or missed
+by how much). Every ratio is measured in this one run on this one machine.
+"""
+from __future__ import annotations
+
+import json
+import platform
+import os
+import sys
+import time
+from pathlib import Path
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser("bench", help="benchmark: accuracy against time of the accumulation modes",
+                                   description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="a small sweep that ends in under two minutes on 2 cores")
+    parser.add_argument("--out", default="out/bench", help="folder for bench.csv, bench.png, bench.json (default out/bench)")
+    parser.add_argument("--no-radiance", action="store_true", help="skip the Radiance side-by-side")
+    parser.set_defaults(handler=run)
+
+
+def machine_label(ctx) -> str:
+    renderer = ctx.info.get("GL_RENDERER", "unknown GL")
+    return f"{renderer}, {os.cpu_count()} CPU cores, {platform.machine()} {platform.system()}"
+
+
+def _log(message: str) -> None:
+    print(message, flush=True)
+
+
+def run(args) -> int:
+    from render import benchmark as bm
+    from render.context import create_headless_context
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    config = bm.BenchConfig.make(args.quick)
+    ctx = create_headless_context()
+    label = machine_label(ctx)
+    t0 = time.perf_counter()
+    runs = len(config.scenes) * len(config.deltas) * len(config.modes) * len(config.shadow_resolutions)
+    if config.quick:
+        _log(f"skylight bench --quick on {label}: {runs} frames at {config.size}², expected under 2 minutes")
+    else:
+        est = bm.estimate_full_seconds(ctx, config)
+        _log(f"skylight bench (full sweep) on {label}: {runs} frames at {config.size}², "
+             f"estimated {est / 60:.0f} min (from a calibration run; progress below)")
+    _log("sweep:")
+    rows, checks = bm.sweep(ctx, config, log=_log)
+    _log("paper's experiment, then the update paths on its renderer:")
+    paper, paths = bm.paper_and_update_paths(ctx, config, log=_log)
+    radiance = None
+    if not args.no_radiance:
+        _log("Radiance side by side:")
+        try:
+            from render.radiance_compare import compare
+
+            radiance = compare(ctx, bm.LUMINANCE, deltas=(15.0, 10.0, 5.0) if config.quick else (15.0, 10.0, 5.0, 2.5, 1.0),
+                               ambient_divisions=(256, 1024) if config.quick else (256, 1024, 4096),
+                               modes=("float",) if config.quick else ("float", "bits"), log=_log)
+        except RuntimeError as exc:
+            _log(f"  skipped: {exc}")
+    goals = bm.speed_goals(rows, paper, paths, radiance)
+    ctx.release()
+
+    bm.write_csv(rows, out / "bench.csv", bm.COLUMNS)
+    bm.draw_chart(rows, out / "bench.png", f"skylight bench{' --quick' if config.quick else ''}: {label}")
+    report = {"machine": label, "quick": config.quick, "config": bm.asdict(config), "reference_checks": checks,
+              "paper": paper, "update_paths": paths, "radiance": radiance, "goals": goals,
+              "seconds": time.perf_counter() - t0}
+    (out / "bench.json").write_text(json.dumps(report, indent=2, default=str))
+    print()
+    print(bm.format_report(rows, checks, paper, paths, radiance, goals, label))
+    print(f"\nwrote {out / 'bench.csv'}, {out / 'bench.png'}, {out / 'bench.json'} "
+          f"({time.perf_counter() - t0:.0f} s in all)")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(0)

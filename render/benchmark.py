@@ -1,0 +1,588 @@
+"""What accuracy costs in time: the accumulation-mode sweep, the paper's experiment, update paths.
+
+A command, not a test (DESIGN.md §7): every number is measured in one run on one machine and
+reported as a ratio where it is compared. Nothing here asserts a speed.
+
+- ``sweep``: Δ × mode × shadow-map resolution on sample scenes; for each, wall time per frame
+  (median of repeats and spread), passes and shadow maps drawn, GPU memory (estimated from the
+  buffers the renderer allocates), error against a converged reference (``float`` at the finest
+  Δ and a high shadow-map resolution, itself checked against the CPU ray cast on the probes).
+- ``paper_row``: Takada et al.'s experiment, Δθ = Δφ = 5°, 512², 16 bits in 4 slices, ``bits``
+  against ``accum`` side by side (paper: 343 s / 15.1 s ≈ 22.7 on a GeForce3, mean difference
+  5.4 of 255).
+- ``update_paths``: full render, a sky or sun change with visibility reused, a coarse preview.
+- ``StraightforwardLoop``: the paper's plain method, kept as the speed baseline: for every sky
+  element one depth pass (its shadow map) and one blended pass adding its contribution.
+"""
+from __future__ import annotations
+
+import csv
+import statistics
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Callable
+
+import moderngl
+import numpy as np
+
+from render.camera import gl_matrix_bytes
+from render.cpu_reference import cpu_sky_illuminance
+from render.renderer import Renderer, RenderSettings
+from render.scene import load_probe_points, load_scene
+from render.shadow_maps import fit_light_frames, occluder_face_mask
+
+PAPER_ACCUM_S = 343.0
+PAPER_BITS_S = 15.1
+PAPER_MEAN_DIFF_255 = 5.4
+SAMPLES = Path(__file__).resolve().parent.parent / "sample_scenes"
+HORIZONTAL_LUX = 10000.0                      # unobstructed horizontal illuminance of the bench sky
+LUMINANCE = HORIZONTAL_LUX / np.pi            # uniform sky [cd/m²]
+
+Log = Callable[[str], None]
+
+
+# ------------------------------------------------------------------------------------------ sky
+def uniform_sky(luminance: float, dtheta_deg: float, dphi_deg: float | None = None):
+    """Uniform sky elements in closed form: directions and V_k = L ∫_k ω dΩ [lx].
+
+    Element θ∈[a,b], φ∈[c,d] (φ clockwise from north): ∫ω dΩ =
+    ((∫sin²θ)(cos c − cos d), (∫sin²θ)(sin d − sin c), (sin²b − sin²a)/2 · (d − c)).
+    """
+    dphi_deg = dphi_deg or dtheta_deg
+    check_delta(dtheta_deg)
+    check_delta(dphi_deg, 360.0)
+    th = np.radians(np.arange(round(90.0 / dtheta_deg)) * dtheta_deg)
+    ph = np.radians(np.arange(round(360.0 / dphi_deg)) * dphi_deg)
+    a, c = (x.ravel() for x in np.meshgrid(th, ph, indexing="ij"))
+    b, d = a + np.radians(dtheta_deg), c + np.radians(dphi_deg)
+    sin2 = (b / 2 - np.sin(2 * b) / 4) - (a / 2 - np.sin(2 * a) / 4)
+    w = np.stack([sin2 * (np.cos(c) - np.cos(d)), sin2 * (np.sin(d) - np.sin(c)),
+                  (np.sin(b) ** 2 - np.sin(a) ** 2) / 2 * (d - c)], axis=1)
+    return SimpleNamespace(directions=w / np.linalg.norm(w, axis=1, keepdims=True),
+                           irradiance_vectors=luminance * w)
+
+
+def check_delta(delta_deg: float, span: float = 90.0) -> None:
+    """Refuse a Δ that does not divide ``span`` evenly (the last element would be cut short)."""
+    n = span / float(delta_deg)
+    if not (np.isfinite(n) and n >= 1 and abs(n - round(n)) < 1e-9):
+        raise ValueError(f"Δ = {delta_deg}° does not divide {span:g}° evenly; choose a divisor such as 15, 10, 5, 2.5 or 1")
+
+
+# ------------------------------------------------------------------------------------------ baseline
+_BASELINE_SHADER = """
+#version 430 core
+#if defined VERTEX_SHADER
+void main() {
+    vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));
+    gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
+#elif defined FRAGMENT_SHADER
+uniform sampler2D receiver_position;
+uniform sampler2D receiver_normal;
+uniform sampler2D shadow_map;
+uniform mat4 light_matrix;
+uniform vec3 vector;        // V_k [lx]
+uniform vec3 direction;     // d_k
+uniform float texel;        // shadow-map texel [m]
+uniform float depth_extent; // far - near [m]
+uniform int use_map;
+out vec4 out0;
+void main() {
+    ivec2 pix = ivec2(gl_FragCoord.xy);
+    vec4 p = texelFetch(receiver_position, pix, 0);
+    if (p.w < 0.5) discard;
+    vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
+    float f = max(0.0, dot(n, vector));
+    if (f <= 0.0) discard;
+    float lit = 1.0;
+    if (use_map == 1) {
+        float c = clamp(abs(dot(n, direction)), 0.05, 1.0);
+        vec3 q = p.xyz + n * (1.5 * texel);
+        vec4 clip = light_matrix * vec4(q, 1.0);
+        vec2 uv = clip.xy * 0.5 + 0.5;
+        if (all(greaterThanEqual(uv, vec2(0.0))) && all(lessThan(uv, vec2(1.0)))) {
+            float stored = texture(shadow_map, uv).r;
+            float depth = clip.z * 0.5 + 0.5;
+            float slope = sqrt(1.0 - c * c) / c;
+            float bias = texel * (1.0 + min(slope, 8.0)) / depth_extent;
+            if (stored < 1.0 && depth > stored + bias) lit = 0.0;
+        }
+    }
+    out0 = vec4(lit * f, 0.0, 0.0, 0.0);
+}
+#endif
+"""
+
+_DEPTH_SHADER = """
+#version 430 core
+#if defined VERTEX_SHADER
+uniform mat4 light_matrix;
+in vec3 in_position;
+void main() { gl_Position = light_matrix * vec4(in_position, 1.0); }
+#elif defined FRAGMENT_SHADER
+void main() {}
+#endif
+"""
+
+
+def _program(ctx, source: str):
+    head, body = source.strip().split("\n", 1)
+    return ctx.program(vertex_shader=f"{head}\n#define VERTEX_SHADER\n{body}",
+                       fragment_shader=f"{head}\n#define FRAGMENT_SHADER\n{body}")
+
+
+class StraightforwardLoop:
+    """The paper's plain method: per element, one depth pass and one blended pass (float32 target).
+
+    Its own small GL code, independent of the renderer's atlas/bit-visibility pipeline; it takes
+    the receivers (world position, normal) of a camera view from a renderer's result.
+    """
+
+    def __init__(self, ctx: moderngl.Context, scene):
+        self.ctx = ctx
+        self.scene = scene
+        self.depth_prog = _program(ctx, _DEPTH_SHADER)
+        self.pass_prog = _program(ctx, _BASELINE_SHADER)
+
+    def render(self, positions: np.ndarray, normals: np.ndarray, mask: np.ndarray, sky, resolution: int):
+        """Illuminance (H,W) [lx] (row 0 at the top, like ``render_image``) and stats."""
+        ctx = self.ctx
+        t0 = time.perf_counter()
+        h, w = mask.shape
+        pos = np.zeros((h, w, 4), "f4")
+        nrm = np.zeros((h, w, 4), "f4")
+        pos[..., :3], pos[..., 3] = positions, mask
+        nrm[..., :3] = normals
+        pos, nrm = pos[::-1].copy(), nrm[::-1].copy()
+        tex_p = ctx.texture((w, h), 4, data=pos.tobytes(), dtype="f4")
+        tex_n = ctx.texture((w, h), 4, data=nrm.tobytes(), dtype="f4")
+        for t in (tex_p, tex_n):
+            t.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        target = ctx.texture((w, h), 4, dtype="f4")
+        fbo = ctx.framebuffer(color_attachments=[target])
+        fbo.clear(0.0, 0.0, 0.0, 0.0)
+        depth = ctx.depth_texture((resolution, resolution))
+        depth.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        depth.compare_func = ""
+        shadow_fbo = ctx.framebuffer(depth_attachment=depth)
+        hit = positions[mask].astype(np.float64)
+        lo, hi = hit.min(0), hit.max(0)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        scene = self.scene
+        occ = occluder_face_mask(scene.vertices, scene.faces, scene.face_normals, corners)
+        tri = scene.vertices[scene.faces[occ]].reshape(-1, 3)
+        buf = ctx.buffer(tri.astype("f4").tobytes() if len(tri) else np.zeros(9, "f4").tobytes())
+        vao = ctx.vertex_array(self.depth_prog, [(buf, "3f", "in_position")])
+        quad = ctx.vertex_array(self.pass_prog, [])
+        frames = fit_light_frames(sky.directions, tri if len(tri) else np.zeros((0, 3)), corners, resolution)
+        matrices = frames.matrices()
+        texels = frames.texel_size(resolution)
+        extents = np.ptp(frames.depth_range, axis=1)
+        prog = self.pass_prog
+        prog["receiver_position"].value = 1
+        prog["receiver_normal"].value = 2
+        prog["shadow_map"].value = 0
+        tex_p.use(location=1)
+        tex_n.use(location=2)
+        passes = 0
+        for k in range(len(sky.directions)):
+            # depth pass: this element's shadow map
+            shadow_fbo.use()
+            shadow_fbo.clear(depth=1.0)
+            ctx.enable(moderngl.DEPTH_TEST)
+            ctx.disable(moderngl.BLEND)
+            self.depth_prog["light_matrix"].write(gl_matrix_bytes(matrices[k]))
+            vao.render(moderngl.TRIANGLES)
+            ctx.disable(moderngl.DEPTH_TEST)
+            # blended pass: add its contribution
+            fbo.use()
+            ctx.enable(moderngl.BLEND)
+            ctx.blend_func = moderngl.ONE, moderngl.ONE
+            depth.use(location=0)
+            prog["light_matrix"].write(gl_matrix_bytes(matrices[k]))
+            prog["vector"].value = tuple(float(x) for x in sky.irradiance_vectors[k])
+            prog["direction"].value = tuple(float(x) for x in sky.directions[k])
+            prog["texel"].value = float(texels[k])
+            prog["depth_extent"].value = float(extents[k])
+            prog["use_map"].value = int(frames.needs_map[k])
+            quad.render(moderngl.TRIANGLES, vertices=3)
+            ctx.disable(moderngl.BLEND)
+            passes += 2
+        out = np.frombuffer(target.read(), "f4").reshape(h, w, 4)[::-1, :, 0].copy()
+        for obj in (quad, vao, buf, shadow_fbo, depth, fbo, target, tex_p, tex_n):
+            obj.release()
+        return out, {"passes": passes, "shadow_maps": len(sky.directions), "seconds": time.perf_counter() - t0}
+
+    def release(self):
+        self.depth_prog.release()
+        self.pass_prog.release()
+
+
+# ------------------------------------------------------------------------------------------ sweep
+@dataclass
+class BenchConfig:
+    quick: bool = True
+    size: int = 128
+    deltas: tuple = (15.0, 10.0, 5.0)
+    modes: tuple = (("float", 4), ("naive8", 4), ("accum", 4), ("bits", 1), ("bits", 2), ("bits", 4), ("bits", 8))
+    shadow_resolutions: tuple = (512,)
+    scenes: tuple = ("open_ground", "courtyard", "atrium")
+    repeats: int = 1
+    reference_delta: float = 2.5
+    reference_resolution: int = 1024
+    paper_size: int = 512
+    baseline_size: int = 512
+
+    @classmethod
+    def make(cls, quick: bool) -> "BenchConfig":
+        if quick:
+            return cls(modes=(("float", 4), ("naive8", 4), ("accum", 4), ("bits", 4)), reference_resolution=512)
+        return cls(quick=False, size=512, deltas=(15.0, 10.0, 5.0, 2.5, 1.0), shadow_resolutions=(256, 512, 1024),
+                   repeats=3, reference_delta=1.0, reference_resolution=2048)
+
+
+def _bits_label(mode: str, slices: int) -> str:
+    return f"bits S={slices}" if mode == "bits" else mode
+
+
+def _settings(mode: str, slices: int, resolution: int) -> RenderSettings:
+    bits = 16 if mode != "bits" or slices in (1, 2, 4, 8) else 16
+    if mode == "bits" and slices == 1:
+        bits = 8   # one slice holds at most 8 bits
+    return RenderSettings(mode=mode, slices=slices if mode == "bits" else 4, bits=bits,
+                          shadow_resolution=resolution)
+
+
+def gpu_bytes_estimate(elements: int, texels: int, mode: str, slices: int, resolution: int) -> int:
+    """Bytes the renderer allocates: visibility bits, shadow atlas (≤128 tiles), G-buffer, targets."""
+    vis = 4 * (-(-elements // 32)) * texels
+    atlas = 4 * resolution * resolution * min(128, max(1, elements))
+    gbuffer = 2 * 16 * texels
+    targets = {"float": 4 * texels, "naive8": 20 * texels, "accum": 20 * texels}.get(mode, 20 * texels * -(-slices // 4))
+    return vis + atlas + gbuffer + targets
+
+
+def to_255(values: np.ndarray, peak: float) -> np.ndarray:
+    """The paper's 8-bit image scale: 0..255 with 255 at the reference's peak."""
+    return np.clip(np.asarray(values, dtype=np.float64) / peak * 255.0, 0.0, 255.0) if peak > 0 else np.zeros_like(values)
+
+
+def errors(values: np.ndarray, reference: np.ndarray, peak: float) -> dict:
+    diff = np.abs(np.asarray(values, np.float64) - reference)
+    rel = diff / np.maximum(np.abs(reference), 0.01 * max(peak, 1e-12))
+    return {"mean_abs_lux": float(diff.mean()), "max_abs_lux": float(diff.max()),
+            "mean_rel": float(rel.mean()), "max_rel": float(rel.max()),
+            "mean_diff_255": float(np.abs(to_255(values, peak) - to_255(reference, peak)).mean())}
+
+
+def _timed_frames(renderer: Renderer, camera, size: int, sky, settings: RenderSettings, repeats: int):
+    times, result = [], None
+    for _ in range(repeats):
+        renderer.invalidate_visibility()
+        t = time.perf_counter()
+        result = renderer.render_image(camera, size, size, sky, None, settings)
+        times.append(time.perf_counter() - t)
+    return result, times
+
+
+def reference_check(ctx, scene_name: str, delta: float, resolution: int) -> dict:
+    """The converged reference at the probes against the CPU ray cast (same elements)."""
+    scene = load_scene(SAMPLES / scene_name / "scene.toml")
+    points, normals = load_probe_points(scene, SAMPLES / scene_name / "probes.csv")
+    sky = uniform_sky(LUMINANCE, delta)
+    r = Renderer(ctx, scene)
+    try:
+        gpu = r.render_probes(points, normals, sky, None, RenderSettings(mode="float", shadow_resolution=resolution)).illuminance
+    finally:
+        r.release()
+    cpu = cpu_sky_illuminance(scene, points, normals, sky.directions, sky.irradiance_vectors)
+    diff = np.abs(gpu - cpu)
+    return {"scene": scene_name, "probes": len(points), "max_abs_lux": float(diff.max()),
+            "max_rel_of_horizontal": float(diff.max() / HORIZONTAL_LUX)}
+
+
+def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[dict]]:
+    """The Δ × mode × resolution sweep: rows of the table, and the reference checks."""
+    rows, checks = [], []
+    total = len(config.scenes) * len(config.deltas) * len(config.modes) * len(config.shadow_resolutions)
+    done = 0
+    t_start = time.perf_counter()
+    for name in config.scenes:
+        scene = load_scene(SAMPLES / name / "scene.toml")
+        renderer = Renderer(ctx, scene)
+        try:
+            t = time.perf_counter()
+            ref_sky = uniform_sky(LUMINANCE, config.reference_delta)
+            ref = renderer.render_image(scene.camera, config.size, config.size, ref_sky, None,
+                                        RenderSettings(mode="float", shadow_resolution=config.reference_resolution))
+            renderer.invalidate_visibility()
+            mask = ref.mask
+            reference = ref.illuminance[mask].astype(np.float64)
+            peak = float(reference.max()) if reference.size else 0.0
+            checks.append(reference_check(ctx, name, config.reference_delta, config.reference_resolution))
+            log(f"  {name}: reference float Δ={config.reference_delta:g}° {config.reference_resolution}² in "
+                f"{time.perf_counter() - t:.1f} s; vs CPU ray cast at the probes: max |Δ| "
+                f"{checks[-1]['max_abs_lux']:.1f} lx")
+            for delta in config.deltas:
+                sky = uniform_sky(LUMINANCE, delta)
+                for res in config.shadow_resolutions:
+                    for mode, slices in config.modes:
+                        settings = _settings(mode, slices, res)
+                        result, times = _timed_frames(renderer, scene.camera, config.size, sky, settings, config.repeats)
+                        values = result.illuminance[mask]
+                        err = errors(values, reference, peak)
+                        rows.append({
+                            "scene": name, "delta_deg": delta, "elements": len(sky.directions), "mode": _bits_label(mode, slices),
+                            "shadow_res": res, "size": config.size, "time_s": statistics.median(times),
+                            "time_spread_s": (max(times) - min(times)) if len(times) > 1 else 0.0,
+                            "passes": result.stats.element_passes, "accumulations": result.stats.accumulations,
+                            "shadow_maps": result.stats.shadow_maps_drawn,
+                            "gpu_mib_est": gpu_bytes_estimate(len(sky.directions), config.size ** 2, mode, slices, res) / 2 ** 20,
+                            "error_bound_lux": result.slice_plan.error_bound_lux if result.slice_plan else 0.0,
+                            **err})
+                        done += 1
+                        elapsed = time.perf_counter() - t_start
+                        log(f"  [{done}/{total}] {name} Δ={delta:g}° {_bits_label(mode, slices)} res {res}: "
+                            f"{rows[-1]['time_s']:.3f} s, mean |err| {err['mean_abs_lux']:.1f} lx "
+                            f"(elapsed {elapsed:.0f} s, ~{elapsed / done * (total - done):.0f} s left)")
+        finally:
+            renderer.release()
+    return rows, checks
+
+
+def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyard", log: Log = print) -> tuple[dict, dict]:
+    """Takada et al.'s experiment (Δ = 5°, 512², 16 bits in 4 slices, bits vs accum side by side),
+    then the update paths on the same renderer: sky change and sun change with visibility reused,
+    a coarse preview, and the straightforward loop on the same receivers."""
+    scene = load_scene(SAMPLES / scene_name / "scene.toml")
+    renderer = Renderer(ctx, scene)
+    size = config.paper_size
+    sky = uniform_sky(LUMINANCE, 5.0)
+    bits = RenderSettings(mode="bits", bits=16, slices=4, shadow_resolution=512)
+    try:
+        out = {}
+        for mode in ("accum", "bits"):
+            res, times = _timed_frames(renderer, scene.camera, size, sky, RenderSettings(mode=mode, bits=16, slices=4,
+                                                                                         shadow_resolution=512), 1)
+            out[mode] = (res, times[0])
+            log(f"  paper row: {mode} {times[0]:.2f} s ({res.stats.element_passes} passes, "
+                f"{res.stats.accumulations} accumulations; summation {res.stats.seconds.get('summation', 0):.2f} s)")
+        a, b = out["accum"][0], out["bits"][0]
+        mask = a.mask
+        peak = float(a.illuminance[mask].max())
+        diff255 = float(np.abs(to_255(a.illuminance[mask], peak) - to_255(b.illuminance[mask], peak)).mean())
+        sum_a = a.stats.seconds.get("summation", 0.0)
+        sum_b = b.stats.seconds.get("summation", 0.0)
+        paper = {"scene": scene_name, "size": size, "accum_s": out["accum"][1], "bits_s": out["bits"][1],
+                 "speed_ratio": out["accum"][1] / out["bits"][1],
+                 "summation_ratio": sum_a / sum_b if sum_b > 0 else float("nan"),
+                 "accum_accumulations": a.stats.accumulations, "bits_accumulations": b.stats.accumulations,
+                 "mean_diff_255": diff255, "paper_ratio": PAPER_ACCUM_S / PAPER_BITS_S,
+                 "paper_mean_diff_255": PAPER_MEAN_DIFF_255}
+
+        # update paths: the bits frame above is the full render (its visibility is cached now)
+        t_full = out["bits"][1]
+        brighter = SimpleNamespace(directions=sky.directions, irradiance_vectors=sky.irradiance_vectors * 1.7)
+        t = time.perf_counter()
+        sky_change = renderer.render_image(scene.camera, size, size, brighter, None, bits)
+        t_sky = time.perf_counter() - t
+        t = time.perf_counter()
+        renderer.render_image(scene.camera, size, size, brighter, None, RenderSettings(mode="float", shadow_resolution=512))
+        t_sky_float = time.perf_counter() - t
+        alt, az = np.radians(40.0), np.radians(180.0)
+        position = SimpleNamespace(altitude_deg=40.0, azimuth_deg=180.0,
+                                   direction=(np.cos(alt) * np.sin(az), np.cos(alt) * np.cos(az), np.sin(alt)))
+        fsettings = RenderSettings(mode="float", shadow_resolution=512)
+        renderer.render_image(scene.camera, size, size, sky, SimpleNamespace(position=position, direct_normal_illuminance=60000.0),
+                              fsettings)   # draws the sun's map once
+        t = time.perf_counter()
+        sun_change = renderer.render_image(scene.camera, size, size, sky,
+                                           SimpleNamespace(position=position, direct_normal_illuminance=30000.0), fsettings)
+        t_sun = time.perf_counter() - t
+        renderer.invalidate_visibility()
+        t = time.perf_counter()
+        renderer.render_image(scene.camera, size // 4, size // 4, uniform_sky(LUMINANCE, 15.0), None,
+                              RenderSettings(mode="float", shadow_resolution=256))
+        t_preview = time.perf_counter() - t
+        if config.quick:
+            t_full_float, ffull = float("nan"), b
+        else:
+            renderer.invalidate_visibility()
+            t = time.perf_counter()
+            ffull = renderer.render_image(scene.camera, size, size, sky, None, fsettings)
+            t_full_float = time.perf_counter() - t
+        loop = StraightforwardLoop(ctx, scene)
+        try:
+            base, bstats = loop.render(ffull.positions, ffull.normals, ffull.mask, sky, 512)
+        finally:
+            loop.release()
+        m = ffull.mask
+        base_err = float(np.abs(base[m] - ffull.illuminance[m]).mean())
+        log(f"  update paths at {size}²: full {t_full:.2f} s, sky change {t_sky:.3f} s "
+            f"(reused: {sky_change.stats.visibility_reused}), sun change {t_sun:.3f} s, preview {t_preview:.3f} s, "
+            f"straightforward loop {bstats['seconds']:.2f} s")
+        paths = {"scene": scene_name, "size": size, "full_bits_s": t_full, "full_float_s": t_full_float,
+                 "sky_change_s": t_sky, "sky_change_float_s": t_sky_float, "sun_change_s": t_sun,
+                 "preview_s": t_preview, "sky_change_reused": bool(sky_change.stats.visibility_reused),
+                 "sky_change_maps": sky_change.stats.shadow_maps_drawn, "sun_change_maps": sun_change.stats.shadow_maps_drawn,
+                 "full_maps": b.stats.shadow_maps_drawn,
+                 "baseline_s": bstats["seconds"], "baseline_passes": bstats["passes"],
+                 "baseline_mean_abs_diff_lux": base_err}
+        return paper, paths
+    finally:
+        renderer.release()
+
+
+# ------------------------------------------------------------------------------------------ output
+COLUMNS = ["scene", "delta_deg", "elements", "mode", "shadow_res", "size", "time_s", "time_spread_s", "passes",
+           "accumulations", "shadow_maps", "gpu_mib_est", "error_bound_lux", "mean_abs_lux", "max_abs_lux",
+           "mean_rel", "max_rel", "mean_diff_255"]
+
+
+def write_csv(rows: list[dict], path: Path, columns=None) -> None:
+    columns = columns or list(rows[0].keys())
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+
+
+def format_table(rows: list[dict]) -> str:
+    head = "| scene | Δ° | mode | res | time s (spread) | passes | accum. | maps | GPU MiB est | mean/max err lx | mean rel | diff /255 |"
+    lines = [head, "|" + "---|" * 12]
+    for r in rows:
+        lines.append(f"| {r['scene']} | {r['delta_deg']:g} | {r['mode']} | {r['shadow_res']} | {r['time_s']:.3f} "
+                     f"({r['time_spread_s']:.3f}) | {r['passes']} | {r['accumulations']} | {r['shadow_maps']} | "
+                     f"{r['gpu_mib_est']:.0f} | {r['mean_abs_lux']:.1f} / {r['max_abs_lux']:.0f} | "
+                     f"{r['mean_rel']:.2%} | {r['mean_diff_255']:.2f} |")
+    return "\n".join(lines)
+
+
+def draw_chart(rows: list[dict], path: Path, title: str) -> None:
+    """Mean absolute error against time, one line per mode, points labelled by Δ (one panel per scene)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scenes = list(dict.fromkeys(r["scene"] for r in rows))
+    fig, axes = plt.subplots(1, len(scenes), figsize=(5 * len(scenes), 4.2), squeeze=False)
+    for ax, name in zip(axes[0], scenes):
+        sub = [r for r in rows if r["scene"] == name]
+        res0 = max(r["shadow_res"] for r in sub)
+        for mode in dict.fromkeys(r["mode"] for r in sub):
+            pts = sorted((r for r in sub if r["mode"] == mode and r["shadow_res"] == res0), key=lambda r: -r["delta_deg"])
+            x = [r["time_s"] for r in pts]
+            y = [max(r["mean_abs_lux"], 1e-3) for r in pts]
+            ax.plot(x, y, marker="o", label=mode)
+            for r, xi, yi in zip(pts, x, y):
+                ax.annotate(f"{r['delta_deg']:g}°", (xi, yi), fontsize=7, xytext=(2, 2), textcoords="offset points")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("wall time per frame [s]")
+        ax.set_ylabel("mean |E − E_ref| [lx]")
+        ax.set_title(f"{name} (shadow maps {res0}²)")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def speed_goals(rows: list[dict], paper: dict, paths: dict, radiance: dict | None) -> list[dict]:
+    """The issue's speed goals as measured ratios: met or missed, and by how much."""
+    goals = []
+
+    def goal(name, measured, target, unit="×"):
+        met = measured >= target
+        goals.append({"goal": name, "measured": measured, "target": target, "met": met,
+                      "note": "met" if met else f"missed by {target / measured:.2f}× (measured {measured:.2f}{unit}, goal ≥ {target:g}{unit})"})
+
+    full = min(paths["full_bits_s"], paths["full_float_s"]) if np.isfinite(paths["full_float_s"]) else paths["full_bits_s"]
+    goal(f"5° frame at {paths['size']}² vs straightforward loop", paths["baseline_s"] / full, 4.0)
+    goal("sky change with visibility reused vs full frame", paths["full_bits_s"] / paths["sky_change_s"], 20.0)
+    goal("sky change (float summation) with visibility reused vs full frame", paths["full_bits_s"] / paths["sky_change_float_s"], 20.0)
+    goal("sun change with visibility reused vs full frame", paths["full_bits_s"] / paths["sun_change_s"], 20.0)
+    goal("bits vs accum (paper 22.7×)", paper["speed_ratio"], 10.0)
+    if radiance and radiance.get("speed_ratio"):
+        goal("64×64 grid vs Radiance at equal or lower error", radiance["speed_ratio"], 3.0)
+    return goals
+
+
+def estimate_full_seconds(ctx, config: BenchConfig) -> float:
+    """Seconds the full sweep will take, from a calibration: one 15° frame per mode at the sweep's size.
+
+    Cost model: a frame costs (shadow maps × per-map cost) + (element passes × per-pass cost), both
+    measured here; the per-map cost grows with the resolution squared beyond 512².
+    """
+    scene = load_scene(SAMPLES / "courtyard" / "scene.toml")
+    r = Renderer(ctx, scene)
+    sky = uniform_sky(LUMINANCE, 15.0)
+    try:
+        res, times = _timed_frames(r, scene.camera, config.size, sky, RenderSettings(mode="float", shadow_resolution=512), 1)
+        per_map = res.stats.seconds.get("visibility", times[0]) / max(1, res.stats.shadow_maps_drawn)
+        res_b, times_b = _timed_frames(r, scene.camera, config.size, sky, RenderSettings(mode="accum", shadow_resolution=512), 1)
+        per_pass = res_b.stats.seconds.get("summation", times_b[0]) / max(1, res_b.stats.element_passes)
+    finally:
+        r.release()
+    total = 0.0
+    for delta in config.deltas:
+        k = round(90 / delta) * round(360 / delta)
+        for res_px in config.shadow_resolutions:
+            vis = k * per_map * max(1.0, (res_px / 512) ** 2)
+            for mode, _ in config.modes:
+                total += config.repeats * len(config.scenes) * (vis + (0 if mode == "float" else k * per_pass))
+    ref_k = round(90 / config.reference_delta) * round(360 / config.reference_delta)
+    total += len(config.scenes) * ref_k * per_map * (config.reference_resolution / 512) ** 2
+    return total
+
+
+def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> str:
+    out = [f"machine: {label}", "", format_table(rows), ""]
+    out.append("reference (float at the finest Δ, high shadow-map resolution) against the CPU ray cast at the probes:")
+    for c in checks:
+        out.append(f"  {c['scene']}: {c['probes']} probes, max |Δ| {c['max_abs_lux']:.1f} lx "
+                   f"({c['max_rel_of_horizontal']:.2%} of the unobstructed horizontal {HORIZONTAL_LUX:g} lx)")
+    out += ["", f"paper's experiment ({paper['scene']}, Δθ = Δφ = 5°, {paper['size']}², 16 bits in 4 slices):",
+            f"  accum {paper['accum_s']:.2f} s ({paper['accum_accumulations']} accumulations), bits {paper['bits_s']:.2f} s "
+            f"({paper['bits_accumulations']} accumulations): speed ratio {paper['speed_ratio']:.2f}× "
+            f"(summation alone {paper['summation_ratio']:.2f}×); paper {PAPER_ACCUM_S:g} s / {PAPER_BITS_S:g} s = "
+            f"{paper['paper_ratio']:.1f}× on a GeForce3",
+            f"  mean difference bits vs accum: {paper['mean_diff_255']:.2f} of 255 (paper: {PAPER_MEAN_DIFF_255})"]
+    fb = paths["full_bits_s"]
+    out += ["", f"update paths ({paths['scene']}, 5°, {paths['size']}², the bits frame above as the full render):",
+            f"  full render                        {fb:8.3f} s  1.00  ({paths['full_maps']} shadow maps)",
+            f"  sky change, visibility reused      {paths['sky_change_s']:8.3f} s  {paths['sky_change_s'] / fb:.3f}  "
+            f"({paths['sky_change_maps']} maps drawn)",
+            f"  sky change, float summation        {paths['sky_change_float_s']:8.3f} s  {paths['sky_change_float_s'] / fb:.3f}",
+            f"  sun change (float), visibility reused {paths['sun_change_s']:8.3f} s  {paths['sun_change_s'] / fb:.3f}  "
+            f"({paths['sun_change_maps']} maps drawn)",
+            f"  coarse preview (15°, {paths['size'] // 4}², float) {paths['preview_s']:8.3f} s  {paths['preview_s'] / fb:.3f}",
+            f"  straightforward loop (float, 1 depth + 1 blended pass per element) {paths['baseline_s']:.3f} s, "
+            f"{paths['baseline_passes']} passes; full float frame {paths['full_float_s']:.3f} s (not run in --quick); "
+            f"mean |loop − float| {paths['baseline_mean_abs_diff_lux']:.1f} lx"]
+    if radiance:
+        m = radiance["match"]
+        out += ["", f"Radiance side by side ({radiance['grid']}×{radiance['grid']} work-plane grid, courtyard, uniform sky, "
+                    f"black materials; errors against the closed form, mean {radiance['exact_mean_lux']:.0f} lx):"]
+        for r in radiance["radiance"]:
+            out.append(f"  rtrace -I -ab 1 -aa 0 -ad {r['ad']}: {r['time_s']:.2f} s (second run {r['time_s_run2']:.2f} s), "
+                       f"mean/max |err| {r['mean_abs_lux']:.1f} / {r['max_abs_lux']:.0f} lx, noise rms {r['noise_rms_lux']:.1f} lx")
+        for o in radiance["ours"]:
+            out.append(f"  ours Δ={o['delta_deg']:g}° {o['mode']}: {o['time_s']:.2f} s, mean/max |err| "
+                       f"{o['mean_abs_lux']:.1f} / {o['max_abs_lux']:.0f} lx")
+        out.append(f"  at equal or lower error than -ad {radiance['radiance_reference_ad']}: ours Δ={m['delta_deg']:g}° "
+                   f"{m['mode']} ({'matches' if radiance['match_equal_or_lower_error'] else 'NO Δ matched; closest'}), "
+                   f"{radiance['speed_ratio']:.1f}× faster")
+    out += ["", "speed goals (ratios measured in this run):"]
+    for g in goals:
+        out.append(f"  [{'met' if g['met'] else 'MISSED'}] {g['goal']}: {g['measured']:.2f}× (goal ≥ {g['target']:g}×)"
+                   + ("" if g["met"] else f" — {g['note']}"))
+    return "\n".join(out)
