@@ -2,28 +2,16 @@
 from __future__ import annotations
 
 import csv
-import json
-
 import numpy as np
 import pytest
 
 from app.cli import main
-from app.settings import Settings
 
 SAMPLES = "sample_scenes"
 
 
-@pytest.fixture
-def coarse(tmp_path):
-    """A settings file with a 15° × 15° sky discretisation and float summation (fast)."""
-    settings = Settings()
-    settings.accuracy.dtheta_deg = 15.0
-    settings.accuracy.dphi_deg = 15.0
-    settings.accuracy.mode = "float"
-    settings.accuracy.shadow_resolution = 512
-    path = tmp_path / "coarse.json"
-    path.write_text(settings.to_json())
-    return str(path)
+#: A 15° × 15° sky and float summation at 512² shadow maps: fast.
+COARSE = ["--dtheta", "15", "--dphi", "15", "--mode", "float", "--shadow-resolution", "512"]
 
 
 def _read_csv(path):
@@ -31,10 +19,10 @@ def _read_csv(path):
         return list(csv.DictReader(fh))
 
 
-def test_df_on_open_ground_is_100_percent(gl_context, coarse, tmp_path, capsys):
+def test_df_on_open_ground_is_100_percent(gl_context, tmp_path, capsys):
     out = tmp_path / "out"
     rc = main(["df", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50",
-               "--settings", coarse, "--out", str(out)])
+               *COARSE, "--out", str(out)])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     assert "daylight factor (sky component only: no reflected light) [%]" in captured.out
@@ -45,13 +33,15 @@ def test_df_on_open_ground_is_100_percent(gl_context, coarse, tmp_path, capsys):
     np.testing.assert_allclose([float(r["z"]) for r in rows], 0.8)
     assert sorted(p.name for p in out.iterdir()) == ["df.csv", "df.png", "df.vtp"]
     assert "Effect plan" in captured.err  # the plan is shown
+    assert "sky: cie (" in captured.out
 
 
-def test_grid_files_agree_and_read_back(gl_context, coarse, tmp_path, capsys):
+def test_grid_files_agree_and_read_back(gl_context, tmp_path, capsys):
     import pyvista as pv
 
     out = tmp_path / "g"
-    rc = main(["grid", f"{SAMPLES}/courtyard/scene.toml", "--plane", "0.8", "--spacing", "5", "--settings", coarse,
+    rc = main(["grid", f"{SAMPLES}/courtyard/scene.toml", "--plane", "0.8", "--spacing", "5", *COARSE,
+               "--sky", "cie", "--cie-type", "1",
                "--target", "100", "--surfaces", "--no-picture", "--out", str(out)])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
@@ -81,6 +71,13 @@ def test_bad_grid_parameters_give_clear_errors(tmp_path, capsys, flags, message)
     assert not (tmp_path / "o").exists() or list((tmp_path / "o").iterdir()) == []
 
 
-def test_settings_fixture_is_what_it_says(coarse):
-    data = json.loads(open(coarse).read())
-    assert data["accuracy"]["dtheta_deg"] == 15.0
+def test_grid_under_a_uniform_sky_on_open_ground_is_pi_L(gl_context, tmp_path, capsys):
+    out = tmp_path / "u"
+    rc = main(["grid", f"{SAMPLES}/open_ground/scene.toml", "--plane", "1", "--spacing", "100", "--sky", "uniform",
+               "--luminance", "1000", *COARSE, "--target", "3000", "--no-picture", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    rows = _read_csv(out / "grid.csv")
+    assert len(rows) == 4
+    np.testing.assert_allclose([float(r["illuminance_lx"]) for r in rows], np.pi * 1000.0, rtol=5e-3)
+    assert "share >= 3000.0 lx" in captured.out and "100.0 %" in captured.out

@@ -11,11 +11,8 @@ above ``--target``, default 2 %); with ``--out DIR`` writes ``df.csv``, ``df.vtp
 """
 from __future__ import annotations
 
-from app.commands.grid import add_grid_arguments, run_analysis
-from app.render_options import add_accuracy_arguments, add_scene_arguments, settings_from_args
-
-#: The daylight factor's sky: CIE S 011 type 1 (standard overcast), 10 klx diffuse horizontal.
-CIE_OVERCAST = {"cie_type": 1, "diffuse_illuminance": 10000.0}
+from app.commands.grid import add_grid_arguments, add_scene_arguments, run_analysis
+from app.render_options import add_accuracy_arguments
 
 
 def add_parser(subparsers) -> None:
@@ -26,19 +23,17 @@ def add_parser(subparsers) -> None:
     add_scene_arguments(parser)
     add_grid_arguments(parser, out_required=False)
     add_sky_arguments(parser)
+    for action in parser._actions:  # --sky is optional here: the CIE overcast sky by default
+        if action.dest == "sky":
+            action.required = False
+            action.default = "cie"
+            action.help = "sky model (default cie with --cie-type 1: the CIE standard overcast sky)"
     add_accuracy_arguments(parser)
     parser.set_defaults(handler=run)
 
 
-def _sky_given(args) -> bool:
-    """Whether the command line chose a sky model itself (then df uses it)."""
-    return getattr(args, "sky", None) not in (None, "")
-
-
 def run(args) -> int:
-    settings = settings_from_args(args)
-    if not _sky_given(args):
-        settings.sky.model = "cie"
-        settings.sky.parameters = dict(CIE_OVERCAST)
-    settings.sun.enabled = False  # the daylight factor is a sky-only quantity
-    return run_analysis(args, settings, daylight_factor=True, stem="df")
+    if args.sky == "cie" and getattr(args, "sky_cie_type", None) is None:
+        args.sky_cie_type = 1  # the daylight factor's sky: CIE standard overcast (type 1)
+    # the daylight factor is a sky-only quantity: no sun pass
+    return run_analysis(args, daylight_factor=True, stem="df", with_sun=False)

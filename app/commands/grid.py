@@ -9,8 +9,9 @@ The grid (see :mod:`render.sensor_grid` for every convention):
   solids are dropped;
 - or ``--facade INDEX|MATERIAL``: sensors 1 cm in front of a wall polygon, facing out.
 
-Computed through the renderer's probe path under the sky of the sky flags (as ``skylight
-render``), it prints the plan, the grid and the statistics table (mean, minimum, median,
+Computed through the renderer's probe path under the sky of the sky flags (``--sky`` and its
+model flags, the sun flags, ``--dtheta/--dphi/--subsamples``; app/sky_options.py) and the
+accuracy flags, it prints the plan, the grid and the statistics table (mean, minimum, median,
 maximum, uniformity min/mean, share at or above ``--target``) and writes into DIR:
 ``grid.csv`` (x,y,z,nx,ny,nz in scene coordinates, values), ``grid.vtp`` (world frame, values as
 point data), ``grid.png`` (3D picture, false colour and scalar bar; ``--no-picture`` skips it)
@@ -24,12 +25,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from app.render_options import (ProgressLine, add_accuracy_arguments, add_scene_arguments, load_scene_from_args,
-                                settings_from_args)
+from app.render_options import ProgressLine, add_accuracy_arguments
 from sky_models.errors import InputError
 
 #: Default work-plane height [m] (EN 17037's reference plane 0.85 m above the floor).
 DEFAULT_PLANE_M = 0.85
+
+
+def add_scene_arguments(parser) -> None:
+    parser.add_argument("scene", metavar="SCENE", help="scene.toml, a folder holding one, or a bare mesh (OBJ, glTF/GLB, STL, PLY)")
+    parser.add_argument("--up", choices=("z", "y"), help="up axis of a bare mesh")
+    parser.add_argument("--units", choices=("m", "cm", "mm", "ft", "in"), help="units of a bare mesh")
 
 
 def add_grid_arguments(parser, *, out_required: bool) -> None:
@@ -93,30 +99,66 @@ def _out_dir(path) -> Path | None:
     return out
 
 
-def run_analysis(args, settings, *, daylight_factor: bool, stem: str) -> int:
+def render_settings_from_args(args):
+    """RenderSettings with the accuracy flags given on the command line."""
+    from dataclasses import replace
+
+    from render.renderer import RenderSettings
+
+    changes = {attr: getattr(args, attr) for attr in ("mode", "slices", "bits", "shadow_resolution", "sun_resolution")
+               if getattr(args, attr, None) is not None}
+    settings = replace(RenderSettings(), **changes)
+    settings.validate()
+    return settings
+
+
+def sky_inputs_from_args(args, *, with_sun: bool = True):
+    """(sky model, sky elements, sun, label) from the sky, sun and discretisation flags."""
+    from app.sky_options import discretisation_from_args, sky_from_args, sun_from_args
+    from sky_models.discretisation import discretise_sky
+    from sky_models.sun import Sun
+
+    model = sky_from_args(args)
+    opts = discretisation_from_args(args)
+    elements = discretise_sky(model, opts.dtheta_deg, opts.dphi_deg, subsamples=opts.subsamples) if model else None
+    sun = None
+    if with_sun and not getattr(args, "no_sun", False):
+        sun = model.sun if model is not None else None
+        if sun is None:
+            position = sun_from_args(args)
+            sun = Sun(position, args.sun_illuminance) if position is not None else None
+    params = getattr(model, "parameters", None) or {}
+    described = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}" for k, v in params.items())
+    label = f"{args.sky} ({described}), Δθ {opts.dtheta_deg:g}° × Δφ {opts.dphi_deg:g}°" if model else "none"
+    if elements is None and (sun is None or not sun.direct_normal_illuminance):
+        raise InputError("nothing to compute: no sky (--sky none) and no sun with a direct normal illuminance")
+    return model, elements, sun, label
+
+
+def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = True) -> int:
     """Shared body of ``grid`` and ``df``: render the grid, print the table, write the files."""
-    from app.pipeline import build_inputs
     from render.analysis import (DF_NAME, DF_SHORT, PictureError, compute_grid, format_statistics, grid_statistics,
                                  render_picture, surface_samples, write_grid_csv, write_grid_vtk, write_surface_vtk)
     from render.context import create_headless_context
     from render.renderer import Renderer
+    from render.scene import load_scene
 
-    scene = load_scene_from_args(args)
+    settings = render_settings_from_args(args)
+    scene = load_scene(args.scene, up=args.up, units=args.units)
     grid = make_grid(args, scene)
-    out = _out_dir(args.out)
-    inputs = build_inputs(settings, scene)
-    if daylight_factor and inputs.elements is None:
+    _, elements, sun, sky_label = sky_inputs_from_args(args, with_sun=with_sun)
+    if daylight_factor and elements is None:
         raise InputError("the daylight factor needs a sky (not --sky none)")
+    out = _out_dir(args.out)
     print(f"grid: {grid.describe()}", file=sys.stderr)
     ctx = create_headless_context()
-    renderer = Renderer(ctx, scene, settings.render_settings())
+    renderer = Renderer(ctx, scene, settings)
     try:
-        result = compute_grid(renderer, grid, inputs.elements, inputs.sun, settings.render_settings(),
-                              progress=ProgressLine(stem))
+        result = compute_grid(renderer, grid, elements, sun, settings, progress=ProgressLine(stem))
         corner = None
         if args.surfaces and out is not None:
             points, normals = surface_samples(scene)
-            corner = renderer.render_probes(points, normals, inputs.elements, inputs.sun, settings.render_settings(),
+            corner = renderer.render_probes(points, normals, elements, sun, settings,
                                             progress=ProgressLine("surfaces")).illuminance
     finally:
         renderer.release()
@@ -138,9 +180,7 @@ def run_analysis(args, settings, *, daylight_factor: bool, stem: str) -> int:
     else:
         tables.append(grid_statistics(result.illuminance, quantity="illuminance (sky + sun)", unit="lx",
                                       target=args.target))
-    sky = settings.sky
-    params = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}" for k, v in sky.parameters.items())
-    print(format_statistics(*tables, title=f"{scene.name}: {grid.describe()}\nsky: {sky.model} ({params})"))
+    print(format_statistics(*tables, title=f"{scene.name}: {grid.describe()}\nsky: {sky_label}"))
 
     if out is None:
         return 0
@@ -165,5 +205,4 @@ def run_analysis(args, settings, *, daylight_factor: bool, stem: str) -> int:
 
 
 def run(args) -> int:
-    settings = settings_from_args(args)
-    return run_analysis(args, settings, daylight_factor=False, stem="grid")
+    return run_analysis(args, daylight_factor=False, stem="grid")
