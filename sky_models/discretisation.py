@@ -233,4 +233,5 @@ def horizontal_illuminance_quadrature(model: SkyModel, rtol: float = 1e-8) -> fl
         raise InputError(f"rtol must be within (0, 1), got {r}")
     sun = model.sun
     sd = sun.position.direction if (sun is not None and model.requires_sun) else None
-    return hemisphere_cosine_integral_adaptive(model.luminance, sd, rtol=r)
+    return hemisphere_cosine_integral_adaptive(model.luminance, sd, rtol=r,
+                                               theta_breaks=getattr(model, "theta_breaks", ()))

@@ -232,6 +232,8 @@ class PerezAllWeatherSky(SkyModel):
 
     name = "perez"
     requires_sun = True
+    #: the kink of the luminance where cos ζ reaches its floor 0.01 [rad]
+    theta_breaks = (math.acos(0.01),)
 
     def __init__(self, sun: Sun, *, dhi=None, dni=None, epsilon=None, delta=None,
                  day_of_year=172, precipitable_water=None, dew_point=None,
@@ -294,7 +296,8 @@ class PerezAllWeatherSky(SkyModel):
         self.diffuse_illuminance = dv
         self.coefficients = perez_coefficients(eps, dlt, math.radians(zen))
         self._sun_dir = sun.position.direction
-        integral = hemisphere_cosine_integral(self.relative_luminance, self._sun_dir)
+        integral = hemisphere_cosine_integral(self.relative_luminance, self._sun_dir,
+                                              theta_breaks=self.theta_breaks)
         if not integral > 0:
             raise InputError(f"the Perez sky for ε = {eps:.4g}, Δ = {dlt:.4g} has no positive luminance")
         self.normalisation = dv / integral  # [cd/m²] per unit of l_v

@@ -58,7 +58,8 @@ def _panel_nodes(panels, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def hemisphere_cosine_integral(g: Callable[[np.ndarray], np.ndarray],
-                               sun_direction: np.ndarray | None = None, n: int = 24) -> float:
+                               sun_direction: np.ndarray | None = None, n: int = 24,
+                               theta_breaks: tuple[float, ...] = ()) -> float:
     """∫ g(ω) cos θ dΩ over the upper hemisphere by a fixed, graded Gauss–Legendre product rule.
 
     Parameters
@@ -69,6 +70,8 @@ def hemisphere_cosine_integral(g: Callable[[np.ndarray], np.ndarray],
         Where g has its cusp; the panels are graded towards it. None for a smooth g.
     n : int
         Gauss–Legendre nodes per panel.
+    theta_breaks : tuple of float
+        Further zenith angles [rad] where g has a kink (panels are split there).
 
     Returns
     -------
@@ -76,7 +79,11 @@ def hemisphere_cosine_integral(g: Callable[[np.ndarray], np.ndarray],
         The integral (for g = 1 it is π to round-off).
     """
     ths, phis = _sun_angles(sun_direction)
-    th, wt = _panel_nodes(_graded_panels(0.0, math.pi / 2, ths), n)
+    panels = _graded_panels(0.0, math.pi / 2, ths)
+    for tb in theta_breaks:
+        panels = [q for a, b in panels
+                  for q in (((a, tb), (tb, b)) if a < tb < b else ((a, b),))]
+    th, wt = _panel_nodes(panels, n)
     # φ relative to the sun's azimuth: the cusp sits at both ends of [0, 2π].
     p1 = _graded_panels(0.0, math.pi, 0.0)
     p2 = [(2 * math.pi - b, 2 * math.pi - a) for a, b in p1]
@@ -88,7 +95,8 @@ def hemisphere_cosine_integral(g: Callable[[np.ndarray], np.ndarray],
 
 def hemisphere_cosine_integral_adaptive(g: Callable[[np.ndarray], np.ndarray],
                                         sun_direction: np.ndarray | None = None,
-                                        rtol: float = 1e-8) -> float:
+                                        rtol: float = 1e-8,
+                                        theta_breaks: tuple[float, ...] = ()) -> float:
     """∫ g(ω) cos θ dΩ by scipy's adaptive cubature (Gauss–Kronrod product rule), split at the sun.
 
     Parameters
@@ -99,6 +107,8 @@ def hemisphere_cosine_integral_adaptive(g: Callable[[np.ndarray], np.ndarray],
         The cusp of g; the domain is split through it.
     rtol : float
         Relative tolerance passed to :func:`scipy.integrate.cubature`.
+    theta_breaks : tuple of float
+        Further zenith angles [rad] where g has a kink (the domain is split there).
     """
     from scipy.integrate import cubature
 
@@ -109,7 +119,7 @@ def hemisphere_cosine_integral_adaptive(g: Callable[[np.ndarray], np.ndarray],
         return g(_directions(t, x[:, 1] + phis)) * np.sin(t) * np.cos(t)
 
     total = 0.0
-    edges = [0.0, math.pi / 2] if ths in (0.0, math.pi / 2) else [0.0, ths, math.pi / 2]
+    edges = sorted({0.0, math.pi / 2, ths, *[t for t in theta_breaks if 0 < t < math.pi / 2]})
     for a, b in zip(edges[:-1], edges[1:]):
         for pa, pb in ((0.0, math.pi), (math.pi, 2 * math.pi)):
             res = cubature(f, [a, pa], [b, pb], rtol=rtol, atol=0.0, max_subdivisions=20000)

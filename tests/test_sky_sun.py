@@ -1,0 +1,74 @@
+"""Sun position: the NREL SPA worked example, conventions, bad input."""
+from __future__ import annotations
+
+import math
+from datetime import datetime, timedelta, timezone
+
+import numpy as np
+import pytest
+
+from sky_models.errors import InputError
+from sky_models.sun import Sun, SunPosition, parse_time, sun_position_from_site
+
+
+def test_nrel_spa_worked_example():
+    """Reda & Andreas (2004), NREL/TP-560-34302 Table A4.1: Golden, CO, 2003-10-17 12:30:30 −07:00,
+    39.742476 N, 105.1786 W, 1830.14 m, 820 mbar, 11 °C, ΔT = 67 s: topocentric zenith 50.11162°,
+    azimuth 194.34024°."""
+    when = datetime(2003, 10, 17, 12, 30, 30, tzinfo=timezone(timedelta(hours=-7)))
+    p = sun_position_from_site(39.742476, -105.1786, 1830.14, when, pressure_pa=82000,
+                               temperature_c=11.0, delta_t_s=67.0)
+    assert p.zenith_deg == pytest.approx(50.1116, abs=1e-4)
+    assert p.azimuth_deg == pytest.approx(194.3402, abs=1e-4)
+
+
+def test_same_instant_in_another_zone_gives_same_sun():
+    a = datetime(2003, 10, 17, 12, 30, 30, tzinfo=timezone(timedelta(hours=-7)))
+    b = a.astimezone(timezone.utc)
+    pa = sun_position_from_site(39.742476, -105.1786, 1830.14, a)
+    pb = sun_position_from_site(39.742476, -105.1786, 1830.14, b)
+    assert pa == pb
+
+
+def test_naive_time_refused():
+    with pytest.raises(InputError, match="time-zone"):
+        sun_position_from_site(40, -105, 0, datetime(2003, 10, 17, 12, 30))
+    with pytest.raises(InputError, match="offset"):
+        parse_time("2003-10-17T12:30")
+    with pytest.raises(InputError, match="ISO 8601"):
+        parse_time("yesterday")
+    assert parse_time("2003-10-17T12:30:30-07:00").utcoffset() == timedelta(hours=-7)
+
+
+@pytest.mark.parametrize("lat,lon,elev", [(float("nan"), 0, 0), (0, float("inf"), 0), (91, 0, 0),
+                                          (0, 0, float("nan"))])
+def test_bad_site_refused(lat, lon, elev):
+    with pytest.raises(InputError):
+        sun_position_from_site(lat, lon, elev, datetime(2020, 1, 1, tzinfo=timezone.utc))
+
+
+def test_direction_convention():
+    # world frame +X east, +Y north, +Z up; azimuth clockwise from north
+    np.testing.assert_allclose(SunPosition(0, 0).direction, [0, 1, 0], atol=1e-15)
+    np.testing.assert_allclose(SunPosition(0, 90).direction, [1, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(SunPosition(0, 180).direction, [0, -1, 0], atol=1e-15)
+    np.testing.assert_allclose(SunPosition(0, 270).direction, [-1, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(SunPosition(90, 123).direction[2], 1.0)
+    p = SunPosition(30, 135)
+    c = math.cos(math.radians(30))
+    np.testing.assert_allclose(p.direction, [c * math.sin(math.radians(135)),
+                                             c * math.cos(math.radians(135)), 0.5])
+    assert p.zenith_deg == 60
+    assert SunPosition(10, -90).azimuth_deg == 270
+
+
+def test_bad_positions_and_sun():
+    for alt, az in ((float("nan"), 0), (10, float("inf")), (91, 0), (-91, 0)):
+        with pytest.raises(InputError):
+            SunPosition(alt, az)
+    with pytest.raises(InputError):
+        Sun(SunPosition(10, 10), -5.0)
+    with pytest.raises(InputError):
+        Sun(SunPosition(10, 10), float("nan"))
+    s = Sun(SunPosition(10, 10), None)
+    assert s.angular_diameter_deg == 0.533 and s.direct_normal_illuminance is None
