@@ -151,10 +151,13 @@ def _validate(spec: ModelSpec, params: dict) -> dict:
                 raise InputError(
                     f"{key} must be one of {p.choices[0]}..{p.choices[-1]}, got {value!r}")
             v = int(v)
-        if p.minimum is not None and v < p.minimum:
-            raise InputError(f"{key} must be >= {p.minimum:g} {p.unit}".rstrip() + f", got {v:g}")
-        if p.maximum is not None and v > p.maximum:
-            raise InputError(f"{key} must be <= {p.maximum:g} {p.unit}".rstrip() + f", got {v:g}")
+        lo = -math.inf if p.minimum is None else p.minimum
+        hi = math.inf if p.maximum is None else p.maximum
+        if not lo <= v <= hi:
+            unit = f" {p.unit}" if p.unit else ""
+            raise InputError(
+                f"{spec.label}: {key} = {v:g}{unit} is outside the valid range "
+                f"{lo:g}..{hi:g}{unit} ({p.cli_flag})")
         out[key] = v
     return out
 

@@ -149,7 +149,7 @@ def test_sun_independent_types_need_no_sun():
     ({"cie_type": 2.5}, "1..15"),
     ({"cie_type": float("nan")}, "finite"),
     ({"cie_type": 12, "zenith_luminance": float("nan")}, "finite"),
-    ({"cie_type": 12, "zenith_luminance": -1}, ">= 0"),
+    ({"cie_type": 12, "zenith_luminance": -1}, "outside the valid range 0.."),
     ({"cie_type": 12, "zenith_luminance": 10, "diffuse_illuminance": 10}, "not both"),
     ({"cie_type": 12, "turbidity": 3}, "unknown parameter"),
 ])

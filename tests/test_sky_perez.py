@@ -134,7 +134,7 @@ def test_epsilon_delta_inputs_and_override():
     (SunPosition(30, 100), {"dhi": 100}, "both dhi and dni"),
     (SunPosition(30, 100), {}, "either dhi and dni"),
     (SunPosition(30, 100), {"dhi": 100, "dni": 10, "epsilon": 2}, "either"),
-    (SunPosition(30, 100), {"epsilon": 0.5, "delta": 0.2}, ">= 1"),
+    (SunPosition(30, 100), {"epsilon": 0.5, "delta": 0.2}, "epsilon = 0.5 is outside"),
     (SunPosition(30, 100), {"dhi": 100, "dni": 10, "dew_point": 5, "precipitable_water": 1},
      "not both"),
 ])
