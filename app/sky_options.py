@@ -14,26 +14,40 @@ from sky_models.registry import SKY_MODELS, create_sky_model
 from sky_models.sun import SunPosition, parse_time, sun_position_from_site
 
 
+_METAVARS = {"cd/m²": "CDM2", "lx": "LUX", "W/m²": "W/M2", "cm": "CM", "°C": "DEGC"}
+
+
 def _dest(flag: str) -> str:
     return "sky_" + flag.lstrip("-").replace("-", "_")
 
 
-def add_sky_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add --sky, each model's flags, the sun flags and --dtheta/--dphi/--subsamples."""
+def add_sky_arguments(parser: argparse.ArgumentParser, *, require_sky: bool = True) -> None:
+    """Add --sky, each model's flags, the sun flags and --dtheta/--dphi/--subsamples.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+    require_sky : bool
+        Whether ``--sky`` must be given (else it defaults to None and ``sky_from_args`` refuses
+        it with a clear message when it is needed).
+    """
     g = parser.add_argument_group("sky")
-    g.add_argument("--sky", required=True, choices=[*SKY_MODELS, "none"],
+    g.add_argument("--sky", required=require_sky, default=None, choices=[*SKY_MODELS, "none"],
                    help="sky model ('none': no sky, only the sun)")
-    seen = set()
+    flags: dict[str, list] = {}
     for spec in SKY_MODELS.values():
         for p in spec.parameters:
-            if p.cli_flag in seen:
-                continue
-            seen.add(p.cli_flag)
-            unit = f" [{p.unit}]" if p.unit else ""
-            g.add_argument(p.cli_flag, dest=_dest(p.cli_flag), default=None,
-                           type=int if p.integer else float,
-                           metavar=p.unit.replace("/", "").replace("²", "2") or "X",
-                           help=f"{spec.name}: {p.description}{unit}")
+            flags.setdefault(p.cli_flag, []).append((spec, p))
+    for flag, uses in flags.items():
+        p = uses[0][1]
+        unit = f" [{p.unit}]" if p.unit else ""
+        text = "; ".join(f"{spec.name}: {q.description}" for spec, q in uses)
+        rng = ""
+        if p.choices is None and p.minimum is not None and p.maximum is not None:
+            rng = f" (range {p.minimum:g}..{p.maximum:g})"
+        g.add_argument(flag, dest=_dest(flag), default=None, type=int if p.integer else float,
+                       metavar="N" if p.integer else _METAVARS.get(p.unit, "X"),
+                       help=f"{text}{unit}{rng}")
     g.add_argument("--weather", default=None, metavar="FILE",
                    help="perez: EPW or TMY3 weather file (with --date and --hour)")
     g.add_argument("--date", default=None, help="perez --weather: date YYYY-MM-DD or MM-DD")
@@ -77,6 +91,8 @@ def sun_from_args(args) -> SunPosition | None:
 def sky_from_args(args):
     """The sky model the arguments describe, or None for ``--sky none``."""
     name = args.sky
+    if name is None:
+        raise InputError("give a sky model with --sky (" + ", ".join([*SKY_MODELS, "none"]) + ")")
     if name == "none":
         return None
     spec = SKY_MODELS[name]

@@ -109,7 +109,7 @@ SKY_MODELS: dict[str, ModelSpec] = {
                           "--dew-point"),
             ParameterSpec("diffuse_illuminance", "Diffuse horizontal illuminance", "lx", 0.0,
                           2e5, None, "Overrides D_h × diffuse efficacy.",
-                          "--perez-diffuse-illuminance"),
+                          "--diffuse-illuminance"),
         ),
         requires_sun=True,
         reliability_note=("Fitted to data with 1 ≤ ε ≲ 12 and 0.01 ≲ Δ ≲ 0.6; outside that the "
