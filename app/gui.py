@@ -1,0 +1,479 @@
+"""The GUI's wiring: builds the main window from a ``Settings`` object and connects it to the renderer.
+
+The widgets (``ui``) edit the settings; this module renders them on the viewport's own GL
+context with the same ``Renderer``, ``build_inputs`` and ``export_image`` as the CLI, so a GUI
+state saved as JSON replays headless with ``skylight render SCENE --settings FILE``.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from PySide6.QtCore import QSettings, QTimer
+from PySide6.QtWidgets import QApplication, QFileDialog
+
+from app.pipeline import build_inputs, export_image, view_images
+from app.settings import CameraSettings, Settings
+from render.export import write_csv
+from render.false_colour import COLORMAPS
+from render.renderer import Renderer, RenderCancelled
+from render.scene import load_scene
+from ui.main_window import MainWindow
+from ui.viewport import OrbitCamera, set_default_gl_format
+
+SAMPLES_DIR = Path(__file__).resolve().parent.parent / "sample_scenes"
+DEFAULT_SCENE = SAMPLES_DIR / "courtyard"
+COARSE_DELTA_DEG = 15.0
+COARSE_SHADOW = 256
+DEBOUNCE_MS = 300
+MAX_RECENT = 8
+
+
+def sky_model_specs() -> dict:
+    try:
+        from sky_models.registry import SKY_MODELS
+    except ImportError:  # the registry is not installed yet: only "none" is offered
+        return {}
+    return dict(SKY_MODELS)
+
+
+def sample_scenes() -> list[Path]:
+    if not SAMPLES_DIR.is_dir():
+        return []
+    return sorted(p for p in SAMPLES_DIR.iterdir() if p.is_dir() and (p / "scene.toml").exists())
+
+
+def ensure_application() -> QApplication:
+    """The QApplication, created with the OpenGL 4.3 core default format."""
+    app = QApplication.instance()
+    if app is None:
+        set_default_gl_format()
+        app = QApplication(sys.argv[:1])
+        app.setOrganizationName("SkylightStudio")
+        app.setApplicationName("Skylight Studio")
+    return app
+
+
+class GuiApp:
+    """One main window, its scene, its settings and its renderers (image and probes)."""
+
+    def __init__(self, settings: Settings | None = None, scene_path=None, store: QSettings | None = None):
+        self.settings = settings or Settings()
+        self.store = store
+        self.scene = None
+        self.scene_path: Path | None = None
+        self.renderer: Renderer | None = None
+        self.probe_renderer: Renderer | None = None
+        self.last_result = None              # the last fine RenderResult (the settings' accuracy)
+        self.last_coarse = False
+        self.last_probe = None               # (point_local, normal, E)
+        self.busy = False
+        self.pending: bool | None = None     # a render requested while busy: its coarseness
+        self.cancel_requested = False
+        self.generation = 0                  # edits to the settings
+        self.rendered_generation = -1        # the edit the last fine render reflects
+        self.render_count = 0
+        self.on_rendered = []                # callbacks(result, coarse)
+        self.window = MainWindow(self.settings, sky_model_specs(), COLORMAPS, self._changed, self.export_probes_dialog)
+        self.viewport = self.window.viewport
+        self.timer = QTimer()
+        self.timer.setSingleShot(True)
+        self.timer.setInterval(DEBOUNCE_MS)
+        self.timer.timeout.connect(lambda: self.request_render(coarse=False))
+        self._connect()
+        self._rebuild_menus()
+        self._scene_to_load = Path(scene_path) if scene_path else DEFAULT_SCENE
+
+    # ------------------------------------------------------------ wiring
+    def _connect(self) -> None:
+        w, v = self.window, self.viewport
+        v.context_ready.connect(self._context_ready)
+        v.camera_changed.connect(lambda: self._camera_moved(True))
+        v.camera_settled.connect(lambda: self._camera_moved(False))
+        v.probe_clicked.connect(self.probe_pixel)
+        v.home_requested.connect(self.home_view)
+        v.fit_requested.connect(self.fit_view)
+        v.files_dropped.connect(lambda paths: self.open_scene(paths[0]))
+        w.cancel_button.clicked.connect(self.cancel)
+        w.open_action.triggered.connect(self.open_scene_dialog)
+        w.save_settings_action.triggered.connect(self.save_settings_dialog)
+        w.load_settings_action.triggered.connect(self.load_settings_dialog)
+        w.export_png_action.triggered.connect(lambda: self.export_dialog("png"))
+        w.export_exr_action.triggered.connect(lambda: self.export_dialog("exr"))
+        w.export_probes_action.triggered.connect(self.export_probes_dialog)
+        w.quit_action.triggered.connect(w.close)
+        w.home_action.triggered.connect(self.home_view)
+        w.fit_action.triggered.connect(self.fit_view)
+        w.refresh_action.triggered.connect(lambda: self.request_render(False))
+        w.probes_panel.pin.clicked.connect(self.pin_last_probe)
+
+    def _rebuild_menus(self) -> None:
+        w = self.window
+        w.samples_menu.clear()
+        for path in sample_scenes():
+            w.samples_menu.addAction(path.name, lambda p=path: self.open_scene(p))
+        w.recent_menu.clear()
+        for path in self.recent_files():
+            w.recent_menu.addAction(path, lambda p=path: self.open_scene(p))
+
+    def show(self) -> None:
+        self.window.resize(1280, 800)
+        self.window.show()
+
+    def _context_ready(self) -> None:
+        QTimer.singleShot(0, lambda: self.open_scene(self._scene_to_load))
+
+    # ------------------------------------------------------------ persistence
+    def recent_files(self) -> list[str]:
+        if self.store is None:
+            return []
+        value = self.store.value("recent", [])
+        if isinstance(value, str):
+            value = [value]
+        return [str(v) for v in (value or [])]
+
+    def _remember(self, path: Path) -> None:
+        if self.store is None:
+            return
+        recent = [str(path)] + [p for p in self.recent_files() if p != str(path)]
+        self.store.setValue("recent", recent[:MAX_RECENT])
+        self._rebuild_menus()
+
+    def persist_settings(self) -> None:
+        if self.store is not None:
+            self.store.setValue("last_settings", self.settings.copy(camera=None).to_json())
+            self.store.sync()
+
+    @staticmethod
+    def stored_settings(store: QSettings) -> Settings | None:
+        text = store.value("last_settings")
+        if not text:
+            return None
+        try:
+            import json
+            return Settings.from_dict(json.loads(text))
+        except Exception:  # noqa: BLE001 - a stale or broken entry is ignored
+            return None
+
+    # ------------------------------------------------------------ scene
+    def open_scene(self, path) -> bool:
+        path = Path(path)
+        try:
+            scene = load_scene(path)
+        except Exception as exc:  # noqa: BLE001 - shown, the app keeps the old scene
+            self.window.show_error("Cannot open scene", str(exc))
+            return False
+        self.viewport.make_current()
+        try:
+            for r in (self.renderer, self.probe_renderer):
+                if r is not None:
+                    r.release()
+            self.renderer = self.probe_renderer = None
+            self.renderer = Renderer(self.viewport.ctx, scene, self.settings.render_settings())
+        except Exception as exc:  # noqa: BLE001
+            self.window.show_error("Cannot prepare the scene for rendering", str(exc))
+            return False
+        finally:
+            self.viewport.doneCurrent()
+        self.scene, self.scene_path = scene, path
+        self.last_result = None
+        self.window.setWindowTitle(f"Skylight Studio — {scene.name}")
+        self._remember(path)
+        self._reset_camera()
+        self.request_render(False)
+        return True
+
+    def _reset_camera(self) -> None:
+        c = self.scene.camera if self.settings.camera is None else self.settings.camera
+        self.viewport.camera = OrbitCamera(c.position, c.target, c.fov_deg)
+
+    def home_view(self) -> None:
+        if self.scene is None:
+            return
+        self.settings.camera = None
+        self._reset_camera()
+        self._changed("camera", False)
+
+    def fit_view(self) -> None:
+        if self.scene is None or self.viewport.camera is None:
+            return
+        cam = self.viewport.camera
+        bounds = np.asarray(self.scene.bounds, dtype=float)
+        cam.target = bounds.mean(axis=0)
+        radius = max(0.5 * float(np.linalg.norm(bounds[1] - bounds[0])), 1.0)
+        cam.distance = radius / np.sin(np.radians(cam.fov_deg / 2.0))
+        self._camera_moved(False)
+
+    def _camera_moved(self, live: bool) -> None:
+        cam = self.viewport.camera
+        if cam is None:
+            return
+        self.settings.camera = CameraSettings([float(x) for x in cam.position], [float(x) for x in cam.target],
+                                              [0.0, 0.0, 1.0], float(cam.fov_deg))
+        self._changed("camera", live)
+
+    # ------------------------------------------------------------ rendering
+    def _changed(self, section: str, live: bool) -> None:
+        self.generation += 1
+        if section == "display":
+            self.redisplay()
+            self.rendered_generation = self.generation if self.rendered_generation == self.generation - 1 \
+                else self.rendered_generation
+            return
+        if live:
+            self.request_render(coarse=section == "camera")
+        self.timer.start()
+
+    def up_to_date(self) -> bool:
+        """True when the last fine render reflects every edit and nothing is running."""
+        return not self.busy and not self.timer.isActive() and self.pending is None and \
+            self.rendered_generation == self.generation and self.last_result is not None
+
+    def cancel(self) -> None:
+        self.cancel_requested = True
+
+    def _render_settings_for(self, coarse: bool) -> Settings:
+        if not coarse:
+            return self.settings
+        s = self.settings.copy(camera=self.settings.camera)
+        s.accuracy.dtheta_deg = max(COARSE_DELTA_DEG, s.accuracy.dtheta_deg)
+        s.accuracy.dphi_deg = max(COARSE_DELTA_DEG, s.accuracy.dphi_deg)
+        s.accuracy.shadow_resolution = min(COARSE_SHADOW, s.accuracy.shadow_resolution)
+        return s
+
+    def _progress(self, fraction: float, message: str) -> None:
+        self.window.set_progress(fraction, message)
+        QApplication.processEvents()
+        self.viewport.make_current()
+
+    def request_render(self, coarse: bool = False) -> None:
+        if self.renderer is None:
+            return
+        if self.busy:
+            self.pending = coarse if self.pending is None else (self.pending and coarse)
+            if not coarse:
+                self.cancel_requested = True   # a newer complete edit supersedes this render
+            return
+        self.render(coarse)
+        while self.pending is not None and not self.busy:
+            coarse, self.pending = self.pending, None
+            self.render(coarse)
+
+    def plan(self, settings: Settings | None = None):
+        """The effect plan of the current settings (before rendering)."""
+        settings = settings or self.settings
+        inputs = build_inputs(settings, self.scene)
+        self.viewport.make_current()
+        try:
+            return self.renderer.plan_image(inputs.camera, settings.display.width, settings.display.height,
+                                            inputs.elements, inputs.sun, settings.render_settings())
+        finally:
+            self.viewport.doneCurrent()
+
+    def render(self, coarse: bool = False):
+        """Render the settings' view now on the viewport's context; returns the RenderResult or None."""
+        generation = self.generation
+        settings = self._render_settings_for(coarse)
+        w = self.window
+        self.busy = True
+        self.cancel_requested = False
+        w.set_busy(True)
+        try:
+            settings.validate()
+            inputs = build_inputs(settings, self.scene)
+            rs = settings.render_settings()
+            width, height = settings.display.width, settings.display.height
+            self.viewport.make_current()
+            plan = self.renderer.plan_image(inputs.camera, width, height, inputs.elements, inputs.sun, rs)
+            passes = sum(p.count for p in plan.passes)
+            w.accuracy_panel.show_plan(plan, passes)
+            w.plan_panel.show_plan(plan.format())
+            w.show_message("Rendering (coarse preview)…" if coarse else "Rendering…")
+            result = self.renderer.render_image(inputs.camera, width, height, inputs.elements, inputs.sun, rs,
+                                                progress=self._progress, cancel=lambda: self.cancel_requested)
+        except RenderCancelled:
+            w.show_message("Render cancelled")
+            return None
+        except Exception as exc:  # noqa: BLE001 - shown in the UI, the app keeps running
+            w.show_error("Render failed", str(exc), modal=not coarse)
+            return None
+        finally:
+            self.viewport.doneCurrent()
+            self.busy = False
+            w.set_busy(False)
+        self.render_count += 1
+        self.last_coarse = coarse
+        self._shown = (result, settings)
+        if not coarse:
+            self.last_result = result
+            self.rendered_generation = generation
+            self.persist_settings()
+        self.redisplay()
+        seconds = result.stats.seconds.get("total", 0.0)
+        w.accuracy_panel.show_time(seconds, coarse)
+        e = result.illuminance[result.mask] if result.mask is not None else result.illuminance.ravel()
+        reuse = ", visibility reused" if result.stats.visibility_reused else ""
+        text = f"{'Coarse preview' if coarse else 'Rendered'} in {seconds:.2f} s{reuse}"
+        if e.size:
+            text += f" — E min {e.min():.0f} lx, median {np.median(e):.0f} lx, max {e.max():.0f} lx"
+        w.show_message(text)
+        for callback in self.on_rendered:
+            callback(result, coarse)
+        return result
+
+    def redisplay(self) -> None:
+        """Re-colour the shown result with the display settings (no re-render)."""
+        shown = getattr(self, "_shown", None)
+        if shown is None:
+            return
+        result, settings = shown
+        try:
+            display_settings = settings.copy(camera=settings.camera)
+            display_settings.display = self.settings.copy().display
+            display, _ = view_images(result, display_settings)
+        except Exception as exc:  # noqa: BLE001
+            self.window.show_error("Display failed", str(exc), modal=False)
+            return
+        self.viewport.set_image(display, result.illuminance.shape[1])
+
+    def ensure_fine(self):
+        """The fine result of the current settings, rendering it first when needed."""
+        self.timer.stop()
+        if self.last_result is None or self.rendered_generation != self.generation or self.last_coarse:
+            self.render(False)
+        return self.last_result if self.rendered_generation == self.generation else None
+
+    # ------------------------------------------------------------ probes
+    def probe_pixel(self, col: int, row: int):
+        """Illuminance [lx] at the surface under image pixel (col, row): the same path as ``skylight probe``."""
+        result = self.last_result
+        if result is None or self.scene is None:
+            return None
+        if not result.mask[row, col]:
+            self.window.probe_label.setText("No surface under the cursor")
+            return None
+        point = result.positions[row, col].astype(np.float64)
+        normal = result.normals[row, col].astype(np.float64)
+        normal /= np.linalg.norm(normal)
+        try:
+            inputs = build_inputs(self.settings, self.scene)
+            self.viewport.make_current()
+            if self.probe_renderer is None:
+                self.probe_renderer = Renderer(self.viewport.ctx, self.scene, self.settings.render_settings())
+            probe = self.probe_renderer.render_probes(point[None], normal[None], inputs.elements, inputs.sun,
+                                                      self.settings.render_settings())
+        except Exception as exc:  # noqa: BLE001
+            self.window.show_error("Probe failed", str(exc), modal=False)
+            return None
+        finally:
+            self.viewport.doneCurrent()
+        value = float(probe.illuminance[0])
+        self.last_probe = (point, normal, value)
+        shown = self.scene.points_from_local(point[None])[0]
+        self.window.probe_label.setText(
+            f"Probe ({shown[0]:.2f}, {shown[1]:.2f}, {shown[2]:.2f}) m, normal ({normal[0]:.2f}, {normal[1]:.2f}, "
+            f"{normal[2]:.2f}): E = {value:.1f} lx")
+        return value
+
+    def pin_last_probe(self) -> None:
+        if self.last_probe is None:
+            return
+        point, normal, value = self.last_probe
+        shown = self.scene.points_from_local(point[None])[0]
+        self.window.probes_panel.add_row([*shown, *normal, value])
+
+    def export_probes(self, path) -> bool:
+        rows = np.array(self.window.probes_panel.rows, dtype=float).reshape(-1, 7)
+        try:
+            write_csv(path, ["x", "y", "z", "nx", "ny", "nz", "illuminance"], rows, float_format="%.6f")
+        except Exception as exc:  # noqa: BLE001
+            self.window.show_error("Export failed", str(exc))
+            return False
+        self.window.show_message(f"Wrote {len(rows)} probes to {path}")
+        return True
+
+    def export_probes_dialog(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self.window, "Export probes", "probes.csv", "CSV (*.csv)")
+        if path:
+            self.export_probes(path)
+
+    # ------------------------------------------------------------ files
+    def export(self, path) -> bool:
+        """PNG (view with legend) or EXR of the current settings: equal to ``skylight render`` with them."""
+        result = self.ensure_fine()
+        if result is None:
+            self.window.show_error("Export failed", "no finished render to export")
+            return False
+        try:
+            export_image(path, result, self.settings)
+        except Exception as exc:  # noqa: BLE001
+            self.window.show_error("Export failed", str(exc))
+            return False
+        self.window.show_message(f"Wrote {path}")
+        return True
+
+    def export_dialog(self, kind: str) -> None:
+        filters = {"png": "PNG image (*.png)", "exr": "OpenEXR illuminance (*.exr)"}
+        path, _ = QFileDialog.getSaveFileName(self.window, "Export", f"skylight.{kind}", filters[kind])
+        if path:
+            if not path.lower().endswith("." + kind):
+                path += "." + kind
+            self.export(path)
+
+    def save_settings(self, path) -> bool:
+        try:
+            self.settings.save(path)
+        except Exception as exc:  # noqa: BLE001
+            self.window.show_error("Cannot save settings", str(exc))
+            return False
+        self.window.show_message(f"Saved settings to {path}")
+        return True
+
+    def load_settings(self, path) -> bool:
+        try:
+            loaded = Settings.load(path)
+        except Exception as exc:  # noqa: BLE001
+            self.window.show_error("Cannot load settings", str(exc))
+            return False
+        self.apply_settings(loaded)
+        return True
+
+    def apply_settings(self, loaded: Settings) -> None:
+        """Replace the settings in place (the panels hold this object) and render."""
+        for name in ("sky", "sun", "accuracy", "display", "camera"):
+            setattr(self.settings, name, getattr(loaded, name))
+        w = self.window
+        for panel in (w.sky_panel, w.sun_panel, w.accuracy_panel, w.display_panel):
+            panel.sync()
+        if self.scene is not None:
+            self._reset_camera()
+        self._changed("settings", False)
+
+    def save_settings_dialog(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(self.window, "Save settings", "settings.json", "JSON (*.json)")
+        if path:
+            self.save_settings(path)
+
+    def load_settings_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self.window, "Load settings", "", "JSON (*.json)")
+        if path:
+            self.load_settings(path)
+
+    def open_scene_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(self.window, "Open scene", str(SAMPLES_DIR),
+                                              "Scenes (scene.toml *.obj *.gltf *.glb *.stl *.ply);;All files (*)")
+        if path:
+            self.open_scene(path)
+
+    def close(self) -> None:
+        self.timer.stop()
+        if self.viewport.ctx is not None:
+            self.viewport.make_current()
+            for r in (self.renderer, self.probe_renderer):
+                if r is not None:
+                    r.release()
+            self.viewport.doneCurrent()
+        self.renderer = self.probe_renderer = None
+        self.viewport.release_gl()
+        self.window.close()

@@ -1,0 +1,128 @@
+"""Accuracy panel: discretisation Δθ/Δφ, accumulation mode, slices, bits, shadow resolution.
+
+Shows the planner's pass count and error bound before a render and the measured time after;
+warns that ``naive8`` at fine Δ (≤ 5°) loses light in its 8-bit target.
+"""
+from __future__ import annotations
+
+from PySide6.QtWidgets import QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QSpinBox, QWidget
+
+MODES = ("float", "naive8", "accum", "bits")
+MODE_TIPS = {
+    "float": "float32 sum: the modern reference",
+    "naive8": "every element blended into 8 bits: the paper's problem (saturates, loses light)",
+    "accum": "each element drawn into 8 bits, then accumulated in high precision: the paper's baseline",
+    "bits": "the paper's bit decomposition: S slices of B bits, exact up to the reported rounding bound",
+}
+
+
+class AccuracyPanel(QWidget):
+    def __init__(self, settings, changed, parent=None):
+        super().__init__(parent)
+        self.settings = settings
+        self.changed = changed
+        form = QFormLayout(self)
+        self.dtheta = self._angle("Zenith-angle step of the sky elements [°]")
+        self.dphi = self._angle("Azimuth step of the sky elements [°]")
+        form.addRow("Δθ [°]", self.dtheta)
+        form.addRow("Δφ [°]", self.dphi)
+        self.mode = QComboBox()
+        for m in MODES:
+            self.mode.addItem(m, m)
+            self.mode.setItemData(self.mode.count() - 1, MODE_TIPS[m], 3)  # Qt.ToolTipRole
+        self.mode.setToolTip("Accumulation mode (DESIGN.md §3)")
+        form.addRow("Mode", self.mode)
+        self.slices = QSpinBox(); self.slices.setRange(1, 16)
+        self.slices.setToolTip("Bit-decomposition slices S (bits mode)")
+        self.bits = QSpinBox(); self.bits.setRange(8, 32)
+        self.bits.setToolTip("Fixed-point bits B (bits mode)")
+        self.shadow = QComboBox()
+        for r in (128, 256, 512, 1024, 2048):
+            self.shadow.addItem(f"{r}²", r)
+        self.shadow.setToolTip("Shadow-map resolution per sky element [texels]")
+        form.addRow("Slices S", self.slices)
+        form.addRow("Bits B", self.bits)
+        form.addRow("Shadow maps", self.shadow)
+        self.warning = QLabel(); self.warning.setWordWrap(True); self.warning.setStyleSheet("color: #b45309")
+        self.plan_label = QLabel(); self.plan_label.setWordWrap(True)
+        self.time_label = QLabel()
+        form.addRow(self.warning)
+        form.addRow("Plan", self.plan_label)
+        form.addRow("Last render", self.time_label)
+        self.sync()
+        for w in (self.dtheta, self.dphi):
+            w.valueChanged.connect(self._edited)
+        for w in (self.slices, self.bits):
+            w.valueChanged.connect(self._edited)
+        self.mode.currentIndexChanged.connect(self._edited)
+        self.shadow.currentIndexChanged.connect(self._edited)
+
+    @staticmethod
+    def _angle(tip: str) -> QDoubleSpinBox:
+        box = QDoubleSpinBox()
+        box.setRange(0.5, 45.0)
+        box.setDecimals(2)
+        box.setSingleStep(1.0)
+        box.setSuffix(" °")
+        box.setKeyboardTracking(False)
+        box.setToolTip(tip)
+        return box
+
+    def _widgets(self):
+        return (self.dtheta, self.dphi, self.mode, self.slices, self.bits, self.shadow)
+
+    def sync(self) -> None:
+        a = self.settings.accuracy
+        for w in self._widgets():
+            w.blockSignals(True)
+        self.dtheta.setValue(a.dtheta_deg)
+        self.dphi.setValue(a.dphi_deg)
+        self.mode.setCurrentIndex(self.mode.findData(a.mode))
+        self.slices.setValue(a.slices)
+        self.bits.setValue(a.bits)
+        index = self.shadow.findData(a.shadow_resolution)
+        if index < 0:
+            self.shadow.addItem(f"{a.shadow_resolution}²", a.shadow_resolution)
+            index = self.shadow.count() - 1
+        self.shadow.setCurrentIndex(index)
+        for w in self._widgets():
+            w.blockSignals(False)
+        self._update()
+
+    def _update(self) -> None:
+        a = self.settings.accuracy
+        bits_mode = a.mode == "bits"
+        self.slices.setEnabled(bits_mode)
+        self.bits.setEnabled(bits_mode)
+        if a.mode == "naive8" and min(a.dtheta_deg, a.dphi_deg) <= 5.0:
+            self.warning.setText("naive8 at Δ ≤ 5°: each element's contribution is rounded to 8 bits and the "
+                                 "8-bit target saturates, so this mode loses light. Use bits or float.")
+        else:
+            self.warning.setText("")
+
+    def _edited(self, *_args) -> None:
+        a = self.settings.accuracy
+        a.dtheta_deg = float(self.dtheta.value())
+        a.dphi_deg = float(self.dphi.value())
+        a.mode = self.mode.currentData()
+        a.slices = int(self.slices.value())
+        a.bits = int(self.bits.value())
+        a.shadow_resolution = int(self.shadow.currentData())
+        self._update()
+        self.changed(False)
+
+    def show_plan(self, plan, passes: int | None = None) -> None:
+        """The planner's summary before rendering: mode summary, pass count, error bound."""
+        parts = []
+        summary = getattr(plan, "mode_summary", None)
+        if summary:
+            parts.append(str(summary))
+        if passes is not None:
+            parts.append(f"{passes} passes")
+        bound = getattr(plan, "error_bound_lux", None)
+        if bound is not None:
+            parts.append(f"error bound ≤ {bound:.3g} lx per pixel")
+        self.plan_label.setText("; ".join(parts))
+
+    def show_time(self, seconds: float, coarse: bool = False) -> None:
+        self.time_label.setText(f"{seconds:.2f} s" + (" (coarse preview)" if coarse else ""))

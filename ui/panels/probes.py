@@ -1,0 +1,38 @@
+"""Probes panel: pinned probe points with their illuminance, exportable as CSV."""
+from __future__ import annotations
+
+from PySide6.QtWidgets import QHBoxLayout, QPushButton, QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget
+
+COLUMNS = ("x [m]", "y [m]", "z [m]", "nx", "ny", "nz", "E [lx]")
+
+
+class ProbesPanel(QWidget):
+    """Rows of (x, y, z, nx, ny, nz, E); ``export`` and ``clear`` are callbacks of the app."""
+
+    def __init__(self, export, parent=None):
+        super().__init__(parent)
+        self.rows: list[tuple] = []
+        self.table = QTableWidget(0, len(COLUMNS))
+        self.table.setHorizontalHeaderLabels(COLUMNS)
+        self.pin = QPushButton("Pin last probe")
+        self.export = QPushButton("Export CSV…")
+        self.clear = QPushButton("Clear")
+        buttons = QHBoxLayout()
+        for b in (self.pin, self.export, self.clear):
+            buttons.addWidget(b)
+        layout = QVBoxLayout(self)
+        layout.addWidget(self.table)
+        layout.addLayout(buttons)
+        self.export.clicked.connect(export)
+        self.clear.clicked.connect(self.clear_rows)
+
+    def add_row(self, row) -> None:
+        self.rows.append(tuple(float(v) for v in row))
+        r = self.table.rowCount()
+        self.table.insertRow(r)
+        for c, v in enumerate(self.rows[-1]):
+            self.table.setItem(r, c, QTableWidgetItem(f"{v:.3f}" if c < 6 else f"{v:.1f}"))
+
+    def clear_rows(self) -> None:
+        self.rows.clear()
+        self.table.setRowCount(0)

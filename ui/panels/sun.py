@@ -1,0 +1,131 @@
+"""Sun panel: altitude/azimuth, or site and local time (kept in sync), direct normal illuminance."""
+from __future__ import annotations
+
+from PySide6.QtCore import QDateTime, Qt
+from PySide6.QtWidgets import (QCheckBox, QComboBox, QDateTimeEdit, QDoubleSpinBox, QFormLayout, QLabel, QWidget)
+
+from sky_models.sun import parse_time, sun_position_from_site
+from ui.panels.common import SliderSpin
+
+
+class SunPanel(QWidget):
+    def __init__(self, settings, changed, parent=None):
+        super().__init__(parent)
+        self.settings = settings
+        self.changed = changed
+        form = QFormLayout(self)
+        self.enabled = QCheckBox("Direct sun pass")
+        self.enabled.setToolTip("Add the direct sun (its own shadow map); the sky model still uses the position")
+        form.addRow(self.enabled)
+        self.source = QComboBox()
+        self.source.addItem("Altitude / azimuth", "angles")
+        self.source.addItem("Site and local time", "site")
+        form.addRow("Position from", self.source)
+        self.altitude = SliderSpin(-10.0, 90.0, 35.0, 0.5, 1, " °")
+        self.altitude.setToolTip("Sun altitude above the horizon [°]")
+        form.addRow("Altitude [°]", self.altitude)
+        self.azimuth = SliderSpin(0.0, 360.0, 180.0, 1.0, 1, " °")
+        self.azimuth.setToolTip("Sun azimuth clockwise from north (N 0, E 90, S 180, W 270) [°]")
+        form.addRow("Azimuth [°]", self.azimuth)
+        self.latitude = QDoubleSpinBox(); self.latitude.setRange(-90, 90); self.latitude.setDecimals(4)
+        self.latitude.setToolTip("Site latitude, north positive [°]")
+        self.longitude = QDoubleSpinBox(); self.longitude.setRange(-180, 180); self.longitude.setDecimals(4)
+        self.longitude.setToolTip("Site longitude, east positive [°]")
+        self.when = QDateTimeEdit(); self.when.setCalendarPopup(True)
+        self.when.setDisplayFormat("yyyy-MM-dd HH:mm t")
+        self.when.setToolTip("Local date and time (with its UTC offset)")
+        for w in (self.latitude, self.longitude):
+            w.setKeyboardTracking(False)
+        form.addRow("Latitude [°]", self.latitude)
+        form.addRow("Longitude [°]", self.longitude)
+        form.addRow("Local time", self.when)
+        self.dni_auto = QCheckBox("Direct normal illuminance from the sky model")
+        self.dni = QDoubleSpinBox(); self.dni.setRange(0.0, 150000.0); self.dni.setDecimals(0)
+        self.dni.setSingleStep(1000.0); self.dni.setSuffix(" lx"); self.dni.setKeyboardTracking(False)
+        self.dni.setToolTip("Direct normal illuminance of the sun [lx]")
+        form.addRow(self.dni_auto)
+        form.addRow("Direct normal [lx]", self.dni)
+        self.info = QLabel(); self.info.setWordWrap(True)
+        form.addRow(self.info)
+        self.sync()
+        self.enabled.toggled.connect(self._edited)
+        self.source.currentIndexChanged.connect(self._edited)
+        self.altitude.moving.connect(lambda _v: self._angles(True))
+        self.altitude.settled.connect(lambda _v: self._angles(False))
+        self.azimuth.moving.connect(lambda _v: self._angles(True))
+        self.azimuth.settled.connect(lambda _v: self._angles(False))
+        for w in (self.latitude, self.longitude):
+            w.valueChanged.connect(self._edited)
+        self.when.dateTimeChanged.connect(self._edited)
+        self.dni_auto.toggled.connect(self._edited)
+        self.dni.valueChanged.connect(self._edited)
+
+    def _widgets(self):
+        return (self.enabled, self.source, self.latitude, self.longitude, self.when, self.dni_auto, self.dni)
+
+    def sync(self) -> None:
+        s = self.settings.sun
+        for w in self._widgets():
+            w.blockSignals(True)
+        self.enabled.setChecked(bool(s.enabled))
+        self.source.setCurrentIndex(self.source.findData(s.source))
+        self.altitude.set_value(s.altitude_deg if s.altitude_deg is not None else 35.0)
+        self.azimuth.set_value(s.azimuth_deg if s.azimuth_deg is not None else 180.0)
+        self.latitude.setValue(s.latitude_deg if s.latitude_deg is not None else 51.5)
+        self.longitude.setValue(s.longitude_deg if s.longitude_deg is not None else 0.0)
+        if s.local_time:
+            self.when.setDateTime(QDateTime.fromString(s.local_time, Qt.DateFormat.ISODate))
+        else:
+            self.when.setDateTime(QDateTime.fromString("2026-06-21T12:00:00+01:00", Qt.DateFormat.ISODate))
+        self.dni_auto.setChecked(s.direct_normal_illuminance is None)
+        self.dni.setValue(s.direct_normal_illuminance or 0.0)
+        for w in self._widgets():
+            w.blockSignals(False)
+        self._update_enabled()
+        self._update_site_angles()
+
+    def _update_enabled(self) -> None:
+        site = self.source.currentData() == "site"
+        for w in (self.latitude, self.longitude, self.when):
+            w.setEnabled(site)
+        for w in (self.altitude, self.azimuth):
+            w.setEnabled(not site)
+        self.dni.setEnabled(not self.dni_auto.isChecked())
+
+    def _update_site_angles(self) -> None:
+        """Show the site's sun position on the angle controls (kept in sync)."""
+        s = self.settings.sun
+        if s.source != "site":
+            self.info.setText("")
+            return
+        try:
+            pos = sun_position_from_site(s.latitude_deg, s.longitude_deg, s.elevation_m, parse_time(s.local_time))
+        except Exception as exc:  # noqa: BLE001 - shown to the user
+            self.info.setText(f"Sun position: {exc}")
+            return
+        self.altitude.set_value(max(-10.0, pos.altitude_deg))
+        self.azimuth.set_value(pos.azimuth_deg)
+        self.info.setText(f"Sun at altitude {pos.altitude_deg:.2f}°, azimuth {pos.azimuth_deg:.2f}°")
+
+    def set_angles(self, altitude: float, azimuth: float) -> None:
+        self.altitude.set_value(altitude)
+        self.azimuth.set_value(azimuth)
+        self._angles(False)
+
+    def _angles(self, live: bool) -> None:
+        self.settings.sun.altitude_deg = self.altitude.value()
+        self.settings.sun.azimuth_deg = self.azimuth.value()
+        self.changed(live)
+
+    def _edited(self, *_args) -> None:
+        s = self.settings.sun
+        s.enabled = self.enabled.isChecked()
+        s.source = self.source.currentData()
+        if s.source == "site":
+            s.latitude_deg = self.latitude.value()
+            s.longitude_deg = self.longitude.value()
+            s.local_time = self.when.dateTime().toString(Qt.DateFormat.ISODateWithMs).replace(".000", "")
+        s.direct_normal_illuminance = None if self.dni_auto.isChecked() else float(self.dni.value())
+        self._update_enabled()
+        self._update_site_angles()
+        self.changed(False)
