@@ -19,7 +19,7 @@ from __future__ import annotations
 import csv
 import statistics
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Callable
@@ -566,8 +566,9 @@ def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> st
             f"({paths['sun_change_maps']} maps drawn)",
             f"  coarse preview (15°, {paths['size'] // 4}², float) {paths['preview_s']:8.3f} s  {paths['preview_s'] / fb:.3f}",
             f"  straightforward loop (float, 1 depth + 1 blended pass per element) {paths['baseline_s']:.3f} s, "
-            f"{paths['baseline_passes']} passes; full float frame {paths['full_float_s']:.3f} s (not run in --quick); "
-            f"mean |loop − float| {paths['baseline_mean_abs_diff_lux']:.1f} lx"]
+            f"{paths['baseline_passes']} passes; "
+            + (f"full float frame {paths['full_float_s']:.3f} s; " if np.isfinite(paths['full_float_s']) else "")
+            + f"mean |loop − float| {paths['baseline_mean_abs_diff_lux']:.1f} lx"]
     if radiance:
         m = radiance["match"]
         out += ["", f"Radiance side by side ({radiance['grid']}×{radiance['grid']} work-plane grid, courtyard, uniform sky, "
@@ -580,7 +581,7 @@ def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> st
                        f"{o['mean_abs_lux']:.1f} / {o['max_abs_lux']:.0f} lx")
         out.append(f"  at equal or lower error than -ad {radiance['radiance_reference_ad']}: ours Δ={m['delta_deg']:g}° "
                    f"{m['mode']} ({'matches' if radiance['match_equal_or_lower_error'] else 'NO Δ matched; closest'}), "
-                   f"{radiance['speed_ratio']:.1f}× faster")
+                   f"speed ratio (Radiance time / ours) {radiance['speed_ratio']:.2f}×")
     out += ["", "speed goals (ratios measured in this run):"]
     for g in goals:
         out.append(f"  [{'met' if g['met'] else 'MISSED'}] {g['goal']}: {g['measured']:.2f}× (goal ≥ {g['target']:g}×)"

@@ -174,7 +174,8 @@ def test_grazing_and_downward_receivers(ground, tilt):
 
 # ---------------------------------------------------------------- thin occluders, narrow apertures
 def test_narrow_roof_slot_atrium(gl_context):
-    """The atrium's 0.3 m slot 5 m up: GPU = CPU ray cast (same elements); near the closed form at 1°... 2.5°."""
+    """The atrium's 0.3 m slot 5 m up: GPU = CPU ray cast (same 2.5° elements); the closed form within 50 %
+    (a 3.4°-wide slot seen through 2.5° elements is a discretisation, not a shadow-map, error)."""
     scene = load_scene(f"{SAMPLES}/atrium/scene.toml")
     world = np.array([[0.0, 0.0, 0.01], [0.0, 0.0, 0.8], [0.0, 2.0, 0.8]])
     pts = scene.points_to_local(world)
@@ -245,19 +246,18 @@ def test_scale_and_offsets_court_closed_form(gl_context, a, offset):
 def test_degenerate_geometry(gl_context):
     """Zero-area faces, duplicate vertices, an open box (no top), flipped normals: loads, finite, = CPU."""
     v, f = _box((-2.0, -2.0, 0.0), (2.0, 2.0, 3.0))
-    keep = [0, 1, 4, 5, 6, 7, 8, 9, 10, 11]               # drop the floor... keep walls and roof? no: drop roof
-    f = f[[0, 1, 4, 5, 6, 7, 8, 9, 10, 11]]
+    f = f[[0, 1, 4, 5, 6, 7, 8, 9, 10, 11]]               # no roof: an open box
     f[2] = f[2][::-1]                                      # one flipped face
     v = np.vstack([v, v[:4]])                              # duplicate vertices
     extra = np.array([[8, 9, 9], [0, 0, 1], [10, 11, 2]])  # zero-area faces (repeated index, collinear)
     v = np.vstack([v, [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 1.0]]])
     f = np.vstack([f, extra])
-    assert len(keep) == 10
     try:
         scene = scene_from_arrays(v, f, name="degenerate")
     except InputError as exc:   # a clear refusal is acceptable; a crash is not
         assert str(exc)
         return
+    assert scene.report.zero_area_faces_dropped == 3 and scene.report.duplicate_vertices_merged == 4
     world = np.array([[0.0, 0.0, 0.01], [5.0, 0.0, 0.01], [0.0, 0.0, 1.5]])
     pts = scene.points_to_local(world)
     nrm = np.tile(UP, (3, 1))
