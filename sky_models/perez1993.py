@@ -248,6 +248,9 @@ class PerezAllWeatherSky(SkyModel):
         doy = check_finite("day_of_year", day_of_year)
         if not 1 <= doy <= 366:
             raise InputError(f"day_of_year must be within 1..366, got {doy}")
+        given = {"dhi": dhi, "dni": dni, "epsilon": epsilon, "delta": delta,
+                 "day_of_year": day_of_year, "precipitable_water": precipitable_water,
+                 "dew_point": dew_point, "diffuse_illuminance": diffuse_illuminance}
         by_irr = dhi is not None or dni is not None
         by_par = epsilon is not None or delta is not None
         if by_irr == by_par:
@@ -305,9 +308,18 @@ class PerezAllWeatherSky(SkyModel):
         if ev is None:
             ev = dni * self.direct_efficacy
         sun = Sun(sun.position, ev, sun.angular_diameter_deg)
-        params = {"dhi": dhi, "dni": dni, "epsilon": eps, "delta": dlt, "day_of_year": doy,
-                  "precipitable_water": w, "diffuse_illuminance": dv}
+        params = {k: float(v) for k, v in given.items() if v is not None}
         super().__init__(sun, params)
+
+    @property
+    def derived(self) -> dict:
+        """Quantities computed from the inputs: ε, Δ, bin, DHI, DNI [W/m²], W [cm], efficacies
+        [lm/W], diffuse horizontal illuminance [lx], coefficients (a, b, c, d, e)."""
+        return {"epsilon": self.epsilon, "delta": self.delta, "epsilon_bin": self.epsilon_bin,
+                "dhi": self.dhi, "dni": self.dni, "precipitable_water": self.precipitable_water,
+                "diffuse_efficacy": self.diffuse_efficacy, "direct_efficacy": self.direct_efficacy,
+                "diffuse_illuminance": self.diffuse_illuminance,
+                "coefficients": list(self.coefficients)}
 
     def relative_luminance(self, d: np.ndarray) -> np.ndarray:
         """l_v of Perez 1993 eq. 1 for unit directions d (..., 3) [-]."""

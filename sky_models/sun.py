@@ -107,7 +107,7 @@ def sun_position_from_site(
     *,
     pressure_pa: float | None = None,
     temperature_c: float = 12.0,
-    delta_t_s: float | None = 67.0,
+    delta_t_s: float | None = None,
     refraction: bool = True,
 ) -> SunPosition:
     """Sun position from a site and a time-zone-aware time, by pvlib's NREL SPA.
@@ -128,7 +128,7 @@ def sun_position_from_site(
     temperature_c : float
         Air temperature for the refraction correction [°C].
     delta_t_s : float or None
-        TT − UT [s]; None lets pvlib estimate it from the date.
+        TT − UT [s]; None (default) lets pvlib estimate it from the date.
     refraction : bool
         True (default) returns the apparent (refracted) altitude, as a daylighting tool sees the
         sun; False the true topocentric altitude.

@@ -157,3 +157,21 @@ def test_weather_file_hour_drives_perez():
         read_weather_hour(DATA / "tiny_site.epw", "06-21", 25)
     with pytest.raises(InputError, match="not found"):
         read_weather_hour(DATA / "missing.epw", "06-21", 12)
+
+
+def test_tmy3_hour_matches_epw_hour():
+    a = read_weather_hour(DATA / "tiny_site.epw", "06-21", 12)
+    b = read_weather_hour(DATA / "tiny_site_tmy3.csv", "06-21", 12)
+    assert (a.dhi, a.dni, a.dew_point, a.when) == (b.dhi, b.dni, b.dew_point, b.when)
+    assert a.sun == b.sun
+    night = read_weather_hour(DATA / "tiny_site_tmy3.csv", "06-21", 24)
+    assert night.sun.altitude_deg < 0
+    with pytest.raises(InputError, match="below the horizon"):
+        create_sky_model("perez", night.sun, dhi=1, dni=0)
+
+
+def test_derived_values_reported():
+    m = create_sky_model("perez", SunPosition(40, 180), dhi=80, dni=850)
+    d = m.derived
+    assert d["epsilon_bin"] == 8 and d["epsilon"] == m.epsilon
+    assert m.parameters == {"dhi": 80.0, "dni": 850.0, "day_of_year": 172.0}

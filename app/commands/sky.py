@@ -82,6 +82,11 @@ def run(args) -> int:
     elements = discretise_sky(model, opts.dtheta_deg, opts.dphi_deg, opts.subsamples)
     e = elements.horizontal_illuminance()
     print(f"sky: {model.name} {model.parameters}")
+    derived = getattr(model, "derived", None)
+    if derived:
+        print("derived: " + ", ".join(
+            f"{k} {v:.6g}" if isinstance(v, float) else f"{k} {v}" for k, v in derived.items()
+            if k != "coefficients"))
     if model.sun is not None:
         p = model.sun.position
         ev = model.sun.direct_normal_illuminance
