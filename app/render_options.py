@@ -15,6 +15,14 @@ from render.false_colour import COLORMAPS
 from sky_models.errors import InputError
 
 
+def add_sky_and_scene_defaults(parser: argparse.ArgumentParser) -> None:
+    """Sky flags of ``app.sky_options`` that are optional here: unset flags keep the settings file's values."""
+    from app.sky_options import add_sky_arguments
+
+    add_sky_arguments(parser, require_sky=False)
+    parser.set_defaults(dtheta=None, dphi=None, subsamples=None, elevation=None)
+
+
 def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", metavar="SCENE", help="scene.toml, a folder holding one, or a bare mesh (OBJ, glTF/GLB, STL, PLY)")
     parser.add_argument("--up", choices=("z", "y"), help="up axis of a bare mesh")
@@ -53,8 +61,6 @@ def _parse_range(text: str) -> list:
 
 def settings_from_args(args: argparse.Namespace) -> Settings:
     """Settings from ``--settings`` (or defaults) with every given flag applied."""
-    from app.sky_options import apply_sky_arguments
-
     settings = Settings.load(args.settings) if getattr(args, "settings", None) else Settings()
     apply_sky_arguments(args, settings)
     acc = settings.accuracy
@@ -105,3 +111,61 @@ class ProgressLine:
         end = "\r" if self.tty and fraction < 1.0 else "\n"
         self.stream.write(text.ljust(100) + end if self.tty else text + "\n")
         self.stream.flush()
+
+
+def apply_sky_arguments(args: argparse.Namespace, settings: Settings) -> None:
+    """Apply the sky, sun and discretisation flags of ``app.sky_options`` to ``settings``."""
+    from app.sky_options import _dest as sky_dest
+    from app.sky_options import sun_from_args
+    from sky_models.registry import SKY_MODELS
+
+    name = getattr(args, "sky", None)
+    if name is not None:
+        # --sky on the command line: its parameters come from the command line alone.
+        settings.sky.model = name
+        settings.sky.parameters = {}
+    name = settings.sky.model
+    if name != "none":
+        if name not in SKY_MODELS:
+            raise InputError(f"unknown sky model {name!r} in the settings; choose one of {', '.join(SKY_MODELS)}")
+        if True:
+            for p in SKY_MODELS[name].parameters:
+                value = getattr(args, sky_dest(p.cli_flag), None)
+                if value is not None:
+                    settings.sky.parameters[p.name] = value
+                    # The CIE level is set by zenith luminance or by diffuse illuminance, never both.
+                    twin = {"zenith_luminance": "diffuse_illuminance", "diffuse_illuminance": "zenith_luminance"}
+                    if name == "cie" and p.name in twin:
+                        settings.sky.parameters.pop(twin[p.name], None)
+            for other in SKY_MODELS.values():
+                for p in other.parameters:
+                    if p not in SKY_MODELS[name].parameters and getattr(args, sky_dest(p.cli_flag), None) is not None:
+                        raise InputError(f"{p.cli_flag} does not apply to --sky {name}")
+    position = sun_from_args(args)
+    if getattr(args, "time", None) is not None:
+        s = settings.sun
+        s.source, s.latitude_deg, s.longitude_deg = "site", args.latitude, args.longitude
+        s.elevation_m, s.local_time = args.elevation or 0.0, args.time
+    elif position is not None:
+        settings.sun.source = "angles"
+        settings.sun.altitude_deg, settings.sun.azimuth_deg = position.altitude_deg, position.azimuth_deg
+    if getattr(args, "weather", None) is not None:
+        if settings.sky.model != "perez":
+            raise InputError("--weather drives only --sky perez")
+        if args.date is None or args.hour is None:
+            raise InputError("--weather needs --date and --hour")
+        from sky_models.weather import read_weather_hour
+
+        hour = read_weather_hour(args.weather, args.date, args.hour)
+        settings.sky.parameters.update(dhi=hour.dhi, dni=hour.dni, day_of_year=hour.day_of_year)
+        if hour.dew_point is not None:
+            settings.sky.parameters.setdefault("dew_point", hour.dew_point)
+        if position is None and hour.sun is not None:
+            settings.sun.source = "angles"
+            settings.sun.altitude_deg, settings.sun.azimuth_deg = hour.sun.altitude_deg, hour.sun.azimuth_deg
+    if getattr(args, "sun_illuminance", None) is not None:
+        settings.sun.direct_normal_illuminance = args.sun_illuminance
+    for flag, attr in (("dtheta", "dtheta_deg"), ("dphi", "dphi_deg"), ("subsamples", "subsamples")):
+        value = getattr(args, flag, None)
+        if value is not None:
+            setattr(settings.accuracy, attr, value)

@@ -1,17 +1,15 @@
 """``skylight plan SCENE``: the effect plan (passes run and skipped, with reasons) without rendering."""
 from __future__ import annotations
 
-from app.render_options import (add_accuracy_arguments, add_display_arguments, add_scene_arguments,
+from app.render_options import (add_sky_and_scene_defaults, add_accuracy_arguments, add_display_arguments, add_scene_arguments,
                                 load_scene_from_args, settings_from_args)
 
 
 def add_parser(subparsers) -> None:
-    from app.sky_options import add_sky_arguments
-
     parser = subparsers.add_parser("plan", help="print the effect plan of a render without rendering it")
     add_scene_arguments(parser)
     parser.add_argument("--points", metavar="FILE.csv", help="plan a probe request for these points instead of the view")
-    add_sky_arguments(parser)
+    add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     add_display_arguments(parser)
     parser.set_defaults(handler=run)

@@ -5,18 +5,16 @@ import sys
 
 import numpy as np
 
-from app.render_options import (ProgressLine, add_accuracy_arguments, add_scene_arguments, load_scene_from_args,
+from app.render_options import (add_sky_and_scene_defaults, ProgressLine, add_accuracy_arguments, add_scene_arguments, load_scene_from_args,
                                 settings_from_args)
 
 
 def add_parser(subparsers) -> None:
-    from app.sky_options import add_sky_arguments
-
     parser = subparsers.add_parser("probe", help="illuminance [lx] at points given in a CSV (x,y,z,nx,ny,nz)")
     add_scene_arguments(parser)
     parser.add_argument("--points", required=True, metavar="FILE.csv", help="CSV with header x,y,z,nx,ny,nz (scene coordinates)")
     parser.add_argument("--out", metavar="FILE.csv", help="write the CSV here instead of standard output")
-    add_sky_arguments(parser)
+    add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     parser.set_defaults(handler=run)
 

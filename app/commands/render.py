@@ -1,17 +1,15 @@
 """``skylight render SCENE --out FILE.png|FILE.exr``: an illuminance image of the scene's view."""
 from __future__ import annotations
 
-from app.render_options import (ProgressLine, add_accuracy_arguments, add_display_arguments, add_scene_arguments,
+from app.render_options import (add_sky_and_scene_defaults, ProgressLine, add_accuracy_arguments, add_display_arguments, add_scene_arguments,
                                 load_scene_from_args, settings_from_args)
 
 
 def add_parser(subparsers) -> None:
-    from app.sky_options import add_sky_arguments
-
     parser = subparsers.add_parser("render", help="render an illuminance image (PNG with legend, or EXR in lux)")
     add_scene_arguments(parser)
     parser.add_argument("--out", required=True, metavar="FILE", help="output .png (view + legend) or .exr (float32 lux)")
-    add_sky_arguments(parser)
+    add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     add_display_arguments(parser)
     parser.set_defaults(handler=run)

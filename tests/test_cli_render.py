@@ -1,0 +1,97 @@
+"""`skylight render / probe / plan` end to end: real GL, real files, closed-form expectations."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from render.export import read_exr
+
+OPEN = "sample_scenes/open_ground"
+FAST = ["--dtheta", "15", "--dphi", "15", "--shadow-resolution", "256"]
+
+
+def test_render_exr_has_lux_channel_rgb_and_settings(tmp_path, gl_context):
+    out = tmp_path / "view.exr"
+    code = main(["render", OPEN, "--out", str(out), "--sky", "uniform", "--luminance", "1000", "--mode", "float",
+                 "--width", "64", "--height", "48", *FAST])
+    assert code == 0
+    illuminance, rgb, settings = read_exr(out)
+    assert illuminance.shape == (48, 64) and illuminance.dtype == np.float32 and rgb.shape == (48, 64, 3)
+    ground = illuminance[illuminance > 0]
+    np.testing.assert_allclose(ground, np.pi * 1000.0, rtol=5e-3)
+    assert settings["sky"] == {"model": "uniform", "parameters": {"luminance": 1000.0}}
+    assert settings["accuracy"]["mode"] == "float"
+
+
+def test_render_png_and_settings_file_replay(tmp_path, gl_context):
+    from PIL import Image
+
+    from app.settings import Settings
+
+    s = Settings()
+    s.display.width, s.display.height = 80, 60
+    s.accuracy.dtheta_deg = s.accuracy.dphi_deg = 15.0
+    s.accuracy.shadow_resolution = 256
+    path = s.save(tmp_path / "s.json")
+    out = tmp_path / "view.png"
+    assert main(["render", "sample_scenes/courtyard", "--settings", str(path), "--out", str(out)]) == 0
+    image = Image.open(out)
+    assert image.size[1] == 60 and image.size[0] > 80  # the legend is appended on the right
+    assert json.loads(image.text["skylight_settings"])["accuracy"]["dtheta_deg"] == 15.0
+
+
+def test_render_to_unwritable_path_fails_cleanly(tmp_path, capsys, gl_context):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    code = main(["render", OPEN, "--out", str(blocker / "view.png"), *FAST])
+    assert code == 2
+    assert "skylight: error:" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_probe_csv_uniform_sky_and_sun_only(tmp_path, gl_context):
+    points = tmp_path / "p.csv"
+    points.write_text("x,y,z,nx,ny,nz\n0,0,0.01,0,0,1\n5,5,1.0,1,0,0\n")
+    out = tmp_path / "out.csv"
+    assert main(["probe", OPEN, "--points", str(points), "--out", str(out), "--sky", "uniform",
+                 "--luminance", "1000", "--no-sun", *FAST]) == 0
+    rows = np.genfromtxt(out, delimiter=",", names=True)
+    np.testing.assert_allclose(rows["illuminance"], [np.pi * 1000, np.pi * 1000 / 2], rtol=5e-3)
+    # The sun alone: E = E_dn · max(0, n·s) on open ground (Lambert's cosine law).
+    assert main(["probe", OPEN, "--points", str(points), "--out", str(out), "--sky", "none",
+                 "--sun-altitude", "30", "--sun-azimuth", "90", "--sun-illuminance", "80000"]) == 0
+    rows = np.genfromtxt(out, delimiter=",", names=True)
+    np.testing.assert_allclose(rows["illuminance"], [80000 * 0.5, 80000 * np.cos(np.radians(30))], rtol=1e-4)
+
+
+@pytest.mark.parametrize("body, where", [
+    ("x,y,z,nx,ny\n0,0,0,0,0,1\n", "nz"),
+    ("x,y,z,nx,ny,nz\n0,0,zero,0,0,1\n", "p.csv:2:"),
+    ("x,y,z,nx,ny,nz\n0,0,0,0,0,1\n0,0,0,0,0,0\n", "p.csv:3:"),
+])
+def test_probe_refuses_malformed_points(tmp_path, capsys, body, where):
+    points = tmp_path / "p.csv"
+    points.write_text(body)
+    assert main(["probe", OPEN, "--points", str(points), "--sky", "uniform", *FAST]) == 2
+    err = capsys.readouterr().err
+    assert "skylight: error:" in err and where in err
+
+
+def test_plan_prints_passes_and_skips(capsys, gl_context):
+    assert main(["plan", OPEN, "--sky", "uniform", *FAST]) == 0
+    out = capsys.readouterr().out
+    assert "no geometry can block" in out and "shadow map" in out
+    assert main(["plan", "sample_scenes/courtyard", "--sky", "cie", "--cie-type", "12",
+                 "--sun-altitude", "40", "--sun-azimuth", "200", "--sun-illuminance", "70000", *FAST]) == 0
+    out = capsys.readouterr().out
+    assert "sky elements some occluder can block" in out and "direct sun" in out
+
+
+def test_render_refuses_unknown_sky_and_bad_delta(capsys):
+    with pytest.raises(SystemExit):
+        main(["render", OPEN, "--out", "x.png", "--sky", "cloudy"])
+    assert main(["render", OPEN, "--out", "x.png", "--sky", "uniform", "--dtheta", "7"]) == 2
+    assert "90" in capsys.readouterr().err
