@@ -139,6 +139,10 @@ class DiscretisationOptions:
     dphi_deg: float
     subsamples: int
 
+    def __iter__(self):
+        """Unpack as ``dtheta_deg, dphi_deg, subsamples = discretisation_from_args(args)``."""
+        return iter((self.dtheta_deg, self.dphi_deg, self.subsamples))
+
 
 def discretisation_from_args(args) -> DiscretisationOptions:
     """The --dtheta/--dphi/--subsamples values, validated (InputError on bad values)."""

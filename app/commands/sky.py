@@ -64,6 +64,7 @@ def read_directions_csv(path: str) -> np.ndarray:
 
 
 def run(args) -> int:
+    """Print the CSV of luminances or the horizontal illuminance; InputError on bad input."""
     if args.sky == "none":
         raise InputError("skylight sky needs a sky model; --sky none has no sky to evaluate")
     model = sky_from_args(args)
