@@ -95,3 +95,11 @@ def test_render_refuses_unknown_sky_and_bad_delta(capsys):
         main(["render", OPEN, "--out", "x.png", "--sky", "cloudy"])
     assert main(["render", OPEN, "--out", "x.png", "--sky", "uniform", "--dtheta", "7"]) == 2
     assert "90" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", [[], ["sky"], ["render"], ["probe"], ["plan"], ["gui"], ["bench"], ["grid"], ["df"]])
+def test_every_help_text_formats(command, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main([*command, "--help"])
+    assert exit_info.value.code == 0
+    assert "usage: skylight" in capsys.readouterr().out

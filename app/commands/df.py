@@ -18,7 +18,7 @@ from app.render_options import add_accuracy_arguments
 def add_parser(subparsers) -> None:
     from app.sky_options import add_sky_arguments
 
-    parser = subparsers.add_parser("df", help="daylight factor (sky component) [%] on a sensor grid under the CIE "
+    parser = subparsers.add_parser("df", help="daylight factor (sky component) [%%] on a sensor grid under the CIE "
                                               "overcast sky, with statistics, CSV, VTK and a 3D picture")
     add_scene_arguments(parser)
     add_grid_arguments(parser, out_required=False)
