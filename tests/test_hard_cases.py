@@ -98,9 +98,6 @@ def test_one_degree_bits_no_saturation_no_underflow(ground):
     assert naive.slice_plan.error_bound_lux > exact   # the planner says so before rendering
 
 
-@pytest.mark.xfail(strict=True, reason="render/accumulation.py plan_accumulation('float'): the bound "
-                   "peak·n·2⁻²³ uses the largest element, not the running sum; float32 summation of 32,400 "
-                   "terms errs by 0.6 lx at 10,000 lx against a stated 0.0037 lx")
 def test_float_plan_bound_holds_at_one_degree(ground):
     sky = uniform_sky(L, 1.0)
     pts, nrm = _probes(1)
