@@ -14,6 +14,9 @@ from sky_models.registry import SKY_MODELS, create_sky_model
 from sky_models.sun import SunPosition, parse_time, sun_position_from_site
 
 
+#: Δθ [°], Δφ [°], sub-samples per axis
+DEFAULT_DISCRETISATION = (5.0, 5.0, 4)
+
 _METAVARS = {"cd/m²": "CDM2", "lx": "LUX", "W/m²": "W/M2", "cm": "CM", "°C": "DEGC"}
 
 
@@ -28,8 +31,9 @@ def add_sky_arguments(parser: argparse.ArgumentParser, *, require_sky: bool = Tr
     ----------
     parser : argparse.ArgumentParser
     require_sky : bool
-        Whether ``--sky`` must be given (else it defaults to None and ``sky_from_args`` refuses
-        it with a clear message when it is needed).
+        Whether ``--sky`` must be given. With False, ``--sky`` and ``--dtheta/--dphi/--subsamples``
+        default to None (so a settings file's values can stand); ``sky_from_args`` then refuses a
+        missing --sky with a clear message and ``discretisation_from_args`` uses 5°, 5°, 4.
     """
     g = parser.add_argument_group("sky")
     g.add_argument("--sky", required=require_sky, default=None, choices=[*SKY_MODELS, "none"],
@@ -64,9 +68,13 @@ def add_sky_arguments(parser: argparse.ArgumentParser, *, require_sky: bool = Tr
     s.add_argument("--sun-illuminance", type=float, default=None, metavar="LUX",
                    help="direct normal illuminance of the sun (overrides the model's)")
     d = parser.add_argument_group("discretisation")
-    d.add_argument("--dtheta", type=float, default=5.0, metavar="DEG")
-    d.add_argument("--dphi", type=float, default=5.0, metavar="DEG")
-    d.add_argument("--subsamples", type=int, default=4)
+    dflt = DEFAULT_DISCRETISATION if require_sky else (None, None, None)
+    d.add_argument("--dtheta", type=float, default=dflt[0], metavar="DEG",
+                   help=f"sky element size in zenith angle, divides 90 (default {DEFAULT_DISCRETISATION[0]:g})")
+    d.add_argument("--dphi", type=float, default=dflt[1], metavar="DEG",
+                   help=f"sky element size in azimuth, divides 360 (default {DEFAULT_DISCRETISATION[1]:g})")
+    d.add_argument("--subsamples", type=int, default=dflt[2], metavar="N",
+                   help=f"luminance sub-samples per axis in each element (default {DEFAULT_DISCRETISATION[2]})")
 
 
 def sun_from_args(args) -> SunPosition | None:
@@ -148,7 +156,10 @@ def discretisation_from_args(args) -> DiscretisationOptions:
     """The --dtheta/--dphi/--subsamples values, validated (InputError on bad values)."""
     from sky_models.discretisation import element_geometry
 
-    element_geometry(args.dtheta, args.dphi)  # validates both steps
-    if args.subsamples is None or not 1 <= args.subsamples <= 256:
-        raise InputError(f"--subsamples must be 1..256, got {args.subsamples}")
-    return DiscretisationOptions(float(args.dtheta), float(args.dphi), int(args.subsamples))
+    dt, dp, ns = (d if v is None else v for v, d in zip(
+        (getattr(args, "dtheta", None), getattr(args, "dphi", None), getattr(args, "subsamples", None)),
+        DEFAULT_DISCRETISATION))
+    element_geometry(dt, dp)  # validates both steps
+    if not 1 <= ns <= 256:
+        raise InputError(f"--subsamples must be 1..256, got {ns}")
+    return DiscretisationOptions(float(dt), float(dp), int(ns))

@@ -132,3 +132,13 @@ def test_options_reusable_by_other_commands():
     m = sky_from_args(args)
     assert m.name == "preetham" and m.sun.direct_normal_illuminance == 80000
     assert m.parameters == {"turbidity": 4.0}
+
+
+def test_optional_sky_flags_default_to_none():
+    parser = argparse.ArgumentParser()
+    add_sky_arguments(parser, require_sky=False)
+    args = parser.parse_args([])
+    assert args.sky is None and args.dtheta is None and args.subsamples is None
+    assert tuple(discretisation_from_args(args)) == (5.0, 5.0, 4)
+    with pytest.raises(ValueError, match="--sky"):
+        sky_from_args(args)
