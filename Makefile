@@ -8,7 +8,12 @@ setup:
 	@scripts/bootstrap.sh test
 
 run: setup
-	$(PY) -m app gui $(SCENE)
+	@if [ -n "$$DISPLAY" ] || [ -n "$$WAYLAND_DISPLAY" ]; then \
+		$(PY) -m app gui $(SCENE); \
+	else \
+		echo "make run: no display; rendering the GUI once under Xvfb into out/run.png instead"; \
+		mkdir -p out && xvfb-run -a -s "-screen 0 1280x800x24" $(PY) -m app gui $(SCENE) --screenshot out/run.png --quit; \
+	fi
 
 test: setup
 	SKYLIGHT_REQUIRE_GL=1 $(PY) -m pytest -q
