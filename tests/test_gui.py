@@ -66,7 +66,10 @@ def make_gui(qtbot, tmp_path, gl_context):
 
 
 def settle(qtbot, gui):
-    qtbot.waitUntil(gui.up_to_date, timeout=TIMEOUT_MS)
+    """Wait for the fine render of every edit; fail at once on an error shown in the window."""
+    errors = gui.window.error_count
+    qtbot.waitUntil(lambda: gui.up_to_date() or (gui.window.error_count > errors and not gui.busy), timeout=TIMEOUT_MS)
+    assert gui.window.error_count == errors, gui.window.last_error
     return gui.last_result
 
 
@@ -286,3 +289,54 @@ def test_screenshot_command(tmp_path):
 
     with Image.open(out) as im:
         assert im.size[1] == 120 and im.size[0] > 160
+
+
+def test_sample_scene_menu_and_drop_open_scenes(make_gui, qtbot):
+    gui = make_gui()
+    actions = {a.text(): a for a in gui.window.samples_menu.actions()}
+    assert {"courtyard", "pavilion"} <= set(actions)
+    actions["pavilion"].trigger()
+    result = settle(qtbot, gui)
+    assert gui.scene.name != "courtyard" and "pavilion" in str(gui.scene_path)
+    assert result.mask.any() and (lit(result) > 0).all()
+    gui.viewport.files_dropped.emit([str(DEFAULT_SCENE)])    # what a drop of a scene folder emits
+    settle(qtbot, gui)
+    assert gui.scene_path == DEFAULT_SCENE
+    recent = [a.text() for a in gui.window.recent_menu.actions()]
+    assert recent[0] == str(DEFAULT_SCENE) and any("pavilion" in r for r in recent)
+
+
+def test_dragging_shows_a_coarse_preview_then_refines(make_gui, qtbot):
+    gui = make_gui()
+    seen = []
+    gui.on_rendered.append(lambda result, coarse: seen.append((coarse, result.plan.mode_summary, result.illuminance.copy())))
+    v = gui.viewport
+    start = v.pixel_to_widget(80, 60)
+    qtbot.mousePress(v, Qt.MouseButton.LeftButton, pos=start)
+    for dx in (10, 20, 30):
+        qtbot.mouseMove(v, start + type(start)(dx, 0))
+    assert seen and seen[0][0]                                 # a coarse result at once, while dragging
+    qtbot.mouseRelease(v, Qt.MouseButton.LeftButton, pos=start + type(start)(30, 0))
+    settle(qtbot, gui)
+    assert not seen[-1][0] and not gui.last_coarse               # refined at the chosen Δ after the pause
+    assert gui.last_result.illuminance.shape == (120, 160)
+
+
+def test_sun_from_site_and_time_stays_in_sync(make_gui, qtbot):
+    from sky_models.sun import parse_time, sun_position_from_site
+
+    gui = make_gui()
+    panel = gui.window.sun_panel
+    panel.dni_auto.setChecked(False)
+    panel.dni.setValue(60000.0)
+    before = settle(qtbot, gui).sun_illuminance.copy()
+    panel.source.setCurrentIndex(panel.source.findData("site"))
+    panel.latitude.setValue(48.85)
+    panel.longitude.setValue(2.35)
+    result = settle(qtbot, gui)
+    s = gui.settings.sun
+    expected = sun_position_from_site(s.latitude_deg, s.longitude_deg, s.elevation_m, parse_time(s.local_time))
+    assert panel.altitude.value() == pytest.approx(expected.altitude_deg, abs=0.5)
+    assert panel.azimuth.value() == pytest.approx(expected.azimuth_deg, abs=1.0)
+    assert "altitude" in panel.info.text()
+    assert not np.allclose(result.sun_illuminance, before)

@@ -64,6 +64,7 @@ class MainWindow(QMainWindow):
 
         self._build_menus()
         self.last_error = ""
+        self.error_count = 0
 
     def _action(self, menu, text: str, shortcut=None) -> QAction:
         action = QAction(text, self)
@@ -102,6 +103,7 @@ class MainWindow(QMainWindow):
     def show_error(self, title: str, text: str, modal: bool = True) -> None:
         """Show an error and keep running (a status-bar line; a message box when ``modal``)."""
         self.last_error = f"{title}: {text}"
+        self.error_count += 1
         self.message.setText(f"⚠ {self.last_error}")
         if modal:
             box = QMessageBox(QMessageBox.Icon.Warning, title, text, QMessageBox.StandardButton.Ok, self)

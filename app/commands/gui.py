@@ -18,6 +18,7 @@ def add_parser(subparsers) -> None:
                         "with legend, or .exr illuminance)")
     parser.add_argument("--window-shot", metavar="OUT.png", help="after the first complete render, grab the whole "
                         "window into OUT.png (for documentation)")
+    parser.add_argument("--view", choices=("falsecolor", "shaded"), help="start with this view (overrides the settings)")
     parser.add_argument("--quit", action="store_true", help="quit after the screenshot (scripted checks)")
     parser.add_argument("--size", metavar="WxH", default="1280x800", help="window size [px] (default 1280x800)")
     parser.set_defaults(handler=run)
@@ -35,6 +36,8 @@ def run(args) -> int:
         settings = Settings.load(args.settings)
     else:
         settings = (None if args.fresh or args.quit else GuiApp.stored_settings(store)) or Settings()
+    if args.view:
+        settings.display.view = args.view
     gui = GuiApp(settings, args.scene, store=store)
     try:
         w, h = (int(v) for v in args.size.lower().split("x"))

@@ -8,6 +8,24 @@ from sky_models.sun import parse_time, sun_position_from_site
 from ui.panels.common import SliderSpin
 
 
+DEFAULT_TIME = "2026-06-21T12:00:00+01:00"
+
+
+def _to_qt(text: str) -> QDateTime:
+    """ISO 8601 with offset -> QDateTime in that same offset."""
+    when = parse_time(text)
+    offset = int(when.utcoffset().total_seconds())
+    return QDateTime.fromString(text, Qt.DateFormat.ISODate).toOffsetFromUtc(offset)
+
+
+def _from_qt(value: QDateTime) -> str:
+    """QDateTime -> ISO 8601 with its UTC offset, e.g. 2026-06-21T12:00:00+01:00."""
+    offset = value.offsetFromUtc()
+    sign = "+" if offset >= 0 else "-"
+    hours, minutes = divmod(abs(offset) // 60, 60)
+    return value.toString("yyyy-MM-ddTHH:mm:ss") + f"{sign}{hours:02d}:{minutes:02d}"
+
+
 class SunPanel(QWidget):
     def __init__(self, settings, changed, parent=None):
         super().__init__(parent)
@@ -32,7 +50,7 @@ class SunPanel(QWidget):
         self.longitude = QDoubleSpinBox(); self.longitude.setRange(-180, 180); self.longitude.setDecimals(4)
         self.longitude.setToolTip("Site longitude, east positive [°]")
         self.when = QDateTimeEdit(); self.when.setCalendarPopup(True)
-        self.when.setDisplayFormat("yyyy-MM-dd HH:mm t")
+        self.when.setDisplayFormat("yyyy-MM-dd HH:mm")
         self.when.setToolTip("Local date and time (with its UTC offset)")
         for w in (self.latitude, self.longitude):
             w.setKeyboardTracking(False)
@@ -73,10 +91,10 @@ class SunPanel(QWidget):
         self.azimuth.set_value(s.azimuth_deg if s.azimuth_deg is not None else 180.0)
         self.latitude.setValue(s.latitude_deg if s.latitude_deg is not None else 51.5)
         self.longitude.setValue(s.longitude_deg if s.longitude_deg is not None else 0.0)
-        if s.local_time:
-            self.when.setDateTime(QDateTime.fromString(s.local_time, Qt.DateFormat.ISODate))
-        else:
-            self.when.setDateTime(QDateTime.fromString("2026-06-21T12:00:00+01:00", Qt.DateFormat.ISODate))
+        try:
+            self.when.setDateTime(_to_qt(s.local_time or DEFAULT_TIME))
+        except Exception:  # noqa: BLE001 - a bad stored time: show the default, the render reports it
+            self.when.setDateTime(_to_qt(DEFAULT_TIME))
         self.dni_auto.setChecked(s.direct_normal_illuminance is None)
         self.dni.setValue(s.direct_normal_illuminance or 0.0)
         for w in self._widgets():
@@ -124,7 +142,7 @@ class SunPanel(QWidget):
         if s.source == "site":
             s.latitude_deg = self.latitude.value()
             s.longitude_deg = self.longitude.value()
-            s.local_time = self.when.dateTime().toString(Qt.DateFormat.ISODateWithMs).replace(".000", "")
+            s.local_time = _from_qt(self.when.dateTime())
         s.direct_normal_illuminance = None if self.dni_auto.isChecked() else float(self.dni.value())
         self._update_enabled()
         self._update_site_angles()
