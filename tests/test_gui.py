@@ -340,3 +340,57 @@ def test_sun_from_site_and_time_stays_in_sync(make_gui, qtbot):
     assert panel.azimuth.value() == pytest.approx(expected.azimuth_deg, abs=1.0)
     assert "altitude" in panel.info.text()
     assert not np.allclose(result.sun_illuminance, before)
+
+
+def test_local_time_keeps_its_utc_offset(qtbot):
+    from ui.panels.sun import SunPanel
+
+    s = Settings()
+    s.sun.source, s.sun.latitude_deg, s.sun.longitude_deg = "site", 40.0, -74.0
+    s.sun.local_time = "2026-03-01T08:30:00-05:00"
+    edits = []
+    panel = SunPanel(s, edits.append)
+    qtbot.addWidget(panel)
+    assert panel.when.dateTime().time().hour() == 8
+    panel.latitude.setValue(41.0)
+    assert s.sun.local_time == "2026-03-01T08:30:00-05:00" and edits == [False]
+
+
+def test_sun_slider_drag_previews_with_reused_visibility(make_gui, qtbot):
+    gui = make_gui()
+    sun = gui.window.sun_panel
+    sun.dni_auto.setChecked(False)
+    sun.dni.setValue(40000.0)
+    first = settle(qtbot, gui).sun_illuminance.copy()
+    count = gui.render_count
+    slider = sun.altitude.slider
+    slider.setSliderDown(True)
+    slider.setValue(slider.value() + 30)                       # +15°, while held down
+    assert gui.render_count == count + 1                       # shown at once, before the debounce
+    assert gui.last_result.stats.visibility_reused             # the sky's shadow maps were not redrawn
+    slider.setSliderDown(False)
+    result = settle(qtbot, gui)
+    assert gui.settings.sun.altitude_deg == pytest.approx(50.0)
+    assert result.sun_illuminance[result.mask].mean() != pytest.approx(first[result.mask].mean(), rel=1e-3)
+
+
+def test_sky_panel_follows_the_registry_schemas(qtbot):
+    from sky_models.registry import SKY_MODELS
+    from ui.panels.sky import SkyPanel
+
+    s = Settings()
+    panel = SkyPanel(s, SKY_MODELS, lambda live: None)
+    qtbot.addWidget(panel)
+    for key, spec in SKY_MODELS.items():
+        panel.set_model(key)
+        assert s.sky.model == key
+        for p in spec.parameters:
+            editor = panel.editors[p.name]
+            assert editor.toolTip() == p.description
+            assert editor.maximum() == pytest.approx(p.maximum)
+            if p.default is None:                              # optional: lowest value reads "not set"
+                assert editor.specialValueText() == "not set" and p.name not in s.sky.parameters
+            else:
+                assert editor.minimum() == pytest.approx(p.minimum)
+            if p.unit:
+                assert f"[{p.unit}]" in panel.form.labelForField(editor).text()

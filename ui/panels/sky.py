@@ -96,11 +96,9 @@ class SkyPanel(QWidget):
         key = self.model_box.currentData()
         spec = self.models.get(key)
         self.settings.sky.model = key
-        old = self.settings.sky.parameters
-        names = {p.name for p in spec.parameters} if spec else set()
-        self.settings.sky.parameters = {p.name: old.get(p.name, p.default) for p in spec.parameters
-                                        if old.get(p.name, p.default) is not None} if spec else {}
-        assert names >= set(self.settings.sky.parameters)
+        # a new model starts from its own defaults (a shared name can mean something else in it)
+        self.settings.sky.parameters = {p.name: p.default for p in spec.parameters if p.default is not None} \
+            if spec else {}
         self._build_editors()
         self.changed(False)
 

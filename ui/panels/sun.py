@@ -1,7 +1,7 @@
 """Sun panel: altitude/azimuth, or site and local time (kept in sync), direct normal illuminance."""
 from __future__ import annotations
 
-from PySide6.QtCore import QDateTime, Qt
+from PySide6.QtCore import QDateTime, Qt, QTimeZone
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDateTimeEdit, QDoubleSpinBox, QFormLayout, QLabel, QWidget)
 
 from sky_models.sun import parse_time, sun_position_from_site
@@ -50,7 +50,7 @@ class SunPanel(QWidget):
         self.longitude = QDoubleSpinBox(); self.longitude.setRange(-180, 180); self.longitude.setDecimals(4)
         self.longitude.setToolTip("Site longitude, east positive [°]")
         self.when = QDateTimeEdit(); self.when.setCalendarPopup(True)
-        self.when.setDisplayFormat("yyyy-MM-dd HH:mm")
+        self.when.setDisplayFormat("yyyy-MM-dd HH:mm t")
         self.when.setToolTip("Local date and time (with its UTC offset)")
         for w in (self.latitude, self.longitude):
             w.setKeyboardTracking(False)
@@ -92,9 +92,11 @@ class SunPanel(QWidget):
         self.latitude.setValue(s.latitude_deg if s.latitude_deg is not None else 51.5)
         self.longitude.setValue(s.longitude_deg if s.longitude_deg is not None else 0.0)
         try:
-            self.when.setDateTime(_to_qt(s.local_time or DEFAULT_TIME))
+            when = _to_qt(s.local_time or DEFAULT_TIME)
         except Exception:  # noqa: BLE001 - a bad stored time: show the default, the render reports it
-            self.when.setDateTime(_to_qt(DEFAULT_TIME))
+            when = _to_qt(DEFAULT_TIME)
+        self.when.setTimeZone(QTimeZone(when.offsetFromUtc()))   # edit in the site's own UTC offset
+        self.when.setDateTime(when)
         self.dni_auto.setChecked(s.direct_normal_illuminance is None)
         self.dni.setValue(s.direct_normal_illuminance or 0.0)
         for w in self._widgets():
