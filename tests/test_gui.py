@@ -204,18 +204,17 @@ def test_export_equals_skylight_render(make_gui, qtbot, tmp_path):
     assert gui.save_settings(settings_file)
     assert gui.export(tmp_path / "gui.exr") and gui.export(tmp_path / "gui.png")
     argv = ["render", str(DEFAULT_SCENE), "--settings", str(settings_file), "--out", str(tmp_path / "cli.exr")]
-    try:
-        assert main(argv) == 0
-    except SystemExit:  # this CLI still wants --sky beside --settings: run the render command's own steps
-        from app.pipeline import export_image, render_scene_image
-        from render.scene import load_scene
-
-        loaded = Settings.load(settings_file)
-        export_image(tmp_path / "cli.exr", render_scene_image(loaded, load_scene(DEFAULT_SCENE)), loaded)
+    assert main(argv) == 0
     release_current_egl()                                     # the CLI's headless context, before Qt's GLX
     e_gui, _, _ = read_exr(tmp_path / "gui.exr")
     e_cli, _, _ = read_exr(tmp_path / "cli.exr")
     np.testing.assert_array_equal(e_gui, e_cli)
+    assert main(argv[:-1] + [str(tmp_path / "cli.png")]) == 0
+    release_current_egl()
+    from PIL import Image
+
+    with Image.open(tmp_path / "gui.png") as a, Image.open(tmp_path / "cli.png") as b:
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     # a bad path is reported and writes nothing
     assert not gui.export(tmp_path / "missing" / "x.png")
     assert "Export failed" in gui.window.last_error
@@ -287,8 +286,14 @@ def test_screenshot_command(tmp_path):
     assert proc.returncode == 0, proc.stderr
     from PIL import Image
 
-    with Image.open(out) as im:
+    from app.cli import main
+
+    reference = tmp_path / "cli.png"
+    assert main(["render", str(DEFAULT_SCENE), "--settings", str(settings_file), "--out", str(reference)]) == 0
+    release_current_egl()
+    with Image.open(out) as im, Image.open(reference) as ref:
         assert im.size[1] == 120 and im.size[0] > 160
+        np.testing.assert_array_equal(np.asarray(im), np.asarray(ref))
 
 
 def test_sample_scene_menu_and_drop_open_scenes(make_gui, qtbot):
