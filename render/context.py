@@ -1,9 +1,16 @@
 """The only place an OpenGL context is created (DESIGN.md §5)."""
 from __future__ import annotations
 
+import weakref
+
 import moderngl
 
 REQUIRED_GL_VERSION = 330
+
+
+# Contexts this module created headless: other GL users in the same process (VTK's EGL window,
+# Qt widgets) can make their own context current, so these are made current again before use.
+_HEADLESS: "weakref.WeakSet[moderngl.Context]" = weakref.WeakSet()
 
 
 class GLContextError(RuntimeError):
@@ -19,7 +26,14 @@ def create_headless_context() -> moderngl.Context:
             f"no OpenGL {REQUIRED_GL_VERSION // 100}.{REQUIRED_GL_VERSION // 10 % 10} context through EGL: {exc}. "
             "Install Mesa's EGL (Debian: libegl1 libegl-mesa0 libgl1-mesa-dri)."
         ) from exc
+    _HEADLESS.add(ctx)
     return ctx
+
+
+def ensure_current(ctx: moderngl.Context) -> None:
+    """Make a headless context current again (a no-op for a context owned by a Qt widget)."""
+    if ctx in _HEADLESS:
+        ctx.__enter__()
 
 
 def wrap_current_context() -> moderngl.Context:

@@ -26,6 +26,7 @@ import numpy as np
 
 from render.accumulation import MODES, SlicePlan, plan_accumulation, validate_bits
 from render.camera import gl_matrix_bytes, view_projection
+from render.context import ensure_current
 from render.plan import EffectPlan
 from render.shader_loader import load_compute, load_program
 from render.shadow_maps import LightFrames, fit_light_frames, occluder_face_mask, pack_frames
@@ -153,6 +154,7 @@ class Renderer:
         if len(scene.faces) == 0:
             raise InputError(f"scene {scene.name!r} has no faces to render")
         self.ctx = ctx
+        ensure_current(ctx)
         self.scene = scene
         self.settings = settings or RenderSettings()
         self.settings.validate()
@@ -187,6 +189,7 @@ class Renderer:
 
     def release(self) -> None:
         """Release every GL object this renderer owns."""
+        ensure_current(self.ctx)
         for vis in (self._sky_visibility, self._sun_visibility):
             if vis is not None:
                 vis.release()
@@ -208,6 +211,7 @@ class Renderer:
 
     def invalidate_visibility(self) -> None:
         """Forget cached visibility (the next render redraws every shadow map)."""
+        ensure_current(self.ctx)
         for vis in (self._sky_visibility, self._sun_visibility):
             if vis is not None:
                 vis.release()
@@ -522,6 +526,7 @@ class Renderer:
         Returns (element ids in summation order, (K, texels) float32). For tests of the planner's
         arithmetic (``accumulation.exact_bits_sum``); uses the cached visibility and receivers.
         """
+        ensure_current(self.ctx)
         vis, receivers, vectors = self._sky_visibility, self._receivers, self._last_vectors
         if vis is None or receivers is None:
             raise RuntimeError("render first: no cached visibility")
@@ -557,16 +562,19 @@ class Renderer:
     # ---------------------------------------------------------------- public API
     def plan_image(self, camera, width, height, sky_elements, sun, settings: RenderSettings | None = None) -> EffectPlan:
         """The effect plan of an image render, without rendering any shadow map."""
+        ensure_current(self.ctx)
         receivers = self._image_receivers(camera, width, height)
         return self._plan(receivers, sky_elements, sun, settings or self.settings, f"camera view {width}×{height}")[0]
 
     def plan_probes(self, points, normals, sky_elements, sun, settings: RenderSettings | None = None) -> EffectPlan:
+        ensure_current(self.ctx)
         receivers = self._probe_receivers(points, normals)
         return self._plan(receivers, sky_elements, sun, settings or self.settings, f"{len(points)} probe points")[0]
 
     def render_image(self, camera, width: int, height: int, sky_elements, sun, settings: RenderSettings | None = None,
                      progress: ProgressCallback | None = None, cancel: CancelCallback | None = None) -> RenderResult:
         """Illuminance image [lx] of the camera view, (height, width) float32, row 0 at the top."""
+        ensure_current(self.ctx)
         t0 = time.perf_counter()
         receivers = self._image_receivers(camera, width, height)
         result = self._render(receivers, sky_elements, sun, settings, progress, cancel, f"camera view {width}×{height}")
@@ -585,6 +593,7 @@ class Renderer:
     def render_probes(self, points, normals, sky_elements, sun, settings: RenderSettings | None = None,
                       progress: ProgressCallback | None = None, cancel: CancelCallback | None = None) -> RenderResult:
         """Illuminance [lx] at probe points (local metres) with unit normals: (N,) float64."""
+        ensure_current(self.ctx)
         t0 = time.perf_counter()
         receivers = self._probe_receivers(points, normals)
         n = len(points)

@@ -26,7 +26,10 @@ def gl_context():
 
 @pytest.fixture
 def ctx(gl_context):
-    """The session context, asserting no GL error before and after the test."""
+    """The session context, current, asserting no GL error before and after the test."""
+    from render.context import ensure_current
+
+    ensure_current(gl_context)
     assert gl_context.error == "GL_NO_ERROR"
     yield gl_context
     assert gl_context.error == "GL_NO_ERROR"
