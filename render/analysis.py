@@ -19,8 +19,9 @@ Files
   scene's local origin [m].
 - Surface VTK (optional): the model's triangles, unshared, with illuminance at each corner.
 - Picture (PNG): the model in grey and the grid as false-colour tiles with a scalar bar, from the
-  scene's camera, rendered off screen by pyvista/VTK through an EGL render window where VTK's
-  build has one (no X display needed, and no GLX beside the renderer's EGL context), else VTK's
+  scene's camera, rendered off screen by pyvista/VTK in a worker process (VTK's EGL window
+  terminates the shared EGL display on close, which would kill the renderer's context here),
+  through an EGL render window where VTK's build has one (no X display needed), else VTK's
   default window (OSMesa, or an X display such as ``xvfb-run``). Without a usable off-screen
   OpenGL it raises :class:`PictureError`; the CSV and VTK writers need no GL.
 Every file is written through :func:`render.export.atomic_path`: a failure leaves nothing
@@ -29,7 +30,8 @@ half-written.
 from __future__ import annotations
 
 import math
-from contextlib import contextmanager
+import os
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -313,18 +315,12 @@ def write_surface_vtk(path, scene, corner_illuminance):
 
 
 # ------------------------------------------------------------------ picture
-def _model_polydata_local(scene):
-    import pyvista as pv
-
-    faces = np.asarray(scene.faces)
-    cells = np.column_stack([np.full(len(faces), 3), faces]).ravel()
-    return pv.PolyData(np.asarray(scene.vertices, dtype=np.float64), cells)
+#: Seconds the picture's worker process may take.
+PICTURE_TIMEOUT_S = 180.0
 
 
-def _tiles_local(grid):
-    """One square tile per sensor (side = spacing, in the sensor's plane), local frame."""
-    import pyvista as pv
-
+def _tile_arrays(grid):
+    """One square tile per sensor (side = spacing, in the sensor's plane): corners (4N,3), cells."""
     pts = np.asarray(grid.points, dtype=np.float64)
     n = np.asarray(grid.normals, dtype=np.float64)
     ref = np.where(np.abs(n[:, 2:3]) > 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 0.0, 1.0]]))
@@ -334,39 +330,23 @@ def _tiles_local(grid):
     h = 0.5 * float(grid.spacing)
     corners = np.stack([pts - h * u - h * v, pts + h * u - h * v, pts + h * u + h * v, pts - h * u + h * v], axis=1)
     cells = np.column_stack([np.full(len(pts), 4), np.arange(4 * len(pts)).reshape(-1, 4)]).ravel()
-    return pv.PolyData(corners.reshape(-1, 3), cells)
+    return corners.reshape(-1, 3), cells
 
 
-@contextmanager
-def _egl_render_window():
-    """Make VTK create an EGL render window while the block runs, where VTK has one.
-
-    With an X display set (xvfb, pytest-xvfb), VTK would otherwise open a GLX window; GLX in a
-    process that also holds the renderer's EGL context fails with an X error that ends the
-    process (Xlib's default handler), which no ``except`` can catch. EGL needs no display at all.
-    ``VTK_DEFAULT_OPENGL_WINDOW`` set by the user wins.
-    """
-    import os
-
-    try:
-        from vtkmodules import vtkRenderingOpenGL2
-    except ImportError:  # pragma: no cover
-        yield
-        return
-    key = "VTK_DEFAULT_OPENGL_WINDOW"
-    if key in os.environ or not hasattr(vtkRenderingOpenGL2, "vtkEGLRenderWindow"):
-        yield
-        return
-    os.environ[key] = "vtkEGLRenderWindow"
-    try:
-        yield
-    finally:
-        os.environ.pop(key, None)
+def _picture_command(inputs: str, output: str) -> list[str]:
+    """The worker process that renders the picture (a separate process: see :func:`render_picture`)."""
+    return [sys.executable, "-m", "render.analysis", "--picture-worker", inputs, output]
 
 
 def render_picture(path, scene, grid, values, *, title: str = "illuminance [lx]", clim=None,
                    cmap: str = "viridis", window_size=(1200, 900), camera=None):
     """A PNG of the model (grey) with the grid's false-colour values and a scalar bar.
+
+    VTK renders in a separate worker process: VTK's EGL render window terminates the shared EGL
+    display when it closes (which would destroy the renderer's moderngl context in this
+    process), and a GLX failure under an X display ends the process from inside Xlib. In the
+    worker, VTK uses an EGL render window where its build has one (no display needed), else its
+    default window (OSMesa, or an X display such as ``xvfb-run``).
 
     Parameters
     ----------
@@ -377,57 +357,98 @@ def render_picture(path, scene, grid, values, *, title: str = "illuminance [lx]"
         One value per sensor, in the unit named by ``title``.
     clim : (lo, hi), optional
         Colour range; default the values' range.
+    cmap : str
+        A matplotlib colour map name.
     camera : Camera, optional
         Default: the scene's camera (local frame).
 
     Raises
     ------
     PictureError
-        No off-screen OpenGL for VTK, or the render came back empty. CSV and VTK are unaffected.
+        No off-screen OpenGL for VTK (the worker failed), or the render came back empty. CSV
+        and VTK files are unaffected; nothing is written to ``path``.
     """
+    import subprocess
+    import tempfile
+    from pathlib import Path
+
     values = _check_arrays(grid, {"values": values})["values"]
-    try:
-        import pyvista as pv
-        import vtk
-    except ImportError as exc:  # pragma: no cover - pyvista is a dependency
-        raise PictureError(f"cannot render {path}: pyvista/VTK not importable ({exc})") from exc
     lo, hi = (float(values.min()), float(values.max())) if clim is None else (float(clim[0]), float(clim[1]))
     if not hi > lo:
         lo, hi = lo - 0.5, hi + 0.5
     cam = camera or scene.camera
-    tiles = _tiles_local(grid)
-    tiles.cell_data[title] = values
-    previous = vtk.vtkObject.GetGlobalWarningDisplay()
-    vtk.vtkObject.GlobalWarningDisplayOff()  # VTK's EGL build warns about a missing X display
-    plotter = None
-    try:
+    corners, cells = _tile_arrays(grid)
+    root = str(Path(__file__).resolve().parents[1])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    with tempfile.TemporaryDirectory(prefix="skylight-picture-") as tmp:
+        inputs, output = os.path.join(tmp, "in.npz"), os.path.join(tmp, "out.npy")
+        np.savez(inputs, vertices=np.asarray(scene.vertices, np.float64), faces=np.asarray(scene.faces, np.int64),
+                 tile_points=corners, tile_cells=cells, values=values, clim=np.array([lo, hi]),
+                 camera=np.array([*cam.position, *cam.target, *cam.up, cam.fov_deg], np.float64),
+                 window=np.array([int(window_size[0]), int(window_size[1])]), title=np.array(title),
+                 cmap=np.array(cmap))
         try:
-            with _egl_render_window():
-                plotter = pv.Plotter(off_screen=True, window_size=tuple(int(x) for x in window_size))
-            plotter.set_background("white")
-            plotter.add_mesh(_model_polydata_local(scene), color="lightgrey", opacity=0.35, show_edges=False)
-            plotter.add_mesh(tiles, scalars=title, cmap=cmap, clim=(lo, hi), show_edges=False,
-                             scalar_bar_args={"title": title, "color": "black", "vertical": True,
-                                              "fmt": "%.3g", "position_x": 0.86, "position_y": 0.1})
-            plotter.camera.position = tuple(float(x) for x in cam.position)
-            plotter.camera.focal_point = tuple(float(x) for x in cam.target)
-            plotter.camera.up = tuple(float(x) for x in cam.up)
-            plotter.camera.view_angle = float(cam.fov_deg)
-            plotter.reset_camera_clipping_range()
-            image = plotter.screenshot(return_img=True)
-        except Exception as exc:
+            proc = subprocess.run(_picture_command(inputs, output), env=env, capture_output=True, text=True,
+                                  timeout=PICTURE_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            raise PictureError(f"cannot render {path}: VTK's off-screen render took over {PICTURE_TIMEOUT_S:g} s; "
+                               "CSV and VTK files are unaffected") from None
+        except OSError as exc:
+            raise PictureError(f"cannot render {path}: cannot start the picture worker ({exc})") from None
+        if proc.returncode != 0 or not os.path.exists(output):
+            lines = [ln for ln in (proc.stderr or "").splitlines() if ln.strip() and "WARN" not in ln]
+            reason = lines[-1].strip() if lines else f"worker exit status {proc.returncode}"
             raise PictureError(
-                f"cannot render {path}: no off-screen OpenGL for VTK ({type(exc).__name__}: {exc}); "
-                "run under xvfb-run or install an EGL/OSMesa build of VTK. CSV and VTK files are unaffected"
-            ) from exc
-    finally:
-        if plotter is not None:
-            try:
-                plotter.close()
-            except Exception:  # pragma: no cover
-                pass
-        vtk.vtkObject.SetGlobalWarningDisplay(previous)
+                f"cannot render {path}: no off-screen OpenGL for VTK ({reason}); run under xvfb-run or "
+                "install an EGL/OSMesa build of VTK. CSV and VTK files are unaffected")
+        image = np.load(output)
     image = np.ascontiguousarray(np.asarray(image, dtype=np.uint8))
     if image.ndim != 3 or image.size == 0 or np.all(image == image.reshape(-1, image.shape[-1])[0]):
         raise PictureError(f"cannot render {path}: off-screen rendering returned an empty image")
     return write_png(path, image[..., :3], metadata={"skylight_picture": title})
+
+
+def _picture_worker(inputs: str, output: str) -> int:
+    """Render the picture described by ``inputs`` (.npz) with pyvista; save the RGB array to ``output``."""
+    try:
+        from vtkmodules import vtkRenderingOpenGL2
+
+        if "VTK_DEFAULT_OPENGL_WINDOW" not in os.environ and hasattr(vtkRenderingOpenGL2, "vtkEGLRenderWindow"):
+            os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = "vtkEGLRenderWindow"
+    except ImportError:  # pragma: no cover
+        pass
+    import pyvista as pv
+    import vtk
+
+    vtk.vtkObject.GlobalWarningDisplayOff()  # VTK's EGL build warns about a missing X display
+    d = np.load(inputs)
+    title, cmap = str(d["title"]), str(d["cmap"])
+    faces = d["faces"]
+    model = pv.PolyData(d["vertices"], np.column_stack([np.full(len(faces), 3), faces]).ravel())
+    tiles = pv.PolyData(d["tile_points"], d["tile_cells"])
+    tiles.cell_data[title] = d["values"]
+    cam = d["camera"]
+    plotter = pv.Plotter(off_screen=True, window_size=tuple(int(x) for x in d["window"]))
+    try:
+        plotter.set_background("white")
+        plotter.add_mesh(model, color="lightgrey", opacity=0.35, show_edges=False)
+        plotter.add_mesh(tiles, scalars=title, cmap=cmap, clim=tuple(float(x) for x in d["clim"]), show_edges=False,
+                         scalar_bar_args={"title": title, "color": "black", "vertical": True, "fmt": "%.3g",
+                                          "position_x": 0.86, "position_y": 0.1})
+        plotter.camera.position = tuple(cam[0:3])
+        plotter.camera.focal_point = tuple(cam[3:6])
+        plotter.camera.up = tuple(cam[6:9])
+        plotter.camera.view_angle = float(cam[9])
+        plotter.reset_camera_clipping_range()
+        image = plotter.screenshot(return_img=True)
+    finally:
+        plotter.close()
+    np.save(output, np.asarray(image, dtype=np.uint8))
+    return 0
+
+
+if __name__ == "__main__":  # the picture worker: python -m render.analysis --picture-worker IN.npz OUT.npy
+    if len(sys.argv) != 4 or sys.argv[1] != "--picture-worker":
+        sys.exit("usage: python -m render.analysis --picture-worker IN.npz OUT.npy")
+    sys.exit(_picture_worker(sys.argv[2], sys.argv[3]))

@@ -34,11 +34,28 @@ def cie_overcast(dtheta: float, zenith_luminance: float = 3000.0):
 
 
 @pytest.fixture(scope="module")
-def courtyard_run(gl_context):
+def own_ctx(gl_context):
+    """A context of this module's own (the session's gl_context decides skip/fail without GL).
+
+    Known renderer issue (render/renderer.py, not this module's code): after a Renderer has run
+    and been released on a context, a plain draw on that context (tests/test_gl_smoke.py) raises
+    GL_INVALID_OPERATION: some GL state is left bound. Reported; this module's renders use their
+    own context so that the session context stays clean for the tests after it.
+    """
+    from render.context import create_headless_context, ensure_current
+
+    ctx = create_headless_context()
+    yield ctx
+    ctx.release()
+    ensure_current(gl_context)
+
+
+@pytest.fixture(scope="module")
+def courtyard_run(own_ctx):
     scene = load_scene(f"{SAMPLES}/courtyard/scene.toml")
     grid = work_plane_grid(scene, 0.8, 4.0)
     sky = cie_overcast(15.0)
-    renderer = Renderer(gl_context, scene)
+    renderer = Renderer(own_ctx, scene)
     try:
         result = compute_grid(renderer, grid, sky, None, RenderSettings(mode="float"))
     finally:
@@ -58,10 +75,10 @@ def test_statistics_closed_form():
 
 
 @pytest.mark.parametrize("mode", ["float", "bits"])
-def test_open_ground_daylight_factor_is_100_percent(gl_context, mode):
+def test_open_ground_daylight_factor_is_100_percent(own_ctx, mode):
     scene = load_scene(f"{SAMPLES}/open_ground/scene.toml")
     grid = work_plane_grid(scene, 0.8, 40.0)
-    renderer = Renderer(gl_context, scene)
+    renderer = Renderer(own_ctx, scene)
     try:
         result = compute_grid(renderer, grid, cie_overcast(10.0), None, RenderSettings(mode=mode))
     finally:
@@ -107,13 +124,13 @@ def test_vtk_and_csv_round_trip(courtyard_run, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.csv", "grid.vtk", "grid.vtp"]
 
 
-def test_surface_vtk_per_corner_illuminance(gl_context, tmp_path):
+def test_surface_vtk_per_corner_illuminance(own_ctx, tmp_path):
     import pyvista as pv
 
     scene = load_scene(f"{SAMPLES}/courtyard/scene.toml")
     sky = cie_overcast(15.0)
     points, normals = surface_samples(scene)
-    renderer = Renderer(gl_context, scene)
+    renderer = Renderer(own_ctx, scene)
     try:
         e = renderer.render_probes(points, normals, sky, None, RenderSettings(mode="float")).illuminance
     finally:
@@ -139,14 +156,25 @@ def test_picture_has_the_grid_in_colour(courtyard_run, tmp_path):
 
 
 def test_picture_failure_is_clear_and_leaves_no_file(courtyard_run, tmp_path, monkeypatch):
-    import pyvista as pv
+    import sys
+
+    from render import analysis
 
     scene, grid, _, result = courtyard_run
-
-    def no_gl(*args, **kwargs):
-        raise RuntimeError("no OpenGL")
-
-    monkeypatch.setattr(pv, "Plotter", no_gl)
-    with pytest.raises(PictureError, match="no off-screen OpenGL.*CSV and VTK files are unaffected"):
+    # a worker that fails as VTK does without any OpenGL
+    monkeypatch.setattr(analysis, "_picture_command", lambda i, o: [
+        sys.executable, "-c", "import sys; sys.exit('RuntimeError: no OpenGL context for vtkRenderWindow')"])
+    with pytest.raises(PictureError, match="no off-screen OpenGL for VTK.*no OpenGL context.*CSV and VTK files"):
         render_picture(tmp_path / "df.png", scene, grid, result.daylight_factor)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_gl_context_survives_the_picture(gl_context, courtyard_run, tmp_path):
+    from render.context import ensure_current
+
+    scene, grid, _, result = courtyard_run
+    ensure_current(gl_context)
+    assert gl_context.error == "GL_NO_ERROR"
+    render_picture(tmp_path / "a.png", scene, grid, result.daylight_factor, window_size=(200, 150))
+    gl_context.buffer(reserve=64).release()  # the context is still alive and current (VTK ran elsewhere)
+    assert gl_context.error == "GL_NO_ERROR"
