@@ -40,7 +40,7 @@ class SlicePlan:
     slice_bits: int
     scale: float                       # s [lx per unit]
     groups: tuple[tuple[int, int], ...] = field(repr=False)  # [start, stop) over the active elements
-    element_passes: int                # draws into the 8-bit target
+    element_passes: int                # draws into the 8-bit target (bits: one per group)
     accumulations: int                 # additions of an 8-bit target into the float32 buffer
     error_bound_lux: float             # worst-case |E_mode − E_exact| per pixel [lx]
     max_group_sum: int                 # the largest 8-bit channel sum the planner allows (≤ 255)
@@ -52,7 +52,7 @@ class SlicePlan:
     def summary(self) -> str:
         if self.mode == "bits":
             return (f"bits: B = {self.total_bits}, S = {self.slices} slices of {self.slice_bits} bits, "
-                    f"{len(self.groups)} groups, {self.element_passes} element passes + "
+                    f"{len(self.groups)} groups, {self.element_passes} group passes + "
                     f"{self.accumulations} accumulations, s = {self.scale:.4g} lx, "
                     f"error bound {self.error_bound_lux:.4g} lx")
         return (f"{self.mode}: {self.element_passes} element passes + {self.accumulations} accumulations, "
@@ -129,7 +129,8 @@ def plan_accumulation(mode: str, max_contributions: np.ndarray, total_bits: int 
     if len(groups) * 255 >= FLOAT_EXACT_LIMIT:
         raise InputError(f"{len(groups)} groups could exceed 2^24 in a float32 slice total")
     max_sum = max((int(digits[a:z].sum(axis=0).max()) for a, z in groups), default=0)
-    return SlicePlan("bits", total_bits, slices, b, scale, tuple(groups), n, len(groups), n * scale / 2.0, max_sum)
+    return SlicePlan("bits", total_bits, slices, b, scale, tuple(groups), len(groups), len(groups), n * scale / 2.0,
+                     max_sum)
 
 
 def exact_bits_sum(contributions: np.ndarray, plan: SlicePlan) -> np.ndarray:

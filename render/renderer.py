@@ -37,6 +37,7 @@ SSBO_LIMIT_BYTES = 128 * MIB          # GL_MAX_SHADER_STORAGE_BLOCK_SIZE on llvm
 MAX_TEXTURE = 16384
 LOCAL_SIZE = 8
 MAX_BATCH = 128                       # shadow maps per atlas (light frames in one uniform block)
+MAX_ELEMENTS = 4096                   # elements per summation segment (one 64 KiB uniform block)
 
 ProgressCallback = Callable[[float, str], None]
 CancelCallback = Callable[[], bool]
@@ -174,6 +175,7 @@ class Renderer:
         self._sun_visibility: _Visibility | None = None
         self._receivers: _Receivers | None = None
         self.last_max_texel_size = 0.0   # [m] largest shadow-map texel of the last visibility pass
+        self._parking = None
 
     # ---------------------------------------------------------------- resources
     def _program(self, name: str, **defines):
@@ -181,15 +183,28 @@ class Renderer:
         if key not in self._programs:
             if name == "visibility.glsl":
                 defines = {"MAX_BATCH": MAX_BATCH, **defines}
+            if name in ("sum_float.glsl", "element_pass.glsl"):
+                defines = {"MAX_ELEMENTS": MAX_ELEMENTS, **defines}
             if name in ("visibility.glsl", "sum_float.glsl"):
                 self._programs[key] = load_compute(self.ctx, name, defines)
             else:
                 self._programs[key] = load_program(self.ctx, name, defines)
         return self._programs[key]
 
+    def _park(self) -> None:
+        """Bind framebuffer 0 before releasing a bound framebuffer.
+
+        moderngl rebinds the last bound framebuffer after creating another; binding a deleted
+        framebuffer is GL_INVALID_OPERATION.
+        """
+        if self._parking is None:
+            self._parking = self.ctx.detect_framebuffer(0)
+        self._parking.use()
+
     def release(self) -> None:
         """Release every GL object this renderer owns."""
         ensure_current(self.ctx)
+        self._park()
         for vis in (self._sky_visibility, self._sun_visibility):
             if vis is not None:
                 vis.release()
@@ -252,6 +267,7 @@ class Renderer:
         self._mesh_vao.render(moderngl.TRIANGLES)
         host_pos = np.frombuffer(position.read(), dtype="f4").reshape(height, width, 4).copy()
         host_nrm = np.frombuffer(normal.read(), dtype="f4").reshape(height, width, 4).copy()
+        self._park()
         fbo.release()
         depth.release()
         ctx.disable(moderngl.DEPTH_TEST)
@@ -308,7 +324,7 @@ class Renderer:
         return self._occluders[2], self._occluders[3]
 
     def _atlas_for(self, tiles: int, resolution: int):
-        cols = min(tiles, MAX_TEXTURE // resolution)
+        cols = 1  # tiles stacked vertically: each tile is contiguous in memory (cache- and TLB-friendly)
         rows = -(-tiles // cols)
         key = (cols, rows, resolution)
         if self._atlas is None or self._atlas[0] != key:
@@ -345,8 +361,8 @@ class Renderer:
             self.last_max_texel_size = float(frames.texel_size(resolution)[mapped].max())
         always = np.nonzero(~needs_map & contributes)[0]
         texels = receivers.texels
-        per_chunk = max(32, (SSBO_LIMIT_BYTES // (4 * texels)) // 32 * 32)
-        tiles = int(max(1, min(MAX_BATCH, self.settings.atlas_bytes // (4 * resolution * resolution), len(mapped) or 1)))
+        per_chunk = min(MAX_ELEMENTS, max(32, (SSBO_LIMIT_BYTES // (4 * texels)) // 32 * 32))
+        tiles = int(max(1, min(MAX_BATCH, MAX_TEXTURE // resolution, self.settings.atlas_bytes // (4 * resolution * resolution), len(mapped) or 1)))
         vao, _ = self._occluder_vao(receivers.points)
         vis_prog = self._program("visibility.glsl")
         chunks = []
@@ -376,14 +392,10 @@ class Renderer:
                 atlas.use(location=0)
                 receivers.position.use(location=1)
                 receivers.normal.use(location=2)
-                vis_prog["shadow_atlas"].value = 0
-                vis_prog["receiver_position"].value = 1
-                vis_prog["receiver_normal"].value = 2
-                vis_prog["receiver_size"].value = receivers.size
-                vis_prog["batch_count"].value = len(batch)
-                vis_prog["first_slot"].value = b0
-                vis_prog["normal_offset_texels"].value = self.settings.normal_offset_texels
-                vis_prog["depth_bias_texels"].value = self.settings.depth_bias_texels
+                _set_uniforms(vis_prog, shadow_atlas=0, receiver_position=1, receiver_normal=2,
+                              receiver_size=receivers.size, batch_count=len(batch), first_slot=b0,
+                              normal_offset_texels=self.settings.normal_offset_texels,
+                              depth_bias_texels=self.settings.depth_bias_texels)
                 vis_prog.run(*_groups(receivers.size))
                 frame_buffer.release()
                 if progress is not None:
@@ -412,16 +424,19 @@ class Renderer:
 
     # ---------------------------------------------------------------- summation
     def _element_table(self, vectors: np.ndarray, elements: np.ndarray, with_slots: bool) -> moderngl.Buffer:
-        table = np.zeros((max(len(elements), 1), 4), dtype="f4")
+        """The uniform block of a segment: (V_k, visibility slot or −1) per element, std140."""
+        table = np.zeros((MAX_ELEMENTS, 4), dtype="f4")
         table[:len(elements), :3] = vectors[elements]
         table[:len(elements), 3] = np.arange(len(elements)) if with_slots else -1.0
-        return self.ctx.buffer(table.tobytes())
+        buffer = self.ctx.buffer(table.tobytes())
+        buffer.bind_to_uniform_block(0)
+        return buffer
 
     def _segments(self, vis: _Visibility):
         """(elements, visibility buffer or None, slotted) in the summation order."""
         segments = [(chunk.elements, chunk.buffer, True) for chunk in vis.chunks]
-        if len(vis.always_visible):
-            segments.append((vis.always_visible, None, False))
+        for start in range(0, len(vis.always_visible), MAX_ELEMENTS):
+            segments.append((vis.always_visible[start:start + MAX_ELEMENTS], None, False))
         return segments
 
     def _sum_float(self, vis: _Visibility, vectors: np.ndarray, receivers: _Receivers) -> np.ndarray:
@@ -437,10 +452,10 @@ class Renderer:
         prog["receiver_size"].value = receivers.size
         for elements, buffer, slotted in self._segments(vis):
             table = self._element_table(vectors, elements, slotted)
-            table.bind_to_storage_buffer(0)
             (buffer or dummy).bind_to_storage_buffer(1)
             out.bind_to_storage_buffer(2)
             prog["element_count"].value = len(elements)
+            prog["slotted"].value = bool(slotted)
             prog.run(*_groups(receivers.size))
             table.release()
         result = np.frombuffer(out.read(), dtype="f4").astype(np.float64)
@@ -477,31 +492,51 @@ class Renderer:
         prog["inv_scale"].value = plan.inv_scale
         for i, tex in enumerate(eight):
             accumulate[f"source{i}"].value = 3 + i
-        group_ends = {stop - 1 for _, stop in plan.groups}
-        group_starts = {start for start, _ in plan.groups}
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.ONE, moderngl.ONE
         ctx.blend_equation = moderngl.FUNC_ADD
-        position = 0
+        position = 0      # index of the segment's first element in the summation order
         try:
             for elements, buffer, slotted in self._segments(vis):
                 table = self._element_table(vectors, elements, slotted)
-                table.bind_to_storage_buffer(0)
                 (buffer or dummy).bind_to_storage_buffer(1)
+                if mode == "bits":
+                    # One pass per group (or per part of a group in this segment): the shader sums
+                    # the group's slices, each channel sum <= 255 by the planner.
+                    for start, stop in plan.groups:
+                        lo, hi = max(start, position), min(stop, position + len(elements))
+                        if lo >= hi:
+                            continue
+                        if cancel is not None and cancel():
+                            raise RenderCancelled()
+                        eight_fbo.use()
+                        if lo == start:
+                            eight_fbo.clear(0.0, 0.0, 0.0, 0.0)
+                        prog["first_element"].value = lo - position
+                        prog["element_count"].value = hi - lo
+                        empty_vao.render(moderngl.TRIANGLES, vertices=3)
+                        stats.element_passes += 1
+                        if hi == stop:
+                            wide_fbo.use()
+                            for j, tex in enumerate(eight):
+                                tex.use(location=3 + j)
+                            acc_vao.render(moderngl.TRIANGLES, vertices=3)
+                            stats.accumulations += 1
+                    position += len(elements)
+                    table.release()
+                    continue
                 for i in range(len(elements)):
                     if cancel is not None and position % 64 == 0 and cancel():
                         raise RenderCancelled()
-                    if mode != "naive8" and position in group_starts:
-                        eight_fbo.use()
-                        eight_fbo.clear(0.0, 0.0, 0.0, 0.0)
                     eight_fbo.use()
+                    if mode == "accum":
+                        eight_fbo.clear(0.0, 0.0, 0.0, 0.0)
                     prog["element_index"].value = i
                     empty_vao.render(moderngl.TRIANGLES, vertices=3)
                     stats.element_passes += 1
-                    if mode != "naive8" and position in group_ends:
+                    if mode == "accum":
                         wide_fbo.use()
-                        for j, tex in enumerate(eight):
-                            tex.use(location=3 + j)
+                        eight[0].use(location=3)
                         acc_vao.render(moderngl.TRIANGLES, vertices=3)
                         stats.accumulations += 1
                     position += 1
@@ -516,6 +551,7 @@ class Renderer:
             slices = np.concatenate(totals, axis=1)[:, : (plan.slices if mode == "bits" else 1)]
             weights = (1 << (plan.slice_bits * np.arange(slices.shape[1]))).astype(np.float64)
             result = plan.scale * (slices.astype(np.float64) @ weights)
+        self._park()
         for obj in [empty_vao, acc_vao, eight_fbo, wide_fbo, dummy, *eight, *wide]:
             obj.release()
         return result
@@ -545,7 +581,6 @@ class Renderer:
         ids, images = [], []
         for elements, buffer, slotted in self._segments(vis):
             table = self._element_table(vectors, elements, slotted)
-            table.bind_to_storage_buffer(0)
             (buffer or dummy).bind_to_storage_buffer(1)
             for i, k in enumerate(elements):
                 fbo.use()
@@ -555,6 +590,7 @@ class Renderer:
                 images.append(np.frombuffer(target.read(), dtype="f4").reshape(-1, 4)[:, 0].copy())
                 ids.append(k)
             table.release()
+        self._park()
         for obj in (vao, fbo, target, dummy):
             obj.release()
         return np.array(ids), np.array(images)
@@ -664,7 +700,12 @@ class Renderer:
             if settings.mode == "float":
                 plan.run("sky summation", 1, "float32 compute loop over every contributing element")
             else:
-                plan.run("sky element pass", slice_plan.element_passes, f"{settings.mode}: one 8-bit blended draw per element")
+                if settings.mode == "bits":
+                    plan.run("sky group pass", slice_plan.element_passes,
+                             "bits: one pass per group, its slices summed into the 8-bit RGBA target (no sum > 255)")
+                else:
+                    plan.run("sky element pass", slice_plan.element_passes,
+                             f"{settings.mode}: one 8-bit blended draw per element")
                 if slice_plan.accumulations:
                     plan.run("accumulation", slice_plan.accumulations, "8-bit target added into the float32 buffer")
         else:
@@ -723,6 +764,13 @@ class Renderer:
             return RenderResult(sky + sun_values, sky, sun_values, plan, stats, slice_plan)
         finally:
             self.settings = old_settings
+
+
+def _set_uniforms(program, **values) -> None:
+    """Set uniforms by name, skipping those the GLSL compiler optimised away."""
+    for name, value in values.items():
+        if name in program:
+            program[name].value = value
 
 
 def _groups(size: tuple[int, int]) -> tuple[int, int, int]:

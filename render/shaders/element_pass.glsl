@@ -4,7 +4,9 @@
 //   0: f_k itself (float target; used to check the planner's arithmetic on the CPU)
 //   1: f_k * inv_scale / 255 into UNORM8 (naive8: the hardware rounds every contribution)
 //   2: q_k / 255 into UNORM8 (accum: 8 bits per element, then accumulated)
-//   3: the slices of q_k, SLICE_BITS bits each, into the RGBA channels of SLICE_TARGETS targets
+//   3: the slices of q_k, SLICE_BITS bits each, into the RGBA channels of SLICE_TARGETS targets,
+//      summed over the elements [first_element, first_element + element_count) of one group in
+//      this pass (the planner proved every channel sum <= 255, so the 8-bit target holds it exactly)
 #if defined VERTEX_SHADER
 void main() {
     // A full-screen triangle.
@@ -12,13 +14,16 @@ void main() {
     gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
 }
 #elif defined FRAGMENT_SHADER
-layout(std430, binding = 0) readonly buffer Elements { vec4 elements[]; };
+// V_k.xyz = irradiance vector [lx]; w = visibility slot (bit index), -1 = always visible.
+layout(std140, binding = 0) uniform Elements { vec4 elements[MAX_ELEMENTS]; };
 layout(std430, binding = 1) readonly buffer Visibility { uint visibility[]; };
 
 uniform sampler2D receiver_position;
 uniform sampler2D receiver_normal;
 uniform ivec2 receiver_size;
-uniform int element_index;
+uniform int element_index;    // modes 0-2: the element drawn
+uniform int first_element;    // mode 3: the group's part in this segment
+uniform int element_count;
 uniform float inv_scale;      // 1 / s [1/lx]
 
 layout(location = 0) out vec4 out0;
@@ -26,11 +31,11 @@ layout(location = 0) out vec4 out0;
 layout(location = 1) out vec4 out1;
 #endif
 
-float contribution(ivec2 pix) {
+float contribution(ivec2 pix, int element) {
     if (texelFetch(receiver_position, pix, 0).w < 0.5) return 0.0;
     int index = pix.y * receiver_size.x + pix.x;
     int count = receiver_size.x * receiver_size.y;
-    vec4 e = elements[element_index];
+    vec4 e = elements[element];
     int slot = int(e.w);
     if (slot >= 0 && ((visibility[(slot >> 5) * count + index] >> uint(slot & 31)) & 1u) == 0u) return 0.0;
     vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
@@ -39,28 +44,54 @@ float contribution(ivec2 pix) {
     return f;
 }
 
+uint quantise(float f) {
+    precise float scaled = f * inv_scale;
+    return uint(floor(scaled + 0.5));
+}
+
 void main() {
     ivec2 pix = ivec2(gl_FragCoord.xy);
-    precise float f = contribution(pix);
 #if OUTPUT_MODE == 0
-    out0 = vec4(f, 0.0, 0.0, 0.0);
+    out0 = vec4(contribution(pix, element_index), 0.0, 0.0, 0.0);
 #elif OUTPUT_MODE == 1
-    out0 = vec4(f * inv_scale / 255.0, 0.0, 0.0, 0.0);
-#else
-    precise float scaled = f * inv_scale;
-    uint q = uint(floor(scaled + 0.5));
-#if OUTPUT_MODE == 2
-    out0 = vec4(float(q) / 255.0, 0.0, 0.0, 0.0);
+    out0 = vec4(contribution(pix, element_index) * inv_scale / 255.0, 0.0, 0.0, 0.0);
+#elif OUTPUT_MODE == 2
+    out0 = vec4(float(quantise(contribution(pix, element_index))) / 255.0, 0.0, 0.0, 0.0);
 #else
     uint mask = (1u << uint(SLICE_BITS)) - 1u;
-    vec4 s0 = vec4(float(q & mask), float((q >> uint(SLICE_BITS)) & mask),
-                   float((q >> uint(2 * SLICE_BITS)) & mask), float((q >> uint(3 * SLICE_BITS)) & mask));
-    out0 = s0 / 255.0;
+    uvec4 shifts = uvec4(0u, 1u, 2u, 3u) * uint(SLICE_BITS);
+    uvec4 sum0 = uvec4(0u);
+    uvec4 sum1 = uvec4(0u);
+    vec4 p = texelFetch(receiver_position, pix, 0);
+    if (p.w > 0.5) {
+        // Same f_k as contribution(), with the receiver and each visibility word fetched once.
+        vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
+        int index = pix.y * receiver_size.x + pix.x;
+        int count = receiver_size.x * receiver_size.y;
+        int word = -1;
+        uint bits = 0u;
+        for (int k = first_element; k < first_element + element_count; ++k) {
+            vec4 e = elements[k];
+            int slot = int(e.w);
+            bool visible = true;
+            if (slot >= 0) {
+                if ((slot >> 5) != word) {
+                    word = slot >> 5;
+                    bits = visibility[word * count + index];
+                }
+                visible = ((bits >> uint(slot & 31)) & 1u) != 0u;
+            }
+            precise float f = max(0.0, dot(n, e.xyz));
+            uint q = visible ? quantise(f) : 0u;
+            sum0 += (uvec4(q) >> shifts) & mask;
 #if SLICE_TARGETS > 1
-    vec4 s1 = vec4(float((q >> uint(4 * SLICE_BITS)) & mask), float((q >> uint(5 * SLICE_BITS)) & mask),
-                   float((q >> uint(6 * SLICE_BITS)) & mask), float((q >> uint(7 * SLICE_BITS)) & mask));
-    out1 = s1 / 255.0;
+            sum1 += (uvec4(q) >> (shifts + 4u * uint(SLICE_BITS))) & mask;
 #endif
+        }
+    }
+    out0 = vec4(sum0) / 255.0;
+#if SLICE_TARGETS > 1
+    out1 = vec4(sum1) / 255.0;
 #endif
 #endif
 }
