@@ -113,6 +113,12 @@ class _Receivers:
     def texels(self) -> int:
         return self.size[0] * self.size[1]
 
+    def bind(self, program) -> None:
+        """Bind the receiver textures to units 1 and 2 and set the program's receiver uniforms."""
+        self.position.use(location=1)
+        self.normal.use(location=2)
+        _set_uniforms(program, receiver_position=1, receiver_normal=2, receiver_size=self.size)
+
     def release(self) -> None:
         self.position.release()
         self.normal.release()
@@ -390,10 +396,8 @@ class Renderer:
                 frame_buffer.bind_to_uniform_block(0)
                 buffer.bind_to_storage_buffer(1)
                 atlas.use(location=0)
-                receivers.position.use(location=1)
-                receivers.normal.use(location=2)
-                _set_uniforms(vis_prog, shadow_atlas=0, receiver_position=1, receiver_normal=2,
-                              receiver_size=receivers.size, batch_count=len(batch), first_slot=b0,
+                receivers.bind(vis_prog)
+                _set_uniforms(vis_prog, shadow_atlas=0, batch_count=len(batch), first_slot=b0,
                               normal_offset_texels=self.settings.normal_offset_texels,
                               depth_bias_texels=self.settings.depth_bias_texels)
                 vis_prog.run(*_groups(receivers.size))
@@ -445,11 +449,7 @@ class Renderer:
         out.clear()
         dummy = self.ctx.buffer(reserve=4)
         prog = self._program("sum_float.glsl")
-        receivers.position.use(location=1)
-        receivers.normal.use(location=2)
-        prog["receiver_position"].value = 1
-        prog["receiver_normal"].value = 2
-        prog["receiver_size"].value = receivers.size
+        receivers.bind(prog)
         for elements, buffer, slotted in self._segments(vis):
             table = self._element_table(vectors, elements, slotted)
             (buffer or dummy).bind_to_storage_buffer(1)
@@ -484,11 +484,7 @@ class Renderer:
         empty_vao = ctx.vertex_array(prog, [])
         acc_vao = ctx.vertex_array(accumulate, [])
         dummy = ctx.buffer(reserve=4)
-        receivers.position.use(location=1)
-        receivers.normal.use(location=2)
-        prog["receiver_position"].value = 1
-        prog["receiver_normal"].value = 2
-        prog["receiver_size"].value = receivers.size
+        receivers.bind(prog)
         prog["inv_scale"].value = plan.inv_scale
         for i, tex in enumerate(eight):
             accumulate[f"source{i}"].value = 3 + i
@@ -573,11 +569,7 @@ class Renderer:
         fbo = ctx.framebuffer(color_attachments=[target])
         vao = ctx.vertex_array(prog, [])
         dummy = ctx.buffer(reserve=4)
-        receivers.position.use(location=1)
-        receivers.normal.use(location=2)
-        prog["receiver_position"].value = 1
-        prog["receiver_normal"].value = 2
-        prog["receiver_size"].value = receivers.size
+        receivers.bind(prog)
         ids, images = [], []
         for elements, buffer, slotted in self._segments(vis):
             table = self._element_table(vectors, elements, slotted)
