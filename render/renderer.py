@@ -368,7 +368,7 @@ class Renderer:
         always = np.nonzero(~needs_map & contributes)[0]
         texels = receivers.texels
         per_chunk = min(MAX_ELEMENTS, max(32, (SSBO_LIMIT_BYTES // (4 * texels)) // 32 * 32))
-        tiles = int(max(1, min(MAX_BATCH, MAX_TEXTURE // resolution, self.settings.atlas_bytes // (4 * resolution * resolution), len(mapped) or 1)))
+        tiles = _tiles_per_batch(resolution, len(mapped), self.settings.atlas_bytes)
         vao, _ = self._occluder_vao(receivers.points)
         vis_prog = self._program("visibility.glsl")
         chunks = []
@@ -682,8 +682,8 @@ class Renderer:
                 mapped = int((needs & contributes).sum())
                 unblockable = int((~needs & contributes).sum())
                 plan.run("shadow map", mapped, f"sky elements some occluder can block ({settings.shadow_resolution}² each)")
-                plan.run("visibility pass", -(-mapped // max(1, min(128, settings.atlas_bytes // (4 * settings.shadow_resolution ** 2)))),
-                         "one compute pass per atlas of shadow maps")
+                tiles = _tiles_per_batch(settings.shadow_resolution, mapped, settings.atlas_bytes)
+                plan.run("visibility pass", -(-mapped // tiles), f"one compute pass per atlas of {tiles} shadow maps")
             if unblockable:
                 plan.skip("shadow map", unblockable, "no geometry can block these elements from any receiver (H = 1)")
             slice_plan = plan_accumulation(settings.mode, magnitude[contributes], settings.bits, settings.slices)
@@ -756,6 +756,11 @@ class Renderer:
             return RenderResult(sky + sun_values, sky, sun_values, plan, stats, slice_plan)
         finally:
             self.settings = old_settings
+
+
+def _tiles_per_batch(resolution: int, maps: int, atlas_bytes: int) -> int:
+    """Shadow maps per atlas: one column of tiles (each contiguous in memory) within the budget."""
+    return int(max(1, min(MAX_BATCH, MAX_TEXTURE // resolution, atlas_bytes // (4 * resolution * resolution), maps or 1)))
 
 
 def _set_uniforms(program, **values) -> None:
