@@ -81,3 +81,52 @@ def test_grid_under_a_uniform_sky_on_open_ground_is_pi_L(gl_context, tmp_path, c
     assert len(rows) == 4
     np.testing.assert_allclose([float(r["illuminance_lx"]) for r in rows], np.pi * 1000.0, rtol=5e-3)
     assert "share >= 3000.0 lx" in captured.out and "100.0 %" in captured.out
+
+
+def _settings_file(path, model, parameters, **sun):
+    from app.settings import Settings
+
+    s = Settings()
+    s.sky.model, s.sky.parameters = model, dict(parameters)
+    for k, v in sun.items():
+        setattr(s.sun, k, v)
+    s.accuracy.dtheta_deg = s.accuracy.dphi_deg = 45.0  # overridden by the COARSE flags below
+    s.save(path)
+    return path
+
+
+def test_df_settings_file_uniform_sky_on_open_ground(gl_context, tmp_path, capsys):
+    settings = _settings_file(tmp_path / "uniform.json", "uniform", {"luminance": 1000.0})
+    out = tmp_path / "o"
+    rc = main(["df", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50", *COARSE,
+               "--settings", str(settings), "--no-picture", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert "sky: uniform (" in captured.out and "Δθ 15°" in captured.out  # the file's sky, the flags' Δ
+    np.testing.assert_allclose([float(r["df_sky_component_pct"]) for r in _read_csv(out / "df.csv")], 100.0,
+                               rtol=5e-3)
+    sky_e = [float(r["illuminance_lx"]) for r in _read_csv(out / "df.csv")]
+    np.testing.assert_allclose(sky_e, np.pi * 1000.0, rtol=5e-3)  # the file's luminance, not a CIE sky
+
+
+def test_df_settings_file_equals_the_equivalent_flags(gl_context, tmp_path, capsys):
+    settings = _settings_file(tmp_path / "cie12.json", "cie", {"cie_type": 12, "diffuse_illuminance": 10000.0},
+                              source="angles", altitude_deg=40.0, azimuth_deg=135.0)
+    common = ["df", f"{SAMPLES}/courtyard/scene.toml", "--plane", "0.8", "--spacing", "5", *COARSE, "--no-picture"]
+    assert main([*common, "--settings", str(settings), "--out", str(tmp_path / "file")]) == 0
+    assert main([*common, "--sky", "cie", "--cie-type", "12", "--diffuse-illuminance", "10000",
+                 "--sun-altitude", "40", "--sun-azimuth", "135", "--out", str(tmp_path / "flags")]) == 0
+    capsys.readouterr()
+    by_file = [float(r["df_sky_component_pct"]) for r in _read_csv(tmp_path / "file" / "df.csv")]
+    by_flags = [float(r["df_sky_component_pct"]) for r in _read_csv(tmp_path / "flags" / "df.csv")]
+    assert len(by_file) == 16
+    np.testing.assert_allclose(by_file, by_flags, rtol=1e-6)
+    # and the file's CIE 12 sky is not the default overcast sky
+    assert main([*common, "--out", str(tmp_path / "overcast")]) == 0
+    overcast = [float(r["df_sky_component_pct"]) for r in _read_csv(tmp_path / "overcast" / "df.csv")]
+    assert not np.allclose(by_file, overcast, rtol=1e-2)
+
+
+def test_grid_needs_a_sky_or_a_settings_file(tmp_path, capsys):
+    rc = main(["grid", f"{SAMPLES}/open_ground/scene.toml", "--spacing", "50", "--out", str(tmp_path / "o")])
+    assert rc == 2 and "--settings FILE" in capsys.readouterr().err

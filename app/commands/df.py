@@ -1,8 +1,9 @@
 """``skylight df SCENE --plane HEIGHT --spacing S [--out DIR]``: daylight factor on a sensor grid.
 
 DF = E / E_unobstructed-horizontal × 100 % under the CIE standard overcast sky (type 1) unless a
-sky is given with ``--sky``; the denominator is the unobstructed horizontal illuminance of the
-same discretised sky, so open ground is exactly 100 %. No reflected light is computed: the value
+sky is given with ``--sky`` or ``--settings FILE`` (the GUI's JSON settings: its sky and accuracy,
+flags override them); the denominator is the unobstructed horizontal illuminance of the same
+discretised sky, so open ground is exactly 100 %. No reflected light is computed: the value
 is the **sky component** of the DF, and the output says so ("daylight factor (sky component
 only: no reflected light)"); on a ``--facade`` grid it is the vertical sky component. No sun pass
 is run. Prints the statistics (mean, minimum, median, maximum, uniformity min/mean, share at or
@@ -12,27 +13,26 @@ above ``--target``, default 2 %); with ``--out DIR`` writes ``df.csv``, ``df.vtp
 from __future__ import annotations
 
 from app.commands.grid import add_grid_arguments, add_scene_arguments, run_analysis
-from app.render_options import add_accuracy_arguments
+from app.render_options import add_accuracy_arguments, add_sky_and_scene_defaults
 
 
 def add_parser(subparsers) -> None:
-    from app.sky_options import add_sky_arguments
-
     parser = subparsers.add_parser("df", help="daylight factor (sky component) [%%] on a sensor grid under the CIE "
                                               "overcast sky, with statistics, CSV, VTK and a 3D picture")
     add_scene_arguments(parser)
     add_grid_arguments(parser, out_required=False)
-    add_sky_arguments(parser)
-    for action in parser._actions:  # --sky is optional here: the CIE overcast sky by default
+    add_sky_and_scene_defaults(parser)
+    for action in parser._actions:  # --sky is optional here: the settings file's, else the CIE overcast sky
         if action.dest == "sky":
-            action.required = False
-            action.default = "cie"
-            action.help = "sky model (default cie with --cie-type 1: the CIE standard overcast sky)"
+            action.help = ("sky model (default: the --settings file's sky, else cie with --cie-type 1: the CIE "
+                           "standard overcast sky)")
     add_accuracy_arguments(parser)
     parser.set_defaults(handler=run)
 
 
 def run(args) -> int:
+    if args.sky is None and not getattr(args, "settings", None):
+        args.sky = "cie"
     if args.sky == "cie" and getattr(args, "sky_cie_type", None) is None:
         args.sky_cie_type = 1  # the daylight factor's sky: CIE standard overcast (type 1)
     # the daylight factor is a sky-only quantity: no sun pass

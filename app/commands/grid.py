@@ -25,7 +25,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from app.render_options import ProgressLine, add_accuracy_arguments
+from app.render_options import ProgressLine, add_accuracy_arguments, add_sky_and_scene_defaults
 from sky_models.errors import InputError
 
 #: Default work-plane height [m] (EN 17037's reference plane 0.85 m above the floor).
@@ -36,6 +36,8 @@ def add_scene_arguments(parser) -> None:
     parser.add_argument("scene", metavar="SCENE", help="scene.toml, a folder holding one, or a bare mesh (OBJ, glTF/GLB, STL, PLY)")
     parser.add_argument("--up", choices=("z", "y"), help="up axis of a bare mesh")
     parser.add_argument("--units", choices=("m", "cm", "mm", "ft", "in"), help="units of a bare mesh")
+    parser.add_argument("--settings", metavar="FILE",
+                        help="JSON settings file (as saved by the GUI): its sky, sun and accuracy; flags override it")
 
 
 def add_grid_arguments(parser, *, out_required: bool) -> None:
@@ -63,13 +65,11 @@ def add_grid_arguments(parser, *, out_required: bool) -> None:
 
 
 def add_parser(subparsers) -> None:
-    from app.sky_options import add_sky_arguments
-
     parser = subparsers.add_parser("grid", help="illuminance [lx] on a work-plane or facade sensor grid, with "
                                                 "statistics, CSV, VTK and a 3D picture")
     add_scene_arguments(parser)
     add_grid_arguments(parser, out_required=True)
-    add_sky_arguments(parser)
+    add_sky_and_scene_defaults(parser)  # --sky optional: a --settings file's sky stands
     add_accuracy_arguments(parser)
     parser.set_defaults(handler=run)
 
@@ -118,6 +118,10 @@ def sky_inputs_from_args(args, *, with_sun: bool = True):
     from sky_models.discretisation import discretise_sky
     from sky_models.sun import Sun
 
+    if args.sky is None:
+        raise InputError("give a sky model with --sky (or a settings file with --settings FILE)")
+    if getattr(args, "elevation", None) is None:
+        args.elevation = 0.0
     model = sky_from_args(args)
     opts = discretisation_from_args(args)
     elements = discretise_sky(model, opts.dtheta_deg, opts.dphi_deg, subsamples=opts.subsamples) if model else None
@@ -135,6 +139,24 @@ def sky_inputs_from_args(args, *, with_sun: bool = True):
     return model, elements, sun, label
 
 
+def settings_inputs_from_args(args, scene, *, with_sun: bool = True):
+    """(RenderSettings, sky elements, sun, label) from ``--settings FILE`` with the given flags applied."""
+    from app.pipeline import build_inputs
+    from app.render_options import settings_from_args
+
+    settings = settings_from_args(args)
+    inputs = build_inputs(settings, scene)
+    sun = inputs.sun if with_sun else None
+    acc = settings.accuracy
+    params = settings.sky.parameters or {}
+    described = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}" for k, v in params.items())
+    label = f"{settings.sky.model} ({described}), Δθ {acc.dtheta_deg:g}° × Δφ {acc.dphi_deg:g}°" \
+        if inputs.elements is not None else "none"
+    if inputs.elements is None and (sun is None or not sun.direct_normal_illuminance):
+        raise InputError("nothing to compute: no sky in the settings and no sun with a direct normal illuminance")
+    return settings.render_settings(), inputs.elements, sun, label
+
+
 def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = True) -> int:
     """Shared body of ``grid`` and ``df``: render the grid, print the table, write the files."""
     from render.analysis import (DF_NAME, DF_SHORT, PictureError, compute_grid, format_statistics, grid_statistics,
@@ -143,10 +165,13 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     from render.renderer import Renderer
     from render.scene import load_scene
 
-    settings = render_settings_from_args(args)
     scene = load_scene(args.scene, up=args.up, units=args.units)
     grid = make_grid(args, scene)
-    _, elements, sun, sky_label = sky_inputs_from_args(args, with_sun=with_sun)
+    if getattr(args, "settings", None):
+        settings, elements, sun, sky_label = settings_inputs_from_args(args, scene, with_sun=with_sun)
+    else:
+        settings = render_settings_from_args(args)
+        _, elements, sun, sky_label = sky_inputs_from_args(args, with_sun=with_sun)
     if daylight_factor and elements is None:
         raise InputError("the daylight factor needs a sky (not --sky none)")
     out = _out_dir(args.out)
