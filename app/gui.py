@@ -7,6 +7,7 @@ state saved as JSON replays headless with ``skylight render SCENE --settings FIL
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -15,10 +16,15 @@ from PySide6.QtWidgets import QApplication, QFileDialog
 
 from app.pipeline import build_inputs, export_image, view_images
 from app.settings import CameraSettings, Settings
+from render.analysis import (DF_NAME, DF_SHORT, PictureError, compute_grid, grid_statistics, render_picture,
+                             write_grid_csv, write_grid_vtk)
+from render.camera import view_projection
 from render.export import write_csv
-from render.false_colour import COLORMAPS
+from render.false_colour import COLORMAPS, false_colour, resolve_range
 from render.renderer import Renderer, RenderCancelled
-from render.scene import load_scene
+from render.scene import Camera, load_scene
+from render.sensor_grid import work_plane_grid
+from sky_models.errors import InputError
 from ui.main_window import MainWindow
 from ui.viewport import OrbitCamera, set_default_gl_format
 
@@ -28,6 +34,32 @@ COARSE_DELTA_DEG = 15.0
 COARSE_SHADOW = 256
 DEBOUNCE_MS = 300
 MAX_RECENT = 8
+
+
+@dataclass
+class GridState:
+    """The Analysis panel's last computed grid: what the viewport shows and Export writes."""
+
+    result: object              # render.analysis.GridResult
+    daylight_factor: bool       # the quantity: DF (sky component) [%] or illuminance [lx]
+    values: np.ndarray          # (N,) the quantity's values, in ``statistics.unit``
+    statistics: object          # render.analysis.GridStatistics
+    stem: str                   # file stem: "df" or "grid", as ``skylight df/grid --out DIR``
+
+    @property
+    def grid(self):
+        return self.result.grid
+
+    def arrays(self) -> dict:
+        """The CSV/VTK columns ``skylight df/grid`` writes."""
+        arrays = {"illuminance_lx": self.result.illuminance}
+        if self.daylight_factor:
+            arrays["df_sky_component_pct"] = self.result.daylight_factor
+        return arrays
+
+    def overlay_lux(self) -> np.ndarray:
+        """Per-sensor illuminance [lx] for the dots (the image's legend is in lx): total, or sky for DF."""
+        return self.result.sky_illuminance if self.daylight_factor else self.result.illuminance
 
 
 def sky_model_specs() -> dict:
@@ -68,6 +100,8 @@ class GuiApp:
         self.last_result = None              # the last fine RenderResult (the settings' accuracy)
         self.last_coarse = False
         self.last_probe = None               # (point_local, normal, E)
+        self.grid_state: GridState | None = None   # the Analysis panel's last grid
+        self.grid_pixels = None              # (cols, rows) of the grid dots drawn on the shown image
         self.busy = False
         self.pending: bool | None = None     # a render requested while busy: its coarseness
         self.cancel_requested = False
@@ -107,6 +141,10 @@ class GuiApp:
         w.fit_action.triggered.connect(self.fit_view)
         w.refresh_action.triggered.connect(lambda: self.request_render(False))
         w.probes_panel.pin.clicked.connect(self.pin_last_probe)
+        a = w.analysis_panel
+        a.compute_requested.connect(self.compute_grid)
+        a.export_requested.connect(self.export_grid)
+        a.clear_requested.connect(self.clear_grid)
 
     def _rebuild_menus(self) -> None:
         w = self.window
@@ -178,6 +216,7 @@ class GuiApp:
             self.viewport.doneCurrent()
         self.scene, self.scene_path = scene, path
         self.last_result = None
+        self.clear_grid()
         self.window.setWindowTitle(f"Skylight Studio — {scene.name}")
         self._remember(path)
         self._reset_camera()
@@ -332,6 +371,7 @@ class GuiApp:
             display_settings = settings.copy(camera=settings.camera)
             display_settings.display = self.settings.copy().display
             display, _ = view_images(result, display_settings)
+            display = self._draw_grid(display, result, settings, display_settings)
         except Exception as exc:  # noqa: BLE001
             self.window.show_error("Display failed", str(exc), modal=False)
             return
@@ -397,6 +437,170 @@ class GuiApp:
         path, _ = QFileDialog.getSaveFileName(self.window, "Export probes", "probes.csv", "CSV (*.csv)")
         if path:
             self.export_probes(path)
+
+    # ------------------------------------------------------------ analysis grid
+    def compute_grid(self) -> GridState | None:
+        """The Analysis panel's work-plane grid, computed as ``skylight grid`` / ``skylight df`` do.
+
+        The grid comes from ``render.sensor_grid.work_plane_grid`` (the scene's footprint); it is
+        computed by ``render.analysis.compute_grid`` on the probe renderer with the viewport's
+        context current (as a probe click), under the current settings' sky and accuracy. The
+        daylight factor (sky component) runs no sun pass, as ``skylight df``.
+        """
+        w, panel = self.window, self.window.analysis_panel
+        if self.scene is None:
+            w.show_error("Grid failed", "no scene is open")
+            return None
+        if self.busy:
+            w.show_message("Busy: compute the grid when the render has finished")
+            return None
+        p = panel.parameters()
+        df = p["quantity"] == "daylight_factor"
+        self.timer.stop()
+        self.busy = True
+        self.cancel_requested = False
+        w.set_busy(True)
+        try:
+            self.settings.validate()
+            grid = work_plane_grid(self.scene, p["height"], p["spacing"])
+            inputs = build_inputs(self.settings, self.scene)
+            if df and inputs.elements is None:
+                raise InputError("the daylight factor needs a sky (not 'none')")
+            sun = None if df else inputs.sun
+            if inputs.elements is None and (sun is None or not sun.direct_normal_illuminance):
+                raise InputError("nothing to compute: no sky and no sun with a direct normal illuminance")
+            rs = self.settings.render_settings()
+            w.show_message(f"Computing grid: {grid.describe()}…")
+            self.viewport.make_current()
+            if self.probe_renderer is None:
+                self.probe_renderer = Renderer(self.viewport.ctx, self.scene, rs)
+            result = compute_grid(self.probe_renderer, grid, inputs.elements, sun, rs, progress=self._progress,
+                                  cancel=lambda: self.cancel_requested)
+            if df:
+                if result.daylight_factor is None:
+                    raise InputError("the sky's unobstructed horizontal illuminance is 0 lx: no daylight factor")
+                values = result.daylight_factor
+                stats = grid_statistics(values, quantity=DF_NAME, unit="%", target=p["target"])
+            else:
+                values = result.illuminance
+                stats = grid_statistics(values, quantity="illuminance (sky + sun)", unit="lx", target=p["target"])
+        except RenderCancelled:
+            w.show_message("Grid cancelled")
+            return None
+        except Exception as exc:  # noqa: BLE001 - shown in the UI, the app keeps running
+            self.clear_grid()
+            panel.show_error(str(exc))
+            w.show_error("Grid failed", str(exc))
+            return None
+        finally:
+            self.viewport.doneCurrent()
+            self.busy = False
+            w.set_busy(False)
+        self.grid_state = GridState(result, df, np.asarray(values, dtype=np.float64), stats, "df" if df else "grid")
+        rows = stats.rows()
+        if df:
+            rows.append(("unobstructed horizontal", f"{result.unobstructed_horizontal:.1f} lx"))
+        panel.show_statistics(f"{stats.quantity} [{stats.unit}]\n{grid.describe()}", rows)
+        w.show_message(f"Grid computed: {len(grid)} sensors, mean {stats.mean:.2f} {stats.unit}")
+        self.redisplay()
+        if self.pending is not None:                  # edits made while the grid was computing
+            coarse, self.pending = self.pending, None
+            self.request_render(coarse)
+        elif self.rendered_generation != self.generation:
+            self.timer.start()
+        return self.grid_state
+
+    def clear_grid(self) -> None:
+        """Forget the grid: its dots leave the viewport, the read-out is cleared."""
+        had = self.grid_state is not None
+        self.grid_state = None
+        self.grid_pixels = None
+        self.window.analysis_panel.clear_results()
+        if had:
+            self.redisplay()
+
+    def export_grid(self, folder) -> bool:
+        """``df.csv/df.vtp/df.png`` (or ``grid.*``) of the last grid into ``folder``: as ``--out DIR``."""
+        state, w = self.grid_state, self.window
+        if state is None:
+            w.show_error("Export failed", "no grid computed")
+            return False
+        out = Path(folder)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            arrays = state.arrays()
+            written = [write_grid_csv(out / f"{state.stem}.csv", self.scene, state.grid, arrays),
+                       write_grid_vtk(out / f"{state.stem}.vtp", self.scene, state.grid, arrays)]
+            title = f"{DF_SHORT} [%]" if state.daylight_factor else "illuminance [lx]"
+            written.append(render_picture(out / f"{state.stem}.png", self.scene, state.grid, state.values, title=title))
+        except PictureError as exc:
+            w.show_error("Picture failed (CSV and VTK written)", str(exc))
+            return False
+        except Exception as exc:  # noqa: BLE001
+            w.show_error("Export failed", str(exc))
+            return False
+        w.show_message(f"Wrote {', '.join(Path(p).name for p in written)} to {out}")
+        return True
+
+    def _camera_of(self, settings: Settings) -> Camera:
+        c = settings.camera
+        if c is None:
+            return self.scene.camera
+        return Camera(np.asarray(c.position, float), np.asarray(c.target, float), np.asarray(c.up, float),
+                      float(c.fov_deg))
+
+    def project_points(self, points, settings: Settings, width: int, height: int):
+        """Image pixel coordinates (col, row; row 0 at the top, pixel centres at +0.5) and an in-view mask of
+        local points, with the view-projection the renderer uses for the settings' view."""
+        bounds = np.array([self.scene.vertices.min(0), self.scene.vertices.max(0)], dtype=np.float64)
+        vp = view_projection(self._camera_of(settings), width, height, bounds)
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        clip = np.c_[points, np.ones(len(points))] @ vp.T
+        wc = clip[:, 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ndc = clip[:, :3] / wc[:, None]
+        inside = (wc > 0) & np.all(np.abs(ndc) <= 1.0, axis=1)
+        cols = (ndc[:, 0] + 1.0) * 0.5 * width
+        rows = (1.0 - ndc[:, 1]) * 0.5 * height
+        return cols, rows, inside
+
+    def _draw_grid(self, display: np.ndarray, result, settings: Settings, display_settings: Settings) -> np.ndarray:
+        """The display image with the grid's sensors as dots, coloured by the Display settings' map and range.
+
+        The dots use the image's legend [lx] (the sensors' illuminance; sky illuminance for the
+        daylight factor); a sensor behind the surface seen at its pixel is not drawn.
+        """
+        state = self.grid_state
+        self.grid_pixels = None
+        if state is None:
+            return display
+        height, width = result.illuminance.shape
+        cols, rows, inside = self.project_points(state.grid.points, settings, width, height)
+        ci = np.clip(np.floor(cols), 0, width - 1).astype(int)
+        ri = np.clip(np.floor(rows), 0, height - 1).astype(int)
+        eye = np.asarray(self._camera_of(settings).position, dtype=np.float64)
+        d_point = np.linalg.norm(state.grid.points - eye, axis=1)
+        surface = np.asarray(result.positions[ri, ci], dtype=np.float64)
+        d_surface = np.where(result.mask[ri, ci], np.linalg.norm(surface - eye, axis=1), np.inf)
+        visible = inside & (d_surface >= d_point - (0.01 * d_point + 0.05))
+        lux = np.asarray(state.overlay_lux(), dtype=np.float64)
+        fc = replace(display_settings.false_colour_settings(), contours=0)
+        if display_settings.display.view == "falsecolor":
+            fc = resolve_range(fc, result.illuminance, result.mask)     # the image's legend
+        else:
+            fc = resolve_range(fc, lux[None, :], np.ones((1, len(lux)), bool))
+        colours = false_colour(lux[None, :], np.ones((1, len(lux)), bool), fc)[0]
+        out = np.array(display, copy=True)
+        radius = max(2, int(round(min(width, height) / 100.0)))
+        dy, dx = np.mgrid[-radius - 1:radius + 2, -radius - 1:radius + 2]
+        ring, disc = dx * dx + dy * dy <= (radius + 1) ** 2, dx * dx + dy * dy <= radius * radius
+        for k in np.flatnonzero(visible):
+            for mask, colour in ((ring, (0, 0, 0)), (disc, colours[k])):
+                r, c = ri[k] + dy[mask], ci[k] + dx[mask]
+                keep = (r >= 0) & (r < height) & (c >= 0) & (c < width)
+                out[r[keep], c[keep]] = colour
+        self.grid_pixels = (ci[visible], ri[visible], np.flatnonzero(visible))
+        return out
 
     # ------------------------------------------------------------ files
     def export(self, path) -> bool:

@@ -9,6 +9,7 @@ from PySide6.QtGui import QAction, QKeySequence
 from PySide6.QtWidgets import (QDockWidget, QLabel, QMainWindow, QMessageBox, QProgressBar, QPushButton, QScrollArea)
 
 from ui.panels.accuracy import AccuracyPanel
+from ui.panels.analysis import AnalysisPanel
 from ui.panels.display import DisplayPanel
 from ui.panels.plan import PlanPanel
 from ui.panels.probes import ProbesPanel
@@ -31,12 +32,14 @@ class MainWindow(QMainWindow):
         self.display_panel = DisplayPanel(settings, colormaps, lambda live: changed("display", live))
         self.plan_panel = PlanPanel()
         self.probes_panel = ProbesPanel(export_probes)
+        self.analysis_panel = AnalysisPanel()
         self.docks = {}
         left = Qt.DockWidgetArea.LeftDockWidgetArea
         right = Qt.DockWidgetArea.RightDockWidgetArea
         for name, panel, area in (("Sky", self.sky_panel, left), ("Sun", self.sun_panel, left),
                                   ("Accuracy", self.accuracy_panel, right), ("Display", self.display_panel, right),
-                                  ("Effect plan", self.plan_panel, right), ("Probes", self.probes_panel, right)):
+                                  ("Effect plan", self.plan_panel, right), ("Probes", self.probes_panel, right),
+                                  ("Analysis", self.analysis_panel, right)):
             dock = QDockWidget(name, self)
             dock.setObjectName(f"dock_{name}")
             scroll = QScrollArea()
@@ -46,6 +49,7 @@ class MainWindow(QMainWindow):
             self.addDockWidget(area, dock)
             self.docks[name] = dock
         self.tabifyDockWidget(self.docks["Effect plan"], self.docks["Probes"])
+        self.tabifyDockWidget(self.docks["Probes"], self.docks["Analysis"])
         self.docks["Effect plan"].raise_()
 
         status = self.statusBar()

@@ -1,0 +1,176 @@
+"""The Analysis panel driven through its widgets under Xvfb, on the real GL stack.
+
+A work-plane grid placed and computed in the GUI equals ``render.analysis.compute_grid`` run
+headless and ``skylight df --settings FILE`` with the same settings; its dots are drawn on the
+displayed image where the renderer's camera puts them; errors are shown and the window lives on.
+Small settings (Δ = 15°, 256² shadow maps, 160×120 images) keep this fast.
+"""
+from __future__ import annotations
+
+import csv
+import os
+
+os.environ.setdefault("QT_QPA_PLATFORM", "xcb")  # QOpenGLWidget has no GL on "offscreen"
+
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+pytest.importorskip("PySide6")
+pytest.importorskip("sky_models.registry")
+
+from PySide6.QtCore import Qt  # noqa: E402
+
+from tests.test_gui import DEFAULT_SCENE, make_gui, small_settings  # noqa: E402,F401 - make_gui is a fixture
+from ui.viewport import release_current_egl  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+OPEN_GROUND = ROOT / "sample_scenes" / "open_ground"
+
+
+def compute(qtbot, gui, *, quantity="daylight_factor", height=0.85, spacing=5.0, target=None):
+    panel = gui.window.analysis_panel
+    panel.set_quantity(quantity)
+    panel.height.setValue(height)
+    panel.spacing.setValue(spacing)
+    if target is not None:
+        panel.target.setValue(target)
+    errors = gui.window.error_count
+    qtbot.mouseClick(panel.compute, Qt.MouseButton.LeftButton)   # synchronous: computes on the click
+    return gui.window.error_count > errors
+
+
+def read_csv(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_open_ground_daylight_factor_is_100_percent(make_gui, qtbot):
+    gui = make_gui(small_settings(), OPEN_GROUND)
+    assert gui.settings.sky.model == "cie" and gui.settings.sky.parameters["cie_type"] == 1
+    assert not compute(qtbot, gui, spacing=50.0), gui.window.last_error
+    state = gui.grid_state
+    assert len(state.grid) == 16 and state.statistics.unit == "%"
+    np.testing.assert_allclose(state.values, 100.0, rtol=5e-3)
+    text = gui.window.analysis_panel.statistics.text()
+    assert "daylight factor (sky component only: no reflected light) [%]" in text
+    for label in ("mean", "minimum", "median", "uniformity (min/mean)", "share >= 2.00%"):
+        assert label in text
+    mean_line = next(line for line in text.splitlines() if line.startswith("mean"))
+    assert float(mean_line.split()[-1].rstrip("%")) == pytest.approx(100.0, abs=0.5)
+    assert gui.window.analysis_panel.export.isEnabled()
+    # the sensors are drawn as dots on the shown image, in the display's false colour
+    from app.pipeline import view_images
+
+    cols, rows, _ = gui.grid_pixels
+    assert len(cols) > 0
+    plain, _ = view_images(gui.last_result, gui.settings)
+    assert gui.viewport.image.shape == plain.shape and (gui.viewport.image != plain).any()   # dark rings
+    np.testing.assert_array_equal(gui.viewport.image[rows, cols], plain[rows, cols])  # the ground's colour: E equal
+    qtbot.mouseClick(gui.window.analysis_panel.clear, Qt.MouseButton.LeftButton)
+    assert gui.grid_state is None and gui.grid_pixels is None
+    assert "No grid" in gui.window.analysis_panel.statistics.text()
+
+
+def test_courtyard_grid_equals_headless_compute_grid(make_gui, qtbot, gl_context):
+    from app.pipeline import build_inputs, view_images
+    from render.analysis import compute_grid
+    from render.false_colour import false_colour, resolve_range
+    from render.renderer import Renderer
+    from render.sensor_grid import work_plane_grid
+
+    gui = make_gui()
+    shown_before = gui.viewport.image.copy()
+    assert not compute(qtbot, gui, quantity="illuminance", height=0.8, spacing=5.0, target=1000.0), \
+        gui.window.last_error
+    state = gui.grid_state
+    assert state.statistics.unit == "lx" and "share >= 1000.0 lx" in gui.window.analysis_panel.statistics.text()
+    with gl_context:
+        scene = gui.scene
+        rs = gui.settings.render_settings()
+        inputs = build_inputs(gui.settings, scene)
+        renderer = Renderer(gl_context, scene, rs)
+        try:
+            reference = compute_grid(renderer, work_plane_grid(scene, 0.8, 5.0), inputs.elements, inputs.sun, rs)
+        finally:
+            renderer.release()
+    release_current_egl()
+    assert len(reference.grid) == len(state.grid) == 16
+    np.testing.assert_allclose(state.grid.points, reference.grid.points)
+    np.testing.assert_allclose(state.values, reference.illuminance, rtol=0.01)
+
+    # the projection is the renderer's: a surface point seen at a pixel projects back onto that pixel
+    result = gui.last_result
+    r, c = np.nonzero(result.mask)
+    pick = np.linspace(0, len(r) - 1, 25).astype(int)
+    h, w = result.illuminance.shape
+    cols, rows, inside = gui.project_points(result.positions[r[pick], c[pick]], gui.settings, w, h)
+    assert inside.all()
+    np.testing.assert_allclose(cols, c[pick] + 0.5, atol=0.6)
+    np.testing.assert_allclose(rows, r[pick] + 0.5, atol=0.6)
+
+    # dots: the visible sensors at their pixels, coloured with the Display range of the image
+    cols, rows, index = gui.grid_pixels
+    assert 0 < len(index) <= 16
+    fc = resolve_range(gui.settings.false_colour_settings(), result.illuminance, result.mask)
+    expected = false_colour(state.result.illuminance[index][None, :], np.ones((1, len(index)), bool), fc)[0]
+    np.testing.assert_array_equal(gui.viewport.image[rows, cols], expected)
+    plain, _ = view_images(result, gui.settings)
+    np.testing.assert_array_equal(plain, shown_before)
+    assert (gui.viewport.image != plain).any()
+    # a changed colour range re-colours the dots without recomputing
+    gui.window.display_panel.auto.setChecked(False)
+    gui.window.display_panel.hi.setValue(50000.0)
+    assert gui.grid_state is state
+    fc = resolve_range(gui.settings.false_colour_settings(), result.illuminance, result.mask)
+    expected = false_colour(state.result.illuminance[index][None, :], np.ones((1, len(index)), bool), fc)[0]
+    np.testing.assert_array_equal(gui.viewport.image[rows, cols], expected)
+
+
+@pytest.mark.parametrize("height, spacing, message", [
+    (0.85, 0.0, "spacing must be > 0 m, got 0 m"),
+    (50.0, 5.0, "is above the model's top"),
+])
+def test_bad_grid_shows_an_error_and_the_window_survives(make_gui, qtbot, height, spacing, message):
+    gui = make_gui()
+    assert compute(qtbot, gui, height=height, spacing=spacing)
+    assert "Grid failed" in gui.window.last_error and message in gui.window.last_error
+    assert message in gui.window.analysis_panel.statistics.text()
+    assert gui.grid_state is None and not gui.window.analysis_panel.export.isEnabled()
+    assert not gui.busy and gui.window.isVisible()
+    assert not compute(qtbot, gui, spacing=5.0), gui.window.last_error    # and it still works
+    assert len(gui.grid_state.grid) == 16
+
+
+def test_export_writes_the_files_of_skylight_df(make_gui, qtbot, tmp_path):
+    from app.cli import main
+
+    gui = make_gui()
+    assert not compute(qtbot, gui, quantity="daylight_factor", height=0.8, spacing=5.0), gui.window.last_error
+    state = gui.grid_state
+    out = tmp_path / "gui"
+    assert gui.export_grid(out), gui.window.last_error
+    assert sorted(p.name for p in out.iterdir()) == ["df.csv", "df.png", "df.vtp"]
+    rows = read_csv(out / "df.csv")
+    df = np.array([float(r["df_sky_component_pct"]) for r in rows])
+    np.testing.assert_allclose(df, state.values, rtol=1e-5, atol=1e-5)
+    assert df.mean() == pytest.approx(state.statistics.mean, rel=1e-5)
+    assert f"{state.statistics.mean:.2f}%" in gui.window.analysis_panel.statistics.text()
+    # the same files as `skylight df --settings FILE --out DIR` with the GUI's settings
+    settings_file = tmp_path / "gui.json"
+    assert gui.save_settings(settings_file)
+    cli = tmp_path / "cli"
+    assert main(["df", str(DEFAULT_SCENE), "--settings", str(settings_file), "--plane", "0.8", "--spacing", "5",
+                 "--out", str(cli)]) == 0
+    release_current_egl()                                     # the CLI's headless context, before Qt's GLX
+    assert sorted(p.name for p in cli.iterdir()) == ["df.csv", "df.png", "df.vtp"]
+    cli_rows = read_csv(cli / "df.csv")
+    assert list(cli_rows[0]) == list(rows[0])
+    np.testing.assert_allclose([[float(r[k]) for k in "xyz"] for r in cli_rows],
+                               [[float(r[k]) for k in "xyz"] for r in rows], atol=1e-6)
+    np.testing.assert_allclose([float(r["df_sky_component_pct"]) for r in cli_rows], df, rtol=0.01)
+    # a bad folder is reported, the window lives on
+    (tmp_path / "file").write_text("x")
+    assert not gui.export_grid(tmp_path / "file")
+    assert "Export failed" in gui.window.last_error
