@@ -500,7 +500,7 @@ class GuiApp:
         rows = stats.rows()
         if df:
             rows.append(("unobstructed horizontal", f"{result.unobstructed_horizontal:.1f} lx"))
-        panel.show_statistics(f"{stats.quantity} [{stats.unit}]\n{grid.describe()}", rows)
+        panel.show_statistics(f"{stats.quantity} [{stats.unit}]", rows, grid.describe())
         w.show_message(f"Grid computed: {len(grid)} sensors, mean {stats.mean:.2f} {stats.unit}")
         self.redisplay()
         if self.pending is not None:                  # edits made while the grid was computing

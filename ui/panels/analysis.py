@@ -108,17 +108,20 @@ class AnalysisPanel(QWidget):
         self.target.setValue(target)
 
     # ------------------------------------------------------------ read-out
-    def show_statistics(self, title: str, rows) -> None:
-        """Show ``rows`` of (label, value with unit) under ``title``."""
+    def show_statistics(self, title: str, rows, detail: str = "") -> None:
+        """Show ``rows`` of (label, value with unit) under ``title``; ``detail`` (the grid, in words) as tooltip."""
+        self.statistics.setToolTip(detail)
         width = max((len(label) for label, _ in rows), default=0)
         self.statistics.setText("\n".join([title, *(f"{label:<{width}}  {value}" for label, value in rows)]))
         self.export.setEnabled(True)
 
     def show_error(self, text: str) -> None:
+        self.statistics.setToolTip("")
         self.statistics.setText(f"⚠ {text}")
         self.export.setEnabled(False)
 
     def clear_results(self) -> None:
+        self.statistics.setToolTip("")
         self.statistics.setText("No grid computed")
         self.export.setEnabled(False)
 
