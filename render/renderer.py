@@ -56,8 +56,10 @@ class RenderSettings:
     bits: int = 16
     shadow_resolution: int = 1024
     sun_resolution: int = 2048
-    normal_offset_texels: float = 1.5
-    depth_bias_texels: float = 1.0
+    # Receiver offset along its normal and slope-scaled depth bias, in texels of each map: chosen
+    # with tests/test_render_bias.py (no acne on roofs and facades, receivers 1 cm from a 0.3 m wall).
+    normal_offset_texels: float = 0.5
+    depth_bias_texels: float = 0.5
     atlas_bytes: int = 256 * MIB
     visibility_cache_bytes: int = 768 * MIB
 
