@@ -137,9 +137,10 @@ def apply_sky_arguments(args: argparse.Namespace, settings: Settings) -> None:
                     twin = {"zenith_luminance": "diffuse_illuminance", "diffuse_illuminance": "zenith_luminance"}
                     if name == "cie" and p.name in twin:
                         settings.sky.parameters.pop(twin[p.name], None)
+            own_flags = {p.cli_flag for p in SKY_MODELS[name].parameters}
             for other in SKY_MODELS.values():
                 for p in other.parameters:
-                    if p not in SKY_MODELS[name].parameters and getattr(args, sky_dest(p.cli_flag), None) is not None:
+                    if p.cli_flag not in own_flags and getattr(args, sky_dest(p.cli_flag), None) is not None:
                         raise InputError(f"{p.cli_flag} does not apply to --sky {name}")
     position = sun_from_args(args)
     if getattr(args, "time", None) is not None:

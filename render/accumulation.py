@@ -129,8 +129,11 @@ def plan_accumulation(mode: str, max_contributions: np.ndarray, total_bits: int 
     if len(groups) * 255 >= FLOAT_EXACT_LIMIT:
         raise InputError(f"{len(groups)} groups could exceed 2^24 in a float32 slice total")
     max_sum = max((int(digits[a:z].sum(axis=0).max()) for a, z in groups), default=0)
-    return SlicePlan("bits", total_bits, slices, b, scale, tuple(groups), len(groups), len(groups), n * scale / 2.0,
-                     max_sum)
+    # Each q_k is rounded from a float32 product: half a unit, plus that product's own rounding
+    # (its ulp is 2^(B−24) units at the top of the range).
+    per_element = 0.5 + 2.0 ** (total_bits - 24)
+    return SlicePlan("bits", total_bits, slices, b, scale, tuple(groups), len(groups), len(groups),
+                     n * scale * per_element, max_sum)
 
 
 def exact_bits_sum(contributions: np.ndarray, plan: SlicePlan) -> np.ndarray:

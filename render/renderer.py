@@ -679,8 +679,11 @@ class Renderer:
                     plan.skip("shadow map", reused,
                               "visibility unchanged since the last render (same geometry, receivers and discretisation): reused")
                 unblockable = len(cached.always_visible)
+                order = _summation_order(cached)
             else:
                 _, needs = self._fit(directions, receivers, settings.shadow_resolution)
+                # The order _visibility will give the elements: mapped ones first, then the rest.
+                order = np.concatenate([np.nonzero(needs & contributes)[0], np.nonzero(~needs & contributes)[0]])
                 mapped = int((needs & contributes).sum())
                 unblockable = int((~needs & contributes).sum())
                 plan.run("shadow map", mapped, f"sky elements some occluder can block ({settings.shadow_resolution}² each)")
@@ -688,7 +691,8 @@ class Renderer:
                 plan.run("visibility pass", -(-mapped // tiles), f"one compute pass per atlas of {tiles} shadow maps")
             if unblockable:
                 plan.skip("shadow map", unblockable, "no geometry can block these elements from any receiver (H = 1)")
-            slice_plan = plan_accumulation(settings.mode, magnitude[contributes], settings.bits, settings.slices)
+            # Planned in summation order: the groups' 8-bit bounds must be those of the elements summed.
+            slice_plan = plan_accumulation(settings.mode, magnitude[order], settings.bits, settings.slices)
             plan.mode_summary = slice_plan.summary()
             plan.error_bound_lux = slice_plan.error_bound_lux
             if settings.mode == "float":
@@ -732,6 +736,9 @@ class Renderer:
                 stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
                 self._sky_visibility = vis
                 stats.seconds["visibility"] = time.perf_counter() - t
+                order = _summation_order(vis)
+                slice_plan = plan_accumulation(settings.mode, np.linalg.norm(vectors[order], axis=1),
+                                               settings.bits, settings.slices)
                 t = time.perf_counter()
                 if settings.mode == "float":
                     sky = self._sum_float(vis, vectors, receivers)
@@ -758,6 +765,11 @@ class Renderer:
             return RenderResult(sky + sun_values, sky, sun_values, plan, stats, slice_plan)
         finally:
             self.settings = old_settings
+
+
+def _summation_order(vis: _Visibility) -> np.ndarray:
+    """Element indices in the order the summation passes visit them (``Renderer._segments``)."""
+    return np.concatenate([*(c.elements for c in vis.chunks), vis.always_visible]).astype(np.int64)
 
 
 def _tiles_per_batch(resolution: int, maps: int, atlas_bytes: int) -> int:

@@ -64,13 +64,14 @@ def occluder_face_mask(vertices: np.ndarray, faces: np.ndarray, face_normals: np
                        receiver_points: np.ndarray, tolerance: float = 1e-4) -> np.ndarray:
     """Faces that can block some sky direction for some receiver.
 
-    An upward-facing horizontal face with every receiver on or above its plane cannot: a ray
-    from such a receiver towards the sky only moves away from that plane. That is the ground.
+    A horizontal face with every receiver on or above its plane cannot: a ray from such a
+    receiver towards the sky only moves away from that plane. That is the ground.
     """
-    upward = face_normals[:, 2] > 1.0 - 1e-6
+    # Either winding: an open ground plane keeps the file's orientation, often facing down.
+    horizontal = np.abs(face_normals[:, 2]) > 1.0 - 1e-6
     face_height = vertices[faces[:, 0], 2]
     lowest_receiver = float(np.min(receiver_points[:, 2])) if len(receiver_points) else np.inf
-    cannot_block = upward & (lowest_receiver >= face_height - tolerance)
+    cannot_block = horizontal & (lowest_receiver >= face_height - tolerance)
     return ~cannot_block
 
 

@@ -103,3 +103,15 @@ def test_every_help_text_formats(command, capsys):
         main([*command, "--help"])
     assert exit_info.value.code == 0
     assert "usage: skylight" in capsys.readouterr().out
+
+
+def test_shared_model_flags_apply_to_each_model(tmp_path, gl_context):
+    """--diffuse-illuminance belongs to both the CIE and the Perez schemas."""
+    points = tmp_path / "p.csv"
+    points.write_text("x,y,z,nx,ny,nz\n0,0,0.01,0,0,1\n")
+    out = tmp_path / "out.csv"
+    assert main(["probe", OPEN, "--points", str(points), "--out", str(out), "--sky", "cie", "--cie-type", "12",
+                 "--diffuse-illuminance", "20000", "--sun-altitude", "30", "--sun-azimuth", "180", "--no-sun",
+                 *FAST]) == 0
+    value = np.genfromtxt(out, delimiter=",", names=True)["illuminance"]
+    assert value == pytest.approx(20000.0, rel=5e-3)  # open ground receives the whole diffuse level

@@ -80,7 +80,8 @@ def test_planner_never_lets_an_8bit_sum_saturate_at_one_degree():
         assert digits[start:stop].sum(axis=0).max() <= 255
         covered = stop
     assert covered == 32400
-    assert plan.error_bound_lux == pytest.approx(32400 / 2 * plan.scale)
+    # Half a unit per element, plus the float32 rounding of f·(1/s) near 2^16 (2^(16−24) units).
+    assert plan.error_bound_lux == pytest.approx(32400 * plan.scale * (0.5 + 2.0 ** -8))
 
 
 def test_bits_at_one_degree_stays_within_bound_of_float(gl_context):
@@ -142,3 +143,44 @@ def test_plan_reports_sun_skips(courtyard):
     plan = renderer.plan_image(scene.camera, 32, 32, sky, None)
     assert any(s.name == "sun" and "no sun" in s.reason for s in plan.skipped)
     assert plan.error_bound_lux > 0
+
+
+@pytest.mark.parametrize("bits, slices", [(16, 2), (12, 2), (8, 1), (16, 4)])
+def test_bits_groups_are_planned_in_summation_order(gl_context, bits, slices):
+    """Shadow-mapped and unblockable elements interleave in index order but are summed mapped
+    first: the planner's 8-bit bounds must follow the summation order, or sums saturate."""
+    vertices = np.array([[-50, -50, 0], [50, -50, 0], [50, 50, 0], [-50, 50, 0],
+                         [2, -5, 0], [2, 5, 0], [2, 5, 10], [2, -5, 10]], float)
+    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
+    renderer = Renderer(gl_context, scene_from_arrays(vertices, faces))
+    points = np.array([[0.0, 0.0, 0.01], [0.5, 0.3, 0.01]])
+    normals = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    sky = uniform_sky(1000.0, 10.0)
+    try:
+        # Bright where the wall can block (the shadow-mapped elements), faint elsewhere.
+        _, mapped = renderer._fit(sky.directions, renderer._probe_receivers(points, normals), 256)
+        assert 0 < mapped.sum() < len(mapped)
+        sky.irradiance_vectors = sky.irradiance_vectors * np.where(mapped, 1.0, 5e-4)[:, None]
+        result = renderer.render_probes(points, normals, sky, None,
+                                        RenderSettings(mode="bits", bits=bits, slices=slices, shadow_resolution=256))
+        _, contributions = renderer.element_contributions()
+        exact = exact_bits_sum(contributions, result.slice_plan)[:2]
+        flt = renderer.render_probes(points, normals, sky, None, RenderSettings(mode="float", shadow_resolution=256))
+    finally:
+        renderer.release()
+    assert result.stats.shadow_maps_drawn > 0 or result.stats.visibility_reused
+    np.testing.assert_array_equal(result.sky_illuminance, exact)
+    assert np.all(np.abs(result.sky_illuminance - flt.illuminance) <= result.slice_plan.error_bound_lux + 1e-3)
+
+
+def test_downward_wound_ground_is_not_an_occluder(gl_context):
+    ground = scene_from_arrays(np.array([[-50, -50, 0], [50, -50, 0], [50, 50, 0], [-50, 50, 0.0]]),
+                               np.array([[0, 2, 1], [0, 3, 2]]))  # normals facing down
+    assert ground.face_normals[0, 2] < 0
+    renderer = Renderer(gl_context, ground)
+    try:
+        sky = uniform_sky(L, 10.0)
+        plan = renderer.plan_probes(np.array([[1.0, 2.0, 0.01]]), np.array([[0.0, 0.0, 1.0]]), sky, None)
+        assert plan.count("shadow map") == 0
+    finally:
+        renderer.release()
