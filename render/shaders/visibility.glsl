@@ -37,7 +37,7 @@ bool lit(LightFrame f, vec3 p, vec3 n) {
     float occluder_depth = f.d_near.w + stored * f.inv_extent.z;
     float receiver_depth = -dot(q, d);
     float slope = sqrt(1.0 - cos_angle * cos_angle) / cos_angle;
-    float bias = texel * depth_bias_texels * (1.0 + min(slope, 8.0));
+    float bias = texel * depth_bias_texels * (1.0 + min(slope, 3.0));
     return receiver_depth <= occluder_depth + bias;
 }
 
