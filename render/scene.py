@@ -668,6 +668,8 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
     where = str(p)
     suffix = p.suffix.lower()
     notes: list[str] = []
+    if not p.exists():  # a missing file is reported as such, before any complaint about --up
+        raise SceneError(f"{where}: mesh file not found")
     if up is None:
         if suffix in (".gltf", ".glb"):
             up = "y"

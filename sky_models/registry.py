@@ -69,7 +69,7 @@ SKY_MODELS: dict[str, ModelSpec] = {
                      "(gradation a, b; indicatrix c, d, e of Table 1). Level by zenith luminance "
                      "or by diffuse horizontal illuminance."),
         parameters=(
-            ParameterSpec("cie_type", "Sky type", "", 1, 15, 12,
+            ParameterSpec("cie_type", "Sky type", "", 1, 15, 1,
                           "CIE standard sky type 1..15 (1 overcast … 12 clear … 15 turbid).",
                           "--cie-type", choices=tuple(range(1, 16)), integer=True),
             ParameterSpec("zenith_luminance", "Zenith luminance", "cd/m²", 0.0, 1e6, None,
@@ -195,7 +195,7 @@ def create_sky_model(name: str, sun: SunPosition | None = None,
             raise InputError(f"sun illuminance must be within 0..200000 lx, got {ev:g}")
     sun_obj = Sun(sun, ev) if sun is not None else None
     if spec.requires_sun and sun is not None and sun.altitude_deg < 0 and not (
-            name == "cie" and int(p.get("cie_type", 12)) in (1, 3, 5)):
+            name == "cie" and int(p.get("cie_type", 1)) in (1, 3, 5)):
         raise InputError(
             f"the sun is below the horizon (altitude {sun.altitude_deg:.3f}°); "
             f"the {spec.label} needs a sun above it")
@@ -211,7 +211,7 @@ def create_sky_model(name: str, sun: SunPosition | None = None,
             raise InputError("CIE sky: give zenith_luminance or diffuse_illuminance, not both")
         if zl is None and dv is None:
             dv = 10000.0
-        return CIEGeneralSky(p.get("cie_type", 12), sun_obj, zenith_luminance=zl,
+        return CIEGeneralSky(p.get("cie_type", 1), sun_obj, zenith_luminance=zl,
                              diffuse_illuminance=dv)
     if name == "perez":
         from sky_models.perez1993 import PerezAllWeatherSky

@@ -397,3 +397,13 @@ def test_translated_y_up_scene_file_coordinates_follow():
     np.testing.assert_allclose(s2.points_to_local(p_file + file_move) + s2.origin,
                                s.points_to_local(p_file) + s.origin + move, atol=1e-6)
     assert np.all(np.abs(s2.vertices) < 200.0)
+
+
+def test_missing_bare_mesh_reported_before_up_axis(tmp_path):
+    """A missing file is 'not found', not a complaint about the missing --up."""
+    with pytest.raises(SceneError, match=r"nothere\.obj: mesh file not found"):
+        load_scene(tmp_path / "nothere.obj")
+    with pytest.raises(SceneError, match=r"up axis"):
+        p = tmp_path / "there.obj"
+        p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+        load_scene(p)

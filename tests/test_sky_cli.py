@@ -142,3 +142,15 @@ def test_optional_sky_flags_default_to_none():
     assert tuple(discretisation_from_args(args)) == (5.0, 5.0, 4)
     with pytest.raises(ValueError, match="--sky"):
         sky_from_args(args)
+
+
+def test_cie_default_type_is_overcast_and_needs_no_sun(capsys):
+    """The registry's default CIE type is 1 (overcast): `sky --sky cie --horizontal` runs sunless."""
+    from sky_models.registry import SKY_MODELS
+
+    assert SKY_MODELS["cie"].parameter("cie_type").default == 1
+    rc, out, err = run(["--sky", "cie", "--horizontal"], capsys)
+    assert rc == 0 and err == ""
+    assert "'cie_type': 1" in out and "sun:" not in out
+    q = float(next(l for l in out.splitlines() if l.startswith("quadrature")).split()[1])
+    assert q == pytest.approx(10000.0, rel=1e-3)
