@@ -23,11 +23,14 @@ from sky_models.errors import InputError
 
 __all__ = [
     "COLORMAPS",
+    "FalseColourImage",
     "FalseColourSettings",
     "auto_range",
+    "clipped_ends",
     "contour_levels",
     "false_colour",
     "legend_image",
+    "legend_width",
     "lux_to_unit",
     "resolve_range",
     "shaded_view",
@@ -347,6 +350,14 @@ def _contour_pixels(E: np.ndarray, valid: np.ndarray, levels: np.ndarray) -> np.
     return line
 
 
+class FalseColourImage(np.ndarray):
+    """The uint8 (H, W, 3) array of :func:`false_colour`, with ``clipped``: (any value below lo,
+    any above hi), which :func:`with_legend` marks on the legend. Views and copies made from it
+    are plain (``clipped`` (False, False)) unless :func:`false_colour` set it."""
+
+    clipped: tuple[bool, bool] = (False, False)
+
+
 def false_colour(E: np.ndarray, mask: np.ndarray, settings: FalseColourSettings) -> np.ndarray:
     """Colour-map an illuminance image.
 
@@ -365,7 +376,8 @@ def false_colour(E: np.ndarray, mask: np.ndarray, settings: FalseColourSettings)
         ``matplotlib.colormaps[colormap](lux_to_unit(E), bytes=True)`` where the mask is set and
         E is finite, ``settings.background`` elsewhere. With ``contours > 0``, a pixel at or
         above a level whose valid 4-neighbour is below it is drawn as a line: black, or white
-        where the map colour is dark.
+        where the map colour is dark. A :class:`FalseColourImage`: its ``clipped`` attribute
+        (:func:`clipped_ends`) lets :func:`with_legend` mark values outside the range.
 
     Raises
     ------
@@ -387,7 +399,9 @@ def false_colour(E: np.ndarray, mask: np.ndarray, settings: FalseColourSettings)
             luma = rgb[line].astype(np.float64) @ np.array([0.2126, 0.7152, 0.0722])
             rgb[line] = np.where((luma < _DARK_LUMA)[:, None], _LIGHT_LINE, _DARK_LINE)
     rgb[~valid] = np.array(settings.background, dtype=np.uint8)
-    return rgb
+    out = rgb.view(FalseColourImage)
+    out.clipped = clipped_ends(E, mask, settings)
+    return out
 
 
 # --- legend ------------------------------------------------------------------------------------
@@ -418,20 +432,77 @@ def _require_range(settings: FalseColourSettings) -> tuple[float, float]:
     return _check_range(settings.lux_range, settings.log)
 
 
-def legend_image(settings: FalseColourSettings, height: int, width: int = 110) -> np.ndarray:
-    """A vertical colour bar with tick labels and the title "Illuminance [lx]".
+#: Legend font size relative to the legend height [px per px], and its least size [px].
+LEGEND_FONT_PER_HEIGHT = 1.0 / 30.0
+LEGEND_MIN_FONT = 12
+_LEGEND_TITLE = "Illuminance [lx]"
+
+
+def _legend_font_size(height: int) -> int:
+    """max(12, height / 30) px, or smaller where the legend is too short for four text lines."""
+    size = max(LEGEND_MIN_FONT, int(round(height * LEGEND_FONT_PER_HEIGHT)))
+    return max(6, min(size, height // 4)) if height < 4 * size else size
+
+
+def legend_width(height: int) -> int:
+    """The default width of a legend ``height`` px tall [px]: it grows with the font size."""
+    if not _is_whole(height) or height < 1:
+        raise InputError(f"legend size must be whole numbers >= 1 px, got height {height}")
+    size = _legend_font_size(int(height))
+    draw = ImageDraw.Draw(Image.new("RGB", (1, 1)))
+    font = _font(size)
+    title = draw.textlength(_LEGEND_TITLE, font=font)
+    label = 6 + max(8, size) + 6 + draw.textlength("> 99.9k", font=font)  # bar, gap, widest end label
+    return int(math.ceil(max(title, label) + 8))
+
+
+def _format_end(v: float) -> str:
+    """A range end with 3 significant digits: 0.0123, 12.3, 123, 1235, 12.3k."""
+    if v == 0:
+        return "0"
+    if abs(v) >= 10000:
+        return f"{v / 1000:.3g}k"
+    if abs(v) >= 100:
+        return f"{v:.0f}"
+    return f"{v:.3g}"
+
+
+def clipped_ends(E: np.ndarray, mask: np.ndarray, settings: FalseColourSettings) -> tuple[bool, bool]:
+    """(any valid value below lo, any above hi) of an image for the resolved range of ``settings``.
+
+    On a log scale a value <= 0 counts as below lo. Pass the result to :func:`legend_image`
+    / :func:`with_legend` as ``clip`` to mark the clipped ends.
+    """
+    lo, hi = _require_range(settings)
+    E, valid = _valid(E, mask)
+    values = E[valid]
+    if values.size == 0:
+        return False, False
+    return bool(np.any(values < lo)), bool(np.any(values > hi))
+
+
+def legend_image(settings: FalseColourSettings, height: int, width: int | None = None,
+                 clip: tuple[bool, bool] = (False, False)) -> np.ndarray:
+    """A vertical colour bar with tick labels, both range ends labelled, the title "Illuminance [lx]".
 
     Parameters
     ----------
     settings : FalseColourSettings
         With a resolved ``lux_range`` (see :func:`resolve_range`).
-    height, width : int
-        Size of the legend [px]; the top of the bar is ``hi``.
+    height : int
+        Height of the legend [px]; the top of the bar is ``hi``. The text is max(12, height/30) px
+        (smaller only when the legend is too short for it).
+    width : int, optional
+        Width [px]; default :func:`legend_width` (height), which grows with the text.
+    clip : (bool, bool)
+        Values of the image lie below lo / above hi (see :func:`clipped_ends`): a triangle in the
+        end colour is drawn beyond that end of the bar and its label reads "< lo" / "> hi".
 
     Returns
     -------
     ndarray of uint8, shape (height, width, 3)
-        On ``settings.background``; ticks at nice round values (1-2-5 per decade on a log scale).
+        On ``settings.background``; ticks at nice round values (1-2-5 per decade on a log scale)
+        plus the two range ends.
 
     Raises
     ------
@@ -439,56 +510,80 @@ def legend_image(settings: FalseColourSettings, height: int, width: int = 110) -
         For an unresolved or invalid range, or a size < 1 px.
     """
     lo, hi = _require_range(settings)
+    if width is None and _is_whole(height) and height >= 1:
+        width = legend_width(int(height))
     if not (_is_whole(height) and _is_whole(width)) or height < 1 or width < 1:
         raise InputError(f"legend size must be whole numbers >= 1 px, got {height} x {width}")
     height, width = int(height), int(width)
+    below, above = (bool(c) for c in clip)
     bg = tuple(settings.background)
     fg = (20, 20, 20) if sum(bg) / 3 > 128 else (230, 230, 230)
     img = Image.new("RGB", (width, height), bg)
     draw = ImageDraw.Draw(img)
 
-    size = int(np.clip(height / 30, 8, 12))
+    size = _legend_font_size(height)
     font = _font(size)
-    title = "Illuminance [lx]"
-    while size > 6 and draw.textlength(title, font=font) > width - 4:
+    while size > 6 and draw.textlength(_LEGEND_TITLE, font=font) > width - 4:
         size -= 1
         font = _font(size)
     pad = max(2, size // 2)
-    top = pad + size + pad if height >= 4 * size else 1
-    bottom = height - max(pad, size // 2 + 1) if height >= 4 * size else height - 1
-    if top < bottom:
-        draw.text((2, pad), title, fill=fg, font=font)
+    bar_w = max(8, min(size, width // 5))
+    bar_x0 = 6
+    bar_x1 = min(width - 1, bar_x0 + bar_w)
+    tri = max(4, (bar_x1 - bar_x0 + 1) // 2)       # height of a clipping triangle [px]
+    text_ok = height >= 4 * size
+    if text_ok:
+        top = pad + size + pad + tri + 1
+        bottom = height - 1 - max(pad, size // 2 + 1, tri + 1)
+    if not text_ok or top >= bottom:
+        top, bottom, text_ok = 0, height - 1, False
     else:
-        top, bottom = 0, height - 1
-    bar_x0, bar_x1 = 6, min(width - 1, 6 + max(8, width // 5))
+        draw.text((2, pad), _LEGEND_TITLE, fill=fg, font=font)
 
     # the bar: one colour per row, hi at the top
+    cmap = matplotlib.colormaps[settings.colormap]
     n = bottom - top + 1
-    if n >= 1:
-        t = np.linspace(1.0, 0.0, n) if n > 1 else np.array([0.5])
-        cmap = matplotlib.colormaps[settings.colormap]
-        colours = cmap(t, bytes=True)[:, :3]
-        arr = np.asarray(img).copy()
-        arr[top : bottom + 1, bar_x0 : bar_x1 + 1] = colours[:, None, :]
-        img = Image.fromarray(arr)
-        draw = ImageDraw.Draw(img)
+    t = np.linspace(1.0, 0.0, n) if n > 1 else np.array([0.5])
+    colours = cmap(t, bytes=True)[:, :3]
+    arr = np.asarray(img).copy()
+    arr[top : bottom + 1, bar_x0 : bar_x1 + 1] = colours[:, None, :]
+    img = Image.fromarray(arr)
+    draw = ImageDraw.Draw(img)
+    if not text_ok or n <= 1:
+        return np.asarray(img, dtype=np.uint8).copy()
 
-    # ticks
-    max_ticks = max(2, min(8, n // (size + 8)))
-    ticks = (_nice_log if settings.log else _nice_linear)(lo, hi, max_ticks, inclusive=True)
-    if n > 1:
-        for v in ticks:
-            u = float(lux_to_unit(v, (lo, hi), settings.log))
-            y = int(round(bottom - u * (bottom - top)))
-            draw.line([(bar_x1 + 1, y), (bar_x1 + 4, y)], fill=fg)
-            label = _format_lux(float(v))
-            bbox = draw.textbbox((0, 0), label, font=font)
-            ty = int(np.clip(y - (bbox[1] + bbox[3]) / 2, 0, max(0, height - bbox[3])))
-            draw.text((bar_x1 + 6, ty), label, fill=fg, font=font)
+    # clipping: a triangle in the end colour beyond each clipped end of the bar
+    hi_rgb = tuple(int(c) for c in cmap(1.0, bytes=True)[:3])
+    lo_rgb = tuple(int(c) for c in cmap(0.0, bytes=True)[:3])
+    if above:
+        draw.polygon([(bar_x0, top - 1), (bar_x1, top - 1), ((bar_x0 + bar_x1) / 2, top - tri)],
+                     fill=hi_rgb, outline=fg)
+    if below:
+        draw.polygon([(bar_x0, bottom + 1), (bar_x1, bottom + 1), ((bar_x0 + bar_x1) / 2, bottom + tri)],
+                     fill=lo_rgb, outline=fg)
+
+    def label(y: int, text: str) -> None:
+        draw.line([(bar_x1 + 1, y), (bar_x1 + 4, y)], fill=fg)
+        bbox = draw.textbbox((0, 0), text, font=font)
+        ty = int(np.clip(y - (bbox[1] + bbox[3]) / 2, 0, max(0, height - bbox[3])))
+        draw.text((bar_x1 + 6, ty), text, fill=fg, font=font)
+
+    # the two ends, always labelled; nice ticks between them where they do not overlap
+    gap = size + 2
+    label(top, ("> " if above else "") + _format_end(hi))
+    label(bottom, ("< " if below else "") + _format_end(lo))
+    max_ticks = max(0, min(8, n // (2 * size)))
+    ticks = (_nice_log if settings.log else _nice_linear)(lo, hi, max_ticks, inclusive=False)
+    for v in ticks:
+        u = float(lux_to_unit(v, (lo, hi), settings.log))
+        y = int(round(bottom - u * (bottom - top)))
+        if y - top >= gap and bottom - y >= gap:
+            label(y, _format_lux(float(v)))
     return np.asarray(img, dtype=np.uint8).copy()
 
 
-def with_legend(rgb: np.ndarray, settings: FalseColourSettings, width: int = 110) -> np.ndarray:
+def with_legend(rgb: np.ndarray, settings: FalseColourSettings, width: int | None = None,
+                clip: tuple[bool, bool] | None = None) -> np.ndarray:
     """The image with :func:`legend_image` appended at its right edge.
 
     Parameters
@@ -496,17 +591,22 @@ def with_legend(rgb: np.ndarray, settings: FalseColourSettings, width: int = 110
     rgb : ndarray of uint8, shape (H, W, 3)
     settings : FalseColourSettings
         With a resolved ``lux_range``: the one the image was coloured with.
-    width : int
-        Legend width [px].
+    width : int, optional
+        Legend width [px]; default :func:`legend_width` (H).
+    clip : (bool, bool), optional
+        The image has values below lo / above hi (:func:`clipped_ends`). Default: the
+        ``clipped`` attribute of an image from :func:`false_colour`, else (False, False).
 
     Returns
     -------
-    ndarray of uint8, shape (H, W + width, 3)
+    ndarray of uint8, shape (H, W + legend width, 3)
     """
+    if clip is None:
+        clip = getattr(rgb, "clipped", (False, False))
     rgb = np.asarray(rgb)
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
         raise InputError(f"image must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
-    legend = legend_image(settings, rgb.shape[0], width)
+    legend = legend_image(settings, rgb.shape[0], width, clip)
     return np.concatenate([rgb, legend], axis=1)
 
 

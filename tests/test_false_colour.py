@@ -18,7 +18,9 @@ from render.false_colour import (
     auto_range,
     contour_levels,
     false_colour,
+    clipped_ends,
     legend_image,
+    legend_width,
     lux_to_unit,
     resolve_range,
     shaded_view,
@@ -303,7 +305,7 @@ def test_false_colour_rejects_bad_inputs():
 def test_legend_has_requested_size_and_content(height, log):
     s = FalseColourSettings("plasma", lux_range=(10.0, 5000.0), log=log)
     img = legend_image(s, height)
-    assert img.shape == (height, 110, 3) and img.dtype == np.uint8
+    assert img.shape == (height, legend_width(height), 3) and img.dtype == np.uint8
     assert np.any(np.any(img != np.array(s.background, np.uint8), axis=2))
 
 
@@ -349,11 +351,79 @@ def test_with_legend_appends_at_right_edge():
     s = resolve_range(FalseColourSettings(contours=3), E, mask)
     rgb = false_colour(E, mask, s)
     out = with_legend(rgb, s)
-    assert out.shape == (80, 50 + 110, 3)
+    assert out.shape == (80, 50 + legend_width(80), 3)
     np.testing.assert_array_equal(out[:, :50], rgb)
     np.testing.assert_array_equal(out[:, 50:], legend_image(s, 80))
     with pytest.raises(InputError, match="uint8"):
         with_legend(rgb.astype(np.float32), s)
+
+
+def _text_rows(img, x0):
+    """Rows with light-grey text pixels right of column x0."""
+    right = img[:, x0:]
+    grey = (right[..., 0] == right[..., 1]) & (right[..., 1] == right[..., 2]) & (right[..., 0] > 150)
+    return grey
+
+
+@pytest.mark.parametrize("height", [320, 480, 900])
+def test_legend_text_scales_with_height_and_width_grows(height):
+    s = FalseColourSettings("viridis", lux_range=(0.0, 1000.0))
+    img = legend_image(s, height)
+    # the title's cap height: at least ~2/3 of max(12, height / 30) px
+    size = max(12, height / 30)
+    title_rows = np.flatnonzero(_text_rows(img[: int(2 * size) + 4], 0).any(axis=1))
+    assert title_rows.size and title_rows.max() - title_rows.min() + 1 >= 0.6 * size
+    assert legend_width(height) >= legend_width(320)
+    assert legend_width(900) > legend_width(320)
+
+
+def test_legend_labels_both_ends_of_the_range():
+    # a range whose ends are not nice values: the ends are labelled anyway
+    s = FalseColourSettings("viridis", lux_range=(123.4, 5678.9))
+    img = legend_image(s, 480)
+    grey = _text_rows(img, 30)
+    rows = np.flatnonzero(grey.any(axis=1))
+    # the bar spans the rows with the end colours; text at both of its ends
+    cmap = matplotlib.colormaps["viridis"]
+    col = img[:, 10]
+    hi_rows = np.flatnonzero(np.all(col == np.array(cmap(1.0, bytes=True)[:3]), axis=1))
+    lo_rows = np.flatnonzero(np.all(col == np.array(cmap(0.0, bytes=True)[:3]), axis=1))
+    assert np.any(np.abs(rows - hi_rows.min()) <= 3)
+    assert np.any(np.abs(rows - lo_rows.max()) <= 3)
+
+
+def test_legend_marks_clipped_ends():
+    E = ramp_x(np.linspace(-100.0, 2000.0, 60), rows=4)
+    mask = np.ones(E.shape, bool)
+    s = FalseColourSettings("viridis", lux_range=(0.0, 1000.0))
+    assert clipped_ends(E, mask, s) == (True, True)
+    assert clipped_ends(np.clip(E, 0, 1000), mask, s) == (False, False)
+    assert clipped_ends(E, np.zeros(E.shape, bool), s) == (False, False)
+    plain = legend_image(s, 400)
+    above = legend_image(s, 400, clip=(False, True))
+    both = legend_image(s, 400, clip=(True, True))
+    cmap = matplotlib.colormaps["viridis"]
+    hi_rgb = np.array(cmap(1.0, bytes=True)[:3])
+    lo_rgb = np.array(cmap(0.0, bytes=True)[:3])
+    col = plain[:, 10]
+    top = np.flatnonzero(np.all(col == hi_rgb, axis=1)).min()
+    bottom = np.flatnonzero(np.all(col == lo_rgb, axis=1)).max()
+    # a triangle in the end colour just beyond the clipped end, nothing where not clipped
+    assert np.all(above[top - 3, 10] == hi_rgb) and not np.all(plain[top - 3, 10] == hi_rgb)
+    assert np.array_equal(above[bottom + 1 :], plain[bottom + 1 :])
+    assert np.all(both[bottom + 3, 10] == lo_rgb)
+    # and the end labels change (the "> 1000" / "< 0" prefixes)
+    assert not np.array_equal(above[top - 10 : top + 10, 20:], plain[top - 10 : top + 10, 20:])
+    out = with_legend(np.zeros((400, 5, 3), np.uint8), s, clip=(True, True))
+    np.testing.assert_array_equal(out[:, 5:], both)
+    # false_colour's image carries the clipping to with_legend (what `skylight render` writes)
+    E400 = ramp_x(np.linspace(-100.0, 2000.0, 60), rows=400)
+    rgb = false_colour(E400, np.ones(E400.shape, bool), s)
+    assert rgb.clipped == (True, True)
+    np.testing.assert_array_equal(with_legend(rgb, s)[:, 60:], both)
+    inside = false_colour(np.clip(E400, 0, 1000), np.ones(E400.shape, bool), s)
+    assert inside.clipped == (False, False)
+    np.testing.assert_array_equal(with_legend(inside, s)[:, 60:], plain)
 
 
 # --- shaded view -------------------------------------------------------------------------------
