@@ -56,6 +56,8 @@ __all__ = [
     "surface_polydata",
     "write_surface_vtk",
     "render_picture",
+    "ILLUMINANCE_TITLE",
+    "DF_TITLE",
 ]
 
 #: The honest name of the ratio computed without reflected light.
@@ -338,8 +340,19 @@ def _picture_command(inputs: str, output: str) -> list[str]:
     return [sys.executable, "-m", "render.analysis", "--picture-worker", inputs, output]
 
 
-def render_picture(path, scene, grid, values, *, title: str = "illuminance [lx]", clim=None,
-                   cmap: str = "viridis", window_size=(1200, 900), camera=None):
+def _bar_format(lo: float, hi: float) -> str:
+    """Plain (not scientific) scalar-bar labels: ``%.0f`` for spans of 50 or more, else 1 or 2 decimals."""
+    span = abs(hi - lo)
+    return "%.0f" if span >= 50.0 else "%.1f" if span >= 5.0 else "%.2f"
+
+
+#: Scalar bar titles of the pictures (units in brackets, as the render legend writes them).
+ILLUMINANCE_TITLE = "Illuminance [lx]"
+DF_TITLE = "Daylight factor (sky component) [%]"
+
+
+def render_picture(path, scene, grid, values, *, title: str = ILLUMINANCE_TITLE, clim=None,
+                   cmap: str = "viridis", window_size=(1200, 900), camera=None, fmt: str | None = None):
     """A PNG of the model (grey) with the grid's false-colour values and a scalar bar.
 
     VTK renders in a separate worker process: VTK's EGL render window terminates the shared EGL
@@ -359,6 +372,9 @@ def render_picture(path, scene, grid, values, *, title: str = "illuminance [lx]"
         Colour range; default the values' range.
     cmap : str
         A matplotlib colour map name.
+    fmt : str, optional
+        printf format of the scalar bar's labels; default plain numbers by the range
+        (``%.0f`` from a span of 50, else ``%.1f`` from 5, else ``%.2f``).
     camera : Camera, optional
         Default: the scene's camera (local frame).
 
@@ -387,7 +403,7 @@ def render_picture(path, scene, grid, values, *, title: str = "illuminance [lx]"
                  tile_points=corners, tile_cells=cells, values=values, clim=np.array([lo, hi]),
                  camera=np.array([*cam.position, *cam.target, *cam.up, cam.fov_deg], np.float64),
                  window=np.array([int(window_size[0]), int(window_size[1])]), title=np.array(title),
-                 cmap=np.array(cmap))
+                 cmap=np.array(cmap), fmt=np.array(fmt or _bar_format(lo, hi)))
         try:
             proc = subprocess.run(_picture_command(inputs, output), env=env, capture_output=True, text=True,
                                   timeout=PICTURE_TIMEOUT_S)
@@ -424,6 +440,7 @@ def _picture_worker(inputs: str, output: str) -> int:
     vtk.vtkObject.GlobalWarningDisplayOff()  # VTK's EGL build warns about a missing X display
     d = np.load(inputs)
     title, cmap = str(d["title"]), str(d["cmap"])
+    fmt = str(d["fmt"]) if "fmt" in d.files else "%.0f"
     faces = d["faces"]
     model = pv.PolyData(d["vertices"], np.column_stack([np.full(len(faces), 3), faces]).ravel())
     tiles = pv.PolyData(d["tile_points"], d["tile_cells"])
@@ -434,7 +451,7 @@ def _picture_worker(inputs: str, output: str) -> int:
         plotter.set_background("white")
         plotter.add_mesh(model, color="lightgrey", opacity=0.35, show_edges=False)
         plotter.add_mesh(tiles, scalars=title, cmap=cmap, clim=tuple(float(x) for x in d["clim"]), show_edges=False,
-                         scalar_bar_args={"title": title, "color": "black", "vertical": True, "fmt": "%.3g",
+                         scalar_bar_args={"title": title, "color": "black", "vertical": True, "fmt": fmt,
                                           "position_x": 0.86, "position_y": 0.1})
         plotter.camera.position = tuple(cam[0:3])
         plotter.camera.focal_point = tuple(cam[3:6])

@@ -29,9 +29,21 @@ Conventions (what the numbers mean)
   nothing and drop nothing.
 - A work plane at or above the top of the model's non-ground geometry is refused (nothing of the
   model could shade it). A ground-only scene has no such top.
-- **Facade grids** lie on a non-horizontal face polygon (face index, or a material whose faces
-  share one plane), ``offset`` metres out along its outward normal, in rows along the horizontal
-  direction of the face and columns up its slope; their normals are the face's normal.
+- **Facade grids** lie on a non-horizontal face polygon (face index, a material whose
+  non-horizontal faces share one plane, or ``MATERIAL:DIRECTION``: that material's walls facing a
+  compass direction ``N``/``NE``/.../``NW`` or an azimuth in degrees, within 22.5°), ``offset``
+  metres out along its outward normal, in rows along the horizontal direction of the face and
+  columns up its slope; their normals are the face's normal. A selection spanning several planes
+  is refused with a list of its planar groups (:func:`face_groups`) to pick from by index.
+- **Orientation**: a face's azimuth is the compass direction of its outward normal's horizontal
+  part, degrees clockwise from north (+Y north, +X east: the local frame is the world frame
+  shifted by the origin).
+- **Outdoor sensors** (:func:`outdoor_mask`): a work-plane sensor counts as *indoors* when a ray
+  straight up from it hits the model (a roof or slab is above it) and a strict majority of
+  :data:`ENCLOSURE_RAYS` horizontal rays from it hit the model too (it is surrounded by walls);
+  anything else is *outdoors* (open sky above, or under an overhang or canopy but outside the
+  walls). ``skylight df`` drops outdoor sensors by default (:func:`drop_outdoor`); ``skylight
+  grid`` keeps them and counts them.
 """
 from __future__ import annotations
 
@@ -54,6 +66,13 @@ __all__ = [
     "work_plane_grid",
     "facade_grid",
     "inside_solids",
+    "FaceGroup",
+    "face_groups",
+    "format_face_groups",
+    "compass",
+    "classify_sensors",
+    "outdoor_mask",
+    "drop_outdoor",
 ]
 
 #: Most points one grid may have (a guard against a spacing typed in the wrong unit).
@@ -93,6 +112,8 @@ class SensorGrid:
         Where the grid's boundary came from, in words.
     excluded_inside : int
         Points dropped because they lie inside solid geometry.
+    excluded_outdoor : int
+        Points dropped as outdoors (:func:`drop_outdoor`).
     """
 
     points: np.ndarray
@@ -103,6 +124,7 @@ class SensorGrid:
     height: float | None
     boundary: str
     excluded_inside: int = 0
+    excluded_outdoor: int = 0
 
     def __len__(self) -> int:
         return len(self.points)
@@ -114,7 +136,9 @@ class SensorGrid:
         else:
             where = "facade"
         dropped = f", {self.excluded_inside} inside solids dropped" if self.excluded_inside else ""
-        return f"{len(self)} sensors, {where}, spacing {self.spacing:g} m, boundary: {self.boundary}{dropped}"
+        if self.excluded_outdoor:
+            dropped += f", {self.excluded_outdoor} outdoors dropped"
+        return f"{_plural(len(self), 'sensor')}, {where}, spacing {self.spacing:g} m, boundary: {self.boundary}{dropped}"
 
 
 # ------------------------------------------------------------------ checks and helpers
@@ -258,6 +282,137 @@ def inside_solids(scene, points) -> np.ndarray:
     return inside
 
 
+# ------------------------------------------------------------------ face groups and orientation
+_COMPASS = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
+def compass(azimuth_deg: float) -> str:
+    """The 8-point compass name of an azimuth (degrees clockwise from north)."""
+    return _COMPASS[int(math.floor(((float(azimuth_deg) % 360.0) + 22.5) / 45.0)) % 8]
+
+
+def _azimuth(normal) -> float:
+    """Azimuth of a normal's horizontal part [deg], clockwise from north (+Y), 0..360."""
+    return float(math.degrees(math.atan2(float(normal[0]), float(normal[1]))) % 360.0)
+
+
+@dataclass(frozen=True)
+class FaceGroup:
+    """One planar polygon of the model: edge-connected triangles in one plane.
+
+    Attributes
+    ----------
+    index : int
+        Lowest face index of the group (what ``--face``/``--facade`` take).
+    material : str
+        Material of that face.
+    normal : ndarray (3,)
+        Outward unit normal.
+    centroid : ndarray (3,)
+        Area-weighted centroid, local frame [m].
+    area : float
+        [m²].
+    faces : ndarray of int
+        The group's triangles.
+    """
+
+    index: int
+    material: str
+    normal: np.ndarray
+    centroid: np.ndarray
+    area: float
+    faces: np.ndarray
+
+    @property
+    def orientation(self) -> str:
+        """``facing S (azimuth 180°)``, or ``facing up`` / ``facing down`` for a horizontal face."""
+        nz = float(self.normal[2])
+        if nz > HORIZONTAL_NZ:
+            return "facing up"
+        if nz < -HORIZONTAL_NZ:
+            return "facing down"
+        az = _azimuth(self.normal)
+        tilt = "" if abs(nz) < 1e-3 else f", tilted {math.degrees(math.asin(max(-1.0, min(1.0, nz)))):+.0f}°"
+        return f"facing {compass(az)} (azimuth {az:.0f}°{tilt})"
+
+    def describe(self, origin=None) -> str:
+        c = self.centroid + (np.zeros(3) if origin is None else np.asarray(origin, float))
+        area = f"{self.area:.0f}" if self.area >= 10 else f"{self.area:.2f}"
+        return (f"face {self.index}: {self.material}, {self.orientation}, {area} m², "
+                f"centroid ({c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f}) m")
+
+
+def _group_labels(scene) -> np.ndarray:
+    """A label per face: faces edge-connected through faces in the same plane share one."""
+    faces = np.asarray(scene.faces)
+    normals = np.asarray(scene.face_normals, dtype=np.float64)
+    vertices = np.asarray(scene.vertices, dtype=np.float64)
+    _, _, pairs = _edge_adjacency(faces)
+    a, b = pairs[:, 0], pairs[:, 1]
+    d_a = np.einsum("ij,ij->i", normals[a], vertices[faces[a, 0]])
+    off = np.abs(np.einsum("ikj,ij->ik", vertices[faces[b]], normals[a]) - d_a[:, None]).max(axis=1)
+    keep = (np.einsum("ij,ij->i", normals[a], normals[b]) > 1.0 - 1e-6) & (off <= PLANE_TOL_M)
+    n = len(faces)
+    adj = coo_matrix((np.ones(int(keep.sum())), (a[keep], b[keep])), shape=(n, n))
+    return connected_components(adj, directed=False)[1]
+
+
+def face_groups(scene, faces=None) -> list[FaceGroup]:
+    """The model's planar face groups (or those holding any of ``faces``), by lowest face index."""
+    tris = np.asarray(scene.faces)
+    vertices = np.asarray(scene.vertices, dtype=np.float64)
+    normals = np.asarray(scene.face_normals, dtype=np.float64)
+    names = tuple(scene.material_names)
+    material = np.asarray(scene.face_material)
+    labels = _group_labels(scene)
+    tri = vertices[tris]
+    areas = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    wanted = np.unique(labels if faces is None else labels[np.asarray(faces, dtype=np.int64)])
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(labels.max() + 2))
+    groups = []
+    for lab in wanted:
+        members = np.sort(order[bounds[lab]:bounds[lab + 1]])
+        w = areas[members]
+        area = float(w.sum())
+        centroid = (tri[members].mean(axis=1) * (w[:, None] if area > 0 else 1.0)).sum(axis=0) / (area or len(members))
+        first = int(members[0])
+        groups.append(FaceGroup(first, names[int(material[first])], normals[first].copy(), centroid, area, members))
+    return sorted(groups, key=lambda g: g.index)
+
+
+def format_face_groups(scene, groups=None) -> str:
+    """Lines for ``--list-faces``: one planar face group a line (centroid in world metres)."""
+    groups = face_groups(scene) if groups is None else groups
+    lines = [f"{scene.name}: {len(groups)} planar face group{'s' if len(groups) != 1 else ''} "
+             f"({len(scene.faces)} triangles); give a group's face index to --face (floors) or --facade (walls)"]
+    lines += [f"  {g.describe(scene.origin)}" for g in groups]
+    return "\n".join(lines)
+
+
+def _parse_direction(text: str) -> float:
+    t = text.strip().upper()
+    if t in _COMPASS:
+        return 45.0 * _COMPASS.index(t)
+    try:
+        v = float(t.rstrip("°"))
+    except ValueError:
+        raise GridError(f"facing direction {text!r}: give N, NE, E, SE, S, SW, W, NW or an azimuth in degrees") from None
+    if not math.isfinite(v):
+        raise GridError(f"facing direction {text!r} must be finite")
+    return v % 360.0
+
+
+def _list_candidates(scene, groups, limit: int = 20) -> str:
+    biggest = sorted(groups, key=lambda g: -g.area)[:limit]
+    more = f"\n  ... and {len(groups) - limit} more (skylight grid SCENE --list-faces)" if len(groups) > limit else ""
+    return "\n".join(f"  {g.describe(scene.origin)}" for g in sorted(biggest, key=lambda g: g.index)) + more
+
+
 # ------------------------------------------------------------------ face selection
 def _coplanar_region(scene, face: int) -> np.ndarray:
     """Faces edge-connected to ``face`` through faces in the same plane."""
@@ -316,6 +471,10 @@ def select_faces(scene, spec, *, horizontal: bool | None = None) -> tuple[np.nda
             raise GridError(f"{what} is horizontal (normal z = {nz:.3f}); use a work-plane grid for floors")
         return sel, what
     names = tuple(scene.material_names)
+    facing = None
+    if text not in names and ":" in text and horizontal is not True:
+        text, direction = text.rsplit(":", 1)
+        facing = _parse_direction(direction)
     if text not in names:
         raise GridError(f"no face {text!r} in scene {scene.name!r}: give a face index (0..{nfaces - 1}) "
                         f"or a material name ({', '.join(names)})")
@@ -328,6 +487,13 @@ def select_faces(scene, spec, *, horizontal: bool | None = None) -> tuple[np.nda
         sel = sel[np.abs(normals[sel, 2]) <= HORIZONTAL_NZ]
         if len(sel) == 0:
             raise GridError(f"material {text!r} has no non-horizontal face for a facade grid")
+    if facing is not None:
+        az = np.degrees(np.arctan2(normals[sel, 0], normals[sel, 1])) % 360.0
+        diff = np.abs((az - facing + 180.0) % 360.0 - 180.0)
+        sel = sel[diff <= 22.5 + 1e-9]
+        if len(sel) == 0:
+            raise GridError(f"material {text!r} has no wall facing {compass(facing)} (azimuth {facing:.0f}° ± 22.5°)")
+        return sel, f"material {text!r} facing {compass(facing)} ({len(sel)} triangles)"
     return sel, f"material {text!r} ({len(sel)} triangles)"
 
 
@@ -424,8 +590,9 @@ def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorG
     ----------
     scene : Scene
     face : int or str
-        Face index (its coplanar connected polygon) or a material name whose non-horizontal
-        faces share one plane.
+        Face index (its coplanar connected polygon), a material name whose non-horizontal
+        faces share one plane, or ``MATERIAL:DIRECTION`` (its walls facing ``N``...``NW`` or an
+        azimuth in degrees, ± 22.5°) in one plane. Several planes: the error lists them.
     spacing : float
         Distance between points [m], > 0.
     offset : float
@@ -435,7 +602,8 @@ def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorG
     ------
     GridError
         Bad spacing or offset, unknown face, a horizontal face, faces of a material in
-        different planes, too many points.
+        different planes (the message lists the planar groups: face index, orientation, area,
+        centroid), too many points.
     """
     spacing = _check_number("spacing", spacing, positive=True)
     offset = _check_number("facade offset", offset, positive=True)
@@ -443,12 +611,16 @@ def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorG
     vertices = np.asarray(scene.vertices)
     faces = np.asarray(scene.faces)
     normals = np.asarray(scene.face_normals)[sel]
+    n0 = normals[0]
+    tri = vertices[faces[sel]]                              # (k,3,3)
+    d = tri.reshape(-1, 3) @ n0
+    if (normals @ n0).min() < 1.0 - 1e-6 or d.max() - d.min() > PLANE_TOL_M:  # before any averaging
+        groups = face_groups(scene, sel)
+        raise GridError(f"the faces of {boundary} are not in one plane: they form {len(groups)} planar "
+                        f"groups; pick one by face index (--facade INDEX), or a direction "
+                        f"(--facade MATERIAL:S):\n{_list_candidates(scene, groups)}")
     n = normals.mean(axis=0)
     n /= np.linalg.norm(n)
-    tri = vertices[faces[sel]]                              # (k,3,3)
-    d = tri.reshape(-1, 3) @ n
-    if (normals @ n).min() < 1.0 - 1e-6 or d.max() - d.min() > PLANE_TOL_M:
-        raise GridError(f"the faces of {boundary} are not in one plane: pick one face by index")
     u_axis = np.cross([0.0, 0.0, 1.0], n)
     u_axis /= np.linalg.norm(u_axis)
     v_axis = np.cross(n, u_axis)
@@ -464,3 +636,93 @@ def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorG
     points = origin + u[:, None] * u_axis + v[:, None] * v_axis + offset * n
     return SensorGrid(points, np.tile(n, (len(points), 1)), "facade", spacing, None, None,
                       f"{boundary}, {offset:g} m out along its normal", 0)
+
+
+# ------------------------------------------------------------------ outdoor sensors
+#: Horizontal rays per sensor for the enclosure test of :func:`outdoor_mask`.
+ENCLOSURE_RAYS = 16
+
+
+def _first_hits(mesh, origins, dirs) -> np.ndarray:
+    """Per ray: 0 miss, 1 a front face first (facing the ray), 2 a back face first."""
+    tri = mesh.ray.intersects_first(origins, dirs)
+    kind = np.zeros(len(origins), dtype=np.int8)
+    hit = tri >= 0
+    facing = np.einsum("ij,ij->i", np.asarray(mesh.face_normals)[tri[hit]], dirs[hit])
+    kind[hit] = np.where(facing > 0.0, 2, 1)
+    return kind
+
+
+def classify_sensors(scene, points, *, rays: int = ENCLOSURE_RAYS) -> tuple[np.ndarray, np.ndarray]:
+    """(outdoor, in_solid) masks for points (local frame).
+
+    Each point casts one ray straight up and ``rays`` horizontal rays (evenly spaced from east).
+    It is **outdoors** when the up ray does not first meet a face turned towards it (nothing
+    above: open sky), or when no strict majority of the horizontal rays first meets such a face
+    (outside the walls, e.g. under an overhang or a canopy: beside one long wall only 7 of 16
+    rays hit it). It is **in a solid** (inside a wall, or within 1 mm of one, that is not a
+    closed component so :func:`inside_solids` cannot tell) when, from it or a point 1 mm away,
+    most rays first meet the back of a face. Faces must be wound outward (as the renderer needs).
+    """
+    import trimesh
+
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    outdoor = np.zeros(len(p), dtype=bool)
+    in_solid = np.zeros(len(p), dtype=bool)
+    if len(p) == 0:
+        return outdoor, in_solid
+    mesh = trimesh.Trimesh(vertices=np.asarray(scene.vertices, np.float64), faces=np.asarray(scene.faces),
+                           process=False, validate=False)
+    a = 2.0 * np.pi * np.arange(rays) / rays
+    dirs = np.vstack([[0.0, 0.0, 1.0], np.stack([np.cos(a), np.sin(a), np.zeros(rays)], axis=1)])
+    m = len(dirs)
+    for k, shift in enumerate(_SHIFTS):
+        idx = np.flatnonzero(~in_solid) if k == 0 else np.flatnonzero(~in_solid & ~outdoor)
+        if len(idx) == 0:
+            break
+        kind = _first_hits(mesh, np.repeat(p[idx] + shift, m, axis=0), np.tile(dirs, (len(idx), 1))).reshape(-1, m)
+        in_solid[idx] = (kind == 2).sum(axis=1) * 2 > m
+        if k == 0:
+            outdoor[idx] = ~in_solid[idx] & ((kind[:, 0] != 1) | ((kind[:, 1:] == 1).sum(axis=1) * 2 <= rays))
+    outdoor &= ~in_solid
+    return outdoor, in_solid
+
+
+def outdoor_mask(scene, points, *, rays: int = ENCLOSURE_RAYS) -> np.ndarray:
+    """Whether each point is outdoors (see :func:`classify_sensors`); points in solids are not."""
+    return classify_sensors(scene, points, rays=rays)[0]
+
+
+def drop_outdoor(scene, grid: SensorGrid) -> tuple[SensorGrid, int, str]:
+    """The grid without its outdoor sensors (:func:`outdoor_mask`), their count, and a note.
+
+    A grid whose sensors are all outdoors (a courtyard, open ground: no roof above any of them)
+    is returned whole, with a note saying so. A facade grid is returned whole (its sensors are
+    outside by definition).
+    """
+    from dataclasses import replace
+
+    if grid.kind != "work plane":
+        return grid, 0, ""
+    out, solid = classify_sensors(scene, grid.points)
+    notes = []
+    ns = int(solid.sum())
+    if ns:
+        notes.append(f"dropped {_plural(ns, 'sensor')} inside walls (solids that are not closed meshes)")
+    n = int(out.sum())
+    if n == 0:
+        notes.append("all sensors are indoors (under a roof, within walls)")
+    elif n == len(grid) - ns:
+        notes.append(f"no sensor is indoors (none under a roof within walls, e.g. no roof at all): kept all "
+                     f"{_plural(n, 'sensor')} as an outdoor grid")
+        out = np.zeros_like(out)
+        n = 0
+    else:
+        notes.append(f"dropped {_plural(n, 'sensor')} with open sky above or outside the walls (outdoors); "
+                     "use --include-outdoor to keep them")
+    if n == 0 and ns == 0:
+        return grid, 0, notes[-1]
+    keep = ~out & ~solid
+    kept = replace(grid, points=grid.points[keep], normals=grid.normals[keep],
+                   excluded_inside=grid.excluded_inside + ns, excluded_outdoor=n)
+    return kept, n, "; ".join(notes)

@@ -130,3 +130,43 @@ def test_df_settings_file_equals_the_equivalent_flags(gl_context, tmp_path, caps
 def test_grid_needs_a_sky_or_a_settings_file(tmp_path, capsys):
     rc = main(["grid", f"{SAMPLES}/open_ground/scene.toml", "--spacing", "50", "--out", str(tmp_path / "o")])
     assert rc == 2 and "--settings FILE" in capsys.readouterr().err
+
+
+def test_df_in_the_house_keeps_only_the_room(gl_context, tmp_path, capsys):
+    out = tmp_path / "h"
+    rc = main(["df", f"{SAMPLES}/house/scene.toml", "--plane", "0.8", "--spacing", "0.5", *COARSE,
+               "--no-picture", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert "dropped 47 sensors with open sky above or outside the walls (outdoors)" in captured.err
+    rows = _read_csv(out / "df.csv")
+    assert len(rows) == 165
+    xy = np.array([[float(r["x"]), float(r["y"])] for r in rows])
+    assert np.all(np.abs(xy[:, 0]) < 3.75) and np.all(np.abs(xy[:, 1]) < 2.75)  # inside the walls
+    df = np.array([float(r["df_sky_component_pct"]) for r in rows])
+    # the brightest sensor is 0.25 m from the unglazed east window; outdoors it would be ~50 %
+    assert df.max() < 25.0 and np.median(df) < 5.0
+    rc = main(["df", f"{SAMPLES}/house/scene.toml", "--plane", "0.8", "--spacing", "0.5", *COARSE,
+               "--no-picture", "--include-outdoor", "--out", str(tmp_path / "all")])
+    assert rc == 0 and len(_read_csv(tmp_path / "all" / "df.csv")) == 238  # every sensor kept
+
+
+def test_grid_facade_walls_lists_the_planes_and_list_faces(tmp_path, capsys):
+    rc = main(["grid", f"{SAMPLES}/street_canyon", "--facade", "walls", "--spacing", "2", "--sky", "cie",
+               "--cie-type", "12", "--sun-altitude", "40", "--sun-azimuth", "180", "--out", str(tmp_path / "g")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "not in one plane" in err and "face 12: walls, facing E (azimuth 90°)" in err
+    assert "NaN" not in err
+    rc = main(["grid", f"{SAMPLES}/house", "--list-faces"])
+    captured = capsys.readouterr()
+    assert rc == 0 and "planar face groups" in captured.out and "facing S (azimuth 180°)" in captured.out
+    rc = main(["grid", f"{SAMPLES}/house", "--sky", "cie", "--out", str(tmp_path / "x")])
+    assert rc == 2 and "--spacing" in capsys.readouterr().err
+
+
+def test_grid_notes_outdoor_sensors(gl_context, tmp_path, capsys):
+    rc = main(["grid", f"{SAMPLES}/house/scene.toml", "--spacing", "1", "--sky", "cie", "--cie-type", "1", *COARSE,
+               "--no-picture", "--out", str(tmp_path / "g")])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert "sensors are outdoors" in captured.err and "they are kept" in captured.err

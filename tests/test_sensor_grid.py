@@ -133,3 +133,61 @@ def test_other_bad_boundaries(courtyard):
         work_plane_grid(courtyard, 0.8, 2.0, rect=(0, 0, 1, 1), face="ground")
     with pytest.raises(GridError, match="inside solid geometry"):
         work_plane_grid(courtyard, 0.8, 2.0, rect=(12, 12, 18, 18))  # inside a block
+
+
+@pytest.mark.parametrize("name", ["street_canyon", "courtyard", "house"])
+def test_facade_on_walls_in_several_planes_lists_the_groups(name):
+    scene = load_scene(f"{SAMPLES}/{name}/scene.toml")
+    with pytest.raises(GridError, match=r"not in one plane.*\n  face \d+: walls, facing [NSEW]+ \(azimuth \d+°\), "
+                                        r"[\d.]+ m², centroid") as info:
+        facade_grid(scene, "walls", 2.0)
+    assert "nan" not in str(info.value).lower()
+    # the listed index works
+    index = int(str(info.value).split("\n  face ")[1].split(":")[0])
+    assert len(facade_grid(scene, index, 2.0)) > 0
+
+
+def test_facade_by_material_and_direction():
+    from render.sensor_grid import face_groups, format_face_groups
+
+    scene = load_scene(f"{SAMPLES}/street_canyon/scene.toml")
+    grid = facade_grid(scene, "walls:S", 2.0)  # both rows' south ends lie in the plane y = -60 m
+    np.testing.assert_allclose(grid.normals, np.tile([0.0, -1.0, 0.0], (len(grid), 1)), atol=1e-9)
+    np.testing.assert_allclose(grid.points[:, 1], -60.01, atol=1e-9)
+    assert len(facade_grid(scene, "walls:180", 2.0)) == len(grid)
+    with pytest.raises(GridError, match="2 planar groups"):  # the street's east-facing facade and the back one
+        facade_grid(scene, "walls:E", 2.0)
+    with pytest.raises(GridError, match="facing direction 'up'"):
+        facade_grid(scene, "walls:up", 2.0)
+    groups = face_groups(scene)
+    assert sum(len(g.faces) for g in groups) == len(scene.faces)
+    text = format_face_groups(scene)
+    assert "face 12: walls, facing E (azimuth 90°), 1800 m², centroid (-6.00, 0.00, 7.50) m" in text
+    assert "facing up" in text
+
+
+def test_house_interior_grid_drops_outdoor_and_in_wall_sensors():
+    from render.sensor_grid import classify_sensors, drop_outdoor
+
+    scene = load_scene(f"{SAMPLES}/house/scene.toml")
+    grid = work_plane_grid(scene, 0.8, 0.5)
+    assert len(grid) == 238  # the roof's footprint, overhang included
+    kept, n, note = drop_outdoor(scene, grid)
+    assert n == 47 and "dropped 47 sensors with open sky above or outside the walls" in note
+    assert "--include-outdoor" in note and "26 sensors inside walls" in note
+    assert len(kept) == 238 - 47 - 26 and kept.excluded_outdoor == 47
+    # every kept sensor is in the room: inner faces of the 0.25 m walls at x = ±3.75, y = ±2.75
+    assert np.all(np.abs(kept.points[:, 0]) < 3.75) and np.all(np.abs(kept.points[:, 1]) < 2.75)
+    outdoor, solid = classify_sensors(scene, [[0, -3.5, 0.8], [0, 0, 0.8], [0, 2.9, 0.8], [0, -12, 0.8]])
+    np.testing.assert_array_equal(outdoor, [True, False, False, True])  # under the overhang, room, wall, garden
+    np.testing.assert_array_equal(solid, [False, False, True, False])
+
+
+@pytest.mark.parametrize("name", ["courtyard", "open_ground"])
+def test_grid_without_a_roof_is_kept_whole(name):
+    from render.sensor_grid import drop_outdoor
+
+    scene = load_scene(f"{SAMPLES}/{name}/scene.toml")
+    grid = work_plane_grid(scene, 0.8, 5.0 if name == "courtyard" else 50.0)
+    kept, n, note = drop_outdoor(scene, grid)
+    assert kept is grid and n == 0 and "no sensor is indoors" in note

@@ -9,6 +9,13 @@ only: no reflected light)"); on a ``--facade`` grid it is the vertical sky compo
 is run. Prints the statistics (mean, minimum, median, maximum, uniformity min/mean, share at or
 above ``--target``, default 2 %); with ``--out DIR`` writes ``df.csv``, ``df.vtp``, ``df.png``
 (and ``surfaces.vtp`` with ``--surfaces``). Grid flags as for ``skylight grid``.
+
+The daylight factor is an interior measure: by default a work-plane grid keeps only its indoor
+sensors (a ray straight up meets the model, and most horizontal rays meet walls:
+render.sensor_grid.classify_sensors), drops the others and sensors inside walls, and says how
+many ("dropped 47 sensors with open sky above or outside the walls (outdoors); use
+--include-outdoor to keep them"). A grid with no indoor sensor (a courtyard, open ground: no roof)
+is kept whole, and the output says so. ``--include-outdoor`` keeps every sensor.
 """
 from __future__ import annotations
 
@@ -20,7 +27,7 @@ def add_parser(subparsers) -> None:
     parser = subparsers.add_parser("df", help="daylight factor (sky component) [%%] on a sensor grid under the CIE "
                                               "overcast sky, with statistics, CSV, VTK and a 3D picture")
     add_scene_arguments(parser)
-    add_grid_arguments(parser, out_required=False)
+    add_grid_arguments(parser, out_required=False, interior=True)
     add_sky_and_scene_defaults(parser)
     for action in parser._actions:  # --sky is optional here: the settings file's, else the CIE overcast sky
         if action.dest == "sky":

@@ -7,7 +7,17 @@ The grid (see :mod:`render.sensor_grid` for every convention):
   YMAX`` (world metres east/north), or by default the scene's footprint (XY bounds of the
   non-ground geometry; the whole bounds for a ground-only scene); points inside (or on) closed
   solids are dropped;
-- or ``--facade INDEX|MATERIAL``: sensors 1 cm in front of a wall polygon, facing out.
+- or ``--facade INDEX|MATERIAL|MATERIAL:DIRECTION``: sensors 1 cm in front of a wall polygon,
+  facing out (``walls:S``: the material's walls facing south, or an azimuth in degrees); a
+  selection spanning several planes is refused with a list of its planar groups to pick from.
+
+``--list-faces`` prints the model's planar face groups (face index, material, orientation as a
+compass direction and azimuth, area, centroid in world metres) and exits.
+
+Outdoor sensors (render.sensor_grid.classify_sensors: nothing above, or outside the walls as
+under an overhang): ``grid`` keeps them and prints how many there are; ``df`` (an interior
+measure) drops them, and sensors inside walls that are not closed solids, unless
+``--include-outdoor``; a grid with no indoor sensor at all (courtyard, open ground) is kept whole.
 
 Computed through the renderer's probe path under the sky of the sky flags (``--sky`` and its
 model flags, the sun flags, ``--dtheta/--dphi/--subsamples``; app/sky_options.py) and the
@@ -40,28 +50,42 @@ def add_scene_arguments(parser) -> None:
                         help="JSON settings file (as saved by the GUI): its sky, sun and accuracy; flags override it")
 
 
-def add_grid_arguments(parser, *, out_required: bool) -> None:
-    """Grid geometry and output flags shared by ``grid`` and ``df``."""
+def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) -> None:
+    """Grid geometry and output flags shared by ``grid`` and ``df`` (``interior``: df's --include-outdoor).
+
+    ``--spacing`` (and ``--out`` where ``out_required``) are checked by :func:`run_analysis`, so
+    that ``--list-faces`` needs neither.
+    """
     group = parser.add_argument_group("sensor grid")
     group.add_argument("--plane", type=float, metavar="HEIGHT",
                        help=f"work plane height [m] above ground level (lowest z of the scene), or above the "
                             f"--face boundary (default {DEFAULT_PLANE_M} m)")
-    group.add_argument("--spacing", type=float, required=True, metavar="S", help="distance between sensors [m]")
+    group.add_argument("--spacing", type=float, metavar="S", help="distance between sensors [m] (required)")
     where = group.add_mutually_exclusive_group()
     where.add_argument("--face", metavar="INDEX|MATERIAL",
                        help="boundary from a face of the model: a face index (its coplanar connected polygon) "
                             "or a material name (its upward-facing horizontal faces)")
     where.add_argument("--rect", type=float, nargs=4, metavar=("XMIN", "YMIN", "XMAX", "YMAX"),
                        help="boundary rectangle, world metres east/north")
-    where.add_argument("--facade", metavar="INDEX|MATERIAL",
-                       help="a facade grid on a wall polygon (face index) or a material's coplanar walls instead "
-                            "of a work plane")
+    where.add_argument("--facade", metavar="INDEX|MATERIAL[:DIR]",
+                       help="a facade grid instead of a work plane: a wall polygon (face index, see --list-faces), "
+                            "a material's coplanar walls, or MATERIAL:DIR, its walls facing DIR (N, NE, ..., NW "
+                            "or an azimuth in degrees)")
+    group.add_argument("--list-faces", action="store_true",
+                       help="print the model's planar face groups (index, material, orientation, area, centroid) "
+                            "and exit")
+    if interior:
+        group.add_argument("--include-outdoor", action="store_true",
+                           help="keep work-plane sensors with open sky above or outside the walls (by default "
+                                "they are dropped: the daylight factor is an interior measure)")
     group.add_argument("--target", type=float, help="threshold for the 'share >=' statistic (lx for grid, %% for df)")
     group.add_argument("--surfaces", action="store_true",
                        help="also write surfaces.vtp: illuminance at every triangle corner of the model")
     group.add_argument("--no-picture", action="store_true", help="do not render the 3D picture")
-    group.add_argument("--out", required=out_required, metavar="DIR",
-                       help="folder for the CSV, VTK and PNG files (created if missing)")
+    group.add_argument("--out", metavar="DIR",
+                       help="folder for the CSV, VTK and PNG files (created if missing)"
+                            + (" (required)" if out_required else ""))
+    parser.set_defaults(out_required=out_required)
 
 
 def add_parser(subparsers) -> None:
@@ -159,14 +183,32 @@ def settings_inputs_from_args(args, scene, *, with_sun: bool = True):
 
 def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = True) -> int:
     """Shared body of ``grid`` and ``df``: render the grid, print the table, write the files."""
-    from render.analysis import (DF_NAME, DF_SHORT, PictureError, compute_grid, format_statistics, grid_statistics,
+    from render.analysis import (DF_NAME, DF_TITLE, ILLUMINANCE_TITLE, PictureError, compute_grid, format_statistics, grid_statistics,
                                  render_picture, surface_samples, write_grid_csv, write_grid_vtk, write_surface_vtk)
     from render.context import create_headless_context
     from render.renderer import Renderer
     from render.scene import load_scene
 
+    from render.sensor_grid import classify_sensors, drop_outdoor, format_face_groups
+
     scene = load_scene(args.scene, up=args.up, units=args.units)
+    if getattr(args, "list_faces", False):
+        print(format_face_groups(scene))
+        return 0
+    if args.spacing is None:
+        raise InputError("the following argument is required: --spacing S (distance between sensors [m])")
+    if getattr(args, "out_required", False) and args.out is None:
+        raise InputError("the following argument is required: --out DIR")
     grid = make_grid(args, scene)
+    if grid.kind == "work plane":
+        if daylight_factor and not getattr(args, "include_outdoor", False):
+            grid, _, note = drop_outdoor(scene, grid)
+            print(f"grid: {note}", file=sys.stderr)
+        else:
+            outdoor = int(classify_sensors(scene, grid.points)[0].sum())
+            print(f"grid: note: {outdoor} of {len(grid)} sensors are outdoors (open sky above, or outside the walls, "
+                  "e.g. under an overhang); they are kept" + ("" if daylight_factor else
+                                                            " (skylight df drops them)"), file=sys.stderr)
     if getattr(args, "settings", None):
         settings, elements, sun, sky_label = settings_inputs_from_args(args, scene, with_sun=with_sun)
     else:
@@ -218,9 +260,9 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     if args.no_picture:
         return 0
     if daylight_factor:
-        values, title = result.daylight_factor, f"{DF_SHORT} [%]"
+        values, title = result.daylight_factor, DF_TITLE
     else:
-        values, title = result.illuminance, "illuminance [lx]"
+        values, title = result.illuminance, ILLUMINANCE_TITLE
     try:
         print(f"wrote {render_picture(out / f'{stem}.png', scene, grid, values, title=title)}")
     except PictureError as exc:
