@@ -178,3 +178,11 @@ def test_gl_context_survives_the_picture(gl_context, courtyard_run, tmp_path):
     render_picture(tmp_path / "a.png", scene, grid, result.daylight_factor, window_size=(200, 150))
     gl_context.buffer(reserve=64).release()  # the context is still alive and current (VTK ran elsewhere)
     assert gl_context.error == "GL_NO_ERROR"
+
+
+def test_scalar_bar_labels_are_plain_numbers():
+    from render.analysis import DF_TITLE, ILLUMINANCE_TITLE, _bar_format
+
+    assert ILLUMINANCE_TITLE == "Illuminance [lx]" and DF_TITLE == "Daylight factor (sky component) [%]"
+    assert _bar_format(0.0, 50800.0) % 50800.0 == "50800"
+    assert _bar_format(0.0, 21.0) == "%.1f" and _bar_format(0.0, 2.0) == "%.2f"
