@@ -24,18 +24,65 @@ class SceneInputs:
     camera: Camera
 
 
-def build_inputs(settings: Settings, scene) -> SceneInputs:
+def build_inputs(settings: Settings, scene, sun_requested: bool | None = None) -> SceneInputs:
+    """Sky model, elements, sun and camera of ``settings`` on ``scene``.
+
+    ``sun_requested`` (default: ``settings.sun_requested``): whether a direct sun was asked for;
+    without one, a sun lacking a direct normal illuminance is left out (the plan then says "no
+    direct sun requested" rather than asking for --sun-illuminance). The scene's ``[site]`` is the
+    place for a sun from site and time that names none.
+    """
+    if settings.sun.source == "site" and (settings.sun.latitude_deg is None or settings.sun.longitude_deg is None) \
+            and getattr(scene, "site", None) is not None:
+        settings = settings.copy()
+        settings.fill_site(scene.site)
     model = settings.sky_model()
     elements = settings.sky_elements(model)
-    sun = settings.sun_light(model)
-    if model is None and sun is None:
-        raise InputError("nothing to render: no sky (--sky none) and no sun with a direct normal illuminance")
+    sun = settings.sun_light(model, requested=sun_requested)
+    if model is None:
+        if sun is None:
+            raise InputError("nothing to render: no sky (--sky none) and no sun with a direct normal illuminance")
+        if sun.position.altitude_deg <= 0.0:
+            raise InputError(f"nothing to render: no sky (--sky none) and the sun is below the horizon "
+                             f"(altitude {sun.position.altitude_deg:.2f}°)")
+        if not sun.direct_normal_illuminance:
+            raise InputError("nothing to render: no sky (--sky none) and the sun has no direct normal "
+                             "illuminance (give --sun-illuminance)")
     if settings.camera is not None:
         c = settings.camera
         camera = Camera(np.asarray(c.position, float), np.asarray(c.target, float), np.asarray(c.up, float), float(c.fov_deg))
     else:
         camera = scene.camera
     return SceneInputs(model, elements, sun, camera)
+
+
+def explain_plan(plan, settings: Settings, inputs: SceneInputs):
+    """Name why the sun pass is skipped where the renderer only knows it got no sun."""
+    from render.plan import SkippedPass
+
+    if inputs.sun is not None:
+        return plan
+    reason = "direct sun disabled (--no-sun)" if not settings.sun.enabled else "no direct sun requested"
+    plan.skipped = [SkippedPass(p.name, p.count, reason) if p.name == "sun" else p for p in plan.skipped]
+    return plan
+
+
+IMAGE_FORMATS = ("png", "exr")
+
+
+def check_output_path(path, formats=IMAGE_FORMATS) -> None:
+    """Refuse an output path before any work: unknown format, missing or unwritable directory.
+
+    The directory checks are those ``render.export.atomic_write`` makes (same messages).
+    """
+    from pathlib import Path
+
+    from render.export import _check_target
+
+    suffix = str(path).lower().rsplit(".", 1)[-1] if "." in Path(path).name else ""
+    if formats is not None and suffix not in formats:
+        raise InputError(f"unknown image format for {path}: use " + " or ".join(f".{f}" for f in formats))
+    _check_target(Path(path))
 
 
 def view_images(result: RenderResult, settings: Settings) -> tuple[np.ndarray, np.ndarray]:
@@ -48,26 +95,32 @@ def view_images(result: RenderResult, settings: Settings) -> tuple[np.ndarray, n
 
 
 def export_image(path, result: RenderResult, settings: Settings) -> None:
-    """PNG (the view with its legend) or EXR (illuminance [lx] + linear RGB + settings JSON)."""
+    """PNG (the view with its legend) or EXR (illuminance [lx] + linear RGB + ``mask`` + settings JSON).
+
+    The EXR ``mask`` channel is 1.0 where a pixel sees geometry, 0.0 for the background.
+    """
+    check_output_path(path)
     suffix = str(path).lower().rsplit(".", 1)[-1]
     display, linear = view_images(result, settings)
     if suffix == "png":
         write_png(path, display, metadata={"skylight_settings": settings.to_json()})
-    elif suffix == "exr":
-        write_exr(path, result.illuminance, linear, settings.to_dict())
     else:
-        raise InputError(f"unknown image format for {path}: use .png or .exr")
+        mask = np.asarray(result.mask, dtype=np.float32)
+        write_exr(path, result.illuminance, linear, settings.to_dict(), extra_channels={"mask": mask})
 
 
-def render_scene_image(settings: Settings, scene, progress=None, cancel=None, ctx=None) -> RenderResult:
-    """One headless render of the settings' view."""
+def render_scene_image(settings: Settings, scene, progress=None, cancel=None, ctx=None,
+                       sun_requested: bool | None = None) -> RenderResult:
+    """One headless render of the settings' view (``sun_requested``: as for ``build_inputs``)."""
     own = ctx is None
     ctx = ctx or create_headless_context()
     renderer = Renderer(ctx, scene, settings.render_settings())
     try:
-        inputs = build_inputs(settings, scene)
-        return renderer.render_image(inputs.camera, settings.display.width, settings.display.height,
-                                     inputs.elements, inputs.sun, settings.render_settings(), progress, cancel)
+        inputs = build_inputs(settings, scene, sun_requested)
+        result = renderer.render_image(inputs.camera, settings.display.width, settings.display.height,
+                                       inputs.elements, inputs.sun, settings.render_settings(), progress, cancel)
+        explain_plan(result.plan, settings, inputs)
+        return result
     finally:
         renderer.release()
         if own:

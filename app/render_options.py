@@ -19,7 +19,7 @@ def add_sky_and_scene_defaults(parser: argparse.ArgumentParser) -> None:
     """Sky flags of ``app.sky_options`` that are optional here: unset flags keep the settings file's values."""
     from app.sky_options import add_sky_arguments
 
-    add_sky_arguments(parser, require_sky=False)
+    add_sky_arguments(parser, require_sky=False, scene_site=True)
     parser.set_defaults(dtheta=None, dphi=None, subsamples=None, elevation=None)
 
 
@@ -59,10 +59,16 @@ def _parse_range(text: str) -> list:
     return [lo, hi]
 
 
-def settings_from_args(args: argparse.Namespace) -> Settings:
-    """Settings from ``--settings`` (or defaults) with every given flag applied."""
+def settings_from_args(args: argparse.Namespace, scene=None) -> Settings:
+    """Settings from ``--settings`` (or defaults) with every given flag applied.
+
+    ``scene`` (optional): its ``[site]`` is the place for --time alone, and for a settings file
+    whose sun comes from site and time without a latitude and longitude.
+    """
+    site = getattr(scene, "site", None)
     settings = Settings.load(args.settings) if getattr(args, "settings", None) else Settings()
-    apply_sky_arguments(args, settings)
+    apply_sky_arguments(args, settings, site)
+    settings.fill_site(site)
     acc = settings.accuracy
     for flag, attr in (("mode", "mode"), ("slices", "slices"), ("bits", "bits"),
                        ("shadow_resolution", "shadow_resolution"), ("sun_resolution", "sun_resolution")):
@@ -82,6 +88,30 @@ def settings_from_args(args: argparse.Namespace) -> Settings:
         disp.log = True
     settings.validate()
     return settings
+
+
+def sun_requested_from_args(args) -> bool | None:
+    """True where the command line gives a sun (position or illuminance); None: as the settings say."""
+    flags = ("sun_altitude", "sun_azimuth", "latitude", "longitude", "time", "sun_illuminance")
+    return True if any(getattr(args, f, None) is not None for f in flags) else None
+
+
+def print_accuracy_notes(plan, settings: Settings, args=None, file=None) -> None:
+    """The accumulation error bound, named as such, and a note where --slices/--bits do nothing."""
+    if plan.error_bound_lux:
+        print(f"accumulation error bound {plan.error_bound_lux:.4g} lx per pixel (rounding of the sum only; "
+              "the Δθ×Δφ discretisation error is separate: compare with a finer Δ)", file=file)
+    mode_note(settings, args, file=file)
+
+
+def mode_note(settings: Settings, args=None, file=None) -> None:
+    """One line where --slices/--bits were given for a mode other than bits (they are ignored)."""
+    if args is None or settings.accuracy.mode == "bits":
+        return
+    given = [f"--{f}" for f in ("slices", "bits") if getattr(args, f, None) is not None]
+    if given:
+        print(f"note: {' and '.join(given)} apply to --mode bits only; ignored for --mode {settings.accuracy.mode}",
+              file=file)
 
 
 def load_scene_from_args(args):
@@ -113,10 +143,13 @@ class ProgressLine:
         self.stream.flush()
 
 
-def apply_sky_arguments(args: argparse.Namespace, settings: Settings) -> None:
-    """Apply the sky, sun and discretisation flags of ``app.sky_options`` to ``settings``."""
+def apply_sky_arguments(args: argparse.Namespace, settings: Settings, site=None) -> None:
+    """Apply the sky, sun and discretisation flags of ``app.sky_options`` to ``settings``.
+
+    ``site`` (a scene's ``Site``, optional) is the place for --time without --latitude/--longitude.
+    """
     from app.sky_options import _dest as sky_dest
-    from app.sky_options import sun_from_args
+    from app.sky_options import site_from_args, sun_from_args
     from sky_models.registry import SKY_MODELS
 
     name = getattr(args, "sky", None)
@@ -142,11 +175,15 @@ def apply_sky_arguments(args: argparse.Namespace, settings: Settings) -> None:
                 for p in other.parameters:
                     if p.cli_flag not in own_flags and getattr(args, sky_dest(p.cli_flag), None) is not None:
                         raise InputError(f"{p.cli_flag} does not apply to --sky {name}")
-    position = sun_from_args(args)
+    position = sun_from_args(args, site)
     if getattr(args, "time", None) is not None:
         s = settings.sun
-        s.source, s.latitude_deg, s.longitude_deg = "site", args.latitude, args.longitude
-        s.elevation_m, s.local_time = args.elevation or 0.0, args.time
+        s.latitude_deg, s.longitude_deg, s.elevation_m, s.local_time = site_from_args(args, site)
+        s.source = "site"
+        if settings.sky.model == "perez" and getattr(args, sky_dest("--day-of-year"), None) is None \
+                and getattr(args, "weather", None) is None:
+            # --time sets the date: the file's day of year (if any) gives way to it.
+            settings.sky.parameters.pop("day_of_year", None)
     elif position is not None:
         settings.sun.source = "angles"
         settings.sun.altitude_deg, settings.sun.azimuth_deg = position.altitude_deg, position.azimuth_deg

@@ -189,11 +189,43 @@ class Settings:
         if self.sky.model not in SKY_MODELS:
             raise InputError(f"unknown sky model {self.sky.model!r}; choose one of {', '.join(SKY_MODELS)} or none")
         spec = SKY_MODELS[self.sky.model]
-        position = self.sun_position() if (spec.requires_sun or self.sun.source == "site" or True) else None
+        position = self.sun_position()
         if position is not None and position.altitude_deg <= 0 and not spec.requires_sun:
             position = None
+        parameters = dict(self.sky.parameters)
+        if self.sky.model == "perez" and "day_of_year" not in parameters and self.sun.source == "site" \
+                and self.sun.local_time:
+            from sky_models.sun import parse_time
+
+            # The extraterrestrial irradiance follows the local time's date.
+            parameters["day_of_year"] = parse_time(self.sun.local_time).timetuple().tm_yday
         return create_sky_model(self.sky.model, sun=position, sun_illuminance=self.sun.direct_normal_illuminance,
-                                **self.sky.parameters)
+                                **parameters)
+
+    def fill_site(self, site) -> None:
+        """Take latitude, longitude and elevation from ``site`` (a scene's ``Site``) where the sun
+        comes from site and time but the settings name no place."""
+        sun = self.sun
+        if site is None or sun.source != "site" or (sun.latitude_deg is not None and sun.longitude_deg is not None):
+            return
+        sun.latitude_deg, sun.longitude_deg = float(site.latitude_deg), float(site.longitude_deg)
+        sun.elevation_m = float(site.elevation_m)
+
+    def sun_requested(self, model=None) -> bool:
+        """Whether these settings ask for a direct sun: an illuminance given, a place and time, or a
+        sky model that defines the sun's illuminance or needs a sun position (not CIE, uniform)."""
+        from sky_models.registry import SKY_MODELS
+
+        sun = self.sun
+        if not sun.enabled:
+            return False
+        if sun.direct_normal_illuminance is not None or sun.source == "site":
+            return True
+        if model is not None and getattr(model, "sun", None) is not None \
+                and model.sun.direct_normal_illuminance is not None:
+            return True
+        spec = SKY_MODELS.get(self.sky.model)
+        return bool(spec is not None and spec.requires_sun and spec.name != "cie")
 
     def sky_elements(self, model=None):
         from sky_models.discretisation import discretise_sky
@@ -204,12 +236,18 @@ class Settings:
         acc = self.accuracy
         return discretise_sky(model, float(acc.dtheta_deg), float(acc.dphi_deg), subsamples=int(acc.subsamples))
 
-    def sun_light(self, model=None):
-        """The direct sun for the renderer's sun pass, or None (disabled, none given, below horizon)."""
+    def sun_light(self, model=None, requested: bool | None = None):
+        """The direct sun for the renderer's sun pass, or None (disabled, none given, below horizon).
+
+        ``requested`` False (default: ``sun_requested(model)``): a sun without a direct normal
+        illuminance is no sun at all (nothing to ask a --sun-illuminance for).
+        """
         from sky_models.sun import Sun
 
         if not self.sun.enabled:
             return None
+        if requested is None:
+            requested = self.sun_requested(model)
         sun = model.sun if model is not None else None
         if sun is None:
             position = self.sun_position()
@@ -218,4 +256,6 @@ class Settings:
             sun = Sun(position, self.sun.direct_normal_illuminance)
         elif self.sun.direct_normal_illuminance is not None:
             sun = Sun(sun.position, float(self.sun.direct_normal_illuminance))
+        if not requested and sun.direct_normal_illuminance is None:
+            return None
         return sun

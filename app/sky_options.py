@@ -24,7 +24,8 @@ def _dest(flag: str) -> str:
     return "sky_" + flag.lstrip("-").replace("-", "_")
 
 
-def add_sky_arguments(parser: argparse.ArgumentParser, *, require_sky: bool = True) -> None:
+def add_sky_arguments(parser: argparse.ArgumentParser, *, require_sky: bool = True,
+                      scene_site: bool = False) -> None:
     """Add --sky, each model's flags, the sun flags and --dtheta/--dphi/--subsamples.
 
     Parameters
@@ -34,6 +35,9 @@ def add_sky_arguments(parser: argparse.ArgumentParser, *, require_sky: bool = Tr
         Whether ``--sky`` must be given. With False, ``--sky`` and ``--dtheta/--dphi/--subsamples``
         default to None (so a settings file's values can stand); ``sky_from_args`` then refuses a
         missing --sky with a clear message and ``discretisation_from_args`` uses 5°, 5°, 4.
+    scene_site : bool
+        The command has a scene: --time alone takes the place from the scene's ``[site]`` (the
+        help says so; --elevation then defaults to the site's).
     """
     g = parser.add_argument_group("sky")
     g.add_argument("--sky", required=require_sky, default=None, choices=[*SKY_MODELS, "none"],
@@ -60,11 +64,15 @@ def add_sky_arguments(parser: argparse.ArgumentParser, *, require_sky: bool = Tr
     s.add_argument("--sun-altitude", type=float, default=None, metavar="DEG")
     s.add_argument("--sun-azimuth", type=float, default=None, metavar="DEG",
                    help="clockwise from north (N 0, E 90, S 180, W 270)")
-    s.add_argument("--latitude", type=float, default=None, metavar="DEG")
-    s.add_argument("--longitude", type=float, default=None, metavar="DEG", help="east positive")
-    s.add_argument("--elevation", type=float, default=0.0, metavar="M")
+    site_note = " (default: the scene's [site])" if scene_site else ""
+    s.add_argument("--latitude", type=float, default=None, metavar="DEG", help="north positive" + site_note)
+    s.add_argument("--longitude", type=float, default=None, metavar="DEG", help="east positive" + site_note)
+    s.add_argument("--elevation", type=float, default=None if scene_site else 0.0, metavar="M",
+                   help="site elevation [m]" + (" (default: the scene's [site], else 0)" if scene_site else " (default 0)"))
     s.add_argument("--time", default=None, metavar="ISO8601",
-                   help="local time with offset, e.g. 2024-06-21T12:00+02:00")
+                   help="local time with offset, e.g. 2024-06-21T12:00+02:00"
+                        + ("; without --latitude/--longitude the sun is placed from the scene's [site] "
+                           "(latitude, longitude, elevation)" if scene_site else ""))
     s.add_argument("--sun-illuminance", type=float, default=None, metavar="LUX",
                    help="direct normal illuminance of the sun (overrides the model's)")
     d = parser.add_argument_group("discretisation")
@@ -77,8 +85,31 @@ def add_sky_arguments(parser: argparse.ArgumentParser, *, require_sky: bool = Tr
                    help=f"luminance sub-samples per axis in each element (default {DEFAULT_DISCRETISATION[2]})")
 
 
-def sun_from_args(args) -> SunPosition | None:
-    """The sun position from --sun-altitude/--sun-azimuth or --latitude/--longitude/--time."""
+def site_from_args(args, site=None):
+    """(latitude, longitude, elevation, time text) of --latitude/--longitude/--elevation/--time, or None.
+
+    ``site`` (a scene's ``Site``) supplies latitude, longitude and elevation when --time is given
+    without --latitude/--longitude; an unset --elevation is then the site's, else 0 m.
+    """
+    lat, lon, time = args.latitude, args.longitude, args.time
+    if lat is None and lon is None and time is None:
+        return None
+    elevation = getattr(args, "elevation", None)
+    if lat is None and lon is None and time is not None and site is not None:
+        lat, lon = site.latitude_deg, site.longitude_deg
+        if elevation is None:
+            elevation = site.elevation_m
+    if lat is None or lon is None or time is None:
+        hint = "" if site is None else " (or --time alone, for the scene's [site])"
+        raise InputError(f"give all of --latitude, --longitude and --time{hint}")
+    return float(lat), float(lon), 0.0 if elevation is None else float(elevation), time
+
+
+def sun_from_args(args, site=None) -> SunPosition | None:
+    """The sun position from --sun-altitude/--sun-azimuth or --latitude/--longitude/--time.
+
+    ``site`` (a scene's ``Site``, optional) is the default place for --time alone.
+    """
     by_angle = args.sun_altitude is not None or args.sun_azimuth is not None
     by_site = args.latitude is not None or args.longitude is not None or args.time is not None
     if by_angle and by_site:
@@ -89,10 +120,8 @@ def sun_from_args(args) -> SunPosition | None:
             raise InputError("give both --sun-altitude and --sun-azimuth")
         return SunPosition(args.sun_altitude, args.sun_azimuth)
     if by_site:
-        if args.latitude is None or args.longitude is None or args.time is None:
-            raise InputError("give all of --latitude, --longitude and --time")
-        return sun_position_from_site(args.latitude, args.longitude, args.elevation,
-                                      parse_time(args.time))
+        lat, lon, elevation, time = site_from_args(args, site)
+        return sun_position_from_site(lat, lon, elevation, parse_time(time))
     return None
 
 

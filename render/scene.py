@@ -839,6 +839,15 @@ def scene_from_arrays(vertices, faces, name: str = "arrays", albedo=0.5, *,
 def load_probe_points(scene: Scene, path) -> tuple[np.ndarray, np.ndarray]:
     """Read probe points from a CSV with header ``x,y,z,nx,ny,nz`` (other columns ignored).
 
+    See :func:`read_probe_table`, which also returns the file's columns as read.
+    """
+    points, normals, _, _ = read_probe_table(scene, path)
+    return points, normals
+
+
+def read_probe_table(scene: Scene, path) -> tuple[np.ndarray, np.ndarray, list[str], list[list[str]]]:
+    """Read probe points from a CSV with header ``x,y,z,nx,ny,nz`` and any other columns, once.
+
     Coordinates are in the scene's file coordinates (its units and up axis, absolute); blank
     lines and lines starting with ``#`` are skipped.
 
@@ -855,12 +864,17 @@ def load_probe_points(scene: Scene, path) -> tuple[np.ndarray, np.ndarray]:
         Probe positions, local frame [m].
     normals_local : ndarray (N, 3) float64
         Unit probe normals, local frame [-].
+    header : list of str
+        The file's column names as written (stripped), every column.
+    rows : list of list of str
+        Each data row's values as written (stripped), one per header column.
 
     Raises
     ------
     SceneError
-        Missing file, missing columns, a value that is not a finite number, a zero normal, no
-        rows; the message names the file and line.
+        Missing file, missing columns, a row with fewer or more values than the header (empty
+        trailing values excepted), a value that is not a finite number, a zero normal, no rows;
+        the message names the file and line.
     """
     p = Path(path)
     try:
@@ -871,19 +885,25 @@ def load_probe_points(scene: Scene, path) -> tuple[np.ndarray, np.ndarray]:
         raise SceneError(f"{p}: cannot read probe file ({exc})") from exc
     wanted = ("x", "y", "z", "nx", "ny", "nz")
     header = None
+    names: list[str] = []
     cols: list[int] = []
     rows: list[list[float]] = []
+    table: list[list[str]] = []
     for lineno, fields in _csv_lines(text):
         if header is None:
-            header = [h.strip().lower() for h in fields]
+            names = [h.strip() for h in fields]
+            header = [h.lower() for h in names]
             missing = [w for w in wanted if w not in header]
             if missing:
                 raise SceneError(f"{p}:{lineno}: header lacks column(s) {', '.join(missing)} "
                                  f"(expected x,y,z,nx,ny,nz)")
             cols = [header.index(w) for w in wanted]
             continue
-        if len(fields) < len(header):
-            raise SceneError(f"{p}:{lineno}: expected {len(header)} values, got {len(fields)}")
+        if len(fields) > len(header) and not any(c.strip() for c in fields[len(header):]):
+            fields = fields[:len(header)]  # empty trailing values ("...,1,")
+        if len(fields) != len(header):
+            raise SceneError(f"{p}:{lineno}: expected {len(header)} values, got {len(fields)} "
+                             f"(header {','.join(names)})")
         vals = []
         for w, c in zip(wanted, cols):
             try:
@@ -897,12 +917,13 @@ def load_probe_points(scene: Scene, path) -> tuple[np.ndarray, np.ndarray]:
         if vals[3] == 0.0 and vals[4] == 0.0 and vals[5] == 0.0:
             raise SceneError(f"{p}:{lineno}: normal (nx, ny, nz) is zero")
         rows.append(vals)
+        table.append([c.strip() for c in fields])
     if header is None:
         raise SceneError(f"{p}: probe file is empty (expected header x,y,z,nx,ny,nz)")
     if not rows:
         raise SceneError(f"{p}: probe file has a header but no rows")
     a = np.array(rows, dtype=np.float64)
-    return scene.points_to_local(a[:, :3]), scene.directions_to_local(a[:, 3:])
+    return scene.points_to_local(a[:, :3]), scene.directions_to_local(a[:, 3:]), names, table
 
 
 def _csv_lines(text: str):

@@ -115,3 +115,95 @@ def test_shared_model_flags_apply_to_each_model(tmp_path, gl_context):
                  *FAST]) == 0
     value = np.genfromtxt(out, delimiter=",", names=True)["illuminance"]
     assert value == pytest.approx(20000.0, rel=5e-3)  # open ground receives the whole diffuse level
+
+
+def test_render_time_with_explicit_site_and_with_the_scene_site(tmp_path, capsys, gl_context):
+    """--elevation unset no longer reaches the sun as None; --time alone uses the scene's [site]."""
+    from render.export import read_exr_channels
+
+    small = ["--width", "32", "--height", "24", *FAST]
+    out = tmp_path / "x.exr"
+    assert main(["render", "sample_scenes/house", "--out", str(out), "--sky", "cie", "--cie-type", "12",
+                 "--latitude", "55.68", "--longitude", "12.57", "--time", "2024-06-21T13:00+02:00",
+                 "--sun-illuminance", "80000", *small]) == 0
+    _, _, settings = read_exr(out)
+    assert settings["sun"]["source"] == "site" and settings["sun"]["elevation_m"] == 0.0
+    # EXR mask channel: 1 where geometry was hit, 0 for the background
+    mask = read_exr_channels(out)["mask"]
+    assert mask.shape == (24, 32) and set(np.unique(mask)) <= {0.0, 1.0} and mask.any() and not mask.all()
+    E = read_exr(out)[0]
+    assert (E[mask == 0] == 0).all()
+    capsys.readouterr()
+    assert main(["render", "sample_scenes/house", "--out", str(out), "--sky", "cie", "--cie-type", "12",
+                 "--time", "2024-06-21T13:00+02:00", "--sun-illuminance", "80000", *small]) == 0
+    sun = read_exr(out)[2]["sun"]
+    assert (sun["latitude_deg"], sun["longitude_deg"], sun["elevation_m"]) == (55.6761, 12.5683, 5.0)
+    assert "accumulation error bound" in capsys.readouterr().out
+    # a settings file with a sun from site and time but no place: the scene's site
+    from app.settings import Settings
+
+    s = Settings()
+    s.sun.source, s.sun.local_time = "site", "2024-06-21T13:00+02:00"
+    path = s.save(tmp_path / "s.json")
+    assert main(["render", "sample_scenes/house", "--settings", str(path), "--out", str(out), *small]) == 0
+    assert read_exr(out)[2]["sun"]["latitude_deg"] == 55.6761
+
+
+@pytest.mark.parametrize("target, message", [
+    ("nodir/x.png", "directory {tmp}/nodir does not exist"),
+    ("afile/x.png", "{tmp}/afile is not a directory"),
+    ("x.jpg", "unknown image format"),
+])
+def test_render_output_checked_before_loading_or_rendering(tmp_path, capsys, monkeypatch, target, message):
+    (tmp_path / "afile").write_text("x")
+    import app.pipeline
+
+    def boom(*a, **k):
+        raise AssertionError("rendered before the output path was checked")
+
+    monkeypatch.setattr(app.pipeline, "render_scene_image", boom)
+    assert main(["render", "no_such_scene_dir", "--out", str(tmp_path / target), "--sky", "uniform"]) == 2
+    err = capsys.readouterr().err
+    assert message.format(tmp=tmp_path) in err and "scene" not in err
+
+
+def test_probe_keeps_extra_columns_and_refuses_extra_values(tmp_path, capsys, gl_context):
+    import csv
+
+    points = tmp_path / "p.csv"
+    points.write_text("label,x,y,z,nx,ny,nz\ncentre,0,0,0.01,0,0,1\nwall,5,5,1.0,1,0,0\n")
+    out = tmp_path / "out.csv"
+    assert main(["probe", OPEN, "--points", str(points), "--out", str(out), "--sky", "uniform",
+                 "--luminance", "1000", *FAST]) == 0
+    rows = list(csv.DictReader(out.open()))
+    assert list(rows[0]) == ["label", "x", "y", "z", "nx", "ny", "nz", "illuminance"]
+    assert [r["label"] for r in rows] == ["centre", "wall"] and rows[1]["nx"] == "1"
+    np.testing.assert_allclose([float(r["illuminance"]) for r in rows], [np.pi * 1000, np.pi * 500], rtol=5e-3)
+    err = capsys.readouterr().err
+    assert "sun: no direct sun requested" in err and "give --sun-illuminance" not in err
+    points.write_text("x,y,z,nx,ny,nz\n0,0,0.01,0,0,1,7\n")
+    assert main(["probe", OPEN, "--points", str(points), "--out", str(out), "--sky", "uniform", *FAST]) == 2
+    err = capsys.readouterr().err
+    assert "p.csv:2: expected 6 values, got 7" in err and "Effect plan" not in err
+
+
+def test_plan_sun_messages_and_accuracy_notes(capsys, gl_context):
+    assert main(["plan", OPEN, "--sky", "cie", *FAST]) == 0
+    out = capsys.readouterr().out
+    assert "sun: no direct sun requested" in out and "--sun-illuminance" not in out
+    assert "accumulation error bound" in out and "discretisation error is separate" in out
+    assert "error bound of the sky sum" not in out
+    assert main(["plan", OPEN, "--sky", "cie", "--cie-type", "12", "--sun-altitude", "40", "--sun-azimuth", "180",
+                 *FAST]) == 0
+    assert "give --sun-illuminance" in capsys.readouterr().out
+    assert main(["plan", OPEN, "--sky", "uniform", "--mode", "accum", "--slices", "3", *FAST]) == 0
+    assert "note: --slices apply to --mode bits only; ignored for --mode accum" in capsys.readouterr().out
+    assert main(["plan", OPEN, "--sky", "uniform", "--mode", "float", "--bits", "12", *FAST]) == 0
+    assert "--bits apply to --mode bits only" in capsys.readouterr().out
+
+
+def test_sun_only_below_the_horizon_is_an_error(tmp_path, capsys, gl_context):
+    out = tmp_path / "x.png"
+    assert main(["render", OPEN, "--out", str(out), "--sky", "none", "--sun-altitude", "-5", "--sun-azimuth", "180",
+                 "--sun-illuminance", "80000", "--width", "16", "--height", "12"]) == 2
+    assert "below the horizon" in capsys.readouterr().err and not out.exists()

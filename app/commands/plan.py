@@ -21,12 +21,15 @@ def run(args) -> int:
     from render.renderer import Renderer
     from render.scene import load_probe_points
 
-    settings = settings_from_args(args)
+    from app.pipeline import explain_plan
+    from app.render_options import print_accuracy_notes, sun_requested_from_args
+
     scene = load_scene_from_args(args)
+    settings = settings_from_args(args, scene)
     ctx = create_headless_context()
     renderer = Renderer(ctx, scene, settings.render_settings())
     try:
-        inputs = build_inputs(settings, scene)
+        inputs = build_inputs(settings, scene, sun_requested_from_args(args))
         if args.points:
             points, normals = load_probe_points(scene, args.points)
             plan = renderer.plan_probes(points, normals, inputs.elements, inputs.sun)
@@ -36,7 +39,7 @@ def run(args) -> int:
     finally:
         renderer.release()
         ctx.release()
+    explain_plan(plan, settings, inputs)
     print(plan.format())
-    if plan.error_bound_lux:
-        print(f"error bound of the sky sum: {plan.error_bound_lux:.4g} lx per pixel")
+    print_accuracy_notes(plan, settings, args)
     return 0

@@ -10,17 +10,17 @@ from app.render_options import (add_sky_and_scene_defaults, ProgressLine, add_ac
 
 
 def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser("probe", help="illuminance [lx] at points given in a CSV (x,y,z,nx,ny,nz)")
+    parser = subparsers.add_parser("probe", help="illuminance [lx] at points given in a CSV (x,y,z,nx,ny,nz): the input columns + illuminance")
     add_scene_arguments(parser)
-    parser.add_argument("--points", required=True, metavar="FILE.csv", help="CSV with header x,y,z,nx,ny,nz (scene coordinates)")
+    parser.add_argument("--points", required=True, metavar="FILE.csv", help="CSV with header x,y,z,nx,ny,nz (scene coordinates); other columns are copied to the output")
     parser.add_argument("--out", metavar="FILE.csv", help="write the CSV here instead of standard output")
     add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     parser.set_defaults(handler=run)
 
 
-def probe_values(settings, scene, points, normals, progress=None, ctx=None):
-    from app.pipeline import build_inputs
+def probe_values(settings, scene, points, normals, progress=None, ctx=None, sun_requested=None):
+    from app.pipeline import build_inputs, explain_plan
     from render.context import create_headless_context
     from render.renderer import Renderer
 
@@ -28,8 +28,10 @@ def probe_values(settings, scene, points, normals, progress=None, ctx=None):
     ctx = ctx or create_headless_context()
     renderer = Renderer(ctx, scene, settings.render_settings())
     try:
-        inputs = build_inputs(settings, scene)
-        return renderer.render_probes(points, normals, inputs.elements, inputs.sun, settings.render_settings(), progress)
+        inputs = build_inputs(settings, scene, sun_requested)
+        result = renderer.render_probes(points, normals, inputs.elements, inputs.sun, settings.render_settings(), progress)
+        explain_plan(result.plan, settings, inputs)
+        return result
     finally:
         renderer.release()
         if own:
@@ -37,24 +39,30 @@ def probe_values(settings, scene, points, normals, progress=None, ctx=None):
 
 
 def run(args) -> int:
-    from render.export import write_csv
-    from render.scene import load_probe_points
+    """The input CSV's columns, as written, plus ``illuminance`` [lx]; the CSV is read once."""
+    import csv
 
-    settings = settings_from_args(args)
-    scene = load_scene_from_args(args)
-    points, normals = load_probe_points(scene, args.points)
-    result = probe_values(settings, scene, points, normals, progress=ProgressLine("probe"))
-    print(result.plan.format(), file=sys.stderr)
-    scene_points = scene.points_from_local(points)
-    raw = np.genfromtxt(args.points, delimiter=",", names=True, dtype=None, encoding="utf-8", comments="#")
-    scene_normals = np.column_stack([np.atleast_1d(raw[c]).astype(float) for c in ("nx", "ny", "nz")])
-    rows = np.column_stack([scene_points, scene_normals, result.illuminance])
-    header = ["x", "y", "z", "nx", "ny", "nz", "illuminance"]
+    from app.pipeline import check_output_path
+    from app.render_options import print_accuracy_notes, sun_requested_from_args
+    from render.export import write_csv
+    from render.scene import read_probe_table
+
     if args.out:
-        write_csv(args.out, header, rows, float_format="%.6f")
+        check_output_path(args.out, formats=None)  # before rendering
+    scene = load_scene_from_args(args)
+    settings = settings_from_args(args, scene)
+    points, normals, header, table = read_probe_table(scene, args.points)
+    result = probe_values(settings, scene, points, normals, progress=ProgressLine("probe"),
+                          sun_requested=sun_requested_from_args(args))
+    print(result.plan.format(), file=sys.stderr)
+    print_accuracy_notes(result.plan, settings, args, file=sys.stderr)
+    out_header = [*header, "illuminance"]
+    rows = [[*row, f"{float(e):.6f}"] for row, e in zip(table, np.asarray(result.illuminance, dtype=float))]
+    if args.out:
+        write_csv(args.out, out_header, rows)
         print(f"wrote {len(rows)} probes to {args.out}", file=sys.stderr)
     else:
-        print(",".join(header))
-        for row in rows:
-            print(",".join(f"{v:.6f}" for v in row))
+        writer = csv.writer(sys.stdout, lineterminator="\n")
+        writer.writerow(out_header)
+        writer.writerows(rows)
     return 0

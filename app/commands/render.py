@@ -8,7 +8,7 @@ from app.render_options import (add_sky_and_scene_defaults, ProgressLine, add_ac
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser("render", help="render an illuminance image (PNG with legend, or EXR in lux)")
     add_scene_arguments(parser)
-    parser.add_argument("--out", required=True, metavar="FILE", help="output .png (view + legend) or .exr (float32 lux)")
+    parser.add_argument("--out", required=True, metavar="FILE", help="output .png (view + legend) or .exr (float32 lux, linear RGB, mask); checked before rendering")
     add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     add_display_arguments(parser)
@@ -16,12 +16,16 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    from app.pipeline import export_image, render_scene_image
+    from app.pipeline import check_output_path, export_image, render_scene_image
+    from app.render_options import print_accuracy_notes, sun_requested_from_args
 
-    settings = settings_from_args(args)
+    check_output_path(args.out)  # before anything is loaded or rendered
     scene = load_scene_from_args(args)
-    result = render_scene_image(settings, scene, progress=ProgressLine("render"))
+    settings = settings_from_args(args, scene)
+    result = render_scene_image(settings, scene, progress=ProgressLine("render"),
+                                sun_requested=sun_requested_from_args(args))
     print(result.plan.format())
+    print_accuracy_notes(result.plan, settings, args)
     export_image(args.out, result, settings)
     e = result.illuminance[result.mask]
     if e.size:

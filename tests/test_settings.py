@@ -1,0 +1,33 @@
+"""Settings: the scene's site as the default place, Perez day of year from the local time, sun requested."""
+from __future__ import annotations
+
+from app.settings import Settings
+from render.scene import Site
+
+
+def test_fill_site_only_where_the_settings_name_no_place():
+    s = Settings()
+    s.sun.source, s.sun.local_time = "site", "2024-06-21T13:00+02:00"
+    s.fill_site(Site(55.6761, 12.5683, 5.0, "Europe/Copenhagen"))
+    assert (s.sun.latitude_deg, s.sun.longitude_deg, s.sun.elevation_m) == (55.6761, 12.5683, 5.0)
+    s.fill_site(Site(10.0, 10.0, 1.0, "UTC"))
+    assert s.sun.latitude_deg == 55.6761
+
+
+def test_perez_day_of_year_follows_the_local_time():
+    s = Settings()
+    s.sky.model, s.sky.parameters = "perez", {"dhi": 100.0, "dni": 500.0}
+    s.sun.source, s.sun.latitude_deg, s.sun.longitude_deg = "site", 55.68, 12.57
+    s.sun.local_time = "2024-03-01T12:00+01:00"
+    assert s.sky_model().parameters["day_of_year"] == 61
+    s.sky.parameters["day_of_year"] = 200
+    assert s.sky_model().parameters["day_of_year"] == 200
+
+
+def test_sun_without_illuminance_is_left_out_unless_requested():
+    s = Settings()  # CIE overcast, default angles, no illuminance
+    model = s.sky_model()
+    assert not s.sun_requested(model) and s.sun_light(model) is None
+    assert s.sun_light(model, requested=True) is not None
+    s.sun.direct_normal_illuminance = 70000.0
+    assert s.sun_requested(model) and s.sun_light(model).direct_normal_illuminance == 70000.0
