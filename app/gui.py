@@ -215,6 +215,7 @@ class GuiApp:
         finally:
             self.viewport.doneCurrent()
         self.scene, self.scene_path = scene, path
+        self._prefill_site(scene)
         self.last_result = None
         self.clear_grid()
         self.window.setWindowTitle(f"Skylight Studio — {scene.name}")
@@ -222,6 +223,35 @@ class GuiApp:
         self._reset_camera()
         self.request_render(False)
         return True
+
+    def _prefill_site(self, scene) -> None:
+        """Fill the Sun panel's place and time from the scene's ``[site]`` where the settings name
+        none (or hold what a previous scene's site filled in): latitude, longitude, elevation and
+        noon on 21 June in the site's time zone."""
+        site = getattr(scene, "site", None)
+        if site is None:
+            return
+        from datetime import datetime
+        from zoneinfo import ZoneInfo
+
+        sun = self.settings.sun
+        try:
+            when = datetime(2026, 6, 21, 12, 0, 0, tzinfo=ZoneInfo(site.timezone)).isoformat(timespec="seconds")
+        except Exception:  # noqa: BLE001 - the scene loader checked the zone; keep the settings' time
+            when = None
+        fill = {"latitude_deg": float(site.latitude_deg), "longitude_deg": float(site.longitude_deg),
+                "elevation_m": float(site.elevation_m), "local_time": when}
+        previous = getattr(self, "_site_filled", {})
+        no_place = sun.latitude_deg is None or sun.longitude_deg is None
+        filled = {}
+        for name, value in fill.items():
+            current = getattr(sun, name)
+            unset = current is None or (name == "elevation_m" and no_place and current == 0.0)
+            if value is not None and (unset or (name in previous and current == previous[name])):
+                setattr(sun, name, value)
+                filled[name] = value
+        self._site_filled = filled
+        self.window.sun_panel.sync()
 
     def _reset_camera(self) -> None:
         c = self.scene.camera if self.settings.camera is None else self.settings.camera
@@ -260,6 +290,8 @@ class GuiApp:
             self.rendered_generation = self.generation if self.rendered_generation == self.generation - 1 \
                 else self.rendered_generation
             return
+        if section == "sky":
+            self.window.sun_panel.refresh_dni()
         if live:
             self.request_render(coarse=section == "camera")
         self.timer.start()

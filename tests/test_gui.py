@@ -399,3 +399,34 @@ def test_sky_panel_follows_the_registry_schemas(qtbot):
                 assert editor.minimum() == pytest.approx(p.minimum)
             if p.unit:
                 assert f"[{p.unit}]" in panel.form.labelForField(editor).text()
+
+
+def test_sun_panel_takes_the_scene_site_and_shows_the_model_dni(make_gui, qtbot):
+    gui = make_gui()
+    p, sun = gui.window.sun_panel, gui.settings.sun
+    # the courtyard's [site] is London: prefilled where the settings name no place
+    assert (sun.latitude_deg, sun.longitude_deg, sun.elevation_m) == (51.5072, -0.1276, 11.0)
+    assert sun.local_time == "2026-06-21T12:00:00+01:00"                  # Europe/London in June
+    assert p.latitude.value() == pytest.approx(51.5072) and p.longitude.value() == pytest.approx(-0.1276)
+    # Perez defines the sun's illuminance: shown read-only when "from the sky model" is ticked
+    gui.settings.sky.model, gui.settings.sky.parameters = "perez", {"dhi": 120.0, "dni": 600.0}
+    gui.settings.sun.direct_normal_illuminance = None
+    p.sync()
+    model_ev = gui.settings.sky_model().sun.direct_normal_illuminance
+    assert p.dni_auto.isChecked() and not p.dni.isEnabled()
+    assert p.dni.value() == pytest.approx(model_ev, abs=1.0) and model_ev > 1000.0 and p.dni_note.text() == ""
+    # CIE defines none: the plan's reason inline instead of a silent skip
+    gui.settings.sky.model, gui.settings.sky.parameters = "cie", {"cie_type": 1, "diffuse_illuminance": 10000.0}
+    p.refresh_dni()
+    assert "no direct sun: give a direct normal illuminance" in p.dni_note.text()
+    p.dni_auto.setChecked(False)
+    p.dni.setValue(50000.0)
+    assert sun.direct_normal_illuminance == 50000.0 and p.dni_note.text() == ""
+
+
+def test_settings_file_place_wins_over_the_scene_site(make_gui):
+    s = small_settings()
+    s.sun.latitude_deg, s.sun.longitude_deg, s.sun.local_time = 40.0, 10.0, "2026-03-01T09:00:00+01:00"
+    gui = make_gui(s)
+    assert (gui.settings.sun.latitude_deg, gui.settings.sun.longitude_deg) == (40.0, 10.0)
+    assert gui.settings.sun.local_time == "2026-03-01T09:00:00+01:00"

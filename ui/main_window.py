@@ -18,6 +18,11 @@ from ui.panels.sun import SunPanel
 from ui.viewport import Viewport
 
 
+#: Default and least width of the side docks [px]: at 1280 px the render gets over half the window.
+DOCK_WIDTH = 290
+DOCK_MIN_WIDTH = 220
+
+
 class MainWindow(QMainWindow):
     def __init__(self, settings, sky_models: dict, colormaps, changed, export_probes, parent=None):
         """``changed(section, live)`` is called whenever a panel edits ``settings``."""
@@ -44,13 +49,20 @@ class MainWindow(QMainWindow):
             dock.setObjectName(f"dock_{name}")
             scroll = QScrollArea()
             scroll.setWidgetResizable(True)
+            dock.setMinimumWidth(DOCK_MIN_WIDTH)
             scroll.setWidget(panel)
             dock.setWidget(scroll)
             self.addDockWidget(area, dock)
             self.docks[name] = dock
+        # two tab groups per side keep the docks narrow and leave the width to the render
+        self.tabifyDockWidget(self.docks["Sky"], self.docks["Sun"])
+        self.tabifyDockWidget(self.docks["Accuracy"], self.docks["Display"])
         self.tabifyDockWidget(self.docks["Effect plan"], self.docks["Probes"])
         self.tabifyDockWidget(self.docks["Probes"], self.docks["Analysis"])
-        self.docks["Effect plan"].raise_()
+        for name in ("Sky", "Accuracy", "Effect plan"):
+            self.docks[name].raise_()
+        self.resizeDocks([self.docks["Sky"], self.docks["Accuracy"]], [DOCK_WIDTH, DOCK_WIDTH],
+                         Qt.Orientation.Horizontal)
 
         status = self.statusBar()
         self.message = QLabel("Ready")

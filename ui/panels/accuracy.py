@@ -5,7 +5,8 @@ warns that ``naive8`` at fine Δ (≤ 5°) loses light in its 8-bit target.
 """
 from __future__ import annotations
 
-from PySide6.QtWidgets import QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QSpinBox, QWidget
+from PySide6.QtCore import Qt
+from PySide6.QtWidgets import QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QSizePolicy, QSpinBox, QWidget
 
 MODES = ("float", "naive8", "accum", "bits")
 MODE_TIPS = {
@@ -45,9 +46,13 @@ class AccuracyPanel(QWidget):
         form.addRow("Shadow maps", self.shadow)
         self.warning = QLabel(); self.warning.setWordWrap(True); self.warning.setStyleSheet("color: #b45309")
         self.plan_label = QLabel(); self.plan_label.setWordWrap(True)
+        self.plan_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
+        self.plan_label.setSizePolicy(QSizePolicy.Policy.Ignored, QSizePolicy.Policy.Preferred)  # wraps to the dock
         self.time_label = QLabel()
+        form.setRowWrapPolicy(QFormLayout.RowWrapPolicy.WrapLongRows)
         form.addRow(self.warning)
-        form.addRow("Plan", self.plan_label)
+        form.addRow(QLabel("Plan"))
+        form.addRow(self.plan_label)                       # the full width: the text wraps, never cut
         form.addRow("Last render", self.time_label)
         self.sync()
         for w in (self.dtheta, self.dphi):
@@ -112,7 +117,8 @@ class AccuracyPanel(QWidget):
         self.changed(False)
 
     def show_plan(self, plan, passes: int | None = None) -> None:
-        """The planner's summary before rendering: mode summary, pass count, error bound."""
+        """The planner's summary before rendering: mode summary, pass count, accumulation error bound
+        (the rounding of the accumulation only; the sky discretisation error is not in it)."""
         parts = []
         summary = getattr(plan, "mode_summary", None)
         if summary:
@@ -121,7 +127,8 @@ class AccuracyPanel(QWidget):
             parts.append(f"{passes} passes")
         bound = getattr(plan, "error_bound_lux", None)
         if bound is not None:
-            parts.append(f"error bound ≤ {bound:.3g} lx per pixel")
+            parts.append(f"accumulation error bound ≤ {bound:.3g} lx per pixel "
+                         "(excludes the sky discretisation error)")
         self.plan_label.setText("; ".join(parts))
 
     def show_time(self, seconds: float, coarse: bool = False) -> None:

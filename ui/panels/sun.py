@@ -52,10 +52,14 @@ class SunPanel(QWidget):
         self.when = QDateTimeEdit(); self.when.setCalendarPopup(True)
         self.when.setDisplayFormat("yyyy-MM-dd HH:mm t")
         self.when.setToolTip("Local date and time (with its UTC offset)")
-        for w in (self.latitude, self.longitude):
+        self.elevation = QDoubleSpinBox(); self.elevation.setRange(-500.0, 9000.0); self.elevation.setDecimals(1)
+        self.elevation.setSuffix(" m")
+        self.elevation.setToolTip("Site elevation above sea level [m]")
+        for w in (self.latitude, self.longitude, self.elevation):
             w.setKeyboardTracking(False)
         form.addRow("Latitude [°]", self.latitude)
         form.addRow("Longitude [°]", self.longitude)
+        form.addRow("Elevation [m]", self.elevation)
         form.addRow("Local time", self.when)
         self.dni_auto = QCheckBox("Direct normal illuminance from the sky model")
         self.dni = QDoubleSpinBox(); self.dni.setRange(0.0, 150000.0); self.dni.setDecimals(0)
@@ -63,6 +67,8 @@ class SunPanel(QWidget):
         self.dni.setToolTip("Direct normal illuminance of the sun [lx]")
         form.addRow(self.dni_auto)
         form.addRow("Direct normal [lx]", self.dni)
+        self.dni_note = QLabel(); self.dni_note.setWordWrap(True); self.dni_note.setStyleSheet("color: #b45309")
+        form.addRow(self.dni_note)
         self.info = QLabel(); self.info.setWordWrap(True)
         form.addRow(self.info)
         self.sync()
@@ -72,14 +78,15 @@ class SunPanel(QWidget):
         self.altitude.settled.connect(lambda _v: self._angles(False))
         self.azimuth.moving.connect(lambda _v: self._angles(True))
         self.azimuth.settled.connect(lambda _v: self._angles(False))
-        for w in (self.latitude, self.longitude):
+        for w in (self.latitude, self.longitude, self.elevation):
             w.valueChanged.connect(self._edited)
         self.when.dateTimeChanged.connect(self._edited)
         self.dni_auto.toggled.connect(self._edited)
         self.dni.valueChanged.connect(self._edited)
 
     def _widgets(self):
-        return (self.enabled, self.source, self.latitude, self.longitude, self.when, self.dni_auto, self.dni)
+        return (self.enabled, self.source, self.latitude, self.longitude, self.elevation, self.when,
+                self.dni_auto, self.dni)
 
     def sync(self) -> None:
         s = self.settings.sun
@@ -91,6 +98,7 @@ class SunPanel(QWidget):
         self.azimuth.set_value(s.azimuth_deg if s.azimuth_deg is not None else 180.0)
         self.latitude.setValue(s.latitude_deg if s.latitude_deg is not None else 51.5)
         self.longitude.setValue(s.longitude_deg if s.longitude_deg is not None else 0.0)
+        self.elevation.setValue(s.elevation_m or 0.0)
         try:
             when = _to_qt(s.local_time or DEFAULT_TIME)
         except Exception:  # noqa: BLE001 - a bad stored time: show the default, the render reports it
@@ -106,11 +114,40 @@ class SunPanel(QWidget):
 
     def _update_enabled(self) -> None:
         site = self.source.currentData() == "site"
-        for w in (self.latitude, self.longitude, self.when):
+        for w in (self.latitude, self.longitude, self.elevation, self.when):
             w.setEnabled(site)
         for w in (self.altitude, self.azimuth):
             w.setEnabled(not site)
         self.dni.setEnabled(not self.dni_auto.isChecked())
+        self.refresh_dni()
+
+    def refresh_dni(self) -> None:
+        """With "from the sky model" ticked, show the model's direct normal illuminance (read-only);
+        a note where the direct sun pass is on but nothing gives it an illuminance."""
+        s = self.settings.sun
+        model_ev = None
+        try:
+            model = self.settings.sky_model()
+            sun = getattr(model, "sun", None) if model is not None else None
+            model_ev = getattr(sun, "direct_normal_illuminance", None)
+        except Exception:  # noqa: BLE001 - the render reports a bad sky; no value to show here
+            model_ev = None
+        if self.dni_auto.isChecked():
+            self.dni.blockSignals(True)
+            self.dni.setValue(float(model_ev) if model_ev is not None else 0.0)
+            self.dni.blockSignals(False)
+            self.dni.setSpecialValueText("" if model_ev is not None else "none")
+            self.dni.setToolTip("Direct normal illuminance of the sun from the sky model [lx] (read-only)"
+                                if model_ev is not None else "The sky model defines no direct normal illuminance")
+        else:
+            self.dni.setSpecialValueText("")
+            self.dni.setToolTip("Direct normal illuminance of the sun [lx]")
+        given = bool(s.direct_normal_illuminance) or bool(model_ev)
+        if s.enabled and not given:
+            self.dni_note.setText("no direct sun: give a direct normal illuminance "
+                                  "(untick \"from the sky model\" and enter one)")
+        else:
+            self.dni_note.setText("")
 
     def _update_site_angles(self) -> None:
         """Show the site's sun position on the angle controls (kept in sync)."""
@@ -144,6 +181,7 @@ class SunPanel(QWidget):
         if s.source == "site":
             s.latitude_deg = self.latitude.value()
             s.longitude_deg = self.longitude.value()
+            s.elevation_m = self.elevation.value()
             s.local_time = _from_qt(self.when.dateTime())
         s.direct_normal_illuminance = None if self.dni_auto.isChecked() else float(self.dni.value())
         self._update_enabled()
