@@ -23,7 +23,7 @@ from render.export import write_csv
 from render.false_colour import COLORMAPS, false_colour, resolve_range
 from render.renderer import Renderer, RenderCancelled
 from render.scene import Camera, load_scene
-from render.sensor_grid import work_plane_grid
+from render.sensor_grid import drop_outdoor, work_plane_grid
 from sky_models.errors import InputError
 from ui.main_window import MainWindow
 from ui.viewport import OrbitCamera, set_default_gl_format
@@ -474,7 +474,8 @@ class GuiApp:
     def compute_grid(self) -> GridState | None:
         """The Analysis panel's work-plane grid, computed as ``skylight grid`` / ``skylight df`` do.
 
-        The grid comes from ``render.sensor_grid.work_plane_grid`` (the scene's footprint); it is
+        The grid comes from ``render.sensor_grid.work_plane_grid`` (the scene's footprint; for the
+        daylight factor without its outdoor sensors, ``drop_outdoor``, as ``skylight df``); it is
         computed by ``render.analysis.compute_grid`` on the probe renderer with the viewport's
         context current (as a probe click), under the current settings' sky and accuracy. The
         daylight factor (sky component) runs no sun pass, as ``skylight df``.
@@ -495,6 +496,10 @@ class GuiApp:
         try:
             self.settings.validate()
             grid = work_plane_grid(self.scene, p["height"], p["spacing"])
+            if df:  # an interior measure, as `skylight df`: drop sensors with open sky above
+                grid, _, note = drop_outdoor(self.scene, grid)
+                if note:
+                    w.show_message(note)
             inputs = build_inputs(self.settings, self.scene)
             if df and inputs.elements is None:
                 raise InputError("the daylight factor needs a sky (not 'none')")
