@@ -54,9 +54,9 @@ class SlicePlan:
             return (f"bits: B = {self.total_bits}, S = {self.slices} slices of {self.slice_bits} bits, "
                     f"{len(self.groups)} groups, {self.element_passes} group passes + "
                     f"{self.accumulations} accumulations, s = {self.scale:.4g} lx, "
-                    f"error bound {self.error_bound_lux:.4g} lx")
+                    f"accumulation error bound {self.error_bound_lux:.4g} lx")
         return (f"{self.mode}: {self.element_passes} element passes + {self.accumulations} accumulations, "
-                f"s = {self.scale:.4g} lx, error bound {self.error_bound_lux:.4g} lx")
+                f"s = {self.scale:.4g} lx, accumulation error bound {self.error_bound_lux:.4g} lx")
 
 
 def validate_bits(total_bits: int, slices: int) -> int:

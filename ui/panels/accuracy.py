@@ -126,9 +126,8 @@ class AccuracyPanel(QWidget):
         if passes is not None:
             parts.append(f"{passes} passes")
         bound = getattr(plan, "error_bound_lux", None)
-        if bound is not None:
-            parts.append(f"accumulation error bound ≤ {bound:.3g} lx per pixel "
-                         "(excludes the sky discretisation error)")
+        if bound is not None:  # the summary states the bound; say what it leaves out
+            parts.append("the bound excludes the sky discretisation error (compare with a finer Δ)")
         self.plan_label.setText("; ".join(parts))
 
     def show_time(self, seconds: float, coarse: bool = False) -> None:
