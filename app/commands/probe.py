@@ -60,7 +60,7 @@ def run(args) -> int:
     rows = [[*row, f"{float(e):.6f}"] for row, e in zip(table, np.asarray(result.illuminance, dtype=float))]
     if args.out:
         write_csv(args.out, out_header, rows)
-        print(f"wrote {len(rows)} probes to {args.out}", file=sys.stderr)
+        print(f"wrote {len(rows)} probe{'s' if len(rows) != 1 else ''} to {args.out}", file=sys.stderr)
     else:
         writer = csv.writer(sys.stdout, lineterminator="\n")
         writer.writerow(out_header)
