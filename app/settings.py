@@ -114,7 +114,10 @@ class Settings:
             except TypeError as exc:
                 raise InputError(f"{where}: section {name!r}: {exc}") from exc
         settings = cls(**built)
-        settings.validate()
+        try:
+            settings.validate()
+        except InputError as exc:
+            raise InputError(f"{where}: {exc}") from exc
         return settings
 
     @classmethod
@@ -140,6 +143,12 @@ class Settings:
 
     # ------------------------------------------------------------ validation
     def validate(self) -> None:
+        from sky_models.registry import SKY_MODELS
+
+        if self.sky.model != "none" and self.sky.model not in SKY_MODELS:
+            raise InputError(f"unknown sky model {self.sky.model!r}; choose one of {', '.join(SKY_MODELS)} or none")
+        if not isinstance(self.sky.parameters, dict):
+            raise InputError("sky parameters must be an object of name: value")
         acc = self.accuracy
         for name in ("dtheta_deg", "dphi_deg"):
             value = getattr(acc, name)

@@ -31,3 +31,19 @@ def test_sun_without_illuminance_is_left_out_unless_requested():
     assert s.sun_light(model, requested=True) is not None
     s.sun.direct_normal_illuminance = 70000.0
     assert s.sun_requested(model) and s.sun_light(model).direct_normal_illuminance == 70000.0
+
+
+def test_settings_file_errors_name_the_file(tmp_path):
+    import json
+
+    import pytest
+
+    from app.settings import Settings
+    from sky_models.errors import InputError
+
+    path = tmp_path / "s.json"
+    data = Settings().to_dict()
+    data["sky"]["model"] = "unifrom"
+    path.write_text(json.dumps(data))
+    with pytest.raises(InputError, match=r"s\.json: unknown sky model 'unifrom'"):
+        Settings.load(path)
