@@ -1,6 +1,7 @@
 """Headless rendering from a ``Settings`` object: shared by the CLI, the GUI's exports and tests."""
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -109,19 +110,26 @@ def export_image(path, result: RenderResult, settings: Settings) -> None:
         write_exr(path, result.illuminance, linear, settings.to_dict(), extra_channels={"mask": mask})
 
 
-def render_scene_image(settings: Settings, scene, progress=None, cancel=None, ctx=None,
-                       sun_requested: bool | None = None) -> RenderResult:
-    """One headless render of the settings' view (``sun_requested``: as for ``build_inputs``)."""
+@contextmanager
+def headless_renderer(settings: Settings, scene, ctx=None):
+    """A renderer for ``scene`` on ``ctx`` (or on a headless context of its own), released after."""
     own = ctx is None
     ctx = ctx or create_headless_context()
     renderer = Renderer(ctx, scene, settings.render_settings())
     try:
+        yield renderer
+    finally:
+        renderer.release()
+        if own:
+            ctx.release()
+
+
+def render_scene_image(settings: Settings, scene, progress=None, cancel=None, ctx=None,
+                       sun_requested: bool | None = None) -> RenderResult:
+    """One headless render of the settings' view (``sun_requested``: as for ``build_inputs``)."""
+    with headless_renderer(settings, scene, ctx) as renderer:
         inputs = build_inputs(settings, scene, sun_requested)
         result = renderer.render_image(inputs.camera, settings.display.width, settings.display.height,
                                        inputs.elements, inputs.sun, settings.render_settings(), progress, cancel)
         explain_plan(result.plan, settings, inputs)
         return result
-    finally:
-        renderer.release()
-        if own:
-            ctx.release()

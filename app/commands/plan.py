@@ -16,19 +16,13 @@ def add_parser(subparsers) -> None:
 
 
 def run(args) -> int:
-    from app.pipeline import build_inputs
-    from render.context import create_headless_context
-    from render.renderer import Renderer
-    from render.scene import load_probe_points
-
-    from app.pipeline import explain_plan
+    from app.pipeline import build_inputs, explain_plan, headless_renderer
     from app.render_options import print_accuracy_notes, sun_requested_from_args
+    from render.scene import load_probe_points
 
     scene = load_scene_from_args(args)
     settings = settings_from_args(args, scene)
-    ctx = create_headless_context()
-    renderer = Renderer(ctx, scene, settings.render_settings())
-    try:
+    with headless_renderer(settings, scene) as renderer:
         inputs = build_inputs(settings, scene, sun_requested_from_args(args))
         if args.points:
             points, normals = load_probe_points(scene, args.points)
@@ -36,9 +30,6 @@ def run(args) -> int:
         else:
             plan = renderer.plan_image(inputs.camera, settings.display.width, settings.display.height,
                                        inputs.elements, inputs.sun)
-    finally:
-        renderer.release()
-        ctx.release()
     explain_plan(plan, settings, inputs)
     print(plan.format())
     print_accuracy_notes(plan, settings, args)

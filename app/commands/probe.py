@@ -20,22 +20,14 @@ def add_parser(subparsers) -> None:
 
 
 def probe_values(settings, scene, points, normals, progress=None, ctx=None, sun_requested=None):
-    from app.pipeline import build_inputs, explain_plan
-    from render.context import create_headless_context
-    from render.renderer import Renderer
+    """Illuminance at probe points (local frame) for these settings, on a headless context."""
+    from app.pipeline import build_inputs, explain_plan, headless_renderer
 
-    own = ctx is None
-    ctx = ctx or create_headless_context()
-    renderer = Renderer(ctx, scene, settings.render_settings())
-    try:
+    with headless_renderer(settings, scene, ctx) as renderer:
         inputs = build_inputs(settings, scene, sun_requested)
         result = renderer.render_probes(points, normals, inputs.elements, inputs.sun, settings.render_settings(), progress)
         explain_plan(result.plan, settings, inputs)
         return result
-    finally:
-        renderer.release()
-        if own:
-            ctx.release()
 
 
 def run(args) -> int:
