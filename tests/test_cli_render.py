@@ -207,3 +207,28 @@ def test_sun_only_below_the_horizon_is_an_error(tmp_path, capsys, gl_context):
     assert main(["render", OPEN, "--out", str(out), "--sky", "none", "--sun-altitude", "-5", "--sun-azimuth", "180",
                  "--sun-illuminance", "80000", "--width", "16", "--height", "12"]) == 2
     assert "below the horizon" in capsys.readouterr().err and not out.exists()
+
+
+def test_ctrl_c_stops_a_render_cleanly(tmp_path):
+    """SIGINT during a long render: exit 130, one 'cancelled' line, no file (not even a temporary)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "view.exr"
+    proc = subprocess.Popen([sys.executable, "-m", "app", "render", "sample_scenes/courtyard", "--out", str(out),
+                             "--sky", "uniform", "--dtheta", "2", "--dphi", "2", "--width", "256", "--height", "192"],
+                            stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    deadline = time.time() + 60
+    progress = ""
+    while time.time() < deadline:  # wait for the progress line: the render has started
+        line = proc.stderr.readline()
+        progress += line
+        if "shadow maps" in line or not line:
+            break
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, progress + err
+    assert "skylight: cancelled" in err
+    assert list(tmp_path.iterdir()) == []
