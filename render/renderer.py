@@ -137,14 +137,23 @@ class _Chunk:
 @dataclass
 class _Visibility:
     key: str
-    chunks: list[_Chunk]
+    chunks: list[_Chunk]         # computed and kept (empty when streamed)
     always_visible: np.ndarray   # elements no occluder can block (H = 1, no map)
     maps_drawn: int
+    mapped: np.ndarray           # elements with a shadow map, in summation order
+    stream: object = None        # generator of chunks, computed as the summation reaches them
+
+    @property
+    def cacheable(self) -> bool:
+        return self.stream is None
 
     def release(self) -> None:
         for chunk in self.chunks:
             if chunk.buffer is not None:
                 chunk.buffer.release()
+        self.chunks = []
+        if self.stream is not None:
+            self.stream.close()
 
 
 def _digest(*arrays) -> str:
@@ -356,7 +365,12 @@ class Renderer:
 
     def _visibility(self, directions: np.ndarray, contributes: np.ndarray, receivers: _Receivers, resolution: int,
                     cached: _Visibility | None, progress, cancel, progress_span=(0.0, 0.8)) -> tuple[_Visibility, bool]:
-        """Visibility bits for the contributing elements; reuses ``cached`` when nothing changed."""
+        """Visibility bits for the contributing elements; reuses ``cached`` when nothing changed.
+
+        Bits that fit ``visibility_cache_bytes`` are computed now and kept; larger ones are
+        streamed: each chunk is computed when the summation reaches it and released after, so
+        memory stays at one chunk (≤ 128 MiB) whatever the image size and Δ.
+        """
         key = _digest(directions, contributes, receivers.key, resolution, self.settings.normal_offset_texels,
                       self.settings.depth_bias_texels)
         if cached is not None and cached.key == key:
@@ -368,52 +382,63 @@ class Renderer:
         if len(mapped):
             self.last_max_texel_size = float(frames.texel_size(resolution)[mapped].max())
         always = np.nonzero(~needs_map & contributes)[0]
+        chunks = self._visibility_chunks(frames, mapped, receivers, resolution, progress, cancel, progress_span)
+        total_bytes = 4 * receivers.texels * -(-len(mapped) // 32)
+        if total_bytes <= self.settings.visibility_cache_bytes:
+            built: list[_Chunk] = []
+            try:
+                built.extend(chunks)
+            except BaseException:  # cancelled part-way: release what was built
+                for chunk in built:
+                    chunk.buffer.release()
+                raise
+            return _Visibility(key, built, always, len(mapped), mapped), False
+        return _Visibility(key, [], always, len(mapped), mapped, stream=chunks), False
+
+    def _visibility_chunks(self, frames: LightFrames, mapped: np.ndarray, receivers: _Receivers, resolution: int,
+                           progress, cancel, progress_span):
+        """Yield the visibility chunks of ``mapped``, one SSBO of ≤ MAX_ELEMENTS elements each."""
         texels = receivers.texels
         per_chunk = min(MAX_ELEMENTS, max(32, (SSBO_LIMIT_BYTES // (4 * texels)) // 32 * 32))
         tiles = _tiles_per_batch(resolution, len(mapped), self.settings.atlas_bytes)
         vao, _ = self._occluder_vao(receivers.points)
         vis_prog = self._program("visibility.glsl")
-        chunks = []
-        drawn = 0
+        matrices = frames.matrices()
         t_lo, t_hi = progress_span
         for c0 in range(0, len(mapped), per_chunk):
             elements = mapped[c0:c0 + per_chunk]
             words = -(-len(elements) // 32)
             buffer = self.ctx.buffer(reserve=4 * words * texels)
-            for b0 in range(0, len(elements), tiles):
-                if cancel is not None and cancel():
-                    buffer.release()
-                    for chunk in chunks:
-                        chunk.buffer.release()
-                    raise RenderCancelled()
-                batch = elements[b0:b0 + tiles]
-                _, atlas, fbo = self._atlas_for(tiles, resolution)
-                cols = atlas.size[0] // resolution
-                origins = np.array([[(i % cols) * resolution, (i // cols) * resolution] for i in range(len(batch))],
-                                   dtype=np.float64)
-                self._draw_shadow_maps(fbo, vao, frames, batch, origins, resolution)
-                drawn += len(batch)
-                packed = pack_frames(frames, batch, resolution, origins)
-                frame_buffer = self.ctx.buffer(packed + bytes(80 * MAX_BATCH - len(packed)))
-                frame_buffer.bind_to_uniform_block(0)
-                buffer.bind_to_storage_buffer(1)
-                atlas.use(location=0)
-                receivers.bind(vis_prog)
-                _set_uniforms(vis_prog, shadow_atlas=0, batch_count=len(batch), first_slot=b0,
-                              normal_offset_texels=self.settings.normal_offset_texels,
-                              depth_bias_texels=self.settings.depth_bias_texels)
-                vis_prog.run(*_groups(receivers.size))
-                frame_buffer.release()
-                if progress is not None:
-                    done = (c0 + b0 + len(batch)) / len(mapped)
-                    progress(t_lo + (t_hi - t_lo) * done, f"shadow maps {c0 + b0 + len(batch)}/{len(mapped)}")
-            chunks.append(_Chunk(elements, buffer))
-        vis = _Visibility(key, chunks, always, drawn)
-        total_bytes = sum(c.buffer.size for c in chunks)
-        vis.cacheable = total_bytes <= self.settings.visibility_cache_bytes  # type: ignore[attr-defined]
-        return vis, False
+            try:
+                for b0 in range(0, len(elements), tiles):
+                    if cancel is not None and cancel():
+                        raise RenderCancelled()
+                    batch = elements[b0:b0 + tiles]
+                    _, atlas, fbo = self._atlas_for(tiles, resolution)
+                    cols = atlas.size[0] // resolution
+                    origins = np.array([[(i % cols) * resolution, (i // cols) * resolution] for i in range(len(batch))],
+                                       dtype=np.float64)
+                    self._draw_shadow_maps(fbo, vao, matrices, batch, origins, resolution)
+                    packed = pack_frames(frames, batch, resolution, origins)
+                    frame_buffer = self.ctx.buffer(packed + bytes(80 * MAX_BATCH - len(packed)))
+                    frame_buffer.bind_to_uniform_block(0)
+                    buffer.bind_to_storage_buffer(1)
+                    atlas.use(location=0)
+                    receivers.bind(vis_prog)
+                    _set_uniforms(vis_prog, shadow_atlas=0, batch_count=len(batch), first_slot=b0,
+                                  normal_offset_texels=self.settings.normal_offset_texels,
+                                  depth_bias_texels=self.settings.depth_bias_texels)
+                    vis_prog.run(*_groups(receivers.size))
+                    frame_buffer.release()
+                    if progress is not None:
+                        done = (c0 + b0 + len(batch)) / len(mapped)
+                        progress(t_lo + (t_hi - t_lo) * done, f"shadow maps {c0 + b0 + len(batch)}/{len(mapped)}")
+            except BaseException:
+                buffer.release()
+                raise
+            yield _Chunk(elements, buffer)
 
-    def _draw_shadow_maps(self, fbo, vao, frames: LightFrames, batch: np.ndarray, origins: np.ndarray, resolution: int):
+    def _draw_shadow_maps(self, fbo, vao, matrices: np.ndarray, batch: np.ndarray, origins: np.ndarray, resolution: int):
         ctx = self.ctx
         fbo.use()
         fbo.viewport = (0, 0, *fbo.size)
@@ -421,7 +446,6 @@ class Renderer:
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         prog = self._program("shadow_depth.glsl")
-        matrices = frames.matrices()
         for i, k in enumerate(batch):
             fbo.viewport = (int(origins[i, 0]), int(origins[i, 1]), resolution, resolution)
             prog["light_matrix"].write(gl_matrix_bytes(matrices[k]))
@@ -439,11 +463,13 @@ class Renderer:
         return buffer
 
     def _segments(self, vis: _Visibility):
-        """(elements, visibility buffer or None, slotted) in the summation order."""
-        segments = [(chunk.elements, chunk.buffer, True) for chunk in vis.chunks]
+        """Yield (elements, visibility buffer or None, slotted) in the summation order."""
+        for chunk in (vis.stream if vis.stream is not None else vis.chunks):
+            yield chunk.elements, chunk.buffer, True
+            if vis.stream is not None:  # streamed: one chunk in memory at a time
+                chunk.buffer.release()
         for start in range(0, len(vis.always_visible), MAX_ELEMENTS):
-            segments.append((vis.always_visible[start:start + MAX_ELEMENTS], None, False))
-        return segments
+            yield vis.always_visible[start:start + MAX_ELEMENTS], None, False
 
     def _sum_float(self, vis: _Visibility, vectors: np.ndarray, receivers: _Receivers) -> np.ndarray:
         texels = receivers.texels
@@ -453,6 +479,7 @@ class Renderer:
         prog = self._program("sum_float.glsl")
         receivers.bind(prog)
         for elements, buffer, slotted in self._segments(vis):
+            receivers.bind(prog)  # again after a streamed segment's own passes
             table = self._element_table(vectors, elements, slotted)
             (buffer or dummy).bind_to_storage_buffer(1)
             out.bind_to_storage_buffer(2)
@@ -496,6 +523,11 @@ class Renderer:
         position = 0      # index of the segment's first element in the summation order
         try:
             for elements, buffer, slotted in self._segments(vis):
+                # A streamed segment was just computed (shadow maps, compute pass): restore our state.
+                ctx.enable(moderngl.BLEND)
+                ctx.blend_func = moderngl.ONE, moderngl.ONE
+                ctx.blend_equation = moderngl.FUNC_ADD
+                receivers.bind(prog)
                 table = self._element_table(vectors, elements, slotted)
                 (buffer or dummy).bind_to_storage_buffer(1)
                 if mode == "bits":
@@ -562,7 +594,7 @@ class Renderer:
         """
         ensure_current(self.ctx)
         vis, receivers, vectors = self._sky_visibility, self._receivers, self._last_vectors
-        if vis is None or receivers is None:
+        if vis is None or receivers is None or not vis.cacheable:
             raise RuntimeError("render first: no cached visibility")
         ctx = self.ctx
         w, h = receivers.size
@@ -674,7 +706,7 @@ class Renderer:
             key = _digest(directions, contributes, receivers.key, settings.shadow_resolution,
                           settings.normal_offset_texels, settings.depth_bias_texels)
             if cached is not None and cached.key == key:
-                reused = sum(len(c.elements) for c in cached.chunks)
+                reused = len(cached.mapped)
                 if reused:
                     plan.skip("shadow map", reused,
                               "visibility unchanged since the last render (same geometry, receivers and discretisation): reused")
@@ -734,20 +766,24 @@ class Renderer:
                                                self._sky_visibility, progress, cancel)
                 stats.visibility_reused = reused
                 stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
-                self._sky_visibility = vis
+                # Streamed visibility is consumed by this summation and never kept.
+                self._sky_visibility = vis if vis.cacheable else None
                 stats.seconds["visibility"] = time.perf_counter() - t
                 order = _summation_order(vis)
                 slice_plan = plan_accumulation(settings.mode, np.linalg.norm(vectors[order], axis=1),
                                                settings.bits, settings.slices)
                 t = time.perf_counter()
-                if settings.mode == "float":
-                    sky = self._sum_float(vis, vectors, receivers)
-                else:
-                    sky = self._sum_quantised(vis, vectors, receivers, slice_plan, stats, cancel)
+                try:
+                    if settings.mode == "float":
+                        sky = self._sum_float(vis, vectors, receivers)
+                    else:
+                        sky = self._sum_quantised(vis, vectors, receivers, slice_plan, stats, cancel)
+                finally:
+                    if not vis.cacheable:
+                        vis.release()
                 stats.seconds["summation"] = time.perf_counter() - t
-                if not getattr(vis, "cacheable", True):
-                    vis.release()
-                    self._sky_visibility = None
+                if not vis.cacheable:
+                    stats.seconds["visibility"] = stats.seconds["summation"]  # interleaved with the summation
             sun_values = np.zeros(texels)
             sun_direction, _ = self._sun_vector(sun)
             if sun_direction is not None:
@@ -769,7 +805,7 @@ class Renderer:
 
 def _summation_order(vis: _Visibility) -> np.ndarray:
     """Element indices in the order the summation passes visit them (``Renderer._segments``)."""
-    return np.concatenate([*(c.elements for c in vis.chunks), vis.always_visible]).astype(np.int64)
+    return np.concatenate([vis.mapped, vis.always_visible]).astype(np.int64)
 
 
 def _tiles_per_batch(resolution: int, maps: int, atlas_bytes: int) -> int:

@@ -184,3 +184,44 @@ def test_downward_wound_ground_is_not_an_occluder(gl_context):
         assert plan.count("shadow map") == 0
     finally:
         renderer.release()
+
+
+@pytest.mark.parametrize("mode", ["float", "bits"])
+def test_streamed_visibility_equals_cached(gl_context, courtyard, mode):
+    """Visibility too large for the cache is streamed chunk by chunk into the summation: the same
+    result, nothing kept (the next render draws its shadow maps again)."""
+    scene, renderer = courtyard
+    sky = _gradient_sky(10.0)
+    cached = RenderSettings(mode=mode, shadow_resolution=256)
+    streamed = RenderSettings(mode=mode, shadow_resolution=256, visibility_cache_bytes=0)
+    renderer.invalidate_visibility()
+    reference = renderer.render_image(scene.camera, 40, 32, sky, None, cached)
+    renderer.invalidate_visibility()
+    first = renderer.render_image(scene.camera, 40, 32, sky, None, streamed)
+    second = renderer.render_image(scene.camera, 40, 32, sky, None, streamed)
+    assert first.stats.shadow_maps_drawn > 0 and second.stats.shadow_maps_drawn > 0
+    assert not second.stats.visibility_reused
+    np.testing.assert_array_equal(first.illuminance, reference.illuminance)
+    np.testing.assert_array_equal(second.illuminance, reference.illuminance)
+
+
+def test_cancel_releases_everything(gl_context, courtyard):
+    from render.renderer import RenderCancelled
+
+    scene, renderer = courtyard
+    renderer.invalidate_visibility()
+    calls = []
+
+    def cancel():
+        calls.append(1)
+        return len(calls) > 2
+
+    for budget in (0, 768 << 20):  # streamed and cached
+        calls.clear()
+        with pytest.raises(RenderCancelled):
+            renderer.render_image(scene.camera, 40, 32, uniform_sky(L, 5.0), None,
+                                  RenderSettings(mode="bits", shadow_resolution=256, visibility_cache_bytes=budget),
+                                  cancel=cancel)
+    # The renderer still works afterwards.
+    ok = renderer.render_image(scene.camera, 40, 32, uniform_sky(L, 15.0), None, RenderSettings(mode="float"))
+    assert np.isfinite(ok.illuminance).all() and ok.illuminance.max() > 0
