@@ -62,13 +62,21 @@ class RenderSettings:
     depth_bias_texels: float = 0.5
     atlas_bytes: int = 256 * MIB
     visibility_cache_bytes: int = 768 * MIB
+    # Up to this many probes, each map is rasterised only in small windows around the probes'
+    # projections, at probe_shadow_resolution at least: finer maps at a fraction of the cost.
+    sparse_probe_limit: int = 64
+    probe_shadow_resolution: int = 4096
+
+    def map_resolution(self, base: int, sparse: bool) -> int:
+        """The shadow-map resolution used: ``base``, raised for sparse probe requests."""
+        return max(base, self.probe_shadow_resolution) if sparse else base
 
     def validate(self) -> None:
         if self.mode not in MODES:
             raise InputError(f"unknown accumulation mode {self.mode!r}; choose one of {', '.join(MODES)}")
         if self.mode == "bits":
             validate_bits(self.bits, self.slices)
-        for name in ("shadow_resolution", "sun_resolution"):
+        for name in ("shadow_resolution", "sun_resolution", "probe_shadow_resolution"):
             res = getattr(self, name)
             if not (16 <= res <= 8192) or res & (res - 1):
                 raise InputError(f"{name.replace('_', ' ')} must be a power of two from 16 to 8192, got {res}")
@@ -110,6 +118,7 @@ class _Receivers:
     count: int                # valid receivers
     host_position: np.ndarray  # (H,W,4)
     host_normal: np.ndarray    # (H,W,4)
+    sparse: bool = False       # a few probes: maps are rasterised only around them
 
     @property
     def texels(self) -> int:
@@ -308,7 +317,7 @@ class Renderer:
         if np.any(lengths < 1e-12):
             raise InputError(f"probe {int(np.argmin(lengths))} has a zero normal")
         normals = normals / lengths[:, None]
-        key = _digest("probes", points, normals)
+        key = _digest("probes", points, normals, self.settings.sparse_probe_limit)
         if self._receivers is not None and self._receivers.key == key:
             return self._receivers
         n = len(points)
@@ -323,7 +332,8 @@ class Renderer:
         for tex in (position, normal):
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         return self._set_receivers(_Receivers(position, normal, (width, height), key, points, normals, n,
-                                              pos.reshape(height, width, 4), nrm.reshape(height, width, 4)))
+                                              pos.reshape(height, width, 4), nrm.reshape(height, width, 4),
+                                              sparse=n <= self.settings.sparse_probe_limit))
 
     # ---------------------------------------------------------------- visibility
     def _occluder_vao(self, receiver_points: np.ndarray):
@@ -418,7 +428,9 @@ class Renderer:
                     cols = atlas.size[0] // resolution
                     origins = np.array([[(i % cols) * resolution, (i // cols) * resolution] for i in range(len(batch))],
                                        dtype=np.float64)
-                    self._draw_shadow_maps(fbo, vao, matrices, batch, origins, resolution)
+                    windows = _probe_windows(frames, batch, origins, receivers.points, resolution) \
+                        if receivers.sparse else None
+                    self._draw_shadow_maps(fbo, vao, matrices, batch, origins, resolution, windows)
                     packed = pack_frames(frames, batch, resolution, origins)
                     frame_buffer = self.ctx.buffer(packed + bytes(80 * MAX_BATCH - len(packed)))
                     frame_buffer.bind_to_uniform_block(0)
@@ -438,18 +450,32 @@ class Renderer:
                 raise
             yield _Chunk(elements, buffer)
 
-    def _draw_shadow_maps(self, fbo, vao, matrices: np.ndarray, batch: np.ndarray, origins: np.ndarray, resolution: int):
+    def _draw_shadow_maps(self, fbo, vao, matrices: np.ndarray, batch: np.ndarray, origins: np.ndarray, resolution: int,
+                          windows: list | None = None):
+        """Depth of the occluders for each element of the batch into its tile.
+
+        With ``windows`` (a list per element of (x, y, w, h) atlas rectangles), only those
+        rectangles are cleared and rasterised: the texels that sparse probes will read.
+        """
         ctx = self.ctx
         fbo.use()
         fbo.viewport = (0, 0, *fbo.size)
-        fbo.clear(depth=1.0)
+        if windows is None:
+            fbo.clear(depth=1.0)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         prog = self._program("shadow_depth.glsl")
         for i, k in enumerate(batch):
             fbo.viewport = (int(origins[i, 0]), int(origins[i, 1]), resolution, resolution)
             prog["light_matrix"].write(gl_matrix_bytes(matrices[k]))
-            vao.render(moderngl.TRIANGLES)
+            if windows is None:
+                vao.render(moderngl.TRIANGLES)
+                continue
+            for rect in windows[i]:
+                fbo.clear(depth=1.0, viewport=rect)
+                fbo.scissor = rect
+                vao.render(moderngl.TRIANGLES)
+            fbo.scissor = None
         ctx.disable(moderngl.DEPTH_TEST)
 
     # ---------------------------------------------------------------- summation
@@ -703,7 +729,8 @@ class Renderer:
                 plan.skip("sky element", int((~contributes).sum()),
                           "contributes nothing: zero luminance, or behind every receiver's surface")
             cached = self._sky_visibility
-            key = _digest(directions, contributes, receivers.key, settings.shadow_resolution,
+            resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
+            key = _digest(directions, contributes, receivers.key, resolution,
                           settings.normal_offset_texels, settings.depth_bias_texels)
             if cached is not None and cached.key == key:
                 reused = len(cached.mapped)
@@ -713,13 +740,14 @@ class Renderer:
                 unblockable = len(cached.always_visible)
                 order = _summation_order(cached)
             else:
-                _, needs = self._fit(directions, receivers, settings.shadow_resolution)
+                _, needs = self._fit(directions, receivers, resolution)
                 # The order _visibility will give the elements: mapped ones first, then the rest.
                 order = np.concatenate([np.nonzero(needs & contributes)[0], np.nonzero(~needs & contributes)[0]])
                 mapped = int((needs & contributes).sum())
                 unblockable = int((~needs & contributes).sum())
-                plan.run("shadow map", mapped, f"sky elements some occluder can block ({settings.shadow_resolution}² each)")
-                tiles = _tiles_per_batch(settings.shadow_resolution, mapped, settings.atlas_bytes)
+                where = (f", rasterised only around the {receivers.count} probes" if receivers.sparse else "")
+                plan.run("shadow map", mapped, f"sky elements some occluder can block ({resolution}² each{where})")
+                tiles = _tiles_per_batch(resolution, mapped, settings.atlas_bytes)
                 plan.run("visibility pass", -(-mapped // tiles), f"one compute pass per atlas of {tiles} shadow maps")
             if unblockable:
                 plan.skip("shadow map", unblockable, "no geometry can block these elements from any receiver (H = 1)")
@@ -744,7 +772,8 @@ class Renderer:
         if reason:
             plan.skip("sun", 1, reason)
         else:
-            plan.run("sun", 1, f"direct sun, its own {settings.sun_resolution}² shadow map, added in float32")
+            sun_res = settings.map_resolution(settings.sun_resolution, receivers.sparse)
+            plan.run("sun", 1, f"direct sun, its own {sun_res}² shadow map, added in float32")
         plan.skip("ground-reflected light", 1, "not computed: values are the sky component (SC) of the daylight factor")
         plan.skip("interreflections", 1, "not computed")
         return plan, slice_plan, contributes
@@ -762,7 +791,8 @@ class Renderer:
             sky = np.zeros(texels)
             if len(directions) and contributes.any():
                 t = time.perf_counter()
-                vis, reused = self._visibility(directions, contributes, receivers, settings.shadow_resolution,
+                vis, reused = self._visibility(directions, contributes, receivers,
+                                               settings.map_resolution(settings.shadow_resolution, receivers.sparse),
                                                self._sky_visibility, progress, cancel)
                 stats.visibility_reused = reused
                 stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
@@ -790,7 +820,8 @@ class Renderer:
                 t = time.perf_counter()
                 vector = sun_direction[None, :] * float(sun.direct_normal_illuminance)
                 facing = np.array([(receivers.normals @ sun_direction > 0).any()]) if len(receivers.normals) else np.array([False])
-                vis, reused = self._visibility(sun_direction[None, :], facing, receivers, settings.sun_resolution,
+                vis, reused = self._visibility(sun_direction[None, :], facing, receivers,
+                                               settings.map_resolution(settings.sun_resolution, receivers.sparse),
                                                self._sun_visibility, None, cancel)
                 stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
                 self._sun_visibility = vis
@@ -801,6 +832,32 @@ class Renderer:
             return RenderResult(sky + sun_values, sky, sun_values, plan, stats, slice_plan)
         finally:
             self.settings = old_settings
+
+
+PROBE_WINDOW_TEXELS = 4   # half-size of the rasterised window around a sparse probe [texels]
+
+
+def _probe_windows(frames: LightFrames, batch: np.ndarray, origins: np.ndarray, points: np.ndarray,
+                   resolution: int) -> list[list[tuple[int, int, int, int]]]:
+    """Per element of the batch, the atlas rectangles around each probe's projection in its map.
+
+    The window (±PROBE_WINDOW_TEXELS) covers the texel a probe reads after its normal offset
+    (half a texel) with room to spare.
+    """
+    u = (points @ frames.u[batch].T - frames.u_range[batch, 0]) / np.ptp(frames.u_range[batch], axis=1)
+    v = (points @ frames.v[batch].T - frames.v_range[batch, 0]) / np.ptp(frames.v_range[batch], axis=1)
+    px, py = np.floor(u * resolution).astype(np.int64), np.floor(v * resolution).astype(np.int64)  # (N,B)
+    r = PROBE_WINDOW_TEXELS
+    windows = []
+    for i in range(len(batch)):
+        rects = []
+        for x, y in zip(px[:, i], py[:, i]):
+            x0, y0 = max(0, x - r), max(0, y - r)
+            x1, y1 = min(resolution, x + r + 1), min(resolution, y + r + 1)
+            if x1 > x0 and y1 > y0:
+                rects.append((int(origins[i, 0] + x0), int(origins[i, 1] + y0), int(x1 - x0), int(y1 - y0)))
+        windows.append(rects)
+    return windows
 
 
 def _summation_order(vis: _Visibility) -> np.ndarray:

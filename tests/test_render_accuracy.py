@@ -93,3 +93,27 @@ def test_translated_courtyard_gives_same_probes(gl_context):
         values.append(r.render_probes(p, normals, sky, None, RenderSettings(mode="float")).illuminance)
         r.release()
     np.testing.assert_allclose(values[1], values[0], rtol=5e-3, atol=1.0)
+
+
+def test_sparse_probe_windows_equal_full_maps(gl_context):
+    """A few probes: maps rasterised only in windows around the probes give exactly the full maps'
+    values at the same resolution, and the finer default probe maps agree with the ray cast."""
+    scene = load_scene(f"{SAMPLES}/atrium/scene.toml")
+    points, normals = load_probe_points(scene, f"{SAMPLES}/atrium/probes.csv")
+    sky = uniform_sky(L, 10.0)
+    values = {}
+    for label, settings in (("full", RenderSettings(mode="float", sparse_probe_limit=0)),
+                            ("windows", RenderSettings(mode="float", probe_shadow_resolution=1024)),
+                            ("fine", RenderSettings(mode="float"))):
+        renderer = Renderer(gl_context, scene, settings)
+        try:
+            result = renderer.render_probes(points, normals, sky, None, settings)
+        finally:
+            renderer.release()
+        values[label] = result.illuminance
+        if label == "fine":
+            assert "rasterised only around" in result.plan.format()
+    np.testing.assert_array_equal(values["windows"], values["full"])
+    cpu = cpu_sky_illuminance(scene, points, normals, sky.directions, sky.irradiance_vectors)
+    assert np.abs(values["fine"] - cpu).max() <= np.abs(values["full"] - cpu).max() + 1e-6
+    np.testing.assert_allclose(values["fine"], cpu, atol=0.002 * np.pi * L)
