@@ -65,7 +65,7 @@ class RenderSettings:
     # Up to this many probes, each map is rasterised only in small windows around the probes'
     # projections, at probe_shadow_resolution at least: finer maps at a fraction of the cost.
     sparse_probe_limit: int = 64
-    probe_shadow_resolution: int = 4096
+    probe_shadow_resolution: int = 2048
 
     def map_resolution(self, base: int, sparse: bool) -> int:
         """The shadow-map resolution used: ``base``, raised for sparse probe requests."""
