@@ -384,7 +384,10 @@ class GuiApp:
         seconds = result.stats.seconds.get("total", 0.0)
         w.accuracy_panel.show_time(seconds, coarse)
         e = result.illuminance[result.mask] if result.mask is not None else result.illuminance.ravel()
-        reuse = ", visibility reused" if result.stats.visibility_reused else ""
+        stats = result.stats
+        kept = [name for name, kept in (("sky", stats.sky_reused), ("sun", stats.sun_reused)) if kept]
+        reuse = (f", {' and '.join(kept)} unchanged (reused)" if kept
+                 else ", visibility reused" if stats.visibility_reused else "")
         text = f"{'Coarse preview' if coarse else 'Rendered'} in {seconds:.2f} s{reuse}"
         if e.size:
             text += f" — E min {e.min():.0f} lx, median {np.median(e):.0f} lx, max {e.max():.0f} lx"

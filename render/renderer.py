@@ -88,6 +88,10 @@ class RenderStats:
     element_passes: int = 0
     accumulations: int = 0
     visibility_reused: bool = False
+    # The component's sum itself was reused: nothing it depends on changed since the last render
+    # (a sun change leaves the sky's sum as it was, a sky change the sun's; DESIGN.md §6).
+    sky_reused: bool = False
+    sun_reused: bool = False
     seconds: dict = field(default_factory=dict)
 
 
@@ -200,6 +204,10 @@ class Renderer:
         self._sky_visibility: _Visibility | None = None
         self._sun_visibility: _Visibility | None = None
         self._receivers: _Receivers | None = None
+        # (key, values, slice plan) of the last sky and sun sums: a render that changes only one
+        # component recomputes only that one.
+        self._sky_sum: tuple | None = None
+        self._sun_sum: tuple | None = None
         self.last_max_texel_size = 0.0   # [m] largest shadow-map texel of the last visibility pass
         self._parking = None
 
@@ -248,6 +256,7 @@ class Renderer:
             prog.release()
         self._programs.clear()
         self._sky_visibility = self._sun_visibility = self._receivers = None
+        self._sky_sum = self._sun_sum = None
         self._occluders = self._atlas = None
 
     def invalidate_visibility(self) -> None:
@@ -257,6 +266,7 @@ class Renderer:
             if vis is not None:
                 vis.release()
         self._sky_visibility = self._sun_visibility = None
+        self._sky_sum = self._sun_sum = None
 
     # ---------------------------------------------------------------- receivers
     def _set_receivers(self, receivers: _Receivers) -> _Receivers:
@@ -373,6 +383,12 @@ class Renderer:
         merged = LightFrames(*(np.concatenate([getattr(f, name) for f in frames]) for name in LightFrames.__dataclass_fields__))
         return merged, merged.needs_map
 
+    @staticmethod
+    def _visibility_key(directions, contributes, receivers: _Receivers, resolution: int, settings: RenderSettings) -> str:
+        """What the visibility bits depend on: elements, receivers, map resolution and bias."""
+        return _digest(directions, contributes, receivers.key, resolution, settings.normal_offset_texels,
+                       settings.depth_bias_texels)
+
     def _visibility(self, directions: np.ndarray, contributes: np.ndarray, receivers: _Receivers, resolution: int,
                     cached: _Visibility | None, progress, cancel, progress_span=(0.0, 0.8)) -> tuple[_Visibility, bool]:
         """Visibility bits for the contributing elements; reuses ``cached`` when nothing changed.
@@ -381,8 +397,7 @@ class Renderer:
         streamed: each chunk is computed when the summation reaches it and released after, so
         memory stays at one chunk (≤ 128 MiB) whatever the image size and Δ.
         """
-        key = _digest(directions, contributes, receivers.key, resolution, self.settings.normal_offset_texels,
-                      self.settings.depth_bias_texels)
+        key = self._visibility_key(directions, contributes, receivers, resolution, self.settings)
         if cached is not None and cached.key == key:
             return cached, True
         if cached is not None:
@@ -730,8 +745,9 @@ class Renderer:
                           "contributes nothing: zero luminance, or behind every receiver's surface")
             cached = self._sky_visibility
             resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
-            key = _digest(directions, contributes, receivers.key, resolution,
-                          settings.normal_offset_texels, settings.depth_bias_texels)
+            key = self._visibility_key(directions, contributes, receivers, resolution, settings)
+            sky_key = _digest(key, vectors, settings.mode, settings.bits, settings.slices)
+            sum_reused = self._sky_sum is not None and self._sky_sum[0] == sky_key
             if cached is not None and cached.key == key:
                 reused = len(cached.mapped)
                 if reused:
@@ -746,16 +762,21 @@ class Renderer:
                 mapped = int((needs & contributes).sum())
                 unblockable = int((~needs & contributes).sum())
                 where = (f", rasterised only around the {receivers.count} probes" if receivers.sparse else "")
-                plan.run("shadow map", mapped, f"sky elements some occluder can block ({resolution}² each{where})")
-                tiles = _tiles_per_batch(resolution, mapped, settings.atlas_bytes)
-                plan.run("visibility pass", -(-mapped // tiles), f"one compute pass per atlas of {tiles} shadow maps")
+                if sum_reused:
+                    plan.skip("shadow map", mapped, "the sky's sum is reused: no visibility needed")
+                else:
+                    plan.run("shadow map", mapped, f"sky elements some occluder can block ({resolution}² each{where})")
+                    tiles = _tiles_per_batch(resolution, mapped, settings.atlas_bytes)
+                    plan.run("visibility pass", -(-mapped // tiles), f"one compute pass per atlas of {tiles} shadow maps")
             if unblockable:
                 plan.skip("shadow map", unblockable, "no geometry can block these elements from any receiver (H = 1)")
             # Planned in summation order: the groups' 8-bit bounds must be those of the elements summed.
             slice_plan = plan_accumulation(settings.mode, magnitude[order], settings.bits, settings.slices)
             plan.mode_summary = slice_plan.summary()
             plan.error_bound_lux = slice_plan.error_bound_lux
-            if settings.mode == "float":
+            if sum_reused:
+                plan.skip("sky summation", 1, "sky, receivers and mode unchanged since the last render: its sum reused")
+            elif settings.mode == "float":
                 plan.run("sky summation", 1, "float32 compute loop over every contributing element")
             else:
                 if settings.mode == "bits":
@@ -773,10 +794,54 @@ class Renderer:
             plan.skip("sun", 1, reason)
         else:
             sun_res = settings.map_resolution(settings.sun_resolution, receivers.sparse)
-            plan.run("sun", 1, f"direct sun, its own {sun_res}² shadow map, added in float32")
+            if self._sun_sum is not None and self._sun_sum[0] == self._sun_key(sun, receivers, settings):
+                plan.skip("sun", 1, "sun and receivers unchanged since the last render: its sum reused")
+            else:
+                plan.run("sun", 1, f"direct sun, its own {sun_res}² shadow map, added in float32")
         plan.skip("ground-reflected light", 1, "not computed: values are the sky component (SC) of the daylight factor")
         plan.skip("interreflections", 1, "not computed")
         return plan, slice_plan, contributes
+
+    @staticmethod
+    def _sun_facing(sun_direction: np.ndarray, receivers: _Receivers) -> np.ndarray:
+        """(1,) bool: some receiver faces the sun."""
+        return np.array([bool(len(receivers.normals)) and bool((receivers.normals @ sun_direction > 0).any())])
+
+    def _sun_key(self, sun, receivers: _Receivers, settings: RenderSettings) -> str:
+        """What the sun's sum depends on: its direction and brightness, receivers, map and bias."""
+        d, _ = self._sun_vector(sun)
+        resolution = settings.map_resolution(settings.sun_resolution, receivers.sparse)
+        vector = d[None, :] * float(sun.direct_normal_illuminance)
+        return _digest(self._visibility_key(d[None, :], self._sun_facing(d, receivers), receivers, resolution, settings),
+                       vector)
+
+    def _sky_component(self, directions, vectors, contributes, receivers: _Receivers, resolution: int,
+                       settings: RenderSettings, stats: RenderStats, progress, cancel):
+        """The sky's E [lx] per receiver: visibility (drawn or reused), then the mode's summation."""
+        t = time.perf_counter()
+        vis, reused = self._visibility(directions, contributes, receivers, resolution, self._sky_visibility,
+                                       progress, cancel)
+        stats.visibility_reused = reused
+        stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
+        # Streamed visibility is consumed by this summation and never kept.
+        self._sky_visibility = vis if vis.cacheable else None
+        stats.seconds["visibility"] = time.perf_counter() - t
+        order = _summation_order(vis)
+        slice_plan = plan_accumulation(settings.mode, np.linalg.norm(vectors[order], axis=1),
+                                       settings.bits, settings.slices)
+        t = time.perf_counter()
+        try:
+            if settings.mode == "float":
+                sky = self._sum_float(vis, vectors, receivers)
+            else:
+                sky = self._sum_quantised(vis, vectors, receivers, slice_plan, stats, cancel)
+        finally:
+            if not vis.cacheable:
+                vis.release()
+        stats.seconds["summation"] = time.perf_counter() - t
+        if not vis.cacheable:
+            stats.seconds["visibility"] = stats.seconds["summation"]  # interleaved with the summation
+        return sky, slice_plan
 
     def _render(self, receivers, sky_elements, sun, settings, progress, cancel, what) -> RenderResult:
         settings = settings or self.settings
@@ -790,42 +855,35 @@ class Renderer:
             self._last_vectors = vectors
             sky = np.zeros(texels)
             if len(directions) and contributes.any():
-                t = time.perf_counter()
-                vis, reused = self._visibility(directions, contributes, receivers,
-                                               settings.map_resolution(settings.shadow_resolution, receivers.sparse),
-                                               self._sky_visibility, progress, cancel)
-                stats.visibility_reused = reused
-                stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
-                # Streamed visibility is consumed by this summation and never kept.
-                self._sky_visibility = vis if vis.cacheable else None
-                stats.seconds["visibility"] = time.perf_counter() - t
-                order = _summation_order(vis)
-                slice_plan = plan_accumulation(settings.mode, np.linalg.norm(vectors[order], axis=1),
-                                               settings.bits, settings.slices)
-                t = time.perf_counter()
-                try:
-                    if settings.mode == "float":
-                        sky = self._sum_float(vis, vectors, receivers)
-                    else:
-                        sky = self._sum_quantised(vis, vectors, receivers, slice_plan, stats, cancel)
-                finally:
-                    if not vis.cacheable:
-                        vis.release()
-                stats.seconds["summation"] = time.perf_counter() - t
-                if not vis.cacheable:
-                    stats.seconds["visibility"] = stats.seconds["summation"]  # interleaved with the summation
+                resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
+                sky_key = _digest(self._visibility_key(directions, contributes, receivers, resolution, settings),
+                                  vectors, settings.mode, settings.bits, settings.slices)
+                if self._sky_sum is not None and self._sky_sum[0] == sky_key:
+                    sky, slice_plan = self._sky_sum[1].copy(), self._sky_sum[2]
+                    stats.sky_reused = stats.visibility_reused = True
+                else:
+                    self._sky_sum = None
+                    sky, slice_plan = self._sky_component(directions, vectors, contributes, receivers, resolution,
+                                                          settings, stats, progress, cancel)
+                    self._sky_sum = (sky_key, sky.copy(), slice_plan)
             sun_values = np.zeros(texels)
             sun_direction, _ = self._sun_vector(sun)
             if sun_direction is not None:
                 t = time.perf_counter()
                 vector = sun_direction[None, :] * float(sun.direct_normal_illuminance)
-                facing = np.array([(receivers.normals @ sun_direction > 0).any()]) if len(receivers.normals) else np.array([False])
-                vis, reused = self._visibility(sun_direction[None, :], facing, receivers,
-                                               settings.map_resolution(settings.sun_resolution, receivers.sparse),
-                                               self._sun_visibility, None, cancel)
-                stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
-                self._sun_visibility = vis
-                sun_values = self._sum_float(vis, vector, receivers)
+                facing = self._sun_facing(sun_direction, receivers)
+                sun_res = settings.map_resolution(settings.sun_resolution, receivers.sparse)
+                sun_key = self._sun_key(sun, receivers, settings)
+                if self._sun_sum is not None and self._sun_sum[0] == sun_key:
+                    sun_values = self._sun_sum[1].copy()
+                    stats.sun_reused = True
+                else:
+                    vis, reused = self._visibility(sun_direction[None, :], facing, receivers, sun_res,
+                                                   self._sun_visibility, None, cancel)
+                    stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
+                    self._sun_visibility = vis
+                    sun_values = self._sum_float(vis, vector, receivers)
+                    self._sun_sum = (sun_key, sun_values.copy(), None)
                 stats.seconds["sun"] = time.perf_counter() - t
             if progress is not None:
                 progress(1.0, "done")

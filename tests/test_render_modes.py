@@ -1,6 +1,8 @@
 """The accumulation modes' numerical contracts (DESIGN.md §3) and the effect plan (§6), on real GL."""
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -198,11 +200,49 @@ def test_streamed_visibility_equals_cached(gl_context, courtyard, mode):
     reference = renderer.render_image(scene.camera, 40, 32, sky, None, cached)
     renderer.invalidate_visibility()
     first = renderer.render_image(scene.camera, 40, 32, sky, None, streamed)
-    second = renderer.render_image(scene.camera, 40, 32, sky, None, streamed)
+    # A brighter sky (×2: every float32 step, and the bits plan's scale, double exactly).
+    brighter = SimpleNamespace(directions=sky.directions, irradiance_vectors=2.0 * sky.irradiance_vectors)
+    second = renderer.render_image(scene.camera, 40, 32, brighter, None, streamed)
     assert first.stats.shadow_maps_drawn > 0 and second.stats.shadow_maps_drawn > 0
     assert not second.stats.visibility_reused
     np.testing.assert_array_equal(first.illuminance, reference.illuminance)
-    np.testing.assert_array_equal(second.illuminance, reference.illuminance)
+    np.testing.assert_array_equal(second.illuminance, 2.0 * reference.illuminance)
+    # The same request again: the sum is kept (not the bits), so nothing is drawn.
+    third = renderer.render_image(scene.camera, 40, 32, brighter, None, streamed)
+    assert third.stats.sky_reused and third.stats.shadow_maps_drawn == 0
+    np.testing.assert_array_equal(third.illuminance, second.illuminance)
+
+
+def test_a_sun_change_keeps_the_sky_sum_and_a_sky_change_the_sun_sum(gl_context, courtyard):
+    """Only the component that changed is recomputed (DESIGN.md §6); each result equals a fresh
+    renderer's, and the kept component is bit for bit what it was."""
+    from sky_models.sun import Sun, SunPosition
+
+    scene, renderer = courtyard
+    sky, other_sky = uniform_sky(L, 10.0), _gradient_sky(10.0)
+    sun, other_sun = Sun(SunPosition(40.0, 200.0), 60000.0), Sun(SunPosition(40.0, 200.0), 30000.0)
+    settings = RenderSettings(mode="bits", shadow_resolution=256, sun_resolution=256)
+    renderer.invalidate_visibility()
+    first = renderer.render_image(scene.camera, 48, 40, sky, sun, settings)
+    assert not first.stats.sky_reused and not first.stats.sun_reused
+    plan = renderer.plan_image(scene.camera, 48, 40, sky, other_sun, settings)
+    assert plan.count("sky group pass") == 0 and any(s.name == "sky summation" for s in plan.skipped)
+    sun_changed = renderer.render_image(scene.camera, 48, 40, sky, other_sun, settings)
+    assert sun_changed.stats.sky_reused and not sun_changed.stats.sun_reused
+    assert sun_changed.stats.element_passes == 0 and sun_changed.stats.shadow_maps_drawn == 0
+    np.testing.assert_array_equal(sun_changed.sky_illuminance, first.sky_illuminance)
+    sky_changed = renderer.render_image(scene.camera, 48, 40, other_sky, other_sun, settings)
+    assert sky_changed.stats.sun_reused and not sky_changed.stats.sky_reused
+    np.testing.assert_array_equal(sky_changed.sun_illuminance, sun_changed.sun_illuminance)
+    fresh_renderer = Renderer(gl_context, scene)
+    try:
+        for result, (s, u) in ((sun_changed, (sky, other_sun)), (sky_changed, (other_sky, other_sun))):
+            fresh = fresh_renderer.render_image(scene.camera, 48, 40, s, u, settings)
+            np.testing.assert_array_equal(result.illuminance, fresh.illuminance)
+    finally:
+        fresh_renderer.release()
+    # The sun at half the brightness: its sum is half (checks that the sun's sum was redone).
+    np.testing.assert_allclose(sun_changed.sun_illuminance, first.sun_illuminance / 2, rtol=1e-6)
 
 
 def test_cancel_releases_everything(gl_context, courtyard):
