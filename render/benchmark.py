@@ -89,6 +89,8 @@ uniform vec3 direction;     // d_k
 uniform float texel;        // shadow-map texel [m]
 uniform float depth_extent; // far - near [m]
 uniform int use_map;
+uniform float normal_offset_texels;   // the renderer's bias settings (RenderSettings)
+uniform float depth_bias_texels;
 out vec4 out0;
 void main() {
     ivec2 pix = ivec2(gl_FragCoord.xy);
@@ -100,14 +102,14 @@ void main() {
     float lit = 1.0;
     if (use_map == 1) {
         float c = clamp(abs(dot(n, direction)), 0.05, 1.0);
-        vec3 q = p.xyz + n * (1.5 * texel);
+        vec3 q = p.xyz + n * (normal_offset_texels * texel);
         vec4 clip = light_matrix * vec4(q, 1.0);
         vec2 uv = clip.xy * 0.5 + 0.5;
         if (all(greaterThanEqual(uv, vec2(0.0))) && all(lessThan(uv, vec2(1.0)))) {
             float stored = texture(shadow_map, uv).r;
             float depth = clip.z * 0.5 + 0.5;
             float slope = sqrt(1.0 - c * c) / c;
-            float bias = texel * (1.0 + min(slope, 8.0)) / depth_extent;
+            float bias = texel * depth_bias_texels * (1.0 + min(slope, 3.0)) / depth_extent;
             if (stored < 1.0 && depth > stored + bias) lit = 0.0;
         }
     }
@@ -185,6 +187,9 @@ class StraightforwardLoop:
         prog["receiver_position"].value = 1
         prog["receiver_normal"].value = 2
         prog["shadow_map"].value = 0
+        defaults = RenderSettings()
+        prog["normal_offset_texels"].value = defaults.normal_offset_texels
+        prog["depth_bias_texels"].value = defaults.depth_bias_texels
         tex_p.use(location=1)
         tex_n.use(location=2)
         passes = 0
@@ -244,16 +249,38 @@ class BenchConfig:
                    repeats=3, reference_delta=1.0, reference_resolution=2048)
 
 
+def config_problem(config: BenchConfig) -> str | None:
+    """Why ``config`` cannot run (a clear message), or None."""
+    for name in config.scenes:
+        if not (SAMPLES / name / "scene.toml").is_file():
+            known = ", ".join(sorted(p.parent.name for p in SAMPLES.glob("*/scene.toml")))
+            return f"unknown sample scene {name!r}; choose from {known}"
+    for delta in config.deltas:
+        try:
+            check_delta(delta)
+        except ValueError as exc:
+            return str(exc)
+    for res in config.shadow_resolutions:
+        if not (16 <= res <= 8192) or res & (res - 1):
+            return f"shadow-map resolution must be a power of two from 16 to 8192, got {res}"
+    if config.repeats < 1:
+        return f"repeats must be at least 1, got {config.repeats}"
+    return None
+
+
 def _bits_label(mode: str, slices: int) -> str:
     return f"bits S={slices}" if mode == "bits" else mode
 
 
+# The sweep keeps visibility up to this size (1° at 512²: 1.1 GB), so that the modes of one
+# (scene, Δ, resolution) share it; the renderer's default (768 MiB) would stream it instead.
+SWEEP_VISIBILITY_CACHE_BYTES = 2 << 30
+
+
 def _settings(mode: str, slices: int, resolution: int) -> RenderSettings:
-    bits = 16 if mode != "bits" or slices in (1, 2, 4, 8) else 16
-    if mode == "bits" and slices == 1:
-        bits = 8   # one slice holds at most 8 bits
+    bits = 8 if mode == "bits" and slices == 1 else 16   # one slice holds at most 8 bits
     return RenderSettings(mode=mode, slices=slices if mode == "bits" else 4, bits=bits,
-                          shadow_resolution=resolution)
+                          shadow_resolution=resolution, visibility_cache_bytes=SWEEP_VISIBILITY_CACHE_BYTES)
 
 
 def gpu_bytes_estimate(elements: int, texels: int, mode: str, slices: int, resolution: int) -> int:
@@ -305,7 +332,13 @@ def reference_check(ctx, scene_name: str, delta: float, resolution: int) -> dict
 
 
 def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[dict]]:
-    """The Δ × mode × resolution sweep: rows of the table, and the reference checks."""
+    """The Δ × mode × resolution sweep: rows of the table, and the reference checks.
+
+    Per (scene, Δ, resolution) and repeat, the visibility is drawn once, by the ``float`` frame
+    (timed whole); every other mode then renders with that visibility reused. A mode's frame time
+    is the float frame's visibility time plus its own render time (receivers, plan, summation):
+    the time a frame in that mode costs, without drawing the same shadow maps once per mode.
+    """
     rows, checks = [], []
     total = len(config.scenes) * len(config.deltas) * len(config.modes) * len(config.shadow_resolutions)
     done = 0
@@ -329,17 +362,33 @@ def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[
             for delta in config.deltas:
                 sky = uniform_sky(LUMINANCE, delta)
                 for res in config.shadow_resolutions:
+                    times = {mode: [] for mode in config.modes}
+                    results = {}
+                    for _ in range(config.repeats):
+                        renderer.invalidate_visibility()
+                        visibility_s, maps = 0.0, 0
+                        for mode, slices in sorted(config.modes, key=lambda m: m[0] != "float"):
+                            t = time.perf_counter()
+                            result = renderer.render_image(scene.camera, config.size, config.size, sky, None,
+                                                           _settings(mode, slices, res))
+                            own = time.perf_counter() - t
+                            if not result.stats.visibility_reused:
+                                visibility_s = result.stats.seconds.get("visibility", 0.0)
+                                maps = result.stats.shadow_maps_drawn
+                                times[(mode, slices)].append(own)
+                            else:
+                                times[(mode, slices)].append(visibility_s + own)
+                            results[(mode, slices)] = (result, maps)
                     for mode, slices in config.modes:
-                        settings = _settings(mode, slices, res)
-                        result, times = _timed_frames(renderer, scene.camera, config.size, sky, settings, config.repeats)
+                        (result, maps), frame_times = results[(mode, slices)], times[(mode, slices)]
                         values = result.illuminance[mask]
                         err = errors(values, reference, peak)
                         rows.append({
                             "scene": name, "delta_deg": delta, "elements": len(sky.directions), "mode": _bits_label(mode, slices),
-                            "shadow_res": res, "size": config.size, "time_s": statistics.median(times),
-                            "time_spread_s": (max(times) - min(times)) if len(times) > 1 else 0.0,
+                            "shadow_res": res, "size": config.size, "time_s": statistics.median(frame_times),
+                            "time_spread_s": (max(frame_times) - min(frame_times)) if len(frame_times) > 1 else 0.0,
                             "passes": result.stats.element_passes, "accumulations": result.stats.accumulations,
-                            "shadow_maps": result.stats.shadow_maps_drawn,
+                            "shadow_maps": maps,
                             "gpu_mib_est": gpu_bytes_estimate(len(sky.directions), config.size ** 2, mode, slices, res) / 2 ** 20,
                             "error_bound_lux": result.slice_plan.error_bound_lux if result.slice_plan else 0.0,
                             **err})
@@ -351,6 +400,14 @@ def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[
         finally:
             renderer.release()
     return rows, checks
+
+
+def _bench_sun(altitude_deg: float, direct_normal_lux: float):
+    """A sun due south at ``altitude_deg`` with the given direct normal illuminance [lx]."""
+    alt, az = np.radians(altitude_deg), np.radians(180.0)
+    position = SimpleNamespace(altitude_deg=altitude_deg, azimuth_deg=180.0,
+                               direction=(np.cos(alt) * np.sin(az), np.cos(alt) * np.cos(az), np.sin(alt)))
+    return SimpleNamespace(position=position, direct_normal_illuminance=direct_normal_lux)
 
 
 def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyard", log: Log = print) -> tuple[dict, dict]:
@@ -392,16 +449,15 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         t = time.perf_counter()
         renderer.render_image(scene.camera, size, size, brighter, None, RenderSettings(mode="float", shadow_resolution=512))
         t_sky_float = time.perf_counter() - t
-        alt, az = np.radians(40.0), np.radians(180.0)
-        position = SimpleNamespace(altitude_deg=40.0, azimuth_deg=180.0,
-                                   direction=(np.cos(alt) * np.sin(az), np.cos(alt) * np.cos(az), np.sin(alt)))
         fsettings = RenderSettings(mode="float", shadow_resolution=512)
-        renderer.render_image(scene.camera, size, size, sky, SimpleNamespace(position=position, direct_normal_illuminance=60000.0),
-                              fsettings)   # draws the sun's map once
+        # Sun changes on the bits frame's settings: the sky's sum is kept, only the sun is redone.
+        renderer.render_image(scene.camera, size, size, brighter, _bench_sun(40.0, 60000.0), bits)  # sun map once
         t = time.perf_counter()
-        sun_change = renderer.render_image(scene.camera, size, size, sky,
-                                           SimpleNamespace(position=position, direct_normal_illuminance=30000.0), fsettings)
+        sun_change = renderer.render_image(scene.camera, size, size, brighter, _bench_sun(40.0, 30000.0), bits)
         t_sun = time.perf_counter() - t
+        t = time.perf_counter()
+        sun_move = renderer.render_image(scene.camera, size, size, brighter, _bench_sun(45.0, 30000.0), bits)
+        t_sun_move = time.perf_counter() - t
         renderer.invalidate_visibility()
         t = time.perf_counter()
         renderer.render_image(scene.camera, size // 4, size // 4, uniform_sky(LUMINANCE, 15.0), None,
@@ -426,11 +482,14 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
             f"straightforward loop {bstats['seconds']:.2f} s")
         paths = {"scene": scene_name, "size": size, "full_bits_s": t_full, "full_float_s": t_full_float,
                  "sky_change_s": t_sky, "sky_change_float_s": t_sky_float, "sun_change_s": t_sun,
+                 "sun_move_s": t_sun_move, "sun_move_maps": sun_move.stats.shadow_maps_drawn,
+                 "sun_change_sky_reused": bool(sun_change.stats.sky_reused and sun_move.stats.sky_reused),
                  "preview_s": t_preview, "sky_change_reused": bool(sky_change.stats.visibility_reused),
                  "sky_change_maps": sky_change.stats.shadow_maps_drawn, "sun_change_maps": sun_change.stats.shadow_maps_drawn,
                  "full_maps": b.stats.shadow_maps_drawn,
                  "baseline_s": bstats["seconds"], "baseline_passes": bstats["passes"],
-                 "baseline_mean_abs_diff_lux": base_err}
+                 "baseline_mean_abs_diff_lux": base_err,
+                 "baseline_compared_with": "bits frame" if config.quick else "float frame"}
         return paper, paths
     finally:
         renderer.release()
@@ -509,7 +568,8 @@ def speed_goals(rows: list[dict], paper: dict, paths: dict, radiance: dict | Non
     goal(f"5° frame at {paths['size']}² vs straightforward loop", paths["baseline_s"] / full, 4.0)
     goal("sky change with visibility reused vs full frame", paths["full_bits_s"] / paths["sky_change_s"], 20.0)
     goal("sky change (float summation) with visibility reused vs full frame", paths["full_bits_s"] / paths["sky_change_float_s"], 20.0)
-    goal("sun change with visibility reused vs full frame", paths["full_bits_s"] / paths["sun_change_s"], 20.0)
+    goal("sun brightness change (sky sum kept) vs full frame", paths["full_bits_s"] / paths["sun_change_s"], 20.0)
+    goal("sun move (sky sum kept, one new sun map) vs full frame", paths["full_bits_s"] / paths["sun_move_s"], 20.0)
     goal("bits vs accum (paper 22.7×)", paper["speed_ratio"], 10.0)
     if radiance and radiance.get("speed_ratio"):
         goal("64×64 grid vs Radiance at equal or lower error", radiance["speed_ratio"], 3.0)
@@ -517,30 +577,40 @@ def speed_goals(rows: list[dict], paper: dict, paths: dict, radiance: dict | Non
 
 
 def estimate_full_seconds(ctx, config: BenchConfig) -> float:
-    """Seconds the full sweep will take, from a calibration: one 15° frame per mode at the sweep's size.
+    """Seconds the full sweep will take, from a calibration: 15° frames at the sweep's size.
 
-    Cost model: a frame costs (shadow maps × per-map cost) + (element passes × per-pass cost), both
-    measured here; the per-map cost grows with the resolution squared beyond 512².
+    Cost model (as ``sweep`` runs): per (scene, Δ, resolution) and repeat, one visibility pass
+    (shadow maps × per-map cost, growing with the resolution squared beyond 512²), then each mode's
+    summation (elements × that mode's per-element cost), all measured here.
     """
     scene = load_scene(SAMPLES / "courtyard" / "scene.toml")
     r = Renderer(ctx, scene)
     sky = uniform_sky(LUMINANCE, 15.0)
+    k15 = len(sky.directions)
+    per_element, per_map = {}, {}
     try:
-        res, times = _timed_frames(r, scene.camera, config.size, sky, RenderSettings(mode="float", shadow_resolution=512), 1)
-        per_map = res.stats.seconds.get("visibility", times[0]) / max(1, res.stats.shadow_maps_drawn)
-        res_b, times_b = _timed_frames(r, scene.camera, config.size, sky, RenderSettings(mode="accum", shadow_resolution=512), 1)
-        per_pass = res_b.stats.seconds.get("summation", times_b[0]) / max(1, res_b.stats.element_passes)
+        for res_px in (256, 1024):     # per-map cost = a + b·res² (compute per receiver, raster per texel)
+            res, times = _timed_frames(r, scene.camera, config.size, sky, RenderSettings(mode="float", shadow_resolution=res_px), 1)
+            per_map[res_px] = res.stats.seconds.get("visibility", times[0]) / max(1, res.stats.shadow_maps_drawn)
+        for mode in ("float", "naive8", "accum", "bits"):
+            res_m, times_m = _timed_frames(r, scene.camera, config.size, sky, RenderSettings(mode=mode, shadow_resolution=256), 1)
+            per_element[mode] = res_m.stats.seconds.get("summation", times_m[0]) / k15
     finally:
         r.release()
+    b = max(0.0, (per_map[1024] - per_map[256]) / (1024 ** 2 - 256 ** 2))
+    a = max(0.0, per_map[256] - b * 256 ** 2)
+
+    def map_cost(res_px: int) -> float:
+        return a + b * res_px ** 2
+
     total = 0.0
     for delta in config.deltas:
         k = round(90 / delta) * round(360 / delta)
         for res_px in config.shadow_resolutions:
-            vis = k * per_map * max(1.0, (res_px / 512) ** 2)
-            for mode, _ in config.modes:
-                total += config.repeats * len(config.scenes) * (vis + (0 if mode == "float" else k * per_pass))
+            sums = sum(k * per_element[mode] for mode, _ in config.modes)
+            total += config.repeats * len(config.scenes) * (k * map_cost(res_px) + sums)
     ref_k = round(90 / config.reference_delta) * round(360 / config.reference_delta)
-    total += len(config.scenes) * ref_k * per_map * (config.reference_resolution / 512) ** 2
+    total += len(config.scenes) * ref_k * (map_cost(config.reference_resolution) + per_element["float"])
     return total
 
 
@@ -562,13 +632,15 @@ def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> st
             f"  sky change, visibility reused      {paths['sky_change_s']:8.3f} s  {paths['sky_change_s'] / fb:.3f}  "
             f"({paths['sky_change_maps']} maps drawn)",
             f"  sky change, float summation        {paths['sky_change_float_s']:8.3f} s  {paths['sky_change_float_s'] / fb:.3f}",
-            f"  sun change (float), visibility reused {paths['sun_change_s']:8.3f} s  {paths['sun_change_s'] / fb:.3f}  "
+            f"  sun brightness change, sky sum kept {paths['sun_change_s']:8.3f} s  {paths['sun_change_s'] / fb:.3f}  "
             f"({paths['sun_change_maps']} maps drawn)",
+            f"  sun move (40° → 45°), sky sum kept {paths['sun_move_s']:8.3f} s  {paths['sun_move_s'] / fb:.3f}  "
+            f"({paths['sun_move_maps']} map drawn: the sun's)",
             f"  coarse preview (15°, {paths['size'] // 4}², float) {paths['preview_s']:8.3f} s  {paths['preview_s'] / fb:.3f}",
             f"  straightforward loop (float, 1 depth + 1 blended pass per element) {paths['baseline_s']:.3f} s, "
             f"{paths['baseline_passes']} passes; "
             + (f"full float frame {paths['full_float_s']:.3f} s; " if np.isfinite(paths['full_float_s']) else "")
-            + f"mean |loop − float| {paths['baseline_mean_abs_diff_lux']:.1f} lx"]
+            + f"mean |loop − {paths.get('baseline_compared_with', 'float frame')}| {paths['baseline_mean_abs_diff_lux']:.1f} lx"]
     if radiance:
         m = radiance["match"]
         out += ["", f"Radiance side by side ({radiance['grid']}×{radiance['grid']} work-plane grid, courtyard, uniform sky, "

@@ -6,6 +6,8 @@ by how much). Every ratio is measured in this one run on this one machine.
 """
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import json
 import platform
 import os
@@ -20,7 +22,38 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--quick", action="store_true", help="a small sweep that ends in under two minutes on 2 cores")
     parser.add_argument("--out", default="out/bench", help="folder for bench.csv, bench.png, bench.json (default out/bench)")
     parser.add_argument("--no-radiance", action="store_true", help="skip the Radiance side-by-side")
+    parser.add_argument("--deltas", type=_float_list, metavar="D,D,...",
+                        help="sweep only these Δ [°] (default: 15,10,5 quick; 15,10,5,2.5,1 full)")
+    parser.add_argument("--resolutions", type=_int_list, metavar="R,R,...",
+                        help="sweep only these shadow-map resolutions [texels] (default: 512 quick; 256,512,1024 full)")
+    parser.add_argument("--scenes", type=_name_list, metavar="NAME,...",
+                        help="sweep only these sample scenes (default: open_ground,courtyard,atrium)")
+    parser.add_argument("--repeats", type=int, metavar="N", help="frames per sweep point (median; default 1 quick, 3 full)")
     parser.set_defaults(handler=run)
+
+
+def _float_list(text: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+    if not values:
+        raise argparse.ArgumentTypeError("expected at least one value")
+    return values
+
+
+def _int_list(text: str) -> tuple[int, ...]:
+    values = _float_list(text)
+    if any(v != int(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected whole numbers, got {text!r}")
+    return tuple(int(v) for v in values)
+
+
+def _name_list(text: str) -> tuple[str, ...]:
+    names = tuple(x.strip() for x in text.split(",") if x.strip())
+    if not names:
+        raise argparse.ArgumentTypeError("expected at least one scene name")
+    return names
 
 
 def machine_label(ctx) -> str:
@@ -37,8 +70,15 @@ def run(args) -> int:
     from render.context import create_headless_context
 
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     config = bm.BenchConfig.make(args.quick)
+    overrides = {name: value for name, value in (("deltas", args.deltas), ("shadow_resolutions", args.resolutions),
+                                                 ("scenes", args.scenes), ("repeats", args.repeats)) if value is not None}
+    config = dataclasses.replace(config, **overrides)
+    problem = bm.config_problem(config)
+    if problem:
+        print(f"skylight bench: {problem}", file=sys.stderr)
+        return 2
+    out.mkdir(parents=True, exist_ok=True)
     ctx = create_headless_context()
     label = machine_label(ctx)
     t0 = time.perf_counter()

@@ -1,0 +1,88 @@
+"""The benchmark's building blocks (``skylight bench`` itself is a command, never a timed test):
+its baseline computes the right image, its goals are reported as measured, bad options are refused."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from render import benchmark as bm
+from render.cpu_reference import cpu_sky_illuminance
+from render.renderer import Renderer, RenderSettings
+from render.scene import load_scene
+from tests.sky_fixtures import uniform_sky
+
+L = 10000.0 / np.pi
+
+
+def _receivers(gl_context, scene, size=64):
+    renderer = Renderer(gl_context, scene)
+    try:
+        return renderer.render_image(scene.camera, size, size, uniform_sky(L, 15.0), None,
+                                     RenderSettings(mode="float", shadow_resolution=256))
+    finally:
+        renderer.release()
+
+
+def test_straightforward_loop_on_open_ground_is_pi_l(gl_context):
+    scene = load_scene("sample_scenes/open_ground/scene.toml")
+    frame = _receivers(gl_context, scene)
+    loop = bm.StraightforwardLoop(gl_context, scene)
+    try:
+        image, stats = loop.render(frame.positions, frame.normals, frame.mask, uniform_sky(L, 10.0), 256)
+    finally:
+        loop.release()
+    assert stats["passes"] == 2 * 324 and stats["shadow_maps"] == 324
+    np.testing.assert_allclose(image[frame.mask], np.pi * L, rtol=1e-4)   # E = π L, closed form
+    assert np.all(image[~frame.mask] == 0.0)
+
+
+def test_straightforward_loop_matches_the_cpu_ray_cast_in_the_courtyard(gl_context):
+    scene = load_scene("sample_scenes/courtyard/scene.toml")
+    frame = _receivers(gl_context, scene)
+    sky = uniform_sky(L, 10.0)
+    loop = bm.StraightforwardLoop(gl_context, scene)
+    try:
+        image, _ = loop.render(frame.positions, frame.normals, frame.mask, sky, 1024)
+    finally:
+        loop.release()
+    rows, cols = np.nonzero(frame.mask)
+    pick = np.random.default_rng(3).choice(len(rows), 300, replace=False)
+    points = frame.positions[rows[pick], cols[pick]].astype(np.float64)
+    normals = frame.normals[rows[pick], cols[pick]].astype(np.float64)
+    cpu = cpu_sky_illuminance(scene, points, normals, sky.directions, sky.irradiance_vectors)
+    diff = np.abs(image[rows[pick], cols[pick]] - cpu)
+    assert diff.mean() < 0.005 * np.pi * L      # binary visibility at a 1024² map: resolution-limited
+    assert np.median(diff) < 1.0
+
+
+def test_speed_goals_say_by_how_much_a_goal_is_missed():
+    paper = {"speed_ratio": 12.0}
+    paths = {"size": 512, "full_bits_s": 8.0, "full_float_s": float("nan"), "baseline_s": 4.0,
+             "sky_change_s": 0.8, "sky_change_float_s": 0.2, "sun_change_s": 0.1, "sun_move_s": 0.5}
+    goals = {g["goal"]: g for g in bm.speed_goals([], paper, paths, {"speed_ratio": 1.5})}
+    loop = goals["5° frame at 512² vs straightforward loop"]
+    assert loop["measured"] == pytest.approx(0.5) and not loop["met"] and "missed by 8.00×" in loop["note"]
+    assert goals["sky change with visibility reused vs full frame"]["measured"] == pytest.approx(10.0)
+    assert goals["sky change (float summation) with visibility reused vs full frame"]["met"]
+    assert goals["sun move (sky sum kept, one new sun map) vs full frame"]["measured"] == pytest.approx(16.0)
+    assert goals["bits vs accum (paper 22.7×)"]["met"]
+    assert "missed by 2.00×" in goals["64×64 grid vs Radiance at equal or lower error"]["note"]
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--deltas", "7"], "does not divide 90° evenly"),
+    (["--deltas", "five"], "comma-separated numbers"),
+    (["--resolutions", "300"], "power of two"),
+    (["--scenes", "atrium,nowhere"], "unknown sample scene 'nowhere'"),
+    (["--repeats", "0"], "repeats must be at least 1"),
+])
+def test_bench_refuses_bad_options_with_one_clear_line(tmp_path, options, message):
+    out = tmp_path / "bench"
+    proc = subprocess.run([sys.executable, "-m", "app.cli", "bench", "--out", str(out), *options],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert message in proc.stderr
+    assert not out.exists()
