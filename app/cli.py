@@ -33,8 +33,15 @@ def _available_commands() -> dict:
     return modules
 
 
+class OneLineErrors(argparse.ArgumentParser):
+    """An argument error is one line naming the command, and where to read its options."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> tuple[argparse.ArgumentParser, dict]:
-    parser = argparse.ArgumentParser(
+    parser = OneLineErrors(
         prog="skylight",
         description="Skylight Studio: skylight illuminance by shadow-map summation with bit decomposition.",
     )
@@ -48,7 +55,10 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict]:
 
 def main(argv: list[str] | None = None) -> int:
     parser, modules = build_parser()
-    args = parser.parse_args(argv)
+    args, extras = parser.parse_known_args(argv)
+    if extras:   # named after the subcommand whose options they are not
+        parser.exit(2, f"skylight {args.command}: error: unrecognized arguments: {' '.join(extras)} "
+                       f"(see skylight {args.command} --help)\n")
     try:
         return int(args.handler(args) or 0)
     except KeyboardInterrupt:

@@ -97,6 +97,16 @@ def test_render_refuses_unknown_sky_and_bad_delta(capsys):
     assert "90" in capsys.readouterr().err
 
 
+def test_an_unknown_option_is_one_line_naming_the_command(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["render", OPEN, "--out", "x.png", "--no-such-option"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "usage" not in err
+    assert err.startswith("skylight render: error: unrecognized arguments: --no-such-option")
+    assert "skylight render --help" in err
+
+
 @pytest.mark.parametrize("command", [[], ["sky"], ["render"], ["probe"], ["plan"], ["gui"], ["bench"], ["grid"], ["df"]])
 def test_every_help_text_formats(command, capsys):
     with pytest.raises(SystemExit) as exit_info:
