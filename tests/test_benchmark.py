@@ -26,7 +26,8 @@ def _receivers(gl_context, scene, size=64):
         renderer.release()
 
 
-def test_straightforward_loop_on_open_ground_is_pi_l(gl_context):
+def test_straightforward_loop_on_open_ground_is_pi_l(ctx):
+    gl_context = ctx   # asserts no GL error is left behind
     scene = load_scene("sample_scenes/open_ground/scene.toml")
     frame = _receivers(gl_context, scene)
     loop = bm.StraightforwardLoop(gl_context, scene)
