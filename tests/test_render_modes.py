@@ -30,11 +30,14 @@ def _gradient_sky(delta):
     return sky
 
 
-@pytest.mark.parametrize("mode, slices", [("bits", 4), ("bits", 2), ("bits", 8), ("accum", 1)])
-def test_quantised_modes_equal_the_exact_integer_sum(courtyard, mode, slices):
+# Every packing of slices into bytes in element_pass.glsl: 8-bit slices (the bytes as they are),
+# 4-bit (nibble spread, one or two targets), and the general loop (2- and 3-bit slices).
+@pytest.mark.parametrize("mode, slices, total_bits", [("bits", 4, 16), ("bits", 2, 16), ("bits", 8, 16), ("bits", 3, 24),
+                                                      ("bits", 6, 24), ("bits", 4, 12), ("bits", 1, 8), ("accum", 1, 16)])
+def test_quantised_modes_equal_the_exact_integer_sum(courtyard, mode, slices, total_bits):
     scene, renderer = courtyard
     sky = _gradient_sky(10.0)
-    settings = RenderSettings(mode=mode, slices=slices, bits=16, shadow_resolution=256)
+    settings = RenderSettings(mode=mode, slices=slices, bits=total_bits, shadow_resolution=256)
     result = renderer.render_image(scene.camera, 48, 40, sky, None, settings)
     ids, contributions = renderer.element_contributions()
     plan = result.slice_plan
