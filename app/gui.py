@@ -18,7 +18,7 @@ from app.pipeline import build_inputs, export_image, view_images
 from app.settings import CameraSettings, Settings
 from render.analysis import (DF_NAME, DF_SHORT, PictureError, compute_grid, grid_statistics, render_picture,
                              write_grid_csv, write_grid_vtk)
-from render.camera import view_projection
+from render.camera import nearest_distance, view_projection
 from render.export import write_csv
 from render.false_colour import COLORMAPS, false_colour, resolve_range
 from render.renderer import Renderer, RenderCancelled
@@ -593,7 +593,9 @@ class GuiApp:
         """Image pixel coordinates (col, row; row 0 at the top, pixel centres at +0.5) and an in-view mask of
         local points, with the view-projection the renderer uses for the settings' view."""
         bounds = np.array([self.scene.vertices.min(0), self.scene.vertices.max(0)], dtype=np.float64)
-        vp = view_projection(self._camera_of(settings), width, height, bounds)
+        camera = self._camera_of(settings)
+        vp = view_projection(camera, width, height, bounds,
+                             nearest_distance(self.scene.vertices[self.scene.faces], camera.position))
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         clip = np.c_[points, np.ones(len(points))] @ vp.T
         wc = clip[:, 3]

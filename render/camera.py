@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import trimesh
 
 
 def look_at(position, target, up) -> np.ndarray:
@@ -35,16 +36,43 @@ def perspective(fov_y_deg: float, aspect: float, near: float, far: float) -> np.
     return proj
 
 
-def view_projection(camera, width: int, height: int, scene_bounds: np.ndarray) -> np.ndarray:
-    """The camera's view-projection matrix, near/far planes fitted to the scene bounds."""
+def view_projection(camera, width: int, height: int, scene_bounds: np.ndarray,
+                    nearest_distance: float | None = None) -> np.ndarray:
+    """The camera's view-projection matrix, near/far planes fitted to the scene.
+
+    ``nearest_distance`` [m] is how far the closest geometry is from the eye (``nearest_distance``
+    below): the near plane moves out to just in front of it. Depth precision of a perspective
+    buffer falls with z²/near, so a camera inside a large ground plane's bounding box would
+    otherwise get a near plane of far·10⁻⁴ and millimetre depth steps at 50 m: enough for a face
+    just below a roof to show through it.
+    """
     view = look_at(camera.position, camera.target, camera.up)
     corners = np.array([[x, y, z] for x in scene_bounds[:, 0] for y in scene_bounds[:, 1] for z in scene_bounds[:, 2]])
     depths = -(view[:3, :3] @ corners.T + view[:3, 3:4])[2]
     far = max(float(depths.max()) * 1.05, 1e-2)
     near = max(far * 1e-4, float(depths.min()) * 0.95, 1e-3)
+    aspect = width / height
+    if nearest_distance is not None and np.isfinite(nearest_distance) and nearest_distance > 0.0:
+        # Nothing is closer than nearest_distance; in the frustum its depth is at least that
+        # times the cosine of the corner ray's angle to the view axis.
+        t = np.tan(np.radians(camera.fov_deg) / 2.0)
+        corner_cos = 1.0 / np.sqrt(1.0 + t * t * (1.0 + aspect * aspect))
+        near = max(near, 0.99 * float(nearest_distance) * corner_cos)
     if near >= far:
         near = far * 1e-4
-    return perspective(camera.fov_deg, width / height, near, far) @ view
+    return perspective(camera.fov_deg, aspect, near, far) @ view
+
+
+def nearest_distance(triangles: np.ndarray, position) -> float:
+    """Distance [m] from ``position`` to the closest of ``triangles`` (F,3,3) (inf for none)."""
+    tri = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
+    if len(tri) == 0:
+        return float("inf")
+    p = np.broadcast_to(np.asarray(position, dtype=np.float64), (len(tri), 3))
+    closest = trimesh.triangles.closest_point(tri, p)
+    distance = np.linalg.norm(closest - p, axis=1)
+    distance = distance[np.isfinite(distance)]
+    return float(distance.min()) if len(distance) else float("inf")
 
 
 def gl_matrix_bytes(matrix: np.ndarray) -> bytes:

@@ -25,7 +25,7 @@ import moderngl
 import numpy as np
 
 from render.accumulation import MODES, SlicePlan, plan_accumulation, validate_bits
-from render.camera import gl_matrix_bytes, view_projection
+from render.camera import gl_matrix_bytes, nearest_distance, view_projection
 from render.context import ensure_current
 from render.plan import EffectPlan
 from render.shader_loader import load_compute, load_program
@@ -282,7 +282,7 @@ class Renderer:
         if width < 1 or height < 1 or width > MAX_TEXTURE or height > MAX_TEXTURE:
             raise InputError(f"image size must be 1..{MAX_TEXTURE} pixels a side, got {width}×{height}")
         bounds = np.array([self.scene.vertices.min(0), self.scene.vertices.max(0)])
-        vp = view_projection(camera, width, height, bounds)
+        vp = view_projection(camera, width, height, bounds, nearest_distance(self._triangles, camera.position))
         key = _digest("image", vp, width, height, self.scene.vertices, self.scene.faces)
         if self._receivers is not None and self._receivers.key == key:
             return self._receivers
