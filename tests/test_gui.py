@@ -430,3 +430,28 @@ def test_settings_file_place_wins_over_the_scene_site(make_gui):
     gui = make_gui(s)
     assert (gui.settings.sun.latitude_deg, gui.settings.sun.longitude_deg) == (40.0, 10.0)
     assert gui.settings.sun.local_time == "2026-03-01T09:00:00+01:00"
+
+
+def test_panels_fit_a_narrow_dock_without_scrolling_sideways(make_gui, qtbot):
+    """Every panel, with every sky model's editors, fits its dock at the docks' minimum width."""
+    from PySide6.QtWidgets import QWidget
+
+    from ui.main_window import DOCK_MIN_WIDTH
+
+    gui = make_gui()
+    window = gui.window
+    docks = list(window.docks.values())
+    window.resizeDocks(docks, [DOCK_MIN_WIDTH] * len(docks), Qt.Orientation.Horizontal)
+    for model in [*window.sky_panel.models, "none"]:
+        window.sky_panel.set_model(model)
+        for dock in docks:
+            dock.raise_()
+            qtbot.wait(10)
+            scroll = dock.widget()
+            assert dock.width() <= DOCK_MIN_WIDTH + 40
+            room = scroll.viewport().width()
+            wide = [(type(w).__name__, w.objectName() or getattr(w, "text", lambda: "")(), w.minimumSizeHint().width())
+                    for w in scroll.widget().findChildren(QWidget) if w.isVisible() and w.minimumSizeHint().width() > room - 60]
+            assert scroll.horizontalScrollBar().maximum() == 0, (model, dock.windowTitle(), room, wide)
+    window.sky_panel.set_model(next(iter(window.sky_panel.models)))   # "none" with no sun renders nothing
+    settle(qtbot, gui)

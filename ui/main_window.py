@@ -10,6 +10,7 @@ from PySide6.QtWidgets import (QDockWidget, QLabel, QMainWindow, QMessageBox, QP
 
 from ui.panels.accuracy import AccuracyPanel
 from ui.panels.analysis import AnalysisPanel
+from ui.panels.common import fit_narrow
 from ui.panels.display import DisplayPanel
 from ui.panels.plan import PlanPanel
 from ui.panels.probes import ProbesPanel
@@ -50,6 +51,7 @@ class MainWindow(QMainWindow):
             scroll = QScrollArea()
             scroll.setWidgetResizable(True)
             dock.setMinimumWidth(DOCK_MIN_WIDTH)
+            fit_narrow(panel)
             scroll.setWidget(panel)
             dock.setWidget(scroll)
             self.addDockWidget(area, dock)

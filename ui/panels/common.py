@@ -2,7 +2,8 @@
 from __future__ import annotations
 
 from PySide6.QtCore import Qt, Signal
-from PySide6.QtWidgets import QDoubleSpinBox, QHBoxLayout, QSlider, QWidget
+from PySide6.QtWidgets import (QAbstractSpinBox, QComboBox, QDoubleSpinBox, QFormLayout, QHBoxLayout, QLabel,
+                               QSizePolicy, QSlider, QWidget)
 
 
 class SliderSpin(QWidget):
@@ -58,3 +59,28 @@ class SliderSpin(QWidget):
         self.slider.setValue(round(value * self._scale))
         self.slider.blockSignals(False)
         self.settled.emit(value)
+
+
+NARROW_EDITOR_WIDTH = 72   # [px] the least an editor shrinks to in a narrow dock
+
+
+def fit_narrow(panel: QWidget) -> None:
+    """Let ``panel`` shrink to a narrow dock without a horizontal scroll bar.
+
+    Spin boxes size themselves to their widest possible value (a ±10¹² range is 16 characters)
+    and combo boxes to their longest item; here they take the width the dock gives, down to
+    NARROW_EDITOR_WIDTH; form rows put a long label above its field when both do not fit, and a
+    label longer than the dock breaks into lines.
+    """
+    for form in panel.findChildren(QFormLayout) + ([panel.layout()] if isinstance(panel.layout(), QFormLayout) else []):
+        form.setRowWrapPolicy(QFormLayout.RowWrapPolicy.WrapLongRows)
+        for row in range(form.rowCount()):
+            item = form.itemAt(row, QFormLayout.ItemRole.LabelRole)
+            if item is not None and isinstance(item.widget(), QLabel):
+                item.widget().setWordWrap(True)    # a long label breaks into lines
+    for editor in panel.findChildren(QAbstractSpinBox) + panel.findChildren(QComboBox):
+        editor.setSizePolicy(QSizePolicy.Policy.Ignored, editor.sizePolicy().verticalPolicy())
+        editor.setMinimumWidth(NARROW_EDITOR_WIDTH)
+        if isinstance(editor, QComboBox):
+            editor.setSizeAdjustPolicy(QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon)
+            editor.setMinimumContentsLength(8)

@@ -1,7 +1,7 @@
 """Probes panel: pinned probe points with their illuminance, exportable as CSV."""
 from __future__ import annotations
 
-from PySide6.QtWidgets import QHBoxLayout, QPushButton, QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget
+from PySide6.QtWidgets import QGridLayout, QPushButton, QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget
 
 COLUMNS = ("x [m]", "y [m]", "z [m]", "nx", "ny", "nz", "E [lx]")
 
@@ -17,9 +17,10 @@ class ProbesPanel(QWidget):
         self.pin = QPushButton("Pin last probe")
         self.export = QPushButton("Export CSV…")
         self.clear = QPushButton("Clear")
-        buttons = QHBoxLayout()
-        for b in (self.pin, self.export, self.clear):
-            buttons.addWidget(b)
+        buttons = QGridLayout()      # two rows: the panel fits a narrow dock
+        buttons.addWidget(self.pin, 0, 0)
+        buttons.addWidget(self.clear, 0, 1)
+        buttons.addWidget(self.export, 1, 0, 1, 2)
         layout = QVBoxLayout(self)
         layout.addWidget(self.table)
         layout.addLayout(buttons)

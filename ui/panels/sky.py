@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from PySide6.QtWidgets import QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QSpinBox, QWidget
 
+from ui.panels.common import fit_narrow
+
 
 def _label(spec) -> str:
     unit = getattr(spec, "unit", "") or ""
@@ -85,6 +87,7 @@ class SkyPanel(QWidget):
             self.form.addRow(_label(p), editor)
             self._rows.append(editor)
             self.editors[p.name] = editor
+        fit_narrow(self)
 
     def set_model(self, key: str) -> None:
         self.model_box.setCurrentIndex(self.model_box.findData(key))
