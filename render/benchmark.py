@@ -652,10 +652,11 @@ def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> st
             out.append(f"  rtrace -I -ab 1 -aa 0 -ad {r['ad']}: {r['time_s']:.2f} s (second run {r['time_s_run2']:.2f} s), "
                        f"mean/max |err| {r['mean_abs_lux']:.1f} / {r['max_abs_lux']:.0f} lx, noise rms {r['noise_rms_lux']:.1f} lx")
         for o in radiance["ours"]:
-            out.append(f"  ours Δ={o['delta_deg']:g}° {o['mode']}: {o['time_s']:.2f} s, mean/max |err| "
-                       f"{o['mean_abs_lux']:.1f} / {o['max_abs_lux']:.0f} lx")
+            out.append(f"  ours Δ={o['delta_deg']:g}° {o['mode']} maps {o.get('shadow_res', 1024)}²: {o['time_s']:.2f} s, "
+                       f"mean/max |err| {o['mean_abs_lux']:.1f} / {o['max_abs_lux']:.0f} lx")
         out.append(f"  at equal or lower error than -ad {radiance['radiance_reference_ad']}: ours Δ={m['delta_deg']:g}° "
-                   f"{m['mode']} ({'matches' if radiance['match_equal_or_lower_error'] else 'NO Δ matched; closest'}), "
+                   f"{m['mode']} maps {m.get('shadow_res', 1024)}² "
+                   f"({'the fastest that matches' if radiance['match_equal_or_lower_error'] else 'NONE matched; closest'}), "
                    f"speed ratio (Radiance time / ours) {radiance['speed_ratio']:.2f}×")
     out += ["", "speed goals (ratios measured in this run):"]
     for g in goals:

@@ -123,8 +123,9 @@ def run_rtrace(triangles: np.ndarray, points: np.ndarray, normals: np.ndarray, l
 
 
 def compare(ctx, luminance: float, deltas=(15.0, 10.0, 5.0, 2.5), ambient_divisions=(256, 1024), n: int = 64,
-            modes=("float", "bits"), log=print) -> dict:
-    """Our grid (float and bits at several Δ) against Radiance (two runs each -ad), both vs the closed form."""
+            modes=("float", "bits"), resolutions=(256, 512, 1024), log=print) -> dict:
+    """Our grid (each mode, Δ and shadow-map resolution) against Radiance (two runs each -ad), both
+    vs the closed form; the match is our fastest setting at or below Radiance's finest error."""
     from render.benchmark import uniform_sky
 
     root = Path(__file__).resolve().parent.parent / "sample_scenes" / "courtyard" / "scene.toml"
@@ -139,15 +140,18 @@ def compare(ctx, luminance: float, deltas=(15.0, 10.0, 5.0, 2.5), ambient_divisi
     try:
         for delta in deltas:
             sky = uniform_sky(luminance, delta)
-            for mode in modes:
-                renderer.invalidate_visibility()
-                t = time.perf_counter()
-                res = renderer.render_probes(points, normals, sky, None, RenderSettings(mode=mode, shadow_resolution=1024))
-                seconds = time.perf_counter() - t
-                err = np.abs(res.illuminance - exact)
-                ours.append({"delta_deg": delta, "mode": mode, "time_s": seconds, "mean_abs_lux": float(err.mean()),
-                             "max_abs_lux": float(err.max())})
-                log(f"  grid {n}×{n} ours Δ={delta:g}° {mode}: {seconds:.2f} s, mean |err| {err.mean():.1f} lx")
+            for resolution in resolutions:
+                for mode in modes:
+                    renderer.invalidate_visibility()
+                    t = time.perf_counter()
+                    res = renderer.render_probes(points, normals, sky, None,
+                                                 RenderSettings(mode=mode, shadow_resolution=resolution))
+                    seconds = time.perf_counter() - t
+                    err = np.abs(res.illuminance - exact)
+                    ours.append({"delta_deg": delta, "mode": mode, "shadow_res": resolution, "time_s": seconds,
+                                 "mean_abs_lux": float(err.mean()), "max_abs_lux": float(err.max())})
+                    log(f"  grid {n}×{n} ours Δ={delta:g}° {mode} maps {resolution}²: {seconds:.2f} s, "
+                        f"mean |err| {err.mean():.1f} lx")
     finally:
         renderer.release()
     theirs = []
