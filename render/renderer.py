@@ -38,6 +38,7 @@ MAX_TEXTURE = 16384
 LOCAL_SIZE = 8
 MAX_BATCH = 128                       # shadow maps per atlas (light frames in one uniform block)
 MAX_ELEMENTS = 4096                   # elements per summation segment (one 64 KiB uniform block)
+GL_CLIP_DISTANCE0 = 0x3000
 
 ProgressCallback = Callable[[float, str], None]
 CancelCallback = Callable[[], bool]
@@ -208,6 +209,7 @@ class Renderer:
         # component recomputes only that one.
         self._sky_sum: tuple | None = None
         self._sun_sum: tuple | None = None
+        self._last_fit: tuple | None = None
         self.last_max_texel_size = 0.0   # [m] largest shadow-map texel of the last visibility pass
         self._parking = None
 
@@ -215,7 +217,7 @@ class Renderer:
     def _program(self, name: str, **defines):
         key = (name, tuple(sorted(defines.items())))
         if key not in self._programs:
-            if name == "visibility.glsl":
+            if name in ("visibility.glsl", "shadow_depth.glsl"):
                 defines = {"MAX_BATCH": MAX_BATCH, **defines}
             if name in ("sum_float.glsl", "element_pass.glsl"):
                 defines = {"MAX_ELEMENTS": MAX_ELEMENTS, **defines}
@@ -376,11 +378,17 @@ class Renderer:
         return self._atlas
 
     def _fit(self, directions: np.ndarray, receivers: _Receivers, resolution: int) -> tuple[LightFrames, np.ndarray]:
+        """The light frames of ``directions`` fitted to these receivers (the last fit is kept: the
+        plan and the render of one request fit the same maps)."""
+        key = _digest(directions, receivers.key, resolution)
+        if self._last_fit is not None and self._last_fit[0] == key:
+            return self._last_fit[1], self._last_fit[1].needs_map
         _, occluder_points = self._occluder_vao(receivers.points)
         frames = []
         for start in range(0, len(directions), 256):
             frames.append(fit_light_frames(directions[start:start + 256], occluder_points, receivers.points, resolution))
         merged = LightFrames(*(np.concatenate([getattr(f, name) for f in frames]) for name in LightFrames.__dataclass_fields__))
+        self._last_fit = (key, merged)
         return merged, merged.needs_map
 
     @staticmethod
@@ -469,29 +477,50 @@ class Renderer:
                           windows: list | None = None):
         """Depth of the occluders for each element of the batch into its tile.
 
-        With ``windows`` (a list per element of (x, y, w, h) atlas rectangles), only those
-        rectangles are cleared and rasterised: the texels that sparse probes will read.
+        One instanced draw for the batch: the vertex shader places instance i in tile i and clips
+        it to that tile (``shadow_depth.glsl``). With ``windows`` (a list per element of
+        (x, y, w, h) atlas rectangles), only those rectangles are cleared and rasterised: the
+        texels that sparse probes will read.
         """
         ctx = self.ctx
+        width, height = fbo.size
+        n = len(batch)
+        light = np.zeros((MAX_BATCH, 4, 4), dtype="f4")
+        light[:n] = np.transpose(matrices[batch], (0, 2, 1))          # column-major mat4 (std140)
+        tiles = np.zeros((MAX_BATCH, 4), dtype="f4")
+        tiles[:n, 0] = origins[:, 0] / width * 2.0 - 1.0
+        tiles[:n, 1] = origins[:, 1] / height * 2.0 - 1.0
+        tiles[:n, 2] = 2.0 * resolution / width
+        tiles[:n, 3] = 2.0 * resolution / height
+        light_buffer, tile_buffer = ctx.buffer(light.tobytes()), ctx.buffer(tiles.tobytes())
+        light_buffer.bind_to_uniform_block(0)
+        tile_buffer.bind_to_uniform_block(1)
+        prog = self._program("shadow_depth.glsl")
         fbo.use()
-        fbo.viewport = (0, 0, *fbo.size)
-        if windows is None:
-            fbo.clear(depth=1.0)
+        fbo.viewport = (0, 0, width, height)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
-        prog = self._program("shadow_depth.glsl")
-        for i, k in enumerate(batch):
-            fbo.viewport = (int(origins[i, 0]), int(origins[i, 1]), resolution, resolution)
-            prog["light_matrix"].write(gl_matrix_bytes(matrices[k]))
+        for plane in range(4):
+            ctx.enable_direct(GL_CLIP_DISTANCE0 + plane)
+        try:
             if windows is None:
-                vao.render(moderngl.TRIANGLES)
-                continue
-            for rect in windows[i]:
-                fbo.clear(depth=1.0, viewport=rect)
-                fbo.scissor = rect
-                vao.render(moderngl.TRIANGLES)
-            fbo.scissor = None
-        ctx.disable(moderngl.DEPTH_TEST)
+                fbo.clear(depth=1.0)
+                prog["first_tile"].value = 0
+                vao.render(moderngl.TRIANGLES, instances=n)
+            else:
+                for i in range(n):
+                    prog["first_tile"].value = i
+                    for rect in windows[i]:
+                        fbo.clear(depth=1.0, viewport=rect)
+                        fbo.scissor = rect
+                        vao.render(moderngl.TRIANGLES, instances=1)
+                fbo.scissor = None
+        finally:
+            for plane in range(4):
+                ctx.disable_direct(GL_CLIP_DISTANCE0 + plane)
+            ctx.disable(moderngl.DEPTH_TEST)
+            light_buffer.release()
+            tile_buffer.release()
 
     # ---------------------------------------------------------------- summation
     def _element_table(self, vectors: np.ndarray, elements: np.ndarray, with_slots: bool) -> moderngl.Buffer:
