@@ -175,7 +175,11 @@ class StraightforwardLoop:
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         scene = self.scene
         occ = occluder_face_mask(scene.vertices, scene.faces, scene.face_normals, corners)
-        tri = scene.vertices[scene.faces[occ]].reshape(-1, 3)
+        # The same depth pass as the renderer's: faces of solids looking at the light, others both sides.
+        closed = scene.face_closed if scene.face_closed is not None else np.zeros(len(scene.faces), bool)
+        solid_faces, open_faces = np.nonzero(occ & closed)[0], np.nonzero(occ & ~closed)[0]
+        tri = scene.vertices[scene.faces[np.concatenate([solid_faces, open_faces])]].reshape(-1, 3)
+        solid_vertices = 3 * len(solid_faces)
         buf = ctx.buffer(tri.astype("f4").tobytes() if len(tri) else np.zeros(9, "f4").tobytes())
         vao = ctx.vertex_array(self.depth_prog, [(buf, "3f", "in_position")])
         quad = ctx.vertex_array(self.pass_prog, [])
@@ -200,7 +204,12 @@ class StraightforwardLoop:
             ctx.enable(moderngl.DEPTH_TEST)
             ctx.disable(moderngl.BLEND)
             self.depth_prog["light_matrix"].write(gl_matrix_bytes(matrices[k]))
-            vao.render(moderngl.TRIANGLES)
+            if solid_vertices:
+                ctx.enable(moderngl.CULL_FACE)
+                vao.render(moderngl.TRIANGLES, vertices=solid_vertices)
+                ctx.disable(moderngl.CULL_FACE)
+            if len(tri) > solid_vertices:
+                vao.render(moderngl.TRIANGLES, vertices=len(tri) - solid_vertices, first=solid_vertices)
             ctx.disable(moderngl.DEPTH_TEST)
             # blended pass: add its contribution
             fbo.use()

@@ -210,6 +210,7 @@ class Renderer:
         self._sky_sum: tuple | None = None
         self._sun_sum: tuple | None = None
         self._last_fit: tuple | None = None
+        self._solid_vertices = 0
         self.last_max_texel_size = 0.0   # [m] largest shadow-map texel of the last visibility pass
         self._parking = None
 
@@ -349,6 +350,8 @@ class Renderer:
 
     # ---------------------------------------------------------------- visibility
     def _occluder_vao(self, receiver_points: np.ndarray):
+        """(vao, triangles) of the faces that can occlude these receivers: faces of solids first
+        (``self._solid_vertices`` vertices), then the others."""
         scene = self.scene
         mask = occluder_face_mask(scene.vertices, scene.faces, scene.face_normals, receiver_points)
         key = _digest(mask)
@@ -356,11 +359,32 @@ class Renderer:
             if self._occluders is not None:
                 self._occluders[2].release()
                 self._occluders[1].release()
-            tri = self._triangles[mask].reshape(-1, 3).astype("f4")
+            solid = scene.face_closed if scene.face_closed is not None else np.zeros(len(scene.faces), bool)
+            order = np.concatenate([np.nonzero(mask & solid)[0], np.nonzero(mask & ~solid)[0]])
+            self._solid_vertices = 3 * int((mask & solid).sum())
+            tri = self._triangles[order].reshape(-1, 3).astype("f4")
             buffer = self.ctx.buffer(tri.tobytes() if len(tri) else np.zeros(9, "f4").tobytes())
             vao = self.ctx.vertex_array(self._program("shadow_depth.glsl"), [(buffer, "3f", "in_position")])
             self._occluders = (key, buffer, vao, self._triangles[mask].reshape(-1, 3))
         return self._occluders[2], self._occluders[3]
+
+    def _render_occluders(self, vao, instances: int) -> None:
+        """Draw the occluders into the bound atlas: of a solid only the faces looking towards the
+        light, every other face from both sides. Along any ray from the sky the first surface of
+        a closed solid is a face looking at the sky, so the depth stored is the same as drawing
+        both sides (a map of the faces looking away would sit nearer the receiver and leak light
+        at the foot of a wall), for half the fill.
+        """
+        ctx = self.ctx
+        total = self._occluders[1].size // 12
+        solid = self._solid_vertices
+        if solid:
+            ctx.enable(moderngl.CULL_FACE)
+            ctx.cull_face = "back"
+            vao.render(moderngl.TRIANGLES, vertices=solid, first=0, instances=instances)
+            ctx.disable(moderngl.CULL_FACE)
+        if total > solid:
+            vao.render(moderngl.TRIANGLES, vertices=total - solid, first=solid, instances=instances)
 
     def _atlas_for(self, tiles: int, resolution: int):
         cols = 1  # tiles stacked vertically: each tile is contiguous in memory (cache- and TLB-friendly)
@@ -506,14 +530,14 @@ class Renderer:
             if windows is None:
                 fbo.clear(depth=1.0)
                 prog["first_tile"].value = 0
-                vao.render(moderngl.TRIANGLES, instances=n)
+                self._render_occluders(vao, n)
             else:
                 for i in range(n):
                     prog["first_tile"].value = i
                     for rect in windows[i]:
                         fbo.clear(depth=1.0, viewport=rect)
                         fbo.scissor = rect
-                        vao.render(moderngl.TRIANGLES, instances=1)
+                        self._render_occluders(vao, 1)
                 fbo.scissor = None
         finally:
             for plane in range(4):

@@ -175,6 +175,9 @@ class Scene:
         Default camera, local frame.
     report : LoadReport
         What the loader changed.
+    face_closed : ndarray (F,) bool or None
+        Whether each face belongs to a closed, outward-oriented component (a solid); shadow maps
+        draw only the faces of solids that look away from the light.
     """
 
     name: str
@@ -191,6 +194,7 @@ class Scene:
     site: Site | None
     camera: Camera
     report: LoadReport
+    face_closed: np.ndarray | None = None
 
     @property
     def bounds(self) -> np.ndarray:
@@ -379,10 +383,11 @@ def _choose_origin(world: np.ndarray) -> np.ndarray:
     return origin
 
 
-def _orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, int]:
+def _orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
     """Make winding consistent per edge-connected component; orient closed components outward.
 
-    Returns the new faces and the number of faces flipped relative to the input.
+    Returns the new faces, the number of faces flipped relative to the input, and per face
+    whether its component is closed (every edge shared by exactly two of its faces).
     """
     nf = len(faces)
     # directed edges (a->b) of each face, keyed by the undirected edge
@@ -449,7 +454,7 @@ def _orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
         sel = inward[labels]
         new[sel] = new[sel][:, ::-1]
         flip[sel] = ~flip[sel]
-    return new, int(flip.sum())
+    return new, int(flip.sum()), closed[labels]
 
 
 def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
@@ -513,7 +518,7 @@ def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
     local = local[used]
     faces = remap[faces]
 
-    faces, n_fixed = _orient_faces(local, faces)
+    faces, n_fixed, face_closed = _orient_faces(local, faces)
     if n_fixed:
         notes.append(f"flipped {n_fixed} face(s) to make normals consistent / outward")
     if dup_merged:
@@ -541,7 +546,7 @@ def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
                   material_names=names, origin=origin, unit_scale=float(unit_scale),
                   up_axis=up_axis, site=site,
                   camera=Camera(np.zeros(3), np.zeros(3), np.array([0.0, 0.0, 1.0]), 50.0),
-                  report=LoadReport(n_zero, n_fixed, dup_merged, tuple(notes)))
+                  report=LoadReport(n_zero, n_fixed, dup_merged, tuple(notes)), face_closed=face_closed)
     camera = _camera_from_spec(proto, camera_spec, where) if camera_spec is not None \
         else _default_camera(proto.bounds)
     return replace(proto, camera=camera)

@@ -75,3 +75,40 @@ def test_no_acne_on_roofs_and_facades(gl_context):
     assert np.mean(np.abs(E[roof] - np.pi * L) < 0.001 * np.pi * L) > 0.999
     # Silhouette pixels at the walls' edges may fall off the wall in the maps: allow 0.2 %.
     assert np.mean(np.abs(E[outer] - np.pi * L / 2) < 0.002 * np.pi * L) > 0.998
+
+
+def test_drawing_only_the_lit_side_of_solids_changes_no_result(gl_context):
+    """Shadow maps draw a closed solid's faces that look at the light only (half the fill); the
+    depth they store is the nearest surface to the sky either way, so the image is the same as
+    with every face drawn from both sides (the scene without its closed-component marks)."""
+    from dataclasses import replace
+
+    from render.scene import load_scene
+
+    scene = load_scene("sample_scenes/house/scene.toml")
+    assert scene.face_closed is not None and scene.face_closed.any()
+    results = []
+    for variant in (scene, replace(scene, face_closed=None)):
+        renderer = Renderer(gl_context, variant)
+        try:
+            results.append(renderer.render_image(variant.camera, 160, 120, uniform_sky(L, 10.0), None,
+                                                 RenderSettings(mode="float", shadow_resolution=512)))
+        finally:
+            renderer.release()
+    culled, both = results
+    differ = np.abs(culled.illuminance - both.illuminance) > 1e-3 * np.pi * L
+    assert differ.mean() < 1e-3          # at most a silhouette texel here and there
+    assert np.abs(culled.illuminance - both.illuminance).mean() < 1e-4 * np.pi * L
+
+
+def test_the_loader_marks_closed_solids_and_leaves_open_sheets_open():
+    from render.scene import scene_from_arrays
+
+    import trimesh
+
+    box = trimesh.creation.box(bounds=[[0, 0, 0], [1, 1, 1]])
+    sheet = np.array([[3, 0, 0], [4, 0, 0], [4, 1, 0]], float)
+    vertices = np.vstack([box.vertices, sheet])
+    faces = np.vstack([box.faces, [[8, 9, 10]]])
+    scene = scene_from_arrays(vertices, faces)
+    np.testing.assert_array_equal(scene.face_closed, [True] * 12 + [False])
