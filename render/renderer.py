@@ -168,6 +168,7 @@ class _Visibility:
         self.chunks = []
         if self.stream is not None:
             self.stream.close()
+        self.key = None     # released bits match no request (a cancelled rebuild leaves it referenced)
 
 
 def _digest(*arrays) -> str:
@@ -211,6 +212,7 @@ class Renderer:
         self._sun_sum: tuple | None = None
         self._last_fit: tuple | None = None
         self._solid_vertices = 0
+        self._nearest: tuple | None = None
         self.last_max_texel_size = 0.0   # [m] largest shadow-map texel of the last visibility pass
         self._parking = None
 
@@ -285,7 +287,7 @@ class Renderer:
         if width < 1 or height < 1 or width > MAX_TEXTURE or height > MAX_TEXTURE:
             raise InputError(f"image size must be 1..{MAX_TEXTURE} pixels a side, got {width}×{height}")
         bounds = np.array([self.scene.vertices.min(0), self.scene.vertices.max(0)])
-        vp = view_projection(camera, width, height, bounds, nearest_distance(self._triangles, camera.position))
+        vp = view_projection(camera, width, height, bounds, self.nearest_distance(camera.position))
         key = _digest("image", vp, width, height, self.scene.vertices, self.scene.faces)
         if self._receivers is not None and self._receivers.key == key:
             return self._receivers
@@ -316,6 +318,14 @@ class Renderer:
         return self._set_receivers(_Receivers(position, normal, (width, height), key,
                                               _fit_points(points), _distinct_normals(normals),
                                               int(hit.sum()), host_pos, host_nrm))
+
+    def nearest_distance(self, position) -> float:
+        """Distance [m] from ``position`` to the closest face of the scene (kept for the last
+        position: O(faces) to compute, and every render of an unchanged view asks again)."""
+        key = tuple(float(x) for x in np.asarray(position, dtype=np.float64))
+        if self._nearest is None or self._nearest[0] != key:
+            self._nearest = (key, nearest_distance(self._triangles, key))
+        return self._nearest[1]
 
     def _probe_receivers(self, points: np.ndarray, normals: np.ndarray) -> _Receivers:
         points = np.asarray(points, dtype=np.float64)

@@ -248,6 +248,24 @@ def test_a_sun_change_keeps_the_sky_sum_and_a_sky_change_the_sun_sum(gl_context,
     np.testing.assert_allclose(sun_changed.sun_illuminance, first.sun_illuminance / 2, rtol=1e-6)
 
 
+def test_a_cancelled_rebuild_does_not_leave_released_visibility_behind(gl_context, courtyard):
+    """Cancelling the visibility of new elements releases the old bits; a later render of the old
+    elements must draw them again, not sum a released (empty) cache."""
+    from render.renderer import RenderCancelled
+
+    scene, renderer = courtyard
+    settings = RenderSettings(mode="float", shadow_resolution=256)
+    renderer.invalidate_visibility()
+    first = renderer.render_image(scene.camera, 40, 32, uniform_sky(L, 15.0), None, settings)
+    calls = []
+    with pytest.raises(RenderCancelled):
+        renderer.render_image(scene.camera, 40, 32, uniform_sky(L, 10.0), None, settings,
+                              cancel=lambda: calls.append(1) or len(calls) > 2)
+    again = renderer.render_image(scene.camera, 40, 32, uniform_sky(L, 15.0), None, settings)
+    assert again.stats.shadow_maps_drawn > 0
+    np.testing.assert_array_equal(again.illuminance, first.illuminance)
+
+
 def test_cancel_releases_everything(gl_context, courtyard):
     from render.renderer import RenderCancelled
 
