@@ -589,19 +589,26 @@ class GuiApp:
         return Camera(np.asarray(c.position, float), np.asarray(c.target, float), np.asarray(c.up, float),
                       float(c.fov_deg))
 
+    def _nearest_distance(self, position) -> float:
+        """The renderer's near-plane distance for this eye position (the same view-projection)."""
+        if self.renderer is not None:
+            return self.renderer.nearest_distance(position)
+        return nearest_distance(self.scene.vertices[self.scene.faces], position)
+
     def project_points(self, points, settings: Settings, width: int, height: int):
         """Image pixel coordinates (col, row; row 0 at the top, pixel centres at +0.5) and an in-view mask of
         local points, with the view-projection the renderer uses for the settings' view."""
         bounds = np.array([self.scene.vertices.min(0), self.scene.vertices.max(0)], dtype=np.float64)
         camera = self._camera_of(settings)
-        vp = view_projection(camera, width, height, bounds,
-                             nearest_distance(self.scene.vertices[self.scene.faces], camera.position))
+        vp = view_projection(camera, width, height, bounds, self._nearest_distance(camera.position))
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         clip = np.c_[points, np.ones(len(points))] @ vp.T
         wc = clip[:, 3]
         with np.errstate(divide="ignore", invalid="ignore"):
             ndc = clip[:, :3] / wc[:, None]
-        inside = (wc > 0) & np.all(np.abs(ndc) <= 1.0, axis=1)
+        # In the view's x/y range and in front of the eye; not depth-clipped: a sensor can be nearer
+        # than the near plane, which is fitted to the nearest *geometry* (hidden dots are culled later).
+        inside = (wc > 0) & np.all(np.abs(ndc[:, :2]) <= 1.0, axis=1)
         cols = (ndc[:, 0] + 1.0) * 0.5 * width
         rows = (1.0 - ndc[:, 1]) * 0.5 * height
         return cols, rows, inside

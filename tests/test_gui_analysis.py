@@ -174,3 +174,16 @@ def test_export_writes_the_files_of_skylight_df(make_gui, qtbot, tmp_path):
     (tmp_path / "file").write_text("x")
     assert not gui.export_grid(tmp_path / "file")
     assert "Export failed" in gui.window.last_error
+
+
+def test_a_sensor_nearer_than_any_geometry_is_still_in_view(make_gui):
+    """The near plane is fitted to the nearest face; a work-plane sensor between the eye and the
+    floor is not geometry, and must not be depth-clipped out of the dots."""
+    from app.settings import CameraSettings
+
+    settings = small_settings()
+    settings.camera = CameraSettings(position=[0.0, 0.0, 1.6], target=[0.0, 10.0, 0.0])
+    gui = make_gui(settings, OPEN_GROUND)
+    cols, rows, inside = gui.project_points(np.array([[0.0, 1.0, 1.45], [0.0, -1.0, 1.0]]), gui.settings, 160, 120)
+    assert inside.tolist() == [True, False]          # ahead of the eye: in view; behind it: not
+    assert 0 <= cols[0] < 160 and 0 <= rows[0] < 120
