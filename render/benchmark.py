@@ -261,6 +261,9 @@ class BenchConfig:
                    repeats=3, reference_delta=1.0, reference_resolution=2048)
 
 
+MIN_SWEEP_DELTA = 0.5   # [°] 259 200 elements: hours per frame on llvmpipe
+
+
 def config_problem(config: BenchConfig) -> str | None:
     """Why ``config`` cannot run (a clear message), or None."""
     for name in config.scenes:
@@ -268,6 +271,8 @@ def config_problem(config: BenchConfig) -> str | None:
             known = ", ".join(sorted(p.parent.name for p in SAMPLES.glob("*/scene.toml")))
             return f"unknown sample scene {name!r}; choose from {known}"
     for delta in config.deltas:
+        if delta < MIN_SWEEP_DELTA:
+            return f"Δ = {delta:g}° is finer than the sweep's {MIN_SWEEP_DELTA:g}° ({round(90 / delta) * round(360 / delta)} elements)"
         try:
             check_delta(delta)
         except ValueError as exc:

@@ -441,6 +441,7 @@ def _orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
                            return_counts=True)
     closed = np.ones(ncomp, dtype=bool)
     closed[np.unique(ck[ccount != 2] // len(uniq))] = False
+    closed[np.unique(labels[lab2[:nf] == lab2[nf:]])] = False   # non-orientable: no outside to keep
     # closed components: signed volume must be positive (outward normals)
     if closed.any():
         tri = vertices[new]
