@@ -353,7 +353,8 @@ def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[
 
     Per (scene, Δ, resolution) and repeat, the visibility is drawn once, by the ``float`` frame
     (timed whole); every other mode then renders with that visibility reused. A mode's frame time
-    is the float frame's visibility time plus its own render time (receivers, plan, summation):
+    is the float frame's time without its summation (receivers, fit, plan, maps, visibility) plus
+    the mode's own render time (receivers and plan reused, its summation):
     the time a frame in that mode costs, without drawing the same shadow maps once per mode.
     """
     rows, checks = [], []
@@ -390,7 +391,8 @@ def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[
                                                            _settings(mode, slices, res))
                             own = time.perf_counter() - t
                             if not result.stats.visibility_reused:
-                                visibility_s = result.stats.seconds.get("visibility", 0.0)
+                                # everything but its own summation: receivers, fit, plan, maps, visibility
+                                visibility_s = own - result.stats.seconds.get("summation", 0.0)
                                 maps = result.stats.shadow_maps_drawn
                                 times[(mode, slices)].append(own)
                             else:
@@ -609,9 +611,9 @@ def estimate_full_seconds(ctx, config: BenchConfig) -> float:
         for res_px in (256, 1024):     # per-map cost = a + b·res² (compute per receiver, raster per texel)
             res, times = _timed_frames(r, scene.camera, config.size, sky, RenderSettings(mode="float", shadow_resolution=res_px), 1)
             per_map[res_px] = res.stats.seconds.get("visibility", times[0]) / max(1, res.stats.shadow_maps_drawn)
-        for mode in ("float", "naive8", "accum", "bits"):
-            res_m, times_m = _timed_frames(r, scene.camera, config.size, sky, RenderSettings(mode=mode, shadow_resolution=256), 1)
-            per_element[mode] = res_m.stats.seconds.get("summation", times_m[0]) / k15
+        for mode, slices in dict.fromkeys(config.modes):
+            res_m, times_m = _timed_frames(r, scene.camera, config.size, sky, _settings(mode, slices, 256), 1)
+            per_element[(mode, slices)] = res_m.stats.seconds.get("summation", times_m[0]) / k15
     finally:
         r.release()
     b = max(0.0, (per_map[1024] - per_map[256]) / (1024 ** 2 - 256 ** 2))
@@ -624,10 +626,11 @@ def estimate_full_seconds(ctx, config: BenchConfig) -> float:
     for delta in config.deltas:
         k = round(90 / delta) * round(360 / delta)
         for res_px in config.shadow_resolutions:
-            sums = sum(k * per_element[mode] for mode, _ in config.modes)
+            sums = sum(k * per_element[(mode, slices)] for mode, slices in config.modes)
             total += config.repeats * len(config.scenes) * (k * map_cost(res_px) + sums)
     ref_k = round(90 / config.reference_delta) * round(360 / config.reference_delta)
-    total += len(config.scenes) * ref_k * (map_cost(config.reference_resolution) + per_element["float"])
+    float_cost = per_element.get(("float", 4), min(per_element.values()) if per_element else 0.0)
+    total += len(config.scenes) * ref_k * (map_cost(config.reference_resolution) + float_cost)
     return total
 
 
