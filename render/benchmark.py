@@ -32,6 +32,7 @@ from render.cpu_reference import cpu_sky_illuminance
 from render.renderer import Renderer, RenderSettings
 from render.scene import load_probe_points, load_scene
 from render.shadow_maps import fit_light_frames, occluder_face_mask
+from sky_models.sun import Sun, SunPosition
 
 PAPER_ACCUM_S = 343.0
 PAPER_BITS_S = 15.1
@@ -421,14 +422,6 @@ def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[
     return rows, checks
 
 
-def _bench_sun(altitude_deg: float, direct_normal_lux: float):
-    """A sun due south at ``altitude_deg`` with the given direct normal illuminance [lx]."""
-    alt, az = np.radians(altitude_deg), np.radians(180.0)
-    position = SimpleNamespace(altitude_deg=altitude_deg, azimuth_deg=180.0,
-                               direction=(np.cos(alt) * np.sin(az), np.cos(alt) * np.cos(az), np.sin(alt)))
-    return SimpleNamespace(position=position, direct_normal_illuminance=direct_normal_lux)
-
-
 def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyard", log: Log = print) -> tuple[dict, dict]:
     """Takada et al.'s experiment (Δ = 5°, 512², 16 bits in 4 slices, bits vs accum side by side),
     then the update paths on the same renderer: sky change and sun change with visibility reused,
@@ -470,12 +463,12 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         t_sky_float = time.perf_counter() - t
         fsettings = RenderSettings(mode="float", shadow_resolution=512)
         # Sun changes on the bits frame's settings: the sky's sum is kept, only the sun is redone.
-        renderer.render_image(scene.camera, size, size, brighter, _bench_sun(40.0, 60000.0), bits)  # sun map once
+        renderer.render_image(scene.camera, size, size, brighter, Sun(SunPosition(40.0, 180.0), 60000.0), bits)  # sun map once
         t = time.perf_counter()
-        sun_change = renderer.render_image(scene.camera, size, size, brighter, _bench_sun(40.0, 30000.0), bits)
+        sun_change = renderer.render_image(scene.camera, size, size, brighter, Sun(SunPosition(40.0, 180.0), 30000.0), bits)
         t_sun = time.perf_counter() - t
         t = time.perf_counter()
-        sun_move = renderer.render_image(scene.camera, size, size, brighter, _bench_sun(45.0, 30000.0), bits)
+        sun_move = renderer.render_image(scene.camera, size, size, brighter, Sun(SunPosition(45.0, 180.0), 30000.0), bits)
         t_sun_move = time.perf_counter() - t
         renderer.invalidate_visibility()
         t = time.perf_counter()

@@ -809,7 +809,7 @@ class Renderer:
             cached = self._sky_visibility
             resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
             key = self._visibility_key(directions, contributes, receivers, resolution, settings)
-            sky_key = _digest(key, vectors, settings.mode, settings.bits, settings.slices)
+            sky_key = self._sky_key(key, vectors, settings)
             sum_reused = self._sky_sum is not None and self._sky_sum[0] == sky_key
             if cached is not None and cached.key == key:
                 reused = len(cached.mapped)
@@ -866,6 +866,11 @@ class Renderer:
         return plan, slice_plan, contributes
 
     @staticmethod
+    def _sky_key(visibility_key: str, vectors: np.ndarray, settings: RenderSettings) -> str:
+        """What the sky's sum depends on: its visibility, the V_k, and the mode's arithmetic."""
+        return _digest(visibility_key, vectors, settings.mode, settings.bits, settings.slices)
+
+    @staticmethod
     def _sun_facing(sun_direction: np.ndarray, receivers: _Receivers) -> np.ndarray:
         """(1,) bool: some receiver faces the sun."""
         return np.array([bool(len(receivers.normals)) and bool((receivers.normals @ sun_direction > 0).any())])
@@ -919,8 +924,8 @@ class Renderer:
             sky = np.zeros(texels)
             if len(directions) and contributes.any():
                 resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
-                sky_key = _digest(self._visibility_key(directions, contributes, receivers, resolution, settings),
-                                  vectors, settings.mode, settings.bits, settings.slices)
+                sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings),
+                                        vectors, settings)
                 if self._sky_sum is not None and self._sky_sum[0] == sky_key:
                     sky, slice_plan = self._sky_sum[1].copy(), self._sky_sum[2]
                     stats.sky_reused = stats.visibility_reused = True

@@ -16,6 +16,18 @@ QUANTITIES = (("illuminance", "Illuminance [lx]", "lx", 300.0),
               ("daylight_factor", "Daylight factor (sky component) [%]", "%", 2.0))
 
 
+def _metres(minimum: float, maximum: float, step: float, value: float, tooltip: str) -> QDoubleSpinBox:
+    """A length editor [m], two decimals."""
+    box = QDoubleSpinBox()
+    box.setRange(minimum, maximum)
+    box.setDecimals(2)
+    box.setSingleStep(step)
+    box.setValue(value)
+    box.setSuffix(" m")
+    box.setToolTip(tooltip)
+    return box
+
+
 class AnalysisPanel(QWidget):
     """Grid parameters, a statistics read-out and the compute / export / clear buttons.
 
@@ -36,27 +48,15 @@ class AnalysisPanel(QWidget):
     def __init__(self, parent=None):
         super().__init__(parent)
         form = QFormLayout(self)
-        self.height = QDoubleSpinBox()
-        self.height.setRange(-1000.0, 10000.0)
-        self.height.setDecimals(2)
-        self.height.setSingleStep(0.05)
-        self.height.setValue(0.85)
-        self.height.setSuffix(" m")
-        self.height.setToolTip("Work-plane height above ground level (the scene's lowest z) [m]")
+        self.height = _metres(-1000.0, 10000.0, 0.05, 0.85,
+                              "Work-plane height above ground level (the scene's lowest z) [m]")
         form.addRow("Height [m]", self.height)
-        self.spacing = QDoubleSpinBox()
-        self.spacing.setRange(0.0, 10000.0)
-        self.spacing.setDecimals(2)
-        self.spacing.setSingleStep(0.5)
-        self.spacing.setValue(1.0)
-        self.spacing.setSuffix(" m")
-        self.spacing.setToolTip("Distance between neighbouring sensors [m]; the boundary is the scene's footprint")
+        self.spacing = _metres(0.0, 10000.0, 0.5, 1.0,
+                               "Distance between neighbouring sensors [m]; the boundary is the scene's footprint")
         form.addRow("Spacing [m]", self.spacing)
         self.quantity = QComboBox()
         for key, label, _unit, _target in QUANTITIES:
             self.quantity.addItem(label, key)
-        self.quantity.setSizeAdjustPolicy(QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon)
-        self.quantity.setMinimumContentsLength(12)
         self.quantity.setToolTip("Illuminance: sky + sun. Daylight factor: sky component only (no reflected light, "
                                  "no sun), against the unobstructed horizontal illuminance of the same sky")
         form.addRow("Quantity", self.quantity)
