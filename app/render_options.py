@@ -166,9 +166,9 @@ def apply_sky_arguments(args: argparse.Namespace, settings: Settings, site=None)
                 value = getattr(args, sky_dest(p.cli_flag), None)
                 if value is not None:
                     settings.sky.parameters[p.name] = value
-                    # The CIE level is set by zenith luminance or by diffuse illuminance, never both.
+                    # A CIE sky's level is set by zenith luminance or by diffuse illuminance, never both.
                     twin = {"zenith_luminance": "diffuse_illuminance", "diffuse_illuminance": "zenith_luminance"}
-                    if name == "cie" and p.name in twin:
+                    if p.name in twin and twin[p.name] in {q.name for q in SKY_MODELS[name].parameters}:
                         settings.sky.parameters.pop(twin[p.name], None)
             own_flags = {p.cli_flag for p in SKY_MODELS[name].parameters}
             for other in SKY_MODELS.values():

@@ -3,7 +3,7 @@
 Same scene, same sky, same question: the sky component on a horizontal work plane in the
 courtyard sample (a 20 m × 20 m court inside 10 m tall blocks), with every surface black, so only
 the directly seen sky counts. Radiance gets the scene as polygons of black (zero reflectance)
-plastic and the uniform sky as a ``glow`` hemisphere of constant radiance R = L / 179 W/(sr·m²)
+plastic and the uniform sky as a ``glow`` sphere of constant radiance R = L / 179 W/(sr·m²)
 (179 lm/W, Radiance's luminous efficacy), and computes irradiance with
 ``rtrace -I -ab 1 -aa 0 -ad N`` (no ambient cache: every point samples its own hemisphere).
 Illuminance = 179 · (0.265 R + 0.670 G + 0.065 B) lx.
@@ -82,12 +82,57 @@ def workplane_grid(n: int = 64) -> np.ndarray:
     return np.stack([x.ravel(), y.ravel(), np.full(n * n, WORKPLANE)], axis=1)
 
 
-def write_rad_scene(path: Path, triangles: np.ndarray, luminance: float) -> None:
-    """Triangles (F,3,3) [m] as black plastic polygons; the uniform sky as a glow hemisphere."""
+def radiance_env() -> dict:
+    """The environment Radiance's programs need: its binaries on PATH, its .cal files on RAYPATH."""
+    bin_dir = radiance_bin()
+    lib_dir = bin_dir.parent / "lib"
+    return dict(os.environ, PATH=f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}",
+                RAYPATH=f".{os.pathsep}{lib_dir}")
+
+
+def run_sky_generator(arguments: list[str]) -> str:
+    """The Radiance scene text that ``gensky`` or ``gendaylit`` prints for ``arguments``.
+
+    Radiance's sky frame is ours (+X east, +Y north, +Z up), but its ``-ang`` azimuth is measured
+    from south towards west: pass ``azimuth_ours − 180``.
+    """
+    return subprocess.run([str(radiance_bin() / arguments[0]), *arguments[1:]], env=radiance_env(),
+                          capture_output=True, text=True, check=True).stdout
+
+
+def radiance_uniform_sky(luminance: float) -> str:
+    """A sky of constant luminance L as Radiance's ``skyfunc`` modifier (radiance L / 179)."""
     r = luminance / EFFICACY
-    lines = ["void plastic black 0 0 5 0 0 0 0 0",
-             f"void glow sky_glow 0 0 4 {r:.9g} {r:.9g} {r:.9g} 0",
-             "sky_glow source sky 0 0 4 0 0 1 180"]
+    return f"void glow skyfunc 0 0 4 {r:.9g} {r:.9g} {r:.9g} 0"
+
+
+def sky_as_glow(sky_text: str) -> str:
+    """A generated sky (its ``skyfunc`` modifier, and the sun if it has one) applied to a glow sphere."""
+    return sky_text + "\nskyfunc glow sky_glow 0 0 4 1 1 1 0\nsky_glow source sky 0 0 4 0 0 1 180\n"
+
+
+def _illuminance(rgb_text: bytes | str) -> np.ndarray:
+    rgb = np.array(rgb_text.split(), dtype=np.float64).reshape(-1, 3)
+    return EFFICACY * (0.265 * rgb[:, 0] + 0.670 * rgb[:, 1] + 0.065 * rgb[:, 2])
+
+
+def sky_luminance(sky_text: str, directions: np.ndarray) -> np.ndarray:
+    """Radiance's luminance [cd/m²] of a generated sky in the given unit directions (rays into an empty scene)."""
+    env = radiance_env()
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        (tmp / "sky.rad").write_text(sky_as_glow(sky_text))
+        with open(tmp / "sky.oct", "wb") as oct_file:
+            subprocess.run(["oconv", str(tmp / "sky.rad")], stdout=oct_file, check=True, env=env, stderr=subprocess.PIPE)
+        rays = "".join(f"0 0 0 {d[0]:.12g} {d[1]:.12g} {d[2]:.12g}\n" for d in np.asarray(directions, float))
+        out = subprocess.run(["rtrace", "-h", "-ov", "-ab", "0", str(tmp / "sky.oct")], input=rays,
+                             capture_output=True, text=True, check=True, env=env).stdout
+    return _illuminance(out)
+
+
+def write_rad_scene(path: Path, triangles: np.ndarray, sky_text: str) -> None:
+    """Triangles (F,3,3) [m] as black plastic polygons under the sky (a ``skyfunc`` modifier) as a glow sphere."""
+    lines = ["void plastic black 0 0 5 0 0 0 0 0", sky_as_glow(sky_text)]
     for i, t in enumerate(triangles):
         coords = " ".join(f"{v:.9g}" for v in t.ravel())
         lines.append(f"black polygon t{i} 0 0 9 {coords}")
@@ -99,27 +144,31 @@ def _rotation(angle_deg: float) -> np.ndarray:
     return np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
 
 
-def run_rtrace(triangles: np.ndarray, points: np.ndarray, normals: np.ndarray, luminance: float,
+def run_rtrace(triangles: np.ndarray, points: np.ndarray, normals: np.ndarray, sky_text: str,
                ambient_divisions: int, rotation_deg: float = 0.0, workdir: Path | None = None) -> tuple[np.ndarray, float]:
-    """Radiance's illuminance [lx] at the points and the wall time of oconv + rtrace [s]."""
-    bin_dir = radiance_bin()
+    """Radiance's illuminance [lx] at the points and the wall time of oconv + rtrace [s].
+
+    ``rtrace -I -ab 1 -aa 0``: each point samples its own hemisphere with ``ambient_divisions``
+    rays (no ambient cache), every surface black, so only the directly seen sky counts (a sun in
+    ``sky_text`` adds its direct light). ``rotation_deg`` turns the scene and the points about the
+    vertical (not the sky): only for azimuth-invariant skies, to change Radiance's sampling pattern.
+    """
+    env = radiance_env()
     rot = _rotation(rotation_deg)
-    env = dict(os.environ, PATH=f"{bin_dir}{os.pathsep}{os.environ.get('PATH', '')}")
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         tmp = Path(tmp)
-        write_rad_scene(tmp / "scene.rad", triangles @ rot.T, luminance)
+        write_rad_scene(tmp / "scene.rad", triangles @ rot.T, sky_text)
         rays = np.hstack([points @ rot.T, normals @ rot.T])
         ray_text = "\n".join(" ".join(f"{v:.9g}" for v in row) for row in rays) + "\n"
         t = time.perf_counter()
         with open(tmp / "scene.oct", "wb") as oct_file:
-            subprocess.run([str(bin_dir / "oconv"), str(tmp / "scene.rad")], stdout=oct_file, check=True, env=env,
+            subprocess.run(["oconv", str(tmp / "scene.rad")], stdout=oct_file, check=True, env=env,
                            stderr=subprocess.PIPE)
-        out = subprocess.run([str(bin_dir / "rtrace"), "-h", "-I", "-ab", "1", "-aa", "0", "-ad", str(ambient_divisions),
+        out = subprocess.run(["rtrace", "-h", "-I", "-ab", "1", "-aa", "0", "-ad", str(ambient_divisions),
                               "-as", "0", "-lw", f"{0.1 / ambient_divisions:.3g}", "-u+", "-n", "2", str(tmp / "scene.oct")],
                              input=ray_text.encode(), capture_output=True, check=True, env=env)
         seconds = time.perf_counter() - t
-    rgb = np.array(out.stdout.split(), dtype=np.float64).reshape(-1, 3)
-    return EFFICACY * (0.265 * rgb[:, 0] + 0.670 * rgb[:, 1] + 0.065 * rgb[:, 2]), seconds
+    return _illuminance(out.stdout), seconds
 
 
 def compare(ctx, luminance: float, deltas=(15.0, 10.0, 5.0, 2.5), ambient_divisions=(256, 1024), n: int = 64,
@@ -156,8 +205,8 @@ def compare(ctx, luminance: float, deltas=(15.0, 10.0, 5.0, 2.5), ambient_divisi
         renderer.release()
     theirs = []
     for ad in ambient_divisions:
-        e1, t1 = run_rtrace(triangles, points, normals, luminance, ad, 0.0)
-        e2, t2 = run_rtrace(triangles, points, normals, luminance, ad, 37.0)
+        e1, t1 = run_rtrace(triangles, points, normals, radiance_uniform_sky(luminance), ad, 0.0)
+        e2, t2 = run_rtrace(triangles, points, normals, radiance_uniform_sky(luminance), ad, 37.0)
         err = np.abs(e1 - exact)
         theirs.append({"ad": ad, "time_s": t1, "time_s_run2": t2, "mean_abs_lux": float(err.mean()),
                        "max_abs_lux": float(err.max()),

@@ -84,6 +84,23 @@ SKY_MODELS: dict[str, ModelSpec] = {
         reliability_note=("Standard relative distributions; types 1, 3, 5 do not depend on the "
                           "sun. No direct sun illuminance is defined: give --sun-illuminance."),
     ),
+    "cie-overcast": ModelSpec(
+        name="cie-overcast", label="CIE standard overcast sky (Moon & Spencer)",
+        description=("The traditional CIE overcast sky L = L_z (1 + 2 cos Z)/3, kept by ISO 15469 beside "
+                     "the 15 types as a separate formula; the sky of the daylight factor (Radiance's "
+                     "gensky -c). E_h = 7π/9 · L_z."),
+        parameters=(
+            ParameterSpec("zenith_luminance", "Zenith luminance", "cd/m²", 0.0, 1e6, None,
+                          "Zenith luminance L_z (instead of diffuse_illuminance).",
+                          "--zenith-luminance"),
+            ParameterSpec("diffuse_illuminance", "Diffuse horizontal illuminance", "lx", 0.0,
+                          2e5, 10000.0,
+                          "Unobstructed horizontal illuminance from the sky (default when no "
+                          "zenith luminance is given).", "--diffuse-illuminance"),
+        ),
+        requires_sun=False,
+        reliability_note="A standard distribution for overcast design conditions; no sun.",
+    ),
     "perez": ModelSpec(
         name="perez", label="Perez all-weather sky (1993)",
         description=("Perez, Seals, Michalsky 1993 all-weather sky from diffuse horizontal and "
@@ -169,7 +186,7 @@ def create_sky_model(name: str, sun: SunPosition | None = None,
     Parameters
     ----------
     name : str
-        ``"uniform"``, ``"cie"``, ``"perez"`` or ``"preetham"``.
+        ``"uniform"``, ``"cie"``, ``"cie-overcast"``, ``"perez"`` or ``"preetham"``.
     sun : SunPosition, optional
         The sun's position (required by models that need it, except CIE types 1, 3, 5).
     sun_illuminance : float, optional
@@ -213,6 +230,14 @@ def create_sky_model(name: str, sun: SunPosition | None = None,
             dv = 10000.0
         return CIEGeneralSky(p.get("cie_type", 1), sun_obj, zenith_luminance=zl,
                              diffuse_illuminance=dv)
+    if name == "cie-overcast":
+        from sky_models.cie_overcast import CIEOvercastSky
+
+        zl, dv = p.get("zenith_luminance"), p.get("diffuse_illuminance")
+        if zl is not None and dv is not None:
+            raise InputError("CIE overcast sky: give zenith_luminance or diffuse_illuminance, not both")
+        return CIEOvercastSky(sun_obj, zenith_luminance=zl,
+                              diffuse_illuminance=10000.0 if zl is None and dv is None else dv)
     if name == "perez":
         from sky_models.perez1993 import PerezAllWeatherSky
 

@@ -33,7 +33,7 @@ def test_df_on_open_ground_is_100_percent(gl_context, tmp_path, capsys):
     np.testing.assert_allclose([float(r["z"]) for r in rows], 0.8)
     assert sorted(p.name for p in out.iterdir()) == ["df.csv", "df.png", "df.vtp"]
     assert "Effect plan" in captured.err  # the plan is shown
-    assert "sky: cie (" in captured.out
+    assert "sky: cie-overcast (" in captured.out  # the daylight factor's sky by default
 
 
 def test_grid_files_agree_and_read_back(gl_context, tmp_path, capsys):

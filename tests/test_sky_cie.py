@@ -181,3 +181,22 @@ def test_nan_directions_refused_and_vectorised_shapes():
     d = np.tile(np.array([0.0, 0.0, 1.0]), (2, 3, 1))
     assert m.luminance(d).shape == (2, 3)
     assert m.luminance([0, 0, 2.0]) == pytest.approx(m.luminance([0, 0, 1.0]))
+
+
+def test_cie_overcast_sky_closed_forms():
+    """Moon & Spencer: L = L_z (1 + 2 cos Z)/3, so L(horizon) = L_z/3 and E_h = 7π/9 · L_z."""
+    from sky_models.discretisation import discretise_sky
+
+    sky = create_sky_model("cie-overcast", zenith_luminance=900.0)
+    d = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, -math.sqrt(0.75), 0.5], [0.0, 0.0, -1.0]])
+    np.testing.assert_allclose(sky.luminance(d), [900.0, 300.0, 600.0, 0.0], rtol=1e-12)
+    elements = discretise_sky(sky, 5.0, 5.0)
+    horizontal = float(np.maximum(0.0, elements.irradiance_vectors[:, 2]).sum())
+    assert horizontal == pytest.approx(7.0 * math.pi / 9.0 * 900.0, rel=1e-4)
+    levelled = create_sky_model("cie-overcast", diffuse_illuminance=7000.0 * math.pi / 9.0)
+    assert levelled.zenith_luminance == pytest.approx(1000.0, rel=1e-12)
+    assert not levelled.requires_sun and levelled.sun is None
+    with pytest.raises(InputError, match="not both"):
+        create_sky_model("cie-overcast", zenith_luminance=1.0, diffuse_illuminance=1.0)
+    with pytest.raises(InputError, match="outside the valid range 0..1e"):
+        create_sky_model("cie-overcast", zenith_luminance=-1.0)

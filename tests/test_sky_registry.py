@@ -17,13 +17,14 @@ SUN = SunPosition(35, 210)
 CASES = {
     "uniform": {"luminance": 500.0},
     "cie": {"cie_type": 7, "zenith_luminance": 4000.0},
+    "cie-overcast": {"diffuse_illuminance": 12000.0},
     "perez": {"dhi": 150.0, "dni": 400.0, "day_of_year": 30, "dew_point": 5.0},
     "preetham": {"turbidity": 4.0},
 }
 
 
 def test_schema_complete():
-    assert set(SKY_MODELS) == {"uniform", "cie", "perez", "preetham"}
+    assert set(SKY_MODELS) == {"uniform", "cie", "cie-overcast", "perez", "preetham"}
     for name, spec in SKY_MODELS.items():
         assert isinstance(spec, ModelSpec) and spec.name == name and spec.reliability_note
         for p in spec.parameters:

@@ -1,6 +1,6 @@
 """``skylight df SCENE --plane HEIGHT --spacing S [--out DIR]``: daylight factor on a sensor grid.
 
-DF = E / E_unobstructed-horizontal × 100 % under the CIE standard overcast sky (type 1) unless a
+DF = E / E_unobstructed-horizontal × 100 % under the CIE standard overcast sky (``cie-overcast``, Moon & Spencer) unless a
 sky is given with ``--sky`` or ``--settings FILE`` (the GUI's JSON settings: its sky and accuracy,
 flags override them); the denominator is the unobstructed horizontal illuminance of the same
 discretised sky, so open ground is exactly 100 %. No reflected light is computed: the value
@@ -31,16 +31,14 @@ def add_parser(subparsers) -> None:
     add_sky_and_scene_defaults(parser)
     for action in parser._actions:  # --sky is optional here: the settings file's, else the CIE overcast sky
         if action.dest == "sky":
-            action.help = ("sky model (default: the --settings file's sky, else cie with --cie-type 1: the CIE "
-                           "standard overcast sky)")
+            action.help = ("sky model (default: the --settings file's sky, else cie-overcast: the CIE standard "
+                           "overcast sky, L = L_z (1 + 2 cos Z)/3)")
     add_accuracy_arguments(parser)
     parser.set_defaults(handler=run)
 
 
 def run(args) -> int:
     if args.sky is None and not getattr(args, "settings", None):
-        args.sky = "cie"
-    if args.sky == "cie" and getattr(args, "sky_cie_type", None) is None:
-        args.sky_cie_type = 1  # the daylight factor's sky: CIE standard overcast (type 1)
+        args.sky = "cie-overcast"  # the daylight factor's sky: the CIE standard overcast sky
     # the daylight factor is a sky-only quantity: no sun pass
     return run_analysis(args, daylight_factor=True, stem="df", with_sun=False)
