@@ -3,7 +3,7 @@
 All modes form the same sum E = Σ_k f_k with f_k = H_k · max(0, n·V_k) [lx]; they differ in the
 arithmetic. Every mode's error bound is stated here and reported by the planner before rendering:
 
-``float``   float32 compensated accumulation; error ≤ (6 + n·u)·u·Σ_k |V_k|, u = 2⁻²⁴.
+``float``   float32 compensated accumulation; error ≤ (12 + 2n·u)·u·Σ_k |V_k|, u = 2⁻²⁴.
 ``naive8``  every f_k written with additive blending into an 8-bit UNORM target at the scale
             s = (Σ_k |V_k|)/255 that cannot saturate. Each write rounds to the nearest unit: the
             paper's problem (Takada et al. §3.2): error up to n/2 · s, and small terms vanish.
@@ -106,11 +106,12 @@ def plan_accumulation(mode: str, max_contributions: np.ndarray, total_bits: int 
     n = len(bound)
     peak = float(bound.max()) if n else 0.0
     if mode == "float":
-        # Compensated (Kahan) float32 summation: |error| ≤ (2u + O(n·u²))·Σ|f_k| with u = 2⁻²⁴
+        # Compensated (Kahan) float32 summation: |error| ≤ (2u + O(n·u²))·Σ|terms| with u = 2⁻²⁴
         # (Higham, Accuracy and Stability of Numerical Algorithms, 2nd ed., §4.3), plus the float32
-        # rounding of each V_k and of its dot product with n (≤ 4u·|V_k|).
+        # rounding of each term's vector and of its dot product with n (≤ 4u·|vector|). The terms
+        # are f_k, or a word's n·ΣV_k and its hidden −n·V_k (sum_float.glsl): Σ|terms| ≤ 2·Σ|V_k|.
         u = 2.0 ** -24
-        return SlicePlan("float", 32, 1, 32, 0.0, ((0, n),), 0, 0, (6.0 + n * u) * u * float(bound.sum()), 0)
+        return SlicePlan("float", 32, 1, 32, 0.0, ((0, n),), 0, 0, (12.0 + 2.0 * n * u) * u * float(bound.sum()), 0)
     if mode == "naive8":
         scale = float(bound.sum()) / 255.0
         return SlicePlan("naive8", 8, 1, 8, scale, ((0, n),), n, 0, n * scale / 2.0, 255)

@@ -445,10 +445,10 @@ class Renderer:
         if cached is not None:
             cached.release()
         frames, needs_map = self._fit(directions, receivers, resolution)
-        mapped = np.nonzero(needs_map & contributes)[0]
+        mapped = compact_order(directions, np.nonzero(needs_map & contributes)[0])
         if len(mapped):
             self.last_max_texel_size = float(frames.texel_size(resolution)[mapped].max())
-        always = np.nonzero(~needs_map & contributes)[0]
+        always = compact_order(directions, np.nonzero(~needs_map & contributes)[0])
         chunks = self._visibility_chunks(frames, mapped, receivers, resolution, progress, cancel, progress_span)
         total_bytes = 4 * receivers.texels * -(-len(mapped) // 32)
         if total_bytes <= self.settings.visibility_cache_bytes:
@@ -566,6 +566,37 @@ class Renderer:
         buffer.bind_to_uniform_block(0)
         return buffer
 
+    @staticmethod
+    def _word_boxes(vectors: np.ndarray, elements: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per word of 32 elements: Σ V_k (W,3), and the box [low, high] (W,3) around its unit directions.
+
+        Σ_i min(n_i·low_i, n_i·high_i) ≤ n·V_k/|V_k| for every non-zero V_k of the word, so a
+        receiver for which that bound is ≥ 0 has n·V_k ≥ 0 for all of them (exact for the axis-aligned
+        normals of most buildings). A word of zero vectors only gets the box {0}: no receiver passes
+        (the bound is 0, below the shader's margin), and its elements add nothing anyway.
+        """
+        v = np.zeros((-(-len(elements) // 32) * 32, 3))
+        v[:len(elements)] = vectors[elements]
+        v = v.reshape(-1, 32, 3)
+        length = np.linalg.norm(v, axis=2, keepdims=True)
+        unit = np.divide(v, length, out=np.zeros_like(v), where=length > 0)
+        present = np.broadcast_to(length > 0, v.shape)
+        low = np.where(present, unit, np.inf).min(axis=1)
+        high = np.where(present, unit, -np.inf).max(axis=1)
+        empty = ~np.isfinite(low)
+        low[empty], high[empty] = 0.0, 0.0
+        return v.sum(axis=1), low, high
+
+    def _word_table(self, vectors: np.ndarray, elements: np.ndarray) -> moderngl.Buffer:
+        """The word block of a segment for sum_float.glsl (std140: sums, lows, highs), bound at 3."""
+        words = MAX_ELEMENTS // 32
+        table = np.zeros((3, words, 4), dtype="f4")
+        for i, part in enumerate(self._word_boxes(vectors, elements)):
+            table[i, :len(part), :3] = part
+        buffer = self.ctx.buffer(table.tobytes())
+        buffer.bind_to_uniform_block(3)
+        return buffer
+
     def _segments(self, vis: _Visibility):
         """Yield (elements, visibility buffer or None, slotted) in the summation order."""
         for chunk in (vis.stream if vis.stream is not None else vis.chunks):
@@ -585,12 +616,14 @@ class Renderer:
         for elements, buffer, slotted in self._segments(vis):
             receivers.bind(prog)  # again after a streamed segment's own passes
             table = self._element_table(vectors, elements, slotted)
+            words = self._word_table(vectors, elements)
             (buffer or dummy).bind_to_storage_buffer(1)
             out.bind_to_storage_buffer(2)
             prog["element_count"].value = len(elements)
             prog["slotted"].value = bool(slotted)
             prog.run(*_groups(receivers.size))
             table.release()
+            words.release()
         result = np.frombuffer(out.read(), dtype="f4").astype(np.float64)
         out.release()
         dummy.release()
@@ -821,7 +854,8 @@ class Renderer:
             else:
                 _, needs = self._fit(directions, receivers, resolution)
                 # The order _visibility will give the elements: mapped ones first, then the rest.
-                order = np.concatenate([np.nonzero(needs & contributes)[0], np.nonzero(~needs & contributes)[0]])
+                order = np.concatenate([compact_order(directions, np.nonzero(needs & contributes)[0]),
+                                        compact_order(directions, np.nonzero(~needs & contributes)[0])])
                 mapped = int((needs & contributes).sum())
                 unblockable = int((~needs & contributes).sum())
                 where = (f", rasterised only around the {receivers.count} probes" if receivers.sparse else "")
@@ -984,6 +1018,31 @@ def _probe_windows(frames: LightFrames, batch: np.ndarray, origins: np.ndarray, 
                 rects.append((int(origins[i, 0] + x0), int(origins[i, 1] + y0), int(x1 - x0), int(y1 - y0)))
         windows.append(rects)
     return windows
+
+
+def compact_order(directions: np.ndarray, elements: np.ndarray) -> np.ndarray:
+    """``elements`` reordered so that each run of 32 covers a compact patch of the dome.
+
+    Bands of R zenith-angle rings, each band cut into patches of S azimuth steps (R·S = 32, S
+    the largest of 8, 4, 16, 2, 32 that divides the usual ring size, so patches align with words).
+    A word of visibility bits is then more often all visible or all hidden, and all in front of a
+    receiver, which the float summation's word shortcut uses (sum_float.glsl). Ring and step
+    indices are ranks of the elements' θ, and of φ within their ring.
+    """
+    elements = np.asarray(elements)
+    if len(elements) <= 1:
+        return elements
+    d = np.asarray(directions, dtype=np.float64)[elements]
+    theta = np.round(np.arccos(np.clip(d[:, 2], -1.0, 1.0)), 9)
+    phi = np.round(np.arctan2(d[:, 0], d[:, 1]) % (2.0 * np.pi), 9)
+    ring = np.searchsorted(np.unique(theta), theta)
+    by_ring = np.lexsort((phi, ring))
+    step = np.empty(len(elements), dtype=np.int64)
+    step[by_ring] = np.arange(len(elements)) - np.searchsorted(ring[by_ring], ring[by_ring], side="left")
+    ring_size = int(np.bincount(np.bincount(ring)).argmax())
+    steps = next((s for s in (8, 4, 16, 2, 32) if ring_size % s == 0), 8)
+    rings = 32 // steps
+    return elements[np.lexsort((step, ring, step // steps, ring // rings))]
 
 
 def _summation_order(vis: _Visibility) -> np.ndarray:

@@ -49,6 +49,66 @@ def test_quantised_modes_equal_the_exact_integer_sum(courtyard, mode, slices, to
     assert np.max(np.abs(result.sky_illuminance - exact)) <= plan.error_bound_lux + 1e-3
 
 
+@pytest.mark.parametrize("delta", [10.0, 5.0, 2.5])
+def test_float_mode_is_the_sum_of_the_gpus_own_contributions_within_its_bound(courtyard, delta):
+    """Roofs (every word visible and in front), court floor and walls (words cut by shadows and by
+    the walls' horizon): the word shortcut of sum_float.glsl stays within the stated float bound."""
+    scene, renderer = courtyard
+    sky = _gradient_sky(delta)
+    result = renderer.render_image(scene.camera, 64, 48, sky, None, RenderSettings(mode="float", shadow_resolution=256))
+    _, contributions = renderer.element_contributions()
+    exact = contributions.astype(np.float64).sum(axis=0).reshape(48, 64)[::-1]
+    error = np.abs(result.sky_illuminance - exact)
+    assert np.max(error) <= result.slice_plan.error_bound_lux
+    walls = result.mask & (np.abs(result.normals[..., 2]) < 0.5)
+    assert np.count_nonzero(walls) > 100 and np.count_nonzero(result.mask & ~walls) > 100
+    assert np.count_nonzero(exact[result.mask] < 0.5 * exact.max()) > 100  # shadowed receivers too
+
+
+def test_word_boxes_keep_every_vector_in_front():
+    """A receiver that passes a word's box test has n·V_k ≥ 0 for every element of the word; the
+    test is exact for axis-aligned normals (floors, roofs, walls facing N/E/S/W)."""
+    sky = _gradient_sky(5.0)
+    sums, low, high = Renderer._word_boxes(sky.irradiance_vectors, np.arange(len(sky.irradiance_vectors)))
+    rng = np.random.default_rng(7)
+    random_normals = rng.normal(size=(4000, 3))
+    axis_normals = np.array([[0, 0, 1], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, -1]], float)
+    v = np.zeros((len(sums) * 32, 3))
+    v[:len(sky.irradiance_vectors)] = sky.irradiance_vectors
+    v = v.reshape(-1, 32, 3)
+    np.testing.assert_allclose(sums, v.sum(axis=1))
+    for normals, exact in [(random_normals / np.linalg.norm(random_normals, axis=1, keepdims=True), False),
+                           (axis_normals, True)]:
+        bound = np.minimum(normals[:, None] * low, normals[:, None] * high).sum(axis=2)  # (normals, words)
+        passed = bound >= 1e-6
+        length = np.linalg.norm(v, axis=2)
+        cosines = np.einsum("nc,wkc->nwk", normals, v / np.where(length > 0, length, 1.0)[..., None])
+        cosines = np.where(length > 0, cosines, np.inf)  # padding of the last word: no element
+        assert passed.any() and not passed.all()
+        assert np.all(cosines.min(axis=2)[passed] >= 0.0)
+        if exact:
+            np.testing.assert_array_equal(passed, cosines.min(axis=2) >= 1e-6)
+
+
+@pytest.mark.parametrize("delta", [15.0, 10.0, 5.0, 2.0, 1.0])
+def test_compact_order_makes_each_word_a_small_patch(delta):
+    """Runs of 32 elements in the summation order span at most 8Δ × 8Δ (4 rings × 8 steps, or 8 × 4)
+    wherever whole bands of rings fill them; in ring order they span up to 32 azimuth steps."""
+    from render.renderer import compact_order
+
+    sky = uniform_sky(L, delta)
+    every = np.arange(len(sky.directions))
+    order = compact_order(sky.directions, every)
+    np.testing.assert_array_equal(np.sort(order), every)
+    d = sky.directions[order]
+    spreads = np.array([np.degrees(np.arccos(np.clip(w @ w.T, -1.0, 1.0))).max()
+                        for w in (d[i:i + 32] for i in range(0, len(d) - 31, 32))])
+    ring_size, rings = round(360 / delta), round(90 / delta)
+    band = 32 // next(s for s in (8, 4, 16, 2, 32) if ring_size % s == 0)
+    in_whole_bands = (rings // band) * band * ring_size // 32
+    assert np.count_nonzero(spreads <= np.hypot(8 * delta, 8 * delta)) >= in_whole_bands >= 0.6 * len(spreads)
+
+
 def test_naive8_loses_light_growing_with_the_element_count(gl_context):
     ground = scene_from_arrays(np.array([[-50, -50, 0], [50, -50, 0], [50, 50, 0], [-50, 50, 0.0]]),
                                np.array([[0, 1, 2], [0, 2, 3]]))

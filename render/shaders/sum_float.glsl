@@ -1,10 +1,23 @@
 // `float` mode: E += sum_k H_k * max(0, n . V_k) in float32 (compensated summation), for every
 // receiver. Visibility is read one 32-bit word (32 elements) at a time.
+//
+// Word shortcut (exact up to rounding): when every V_k of a word lies in front of the receiver
+// (a lower bound of n . V_k / |V_k| from the box around the word's unit directions is >= 0), then
+// max(0, n . V_k) = n . V_k, so a fully visible word adds n . (sum of its V_k) in one term, and a
+// mostly visible word adds that term and subtracts its few hidden elements. Zero words are skipped.
 #if defined COMPUTE_SHADER
 layout(local_size_x = 8, local_size_y = 8) in;
+// Margin on the facing test for the float32 arithmetic of the bound.
+const float MIN_FACING = 1e-6;
 
 // V_k.xyz = irradiance vector [lx] of the segment's k-th element (its visibility slot is k).
 layout(std140, binding = 0) uniform Elements { vec4 elements[MAX_ELEMENTS]; };
+// Per word of 32 elements: the sum of its V_k, and the box [low, high] around its unit directions.
+layout(std140, binding = 3) uniform Words {
+    vec4 word_sum[MAX_ELEMENTS / 32];
+    vec4 word_low[MAX_ELEMENTS / 32];
+    vec4 word_high[MAX_ELEMENTS / 32];
+};
 layout(std430, binding = 1) readonly buffer Visibility { uint visibility[]; };
 layout(std430, binding = 2) buffer Illuminance { float illuminance[]; };
 
@@ -14,6 +27,17 @@ uniform ivec2 receiver_size;
 uniform int element_count;
 uniform bool slotted;          // false: every element of the segment is visible (no shadow map)
 
+precise float total;
+precise float compensation;
+
+// Kahan summation: the float32 error stays near one rounding, not n of them.
+void add(float value) {
+    precise float y = value - compensation;
+    precise float t = total + y;
+    compensation = (t - total) - y;
+    total = t;
+}
+
 void main() {
     ivec2 pix = ivec2(gl_GlobalInvocationID.xy);
     if (pix.x >= receiver_size.x || pix.y >= receiver_size.y) return;
@@ -21,20 +45,24 @@ void main() {
     int count = receiver_size.x * receiver_size.y;
     if (texelFetch(receiver_position, pix, 0).w < 0.5) return;
     vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
-    precise float total = illuminance[index];
-    precise float compensation = 0.0;
+    total = illuminance[index];
+    compensation = 0.0;
     for (int k0 = 0; k0 < element_count; k0 += 32) {
-        uint bits = slotted ? visibility[(k0 >> 5) * count + index] : 0xffffffffu;
-        int k1 = min(element_count, k0 + 32);
-        for (int k = k0; bits != 0u && k < k1; ++k, bits >>= 1) {
-            if ((bits & 1u) == 0u) continue;
-            float f = max(0.0, dot(n, elements[k].xyz));
-            // Kahan summation: the float32 error stays near one rounding, not n of them.
-            precise float y = f - compensation;
-            precise float t = total + y;
-            compensation = (t - total) - y;
-            total = t;
+        int word = k0 >> 5;
+        int size = min(32, element_count - k0);
+        uint all_bits = size == 32 ? 0xffffffffu : ((1u << uint(size)) - 1u);
+        uint bits = slotted ? (visibility[word * count + index] & all_bits) : all_bits;
+        if (bits == 0u) continue;
+        vec3 a = n * word_low[word].xyz, b = n * word_high[word].xyz;
+        if (dot(min(a, b), vec3(1.0)) >= MIN_FACING) {
+            int hidden = size - bitCount(bits);
+            if (2 * hidden < size) {
+                add(dot(n, word_sum[word].xyz));
+                for (uint h = all_bits & ~bits; h != 0u; h &= h - 1u) add(-dot(n, elements[k0 + findLSB(h)].xyz));
+                continue;
+            }
         }
+        for (; bits != 0u; bits &= bits - 1u) add(max(0.0, dot(n, elements[k0 + findLSB(bits)].xyz)));
     }
     illuminance[index] = total;
 }
