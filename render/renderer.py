@@ -402,6 +402,7 @@ class Renderer:
         key = (cols, rows, resolution)
         if self._atlas is None or self._atlas[0] != key:
             if self._atlas is not None:
+                self._park()  # the old atlas's framebuffer may be the bound one
                 self._atlas[2].release()
                 self._atlas[1].release()
             tex = self.ctx.depth_texture((cols * resolution, rows * resolution))

@@ -346,3 +346,22 @@ def test_cancel_releases_everything(gl_context, courtyard):
     # The renderer still works afterwards.
     ok = renderer.render_image(scene.camera, 40, 32, uniform_sky(L, 15.0), None, RenderSettings(mode="float"))
     assert np.isfinite(ok.illuminance).all() and ok.illuminance.max() > 0
+
+
+def test_changing_atlas_size_leaves_no_gl_error(ctx, courtyard):
+    """Sky maps then the sun's finer map in one render: the old atlas's framebuffer is released
+    while bound unless framebuffer 0 is bound first (moderngl rebinds the last framebuffer)."""
+    from sky_models.sun import Sun, SunPosition
+
+    scene, _ = courtyard
+    renderer = Renderer(ctx, scene)
+    try:
+        points = scene.points_to_local(np.array([[0.0, 0.0, 0.8], [0.0, -9.99, 3.0]]))
+        normals = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
+        sun = Sun(SunPosition(60.0, 130.0), 80000.0)
+        result = renderer.render_probes(points, normals, uniform_sky(L, 15.0), sun,
+                                        RenderSettings(mode="float", shadow_resolution=256))
+        assert ctx.error == "GL_NO_ERROR"
+        assert result.sun_illuminance[0] > 0
+    finally:
+        renderer.release()
