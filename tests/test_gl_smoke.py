@@ -15,5 +15,6 @@ def test_triangle_reads_back(ctx):
     vao.render()
     img = np.frombuffer(fbo.read(components=4, dtype="f4"), dtype="f4").reshape(8, 8, 4)
     np.testing.assert_allclose(img[..., :3], np.broadcast_to([1.0, 0.5, 0.25], (8, 8, 3)))
+    ctx.detect_framebuffer(0).use()  # never release the bound framebuffer: moderngl would rebind it
     for obj in (vao, vbo, fbo, prog):
         obj.release()
