@@ -101,13 +101,13 @@ def run_sky_generator(arguments: list[str]) -> str:
 
 
 def radiance_uniform_sky(luminance: float) -> str:
-    """A sky of constant luminance L as Radiance's ``skyfunc`` modifier (radiance L / 179)."""
+    """A sky of constant luminance L as a Radiance glow sphere (radiance L / 179)."""
     r = luminance / EFFICACY
-    return f"void glow skyfunc 0 0 4 {r:.9g} {r:.9g} {r:.9g} 0"
+    return f"void glow sky_glow 0 0 4 {r:.9g} {r:.9g} {r:.9g} 0\nsky_glow source sky 0 0 4 0 0 1 180\n"
 
 
 def sky_as_glow(sky_text: str) -> str:
-    """A generated sky (its ``skyfunc`` modifier, and the sun if it has one) applied to a glow sphere."""
+    """A generated sky (its ``skyfunc`` pattern, and the sun if it has one) on a glow sphere."""
     return sky_text + "\nskyfunc glow sky_glow 0 0 4 1 1 1 0\nsky_glow source sky 0 0 4 0 0 1 180\n"
 
 
@@ -116,12 +116,12 @@ def _illuminance(rgb_text: bytes | str) -> np.ndarray:
     return EFFICACY * (0.265 * rgb[:, 0] + 0.670 * rgb[:, 1] + 0.065 * rgb[:, 2])
 
 
-def sky_luminance(sky_text: str, directions: np.ndarray) -> np.ndarray:
-    """Radiance's luminance [cd/m²] of a generated sky in the given unit directions (rays into an empty scene)."""
+def sky_luminance(sky_scene: str, directions: np.ndarray) -> np.ndarray:
+    """Radiance's luminance [cd/m²] of a sky scene in the given unit directions (rays into an empty scene)."""
     env = radiance_env()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        (tmp / "sky.rad").write_text(sky_as_glow(sky_text))
+        (tmp / "sky.rad").write_text(sky_scene)
         with open(tmp / "sky.oct", "wb") as oct_file:
             subprocess.run(["oconv", str(tmp / "sky.rad")], stdout=oct_file, check=True, env=env, stderr=subprocess.PIPE)
         rays = "".join(f"0 0 0 {d[0]:.12g} {d[1]:.12g} {d[2]:.12g}\n" for d in np.asarray(directions, float))
@@ -130,9 +130,9 @@ def sky_luminance(sky_text: str, directions: np.ndarray) -> np.ndarray:
     return _illuminance(out)
 
 
-def write_rad_scene(path: Path, triangles: np.ndarray, sky_text: str) -> None:
-    """Triangles (F,3,3) [m] as black plastic polygons under the sky (a ``skyfunc`` modifier) as a glow sphere."""
-    lines = ["void plastic black 0 0 5 0 0 0 0 0", sky_as_glow(sky_text)]
+def write_rad_scene(path: Path, triangles: np.ndarray, sky_scene: str) -> None:
+    """Triangles (F,3,3) [m] as black plastic polygons under a sky scene (``radiance_uniform_sky``, ``sky_as_glow``)."""
+    lines = ["void plastic black 0 0 5 0 0 0 0 0", sky_scene]
     for i, t in enumerate(triangles):
         coords = " ".join(f"{v:.9g}" for v in t.ravel())
         lines.append(f"black polygon t{i} 0 0 9 {coords}")
@@ -144,7 +144,7 @@ def _rotation(angle_deg: float) -> np.ndarray:
     return np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
 
 
-def run_rtrace(triangles: np.ndarray, points: np.ndarray, normals: np.ndarray, sky_text: str,
+def run_rtrace(triangles: np.ndarray, points: np.ndarray, normals: np.ndarray, sky_scene: str,
                ambient_divisions: int, rotation_deg: float = 0.0, workdir: Path | None = None) -> tuple[np.ndarray, float]:
     """Radiance's illuminance [lx] at the points and the wall time of oconv + rtrace [s].
 
@@ -157,7 +157,7 @@ def run_rtrace(triangles: np.ndarray, points: np.ndarray, normals: np.ndarray, s
     rot = _rotation(rotation_deg)
     with tempfile.TemporaryDirectory(dir=workdir) as tmp:
         tmp = Path(tmp)
-        write_rad_scene(tmp / "scene.rad", triangles @ rot.T, sky_text)
+        write_rad_scene(tmp / "scene.rad", triangles @ rot.T, sky_scene)
         rays = np.hstack([points @ rot.T, normals @ rot.T])
         ray_text = "\n".join(" ".join(f"{v:.9g}" for v in row) for row in rays) + "\n"
         t = time.perf_counter()

@@ -17,7 +17,7 @@ import re
 import numpy as np
 import pytest
 
-from render.radiance_compare import run_rtrace, run_sky_generator, sky_luminance
+from render.radiance_compare import run_rtrace, run_sky_generator, sky_as_glow, sky_luminance
 from render.renderer import Renderer, RenderSettings
 from render.scene import load_scene
 from sky_models.discretisation import discretise_sky
@@ -55,7 +55,7 @@ def test_cie_clear_sky_is_gensky_clear_sky(altitude, azimuth):
     zenith = 3000.0
     text = run_sky_generator(["gensky", "-ang", f"{altitude:g}", _radiance_angle(azimuth), "-s", "-b", f"{zenith / 179.0:.9g}"])
     directions = _directions()
-    expected = sky_luminance(text, directions)
+    expected = sky_luminance(sky_as_glow(text), directions)
     ours = create_sky_model("cie", cie_type=12, zenith_luminance=zenith,
                             sun=SunPosition(altitude, azimuth)).luminance(directions)
     # gensky prints its zenith brightness and normalisation to 4 digits: 10⁻³ on the level.
@@ -65,12 +65,27 @@ def test_cie_clear_sky_is_gensky_clear_sky(altitude, azimuth):
     assert np.ptp(ours) > 0.5 * ours.max()
 
 
+def test_uniform_glow_sky_on_the_courtyard_is_the_closed_form():
+    """The benchmark's Radiance side (uniform glow sky, black court) against the court's closed-form view."""
+    from render.radiance_compare import closed_form_courtyard, radiance_uniform_sky, workplane_grid
+
+    scene = load_scene("sample_scenes/courtyard/scene.toml")
+    world = workplane_grid(4)
+    normals = np.tile([0.0, 0.0, 1.0], (len(world), 1))
+    luminance = 1000.0
+    expected = closed_form_courtyard(world[:, :2], luminance)
+    radiance, seconds = run_rtrace(scene.vertices[scene.faces], scene.points_to_local(world), normals,
+                                   radiance_uniform_sky(luminance), 4096)
+    np.testing.assert_allclose(radiance, expected, rtol=0.02)
+    assert seconds > 0
+
+
 def test_cie_overcast_sky_is_gensky_cloudy_sky():
     """The CIE standard overcast sky levelled by its horizontal illuminance is ``gensky -c -B``."""
     illuminance = 10000.0  # lx
     text = run_sky_generator(["gensky", "-ang", "40", "0", "-c", "-B", f"{illuminance / 179.0:.9g}"])
     directions = _directions()
-    expected = sky_luminance(text, directions)
+    expected = sky_luminance(sky_as_glow(text), directions)
     ours = create_sky_model("cie-overcast", diffuse_illuminance=illuminance).luminance(directions)
     np.testing.assert_allclose(ours, expected, rtol=1e-3)
 
@@ -112,7 +127,7 @@ def test_perez_sky_and_sun_levels_match_gendaylit(month, day, day_of_year, hour,
     model = create_sky_model("perez", dhi=dhi, dni=dni, day_of_year=day_of_year, sun=sun)
     directions = _directions()
     away_from_sun = directions @ sun.direction < math.cos(math.radians(2.0))
-    expected = sky_luminance(text, directions[away_from_sun])
+    expected = sky_luminance(sky_as_glow(text), directions[away_from_sun])
     # Different air-mass and eccentricity formulas move ε, Δ in their 4th digit.
     np.testing.assert_allclose(model.luminance(directions[away_from_sun]), expected, rtol=0.01)
     if dni > 0:
@@ -153,7 +168,7 @@ def test_courtyard_sky_illuminance_matches_rtrace(courtyard, label, model, gener
     """
     scene, renderer = courtyard
     points = scene.points_to_local(COURT_POINTS)
-    expected, _ = run_rtrace(scene.vertices[scene.faces], points, COURT_NORMALS, run_sky_generator(generator), 16384)
+    expected, _ = run_rtrace(scene.vertices[scene.faces], points, COURT_NORMALS, sky_as_glow(run_sky_generator(generator)), 16384)
     result = renderer.render_probes(points, COURT_NORMALS, discretise_sky(model, 2.0, 2.0), None,
                                     RenderSettings(mode="float"))
     np.testing.assert_allclose(result.illuminance, expected, rtol=0.015, err_msg=label)
@@ -169,7 +184,7 @@ def test_courtyard_perez_sky_and_sun_match_rtrace(courtyard):
     text = _gendaylit_hour(month, day, hour, dni, dhi)
     model = create_sky_model("perez", dhi=dhi, dni=dni, day_of_year=day_of_year, sun=_sun_from_vector(text))
     points = scene.points_to_local(COURT_POINTS)
-    expected, _ = run_rtrace(scene.vertices[scene.faces], points, COURT_NORMALS, text, 16384)
+    expected, _ = run_rtrace(scene.vertices[scene.faces], points, COURT_NORMALS, sky_as_glow(text), 16384)
     result = renderer.render_probes(points, COURT_NORMALS, discretise_sky(model, 2.0, 2.0), model.sun,
                                     RenderSettings(mode="float"))
     sunlit = result.sun_illuminance > 0
