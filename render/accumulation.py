@@ -40,10 +40,11 @@ class SlicePlan:
     slice_bits: int
     scale: float                       # s [lx per unit]
     groups: tuple[tuple[int, int], ...] = field(repr=False)  # [start, stop) over the active elements
-    element_passes: int                # draws into the 8-bit target (bits: one per group)
+    element_passes: int                # draws into the 8-bit targets (bits: up to groups_per_pass groups each)
     accumulations: int                 # additions of an 8-bit target into the float32 buffer
     error_bound_lux: float             # worst-case |E_mode − E_exact| per pixel [lx]
     max_group_sum: int                 # the largest 8-bit channel sum the planner allows (≤ 255)
+    groups_per_pass: int = 1           # bits: groups summed in one pass (one 8-bit target set each)
 
     @property
     def inv_scale(self) -> float:
@@ -52,7 +53,8 @@ class SlicePlan:
     def summary(self) -> str:
         if self.mode == "bits":
             return (f"bits: B = {self.total_bits}, S = {self.slices} slices of {self.slice_bits} bits, "
-                    f"{len(self.groups)} groups, {self.element_passes} group passes + "
+                    f"{len(self.groups)} groups, {self.element_passes} passes (up to {self.groups_per_pass} "
+                    f"groups each) + "
                     f"{self.accumulations} accumulations, s = {self.scale:.4g} lx, "
                     f"accumulation error bound {self.error_bound_lux:.4g} lx")
         return (f"{self.mode}: {self.element_passes} element passes + {self.accumulations} accumulations, "
@@ -82,13 +84,18 @@ def slice_digit_bounds(q_max: np.ndarray, slice_bits: int, slices: int) -> np.nd
     return np.minimum(mask, q_max[:, None] >> shifts[None, :])
 
 
-def plan_groups(digit_bounds: np.ndarray, capacity: int = 255) -> list[tuple[int, int]]:
-    """Greedy consecutive groups whose per-channel bound sums never exceed ``capacity``."""
+def plan_groups(digit_bounds: np.ndarray, capacity: int = 255, breaks=()) -> list[tuple[int, int]]:
+    """Greedy consecutive groups whose per-channel bound sums never exceed ``capacity``.
+
+    A group also ends at each position in ``breaks`` (the renderer's segment boundaries: a group
+    is then summed from one segment's visibility).
+    """
     groups = []
     start = 0
+    breaks = set(int(b) for b in breaks)
     running = np.zeros(digit_bounds.shape[1], dtype=np.int64)
     for k, bound in enumerate(digit_bounds):
-        if np.any(running + bound > capacity):
+        if k > start and (k in breaks or np.any(running + bound > capacity)):
             groups.append((start, k))
             start, running = k, np.zeros_like(running)
         running += bound
@@ -97,10 +104,27 @@ def plan_groups(digit_bounds: np.ndarray, capacity: int = 255) -> list[tuple[int
     return groups
 
 
-def plan_accumulation(mode: str, max_contributions: np.ndarray, total_bits: int = 16, slices: int = 4) -> SlicePlan:
+def passes_for(groups, segments=None, groups_per_pass: int = 1) -> int:
+    """Passes that sum ``groups``, ``groups_per_pass`` at a time, never mixing two segments.
+
+    ``segments`` are the lengths of the consecutive segments of the summation order (None: one).
+    """
+    if segments is None:
+        return -(-len(groups) // groups_per_pass)
+    ends = np.cumsum(segments)
+    per_segment = np.bincount(np.searchsorted(ends, [start for start, _ in groups], side="right"),
+                              minlength=len(ends))
+    return int(sum(-(-int(g) // groups_per_pass) for g in per_segment))
+
+
+def plan_accumulation(mode: str, max_contributions: np.ndarray, total_bits: int = 16, slices: int = 4,
+                      segments=None, groups_per_pass: int = 1) -> SlicePlan:
     """Plan a quantised mode for elements whose contributions are bounded by ``max_contributions``.
 
     ``max_contributions`` [lx] are upper bounds of f_k over every receiver (|V_k| is one).
+    ``bits``: groups never cross the boundaries of ``segments`` (lengths in summation order), and
+    one pass sums up to ``groups_per_pass`` groups of a segment (one 8-bit target set per group,
+    several render targets), then one accumulation adds them all into the float32 buffer.
     """
     bound = np.asarray(max_contributions, dtype=np.float64) * (1.0 + BOUND_MARGIN)
     n = len(bound)
@@ -128,15 +152,17 @@ def plan_accumulation(mode: str, max_contributions: np.ndarray, total_bits: int 
     q_max = np.floor(bound * inv + 0.5).astype(np.int64) + 1 if n else np.zeros(0, np.int64)
     q_max = np.minimum(q_max, (1 << total_bits) - 1)
     digits = slice_digit_bounds(q_max, b, slices)
-    groups = plan_groups(digits)
+    breaks = np.cumsum(segments)[:-1] if segments is not None and len(segments) else ()
+    groups = plan_groups(digits, breaks=breaks)
     if len(groups) * 255 >= FLOAT_EXACT_LIMIT:
         raise InputError(f"{len(groups)} groups could exceed 2^24 in a float32 slice total")
     max_sum = max((int(digits[a:z].sum(axis=0).max()) for a, z in groups), default=0)
     # Each q_k is rounded from a float32 product: half a unit, plus that product's own rounding
     # (its ulp is 2^(B−24) units at the top of the range).
     per_element = 0.5 + 2.0 ** (total_bits - 24)
-    return SlicePlan("bits", total_bits, slices, b, scale, tuple(groups), len(groups), len(groups),
-                     n * scale * per_element, max_sum)
+    passes = passes_for(groups, segments, groups_per_pass)
+    return SlicePlan("bits", total_bits, slices, b, scale, tuple(groups), passes, passes,
+                     n * scale * per_element, max_sum, groups_per_pass)
 
 
 def exact_bits_sum(contributions: np.ndarray, plan: SlicePlan) -> np.ndarray:

@@ -467,7 +467,7 @@ class Renderer:
                            progress, cancel, progress_span):
         """Yield the visibility chunks of ``mapped``, one SSBO of ≤ MAX_ELEMENTS elements each."""
         texels = receivers.texels
-        per_chunk = min(MAX_ELEMENTS, max(32, (SSBO_LIMIT_BYTES // (4 * texels)) // 32 * 32))
+        per_chunk = _chunk_size(texels)
         tiles = _tiles_per_batch(resolution, len(mapped), self.settings.atlas_bytes)
         vao, _ = self._occluder_vao(receivers.points)
         vis_prog = self._program("visibility.glsl")
@@ -558,6 +558,11 @@ class Renderer:
             tile_buffer.release()
 
     # ---------------------------------------------------------------- summation
+    def _groups_per_pass(self, slices: int) -> int:
+        """`bits` groups one pass can sum: each takes ⌈S/4⌉ RGBA8 targets of the ≤ 8 draw buffers."""
+        draw_buffers = min(8, int(self.ctx.info.get("GL_MAX_DRAW_BUFFERS", 8)))
+        return max(1, draw_buffers // -(-slices // 4))
+
     def _element_table(self, vectors: np.ndarray, elements: np.ndarray, with_slots: bool) -> moderngl.Buffer:
         """The uniform block of a segment: (V_k, visibility slot or −1) per element, std140."""
         table = np.zeros((MAX_ELEMENTS, 4), dtype="f4")
@@ -636,10 +641,11 @@ class Renderer:
         w, h = receivers.size
         mode = plan.mode
         targets = 1 if mode != "bits" else -(-plan.slices // 4)
+        per_pass = plan.groups_per_pass if mode == "bits" else 1
         output_mode = {"naive8": 1, "accum": 2, "bits": 3}[mode]
         prog = self._program("element_pass.glsl", OUTPUT_MODE=output_mode, SLICE_BITS=plan.slice_bits,
-                             SLICE_TARGETS=targets)
-        eight = [ctx.texture((w, h), 4, dtype="f1") for _ in range(targets)]
+                             SLICE_TARGETS=targets, GROUPS_PER_PASS=per_pass)
+        eight = [ctx.texture((w, h), 4, dtype="f1") for _ in range(per_pass * targets)]
         wide = [ctx.texture((w, h), 4, dtype="f4") for _ in range(targets)]
         for tex in eight + wide:
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
@@ -647,66 +653,75 @@ class Renderer:
         wide_fbo = ctx.framebuffer(color_attachments=wide)
         wide_fbo.clear(0.0, 0.0, 0.0, 0.0)
         eight_fbo.clear(0.0, 0.0, 0.0, 0.0)
-        accumulate = self._program("accumulate.glsl", SLICE_TARGETS=targets)
+        accumulate = self._program("accumulate.glsl", SLICE_TARGETS=targets, GROUPS_PER_PASS=per_pass)
         empty_vao = ctx.vertex_array(prog, [])
         acc_vao = ctx.vertex_array(accumulate, [])
         dummy = ctx.buffer(reserve=4)
         receivers.bind(prog)
         prog["inv_scale"].value = plan.inv_scale
-        for i, tex in enumerate(eight):
-            accumulate[f"source{i}"].value = 3 + i
-        ctx.enable(moderngl.BLEND)
+        units = [3 + i for i in range(len(eight))]
+        accumulate["sources"].value = units if len(units) > 1 else units[0]  # a 1-array is a plain uniform
         ctx.blend_func = moderngl.ONE, moderngl.ONE
         ctx.blend_equation = moderngl.FUNC_ADD
+
+        def add_eight_into_wide():
+            wide_fbo.use()
+            ctx.enable(moderngl.BLEND)
+            for j, tex in enumerate(eight):
+                tex.use(location=3 + j)
+            acc_vao.render(moderngl.TRIANGLES, vertices=3)
+            stats.accumulations += 1
+
         position = 0      # index of the segment's first element in the summation order
+        next_group = 0
         try:
             for elements, buffer, slotted in self._segments(vis):
                 # A streamed segment was just computed (shadow maps, compute pass): restore our state.
-                ctx.enable(moderngl.BLEND)
                 ctx.blend_func = moderngl.ONE, moderngl.ONE
                 ctx.blend_equation = moderngl.FUNC_ADD
                 receivers.bind(prog)
                 table = self._element_table(vectors, elements, slotted)
                 (buffer or dummy).bind_to_storage_buffer(1)
                 if mode == "bits":
-                    # One pass per group (or per part of a group in this segment): the shader sums
-                    # the group's slices, each channel sum <= 255 by the planner.
-                    for start, stop in plan.groups:
-                        lo, hi = max(start, position), min(stop, position + len(elements))
-                        if lo >= hi:
-                            continue
+                    # The planner ended every group at this segment's end: its groups, per_pass at a
+                    # time, each summed into its own 8-bit targets (written, not blended), then one
+                    # accumulation adds them all into the float32 totals.
+                    end = position + len(elements)
+                    mine = []
+                    while next_group < len(plan.groups) and plan.groups[next_group][0] < end:
+                        start, stop = plan.groups[next_group]
+                        if stop > end:
+                            raise RuntimeError("a bits group crosses a summation segment: plan with the "
+                                               "renderer's segments")
+                        mine.append((start - position, stop - start))
+                        next_group += 1
+                    for i in range(0, len(mine), per_pass):
                         if cancel is not None and cancel():
                             raise RenderCancelled()
+                        part = mine[i:i + per_pass] + [(0, 0)] * (per_pass - len(mine[i:i + per_pass]))
+                        firsts, counts = [first for first, _ in part], [count for _, count in part]
+                        prog["group_first"].value = firsts if per_pass > 1 else firsts[0]
+                        prog["group_count"].value = counts if per_pass > 1 else counts[0]
                         eight_fbo.use()
-                        if lo == start:
-                            eight_fbo.clear(0.0, 0.0, 0.0, 0.0)
-                        prog["first_element"].value = lo - position
-                        prog["element_count"].value = hi - lo
+                        ctx.disable(moderngl.BLEND)
                         empty_vao.render(moderngl.TRIANGLES, vertices=3)
                         stats.element_passes += 1
-                        if hi == stop:
-                            wide_fbo.use()
-                            for j, tex in enumerate(eight):
-                                tex.use(location=3 + j)
-                            acc_vao.render(moderngl.TRIANGLES, vertices=3)
-                            stats.accumulations += 1
-                    position += len(elements)
+                        add_eight_into_wide()
+                    position = end
                     table.release()
                     continue
                 for i in range(len(elements)):
                     if cancel is not None and position % 64 == 0 and cancel():
                         raise RenderCancelled()
                     eight_fbo.use()
+                    ctx.enable(moderngl.BLEND)
                     if mode == "accum":
                         eight_fbo.clear(0.0, 0.0, 0.0, 0.0)
                     prog["element_index"].value = i
                     empty_vao.render(moderngl.TRIANGLES, vertices=3)
                     stats.element_passes += 1
                     if mode == "accum":
-                        wide_fbo.use()
-                        eight[0].use(location=3)
-                        acc_vao.render(moderngl.TRIANGLES, vertices=3)
-                        stats.accumulations += 1
+                        add_eight_into_wide()
                     position += 1
                 table.release()
         finally:
@@ -850,7 +865,7 @@ class Renderer:
                 if reused:
                     plan.skip("shadow map", reused,
                               "visibility unchanged since the last render (same geometry, receivers and discretisation): reused")
-                unblockable = len(cached.always_visible)
+                mapped, unblockable = len(cached.mapped), len(cached.always_visible)
                 order = _summation_order(cached)
             else:
                 _, needs = self._fit(directions, receivers, resolution)
@@ -869,7 +884,9 @@ class Renderer:
             if unblockable:
                 plan.skip("shadow map", unblockable, "no geometry can block these elements from any receiver (H = 1)")
             # Planned in summation order: the groups' 8-bit bounds must be those of the elements summed.
-            slice_plan = plan_accumulation(settings.mode, magnitude[order], settings.bits, settings.slices)
+            slice_plan = plan_accumulation(settings.mode, magnitude[order], settings.bits, settings.slices,
+                                           segment_lengths(mapped, unblockable, receivers.texels),
+                                           self._groups_per_pass(settings.slices))
             plan.mode_summary = slice_plan.summary()
             plan.error_bound_lux = slice_plan.error_bound_lux
             if sum_reused:
@@ -879,7 +896,8 @@ class Renderer:
             else:
                 if settings.mode == "bits":
                     plan.run("sky group pass", slice_plan.element_passes,
-                             "bits: one pass per group, its slices summed into the 8-bit RGBA target (no sum > 255)")
+                             f"bits: {len(slice_plan.groups)} groups, up to {slice_plan.groups_per_pass} per pass, each "
+                             f"group's slices summed into its own 8-bit RGBA target (no sum > 255)")
                 else:
                     plan.run("sky element pass", slice_plan.element_passes,
                              f"{settings.mode}: one 8-bit blended draw per element")
@@ -931,7 +949,9 @@ class Renderer:
         stats.seconds["visibility"] = time.perf_counter() - t
         order = _summation_order(vis)
         slice_plan = plan_accumulation(settings.mode, np.linalg.norm(vectors[order], axis=1),
-                                       settings.bits, settings.slices)
+                                       settings.bits, settings.slices,
+                                       segment_lengths(len(vis.mapped), len(vis.always_visible), receivers.texels),
+                                       self._groups_per_pass(settings.slices))
         t = time.perf_counter()
         try:
             if settings.mode == "float":
@@ -1019,6 +1039,19 @@ def _probe_windows(frames: LightFrames, batch: np.ndarray, origins: np.ndarray, 
                 rects.append((int(origins[i, 0] + x0), int(origins[i, 1] + y0), int(x1 - x0), int(y1 - y0)))
         windows.append(rects)
     return windows
+
+
+def _chunk_size(texels: int) -> int:
+    """Elements per visibility chunk: one SSBO of ≤ SSBO_LIMIT_BYTES, a multiple of 32, ≤ MAX_ELEMENTS."""
+    return min(MAX_ELEMENTS, max(32, (SSBO_LIMIT_BYTES // (4 * texels)) // 32 * 32))
+
+
+def segment_lengths(mapped: int, always_visible: int, texels: int) -> list[int]:
+    """Lengths of the summation segments (``Renderer._segments``): the mapped elements' visibility
+    chunks, then the always-visible elements MAX_ELEMENTS at a time."""
+    chunk = _chunk_size(texels)
+    return ([min(chunk, mapped - i) for i in range(0, mapped, chunk)]
+            + [min(MAX_ELEMENTS, always_visible - i) for i in range(0, always_visible, MAX_ELEMENTS)])
 
 
 def compact_order(directions: np.ndarray, elements: np.ndarray) -> np.ndarray:

@@ -365,3 +365,45 @@ def test_changing_atlas_size_leaves_no_gl_error(ctx, courtyard):
         assert result.sun_illuminance[0] > 0
     finally:
         renderer.release()
+
+
+def test_bits_groups_end_at_segment_boundaries_and_share_passes():
+    """Groups never cross a segment; a pass sums up to groups_per_pass groups of one segment."""
+    from render.accumulation import passes_for
+
+    bounds = np.full(300, 1000.0)
+    segments = [128, 128, 44]
+    plan = plan_accumulation("bits", bounds, total_bits=16, slices=4, segments=segments, groups_per_pass=8)
+    ends = set(np.cumsum(segments).tolist())
+    edges = {stop for _, stop in plan.groups} | {start for start, _ in plan.groups}
+    assert ends <= edges | {0}
+    for start, stop in plan.groups:
+        assert not any(start < e < stop for e in ends)
+    # 4-bit slices of full-scale q: 17 elements per group, so ⌈128/17⌉ = 8 groups per full segment.
+    per_segment = [8, 8, 3]
+    assert len(plan.groups) == sum(per_segment)
+    assert plan.element_passes == plan.accumulations == 3 == passes_for(plan.groups, segments, 8)
+    assert passes_for(plan.groups, segments, 1) == len(plan.groups)
+    assert plan_accumulation("bits", bounds, 16, 4).element_passes == -(-300 // 17)
+
+
+def test_bits_over_several_segments_equals_the_exact_integer_sum(gl_context):
+    """A 256² image at 5°: several visibility segments, groups summed 8 per pass, still bit-exact."""
+    from render.renderer import segment_lengths
+
+    scene = load_scene("sample_scenes/courtyard/scene.toml")
+    renderer = Renderer(gl_context, scene)
+    try:
+        sky = _gradient_sky(5.0)
+        settings = RenderSettings(mode="bits", slices=4, bits=16, shadow_resolution=128)
+        result = renderer.render_image(scene.camera, 256, 256, sky, None, settings)
+        vis = renderer._sky_visibility
+        segments = segment_lengths(len(vis.mapped), len(vis.always_visible), 256 * 256)
+        assert len(segments) >= 3
+        plan = result.slice_plan
+        assert plan.groups_per_pass > 1 and result.stats.element_passes == plan.element_passes < len(plan.groups)
+        _, contributions = renderer.element_contributions()
+        expected = exact_bits_sum(contributions, plan).reshape(256, 256)[::-1]
+        np.testing.assert_array_equal(result.sky_illuminance.astype(np.float64), expected.astype(np.float32))
+    finally:
+        renderer.release()

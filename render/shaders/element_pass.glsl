@@ -4,9 +4,11 @@
 //   0: f_k itself (float target; used to check the planner's arithmetic on the CPU)
 //   1: f_k * inv_scale / 255 into UNORM8 (naive8: the hardware rounds every contribution)
 //   2: q_k / 255 into UNORM8 (accum: 8 bits per element, then accumulated)
-//   3: the slices of q_k, SLICE_BITS bits each, into the RGBA channels of SLICE_TARGETS targets,
-//      summed over the elements [first_element, first_element + element_count) of one group in
-//      this pass (the planner proved every channel sum <= 255, so the 8-bit target holds it exactly)
+//   3: the slices of q_k, SLICE_BITS bits each, into the RGBA channels of SLICE_TARGETS targets
+//      per group, for up to GROUPS_PER_PASS groups at once (render target g * SLICE_TARGETS + t):
+//      each group's slices summed over its elements [group_first[g], + group_count[g]) (the planner
+//      proved every channel sum <= 255, so the 8-bit target holds it exactly). Words of hidden
+//      elements are skipped whole.
 #if defined VERTEX_SHADER
 void main() {
     // A full-screen triangle.
@@ -21,14 +23,14 @@ layout(std430, binding = 1) readonly buffer Visibility { uint visibility[]; };
 uniform sampler2D receiver_position;
 uniform sampler2D receiver_normal;
 uniform ivec2 receiver_size;
-uniform int element_index;    // modes 0-2: the element drawn
-uniform int first_element;    // mode 3: the group's part in this segment
-uniform int element_count;
 uniform float inv_scale;      // 1 / s [1/lx]
-
+#if OUTPUT_MODE == 3
+uniform int group_first[GROUPS_PER_PASS];   // the groups of this pass, within this segment
+uniform int group_count[GROUPS_PER_PASS];   // 0: no group (its targets get zeros)
+layout(location = 0) out vec4 slice_sums[GROUPS_PER_PASS * SLICE_TARGETS];
+#else
+uniform int element_index;    // the element drawn
 layout(location = 0) out vec4 out0;
-#if SLICE_TARGETS > 1
-layout(location = 1) out vec4 out1;
 #endif
 
 float contribution(ivec2 pix, int element) {
@@ -60,39 +62,43 @@ void main() {
 #else
     uint mask = (1u << uint(SLICE_BITS)) - 1u;
     uvec4 shifts = uvec4(0u, 1u, 2u, 3u) * uint(SLICE_BITS);
-    uvec4 sum0 = uvec4(0u);
-    uvec4 sum1 = uvec4(0u);
     vec4 p = texelFetch(receiver_position, pix, 0);
-    if (p.w > 0.5) {
-        // Same f_k as contribution(), with the receiver and each visibility word fetched once.
-        vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
-        int index = pix.y * receiver_size.x + pix.x;
-        int count = receiver_size.x * receiver_size.y;
+    // Same f_k as contribution(), with the receiver and each visibility word fetched once.
+    vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
+    int index = pix.y * receiver_size.x + pix.x;
+    int count = receiver_size.x * receiver_size.y;
+    for (int g = 0; g < GROUPS_PER_PASS; ++g) {
+        uvec4 sum0 = uvec4(0u);
+        uvec4 sum1 = uvec4(0u);
+        int end = p.w > 0.5 ? group_first[g] + group_count[g] : 0;
         int word = -1;
         uint bits = 0u;
-        for (int k = first_element; k < first_element + element_count; ++k) {
+        for (int k = group_first[g]; k < end; ++k) {
             vec4 e = elements[k];
-            int slot = int(e.w);
-            bool visible = true;
+            int slot = int(e.w);   // slotted segments: slot == k
             if (slot >= 0) {
                 if ((slot >> 5) != word) {
                     word = slot >> 5;
                     bits = visibility[word * count + index];
                 }
-                visible = ((bits >> uint(slot & 31)) & 1u) != 0u;
+                if (bits == 0u) {  // nothing visible up to the end of this word
+                    k += 31 - (slot & 31);
+                    continue;
+                }
+                if (((bits >> uint(slot & 31)) & 1u) == 0u) continue;
             }
             precise float f = max(0.0, dot(n, e.xyz));
-            uint q = visible ? quantise(f) : 0u;
+            uint q = quantise(f);
             sum0 += (uvec4(q) >> shifts) & mask;
 #if SLICE_TARGETS > 1
             sum1 += (uvec4(q) >> (shifts + 4u * uint(SLICE_BITS))) & mask;
 #endif
         }
-    }
-    out0 = vec4(sum0) / 255.0;
+        slice_sums[g * SLICE_TARGETS] = vec4(sum0) / 255.0;
 #if SLICE_TARGETS > 1
-    out1 = vec4(sum1) / 255.0;
+        slice_sums[g * SLICE_TARGETS + 1] = vec4(sum1) / 255.0;
 #endif
+    }
 #endif
 }
 #endif
