@@ -902,7 +902,7 @@ class Renderer:
                     plan.run("sky element pass", slice_plan.element_passes,
                              f"{settings.mode}: one 8-bit blended draw per element")
                 if slice_plan.accumulations:
-                    plan.run("accumulation", slice_plan.accumulations, "8-bit target added into the float32 buffer")
+                    plan.run("accumulation", slice_plan.accumulations, "8-bit targets added into the float32 buffer")
         else:
             plan.skip("sky", 1, "no sky in these settings (sun only)")
         _, reason = self._sun_vector(sun)
