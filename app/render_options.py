@@ -23,6 +23,30 @@ def add_sky_and_scene_defaults(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(dtheta=None, dphi=None, subsamples=None, elevation=None)
 
 
+#: Δθ = Δφ of the analysis commands (probe, grid, df) without --settings: finer than the viewport's 5°.
+#: Against Radiance and the CPU ray cast, 5° elements put the house's room sensors off by 6.5 % on
+#: average (up to 40 % behind small windows), 2° by 3.4 %; a 165-sensor DF grid takes ~17 s at 2°.
+ANALYSIS_DELTA_DEG = 2.0
+
+
+def use_analysis_discretisation(parser: argparse.ArgumentParser) -> None:
+    """Say in --dtheta/--dphi's help that this command defaults to ANALYSIS_DELTA_DEG."""
+    for action in parser._actions:
+        if action.dest in ("dtheta", "dphi"):
+            axis = "zenith angle" if action.dest == "dtheta" else "azimuth"
+            action.help = (f"sky element size in {axis} [°], divides {90 if action.dest == 'dtheta' else 360} "
+                           f"(default {ANALYSIS_DELTA_DEG:g} for this analysis; a --settings file's value stands)")
+
+
+def apply_analysis_discretisation(args: argparse.Namespace) -> None:
+    """Without --settings, an unset --dtheta/--dphi becomes ANALYSIS_DELTA_DEG."""
+    if getattr(args, "settings", None):
+        return
+    for flag in ("dtheta", "dphi"):
+        if getattr(args, flag, None) is None:
+            setattr(args, flag, ANALYSIS_DELTA_DEG)
+
+
 def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", metavar="SCENE", help="scene.toml, a folder holding one, or a bare mesh (OBJ, glTF/GLB, STL, PLY)")
     parser.add_argument("--up", choices=("z", "y"), help="up axis of a bare mesh")

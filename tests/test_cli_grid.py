@@ -170,3 +170,23 @@ def test_grid_notes_outdoor_sensors(gl_context, tmp_path, capsys):
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     assert "sensors are outdoors" in captured.err and "they are kept" in captured.err
+
+
+def test_analysis_commands_default_to_two_degree_elements(gl_context, tmp_path, capsys):
+    """probe, grid and df use Δ = 2° unless told otherwise; a settings file's Δ stands."""
+    from app.settings import Settings
+
+    points = tmp_path / "p.csv"
+    points.write_text("x,y,z,nx,ny,nz\n0,0,0.8,0,0,1\n")
+    assert main(["df", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50", "--no-picture"]) == 0
+    assert "Δθ 2° × Δφ 2°" in capsys.readouterr().out
+    assert main(["probe", f"{SAMPLES}/open_ground/scene.toml", "--points", str(points), "--sky", "uniform"]) == 0
+    assert "8100" in capsys.readouterr().err  # 90/2 × 360/2 elements in the plan
+    assert main(["probe", f"{SAMPLES}/open_ground/scene.toml", "--points", str(points), "--sky", "uniform",
+                 "--dtheta", "10", "--dphi", "10"]) == 0
+    assert "324" in capsys.readouterr().err
+    settings = tmp_path / "s.json"
+    Settings().save(settings)  # the GUI's defaults: 5°
+    assert main(["grid", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50", "--no-picture",
+                 "--settings", str(settings), "--out", str(tmp_path / "g")]) == 0
+    assert "Δθ 5° × Δφ 5°" in capsys.readouterr().out

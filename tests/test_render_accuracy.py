@@ -117,3 +117,18 @@ def test_sparse_probe_windows_equal_full_maps(gl_context):
     cpu = cpu_sky_illuminance(scene, points, normals, sky.directions, sky.irradiance_vectors)
     assert np.abs(values["fine"] - cpu).max() <= np.abs(values["full"] - cpu).max() + 1e-6
     np.testing.assert_allclose(values["fine"], cpu, atol=0.002 * np.pi * L)
+
+
+@pytest.mark.parametrize("delta", [5.0, 2.0])
+def test_open_vertical_facade_under_the_cie_overcast_sky_is_the_closed_form(open_ground_renderer, delta):
+    """E_v = ∫ L_z (1 + 2 cos θ)/3 · sin θ cos φ dΩ over the half dome in front = (2/3)(π/4 + 2/3) L_z."""
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    _, renderer = open_ground_renderer
+    model = create_sky_model("cie-overcast", zenith_luminance=1000.0)
+    points = np.array([[0.0, 0.0, 1.0]] * 4)
+    normals = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    result = renderer.render_probes(points, normals, discretise_sky(model, delta, delta), None,
+                                    RenderSettings(mode="float"))
+    np.testing.assert_allclose(result.illuminance, 1000.0 * (2.0 / 3.0) * (np.pi / 4.0 + 2.0 / 3.0), rtol=2e-4)

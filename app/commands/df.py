@@ -20,7 +20,7 @@ is kept whole, and the output says so. ``--include-outdoor`` keeps every sensor.
 from __future__ import annotations
 
 from app.commands.grid import add_grid_arguments, add_scene_arguments, run_analysis
-from app.render_options import add_accuracy_arguments, add_sky_and_scene_defaults
+from app.render_options import add_accuracy_arguments, add_sky_and_scene_defaults, use_analysis_discretisation
 
 
 def add_parser(subparsers) -> None:
@@ -34,6 +34,7 @@ def add_parser(subparsers) -> None:
             action.help = ("sky model (default: the --settings file's sky, else cie-overcast: the CIE standard "
                            "overcast sky, L = L_z (1 + 2 cos Z)/3)")
     add_accuracy_arguments(parser)
+    use_analysis_discretisation(parser)
     parser.set_defaults(handler=run)
 
 

@@ -35,7 +35,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from app.render_options import ProgressLine, add_accuracy_arguments, add_sky_and_scene_defaults
+from app.render_options import (ProgressLine, add_accuracy_arguments, add_sky_and_scene_defaults,
+                                apply_analysis_discretisation, use_analysis_discretisation)
 from sky_models.errors import InputError
 
 #: Default work-plane height [m] (EN 17037's reference plane 0.85 m above the floor).
@@ -95,6 +96,7 @@ def add_parser(subparsers) -> None:
     add_grid_arguments(parser, out_required=True)
     add_sky_and_scene_defaults(parser)  # --sky optional: a --settings file's sky stands
     add_accuracy_arguments(parser)
+    use_analysis_discretisation(parser)
     parser.set_defaults(handler=run)
 
 
@@ -183,6 +185,7 @@ def settings_inputs_from_args(args, scene, *, with_sun: bool = True):
 
 def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = True) -> int:
     """Shared body of ``grid`` and ``df``: render the grid, print the table, write the files."""
+    apply_analysis_discretisation(args)
     from render.analysis import (DF_NAME, DF_TITLE, ILLUMINANCE_TITLE, PictureError, compute_grid, format_statistics, grid_statistics,
                                  render_picture, surface_samples, write_grid_csv, write_grid_vtk, write_surface_vtk)
     from render.context import create_headless_context

@@ -5,8 +5,9 @@ import sys
 
 import numpy as np
 
-from app.render_options import (add_sky_and_scene_defaults, ProgressLine, add_accuracy_arguments, add_scene_arguments, load_scene_from_args,
-                                settings_from_args)
+from app.render_options import (ProgressLine, add_accuracy_arguments, add_scene_arguments, add_sky_and_scene_defaults,
+                                apply_analysis_discretisation, load_scene_from_args, settings_from_args,
+                                use_analysis_discretisation)
 
 
 def add_parser(subparsers) -> None:
@@ -16,6 +17,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--out", metavar="FILE.csv", help="write the CSV here instead of standard output")
     add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
+    use_analysis_discretisation(parser)
     parser.set_defaults(handler=run)
 
 
@@ -32,6 +34,7 @@ def probe_values(settings, scene, points, normals, progress=None, ctx=None, sun_
 
 def run(args) -> int:
     """The input CSV's columns, as written, plus ``illuminance`` [lx]; the CSV is read once."""
+    apply_analysis_discretisation(args)
     import csv
 
     from app.pipeline import check_output_path
