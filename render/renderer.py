@@ -498,7 +498,7 @@ class Renderer:
                     _set_uniforms(vis_prog, shadow_atlas=0, batch_count=len(batch), first_slot=b0,
                                   normal_offset_texels=self.settings.normal_offset_texels,
                                   depth_bias_texels=self.settings.depth_bias_texels)
-                    vis_prog.run(*_groups(receivers.size))
+                    self._dispatch(vis_prog, receivers.size)
                     frame_buffer.release()
                     if progress is not None:
                         done = (c0 + b0 + len(batch)) / len(mapped)
@@ -558,6 +558,15 @@ class Renderer:
             tile_buffer.release()
 
     # ---------------------------------------------------------------- summation
+    def _dispatch(self, program, size: tuple[int, int]) -> None:
+        """Run a compute shader over the receivers, then make its storage writes visible.
+
+        The next pass reads them (visibility bits, running sums) in a shader, and buffer reads
+        follow: GL needs glMemoryBarrier for both (llvmpipe is synchronous; a GPU is not).
+        """
+        program.run(*_groups(size))
+        self.ctx.memory_barrier(moderngl.SHADER_STORAGE_BARRIER_BIT | moderngl.BUFFER_UPDATE_BARRIER_BIT)
+
     def _groups_per_pass(self, slices: int) -> int:
         """`bits` groups one pass can sum: each takes ⌈S/4⌉ RGBA8 targets of the ≤ 8 draw buffers."""
         draw_buffers = min(8, int(self.ctx.info.get("GL_MAX_DRAW_BUFFERS", 8)))
@@ -616,6 +625,8 @@ class Renderer:
         texels = receivers.texels
         out = self.ctx.buffer(reserve=4 * texels)
         out.clear()
+        compensation = self.ctx.buffer(reserve=4 * texels)
+        compensation.clear()
         dummy = self.ctx.buffer(reserve=4)
         prog = self._program("sum_float.glsl")
         receivers.bind(prog)
@@ -625,13 +636,15 @@ class Renderer:
             words = self._word_table(vectors, elements)
             (buffer or dummy).bind_to_storage_buffer(1)
             out.bind_to_storage_buffer(2)
+            compensation.bind_to_storage_buffer(4)
             prog["element_count"].value = len(elements)
             prog["slotted"].value = bool(slotted)
-            prog.run(*_groups(receivers.size))
+            self._dispatch(prog, receivers.size)
             table.release()
             words.release()
         result = np.frombuffer(out.read(), dtype="f4").astype(np.float64)
         out.release()
+        compensation.release()
         dummy.release()
         return result
 

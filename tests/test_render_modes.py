@@ -407,3 +407,23 @@ def test_bits_over_several_segments_equals_the_exact_integer_sum(gl_context):
         np.testing.assert_array_equal(result.sky_illuminance.astype(np.float64), expected.astype(np.float32))
     finally:
         renderer.release()
+
+
+def test_float_bound_holds_over_many_segments(gl_context, monkeypatch):
+    """Chunks of 32 elements (as at 1024² images): 254 segments at 2°. The Kahan compensation is
+    carried from segment to segment, so the stated bound still holds."""
+    import render.renderer as renderer_module
+
+    monkeypatch.setattr(renderer_module, "SSBO_LIMIT_BYTES", 4 * 64 * 48 * 32)
+    scene = load_scene("sample_scenes/pavilion/scene.toml")
+    renderer = Renderer(gl_context, scene)
+    try:
+        result = renderer.render_image(scene.camera, 64, 48, uniform_sky(L, 2.0), None,
+                                       RenderSettings(mode="float", shadow_resolution=128))
+        vis = renderer._sky_visibility
+        assert len(vis.chunks) > 100
+        _, contributions = renderer.element_contributions()
+        exact = contributions.astype(np.float64).sum(axis=0).reshape(48, 64)[::-1]
+        assert np.max(np.abs(result.sky_illuminance - exact)) <= result.slice_plan.error_bound_lux
+    finally:
+        renderer.release()

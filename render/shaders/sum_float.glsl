@@ -20,6 +20,8 @@ layout(std140, binding = 3) uniform Words {
 };
 layout(std430, binding = 1) readonly buffer Visibility { uint visibility[]; };
 layout(std430, binding = 2) buffer Illuminance { float illuminance[]; };
+// The Kahan compensation, carried from one segment's pass to the next.
+layout(std430, binding = 4) buffer Compensation { float carried[]; };
 
 uniform sampler2D receiver_position;
 uniform sampler2D receiver_normal;
@@ -46,7 +48,7 @@ void main() {
     if (texelFetch(receiver_position, pix, 0).w < 0.5) return;
     vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
     total = illuminance[index];
-    compensation = 0.0;
+    compensation = carried[index];
     for (int k0 = 0; k0 < element_count; k0 += 32) {
         int word = k0 >> 5;
         int size = min(32, element_count - k0);
@@ -65,5 +67,6 @@ void main() {
         for (; bits != 0u; bits &= bits - 1u) add(max(0.0, dot(n, elements[k0 + findLSB(bits)].xyz)));
     }
     illuminance[index] = total;
+    carried[index] = compensation;
 }
 #endif
