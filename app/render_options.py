@@ -185,20 +185,25 @@ def apply_sky_arguments(args: argparse.Namespace, settings: Settings, site=None)
     if name != "none":
         if name not in SKY_MODELS:
             raise InputError(f"unknown sky model {name!r} in the settings; choose one of {', '.join(SKY_MODELS)}")
-        if True:
-            for p in SKY_MODELS[name].parameters:
-                value = getattr(args, sky_dest(p.cli_flag), None)
-                if value is not None:
-                    settings.sky.parameters[p.name] = value
-                    # A CIE sky's level is set by zenith luminance or by diffuse illuminance, never both.
-                    twin = {"zenith_luminance": "diffuse_illuminance", "diffuse_illuminance": "zenith_luminance"}
-                    if p.name in twin and twin[p.name] in {q.name for q in SKY_MODELS[name].parameters}:
-                        settings.sky.parameters.pop(twin[p.name], None)
-            own_flags = {p.cli_flag for p in SKY_MODELS[name].parameters}
-            for other in SKY_MODELS.values():
-                for p in other.parameters:
-                    if p.cli_flag not in own_flags and getattr(args, sky_dest(p.cli_flag), None) is not None:
-                        raise InputError(f"{p.cli_flag} does not apply to --sky {name}")
+        spec = SKY_MODELS[name]
+        given = {p.name: getattr(args, sky_dest(p.cli_flag), None) for p in spec.parameters}
+        for a, b in spec.exclusive:
+            if given[a] is not None and given[b] is not None:
+                raise InputError(f"--sky {name}: give {spec.parameter(a).cli_flag} or {spec.parameter(b).cli_flag}, "
+                                 "not both")
+        for p in spec.parameters:
+            if given[p.name] is not None:
+                settings.sky.parameters[p.name] = given[p.name]
+                # One of a pair (a CIE sky's level: zenith luminance or diffuse illuminance) replaces
+                # the other, e.g. the settings file's.
+                twin = spec.twin(p.name)
+                if twin is not None:
+                    settings.sky.parameters.pop(twin, None)
+        own_flags = {p.cli_flag for p in spec.parameters}
+        for other in SKY_MODELS.values():
+            for p in other.parameters:
+                if p.cli_flag not in own_flags and getattr(args, sky_dest(p.cli_flag), None) is not None:
+                    raise InputError(f"{p.cli_flag} does not apply to --sky {name}")
     position = sun_from_args(args, site)
     if getattr(args, "time", None) is not None:
         s = settings.sun

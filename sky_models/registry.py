@@ -46,6 +46,15 @@ class ModelSpec:
     reliability_note: str
     has_colour: bool = False
     defines_sun_illuminance: bool = False
+    #: Pairs of parameters of which at most one may be given (two ways to set the same level).
+    exclusive: tuple[tuple[str, str], ...] = ()
+
+    def twin(self, name: str) -> str | None:
+        """The parameter that ``name`` excludes, or None."""
+        for a, b in self.exclusive:
+            if name in (a, b):
+                return b if name == a else a
+        return None
 
     def parameter(self, name: str) -> ParameterSpec:
         for p in self.parameters:
@@ -83,6 +92,7 @@ SKY_MODELS: dict[str, ModelSpec] = {
         requires_sun=True,
         reliability_note=("Standard relative distributions; types 1, 3, 5 do not depend on the "
                           "sun. No direct sun illuminance is defined: give --sun-illuminance."),
+        exclusive=(("zenith_luminance", "diffuse_illuminance"),),
     ),
     "cie-overcast": ModelSpec(
         name="cie-overcast", label="CIE standard overcast sky (Moon & Spencer)",
@@ -100,6 +110,7 @@ SKY_MODELS: dict[str, ModelSpec] = {
         ),
         requires_sun=False,
         reliability_note="A standard distribution for overcast design conditions; no sun.",
+        exclusive=(("zenith_luminance", "diffuse_illuminance"),),
     ),
     "perez": ModelSpec(
         name="perez", label="Perez all-weather sky (1993)",

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import csv
+import re
+
 import numpy as np
 import pytest
 
@@ -180,11 +182,14 @@ def test_analysis_commands_default_to_two_degree_elements(gl_context, tmp_path, 
     points.write_text("x,y,z,nx,ny,nz\n0,0,0.8,0,0,1\n")
     assert main(["df", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50", "--no-picture"]) == 0
     assert "Δθ 2° × Δφ 2°" in capsys.readouterr().out
+    elements = re.compile(r"^\s*(\d+)\s+shadow map: no geometry can block", re.M)  # the plan's line
     assert main(["probe", f"{SAMPLES}/open_ground/scene.toml", "--points", str(points), "--sky", "uniform"]) == 0
-    assert "8100" in capsys.readouterr().err  # 90/2 × 360/2 elements in the plan
+    assert elements.search(capsys.readouterr().err)[1] == "8100"  # 90/2 × 360/2 elements
+    assert main(["plan", f"{SAMPLES}/open_ground/scene.toml", "--points", str(points), "--sky", "uniform"]) == 0
+    assert elements.search(capsys.readouterr().out)[1] == "8100"  # the plan of that probe request
     assert main(["probe", f"{SAMPLES}/open_ground/scene.toml", "--points", str(points), "--sky", "uniform",
                  "--dtheta", "10", "--dphi", "10"]) == 0
-    assert "324" in capsys.readouterr().err
+    assert elements.search(capsys.readouterr().err)[1] == "324"
     settings = tmp_path / "s.json"
     Settings().save(settings)  # the GUI's defaults: 5°
     assert main(["grid", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50", "--no-picture",

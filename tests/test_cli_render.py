@@ -242,3 +242,12 @@ def test_ctrl_c_stops_a_render_cleanly(tmp_path):
     assert proc.returncode == 130, progress + err
     assert "skylight: cancelled" in err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("sky", ["cie", "cie-overcast"])
+def test_zenith_luminance_and_diffuse_illuminance_together_are_refused(tmp_path, capsys, sky):
+    points = tmp_path / "p.csv"
+    points.write_text("x,y,z,nx,ny,nz\n0,0,0.01,0,0,1\n")
+    assert main(["probe", OPEN, "--points", str(points), "--sky", sky, "--zenith-luminance", "3000",
+                 "--diffuse-illuminance", "5000"]) == 2
+    assert "give --zenith-luminance or --diffuse-illuminance, not both" in capsys.readouterr().err

@@ -395,10 +395,34 @@ def test_sky_panel_follows_the_registry_schemas(qtbot):
             assert editor.maximum() == pytest.approx(p.maximum)
             if p.default is None:                              # optional: lowest value reads "not set"
                 assert editor.specialValueText() == "not set" and p.name not in s.sky.parameters
-            else:
+            elif spec.twin(p.name) is None:
                 assert editor.minimum() == pytest.approx(p.minimum)
+            else:                                              # one of a pair: may be "not set" too
+                assert editor.specialValueText() == "not set" and s.sky.parameters[p.name] == p.default
             if p.unit:
                 assert f"[{p.unit}]" in panel.form.labelForField(editor).text()
+
+
+@pytest.mark.parametrize("model", ["cie", "cie-overcast"])
+def test_sky_level_is_set_by_zenith_luminance_or_diffuse_illuminance(qtbot, model):
+    """Setting one of the pair clears the other (the model refuses both), in the settings and the editors."""
+    from sky_models.registry import SKY_MODELS
+    from ui.panels.sky import NOT_SET, SkyPanel
+
+    s = Settings()
+    s.sun.altitude_deg, s.sun.azimuth_deg = 40.0, 180.0
+    panel = SkyPanel(s, SKY_MODELS, lambda live: None)
+    qtbot.addWidget(panel)
+    panel.set_model(model)
+    panel.set_parameter("zenith_luminance", 3000.0)
+    assert s.sky.parameters.get("zenith_luminance") == 3000.0 and "diffuse_illuminance" not in s.sky.parameters
+    assert panel.editors["diffuse_illuminance"].text() == NOT_SET
+    assert s.sky_model().zenith_luminance == pytest.approx(3000.0)
+    panel.set_parameter("diffuse_illuminance", 8000.0)
+    assert "zenith_luminance" not in s.sky.parameters and panel.editors["zenith_luminance"].text() == NOT_SET
+    assert s.sky_model().parameters["diffuse_illuminance"] == 8000.0
+    panel.sync()  # rebuilt from the settings: the same
+    assert panel.editors["zenith_luminance"].text() == NOT_SET
 
 
 def test_sun_panel_takes_the_scene_site_and_shows_the_model_dni(make_gui, qtbot):

@@ -1,14 +1,15 @@
 """``skylight plan SCENE``: the effect plan (passes run and skipped, with reasons) without rendering."""
 from __future__ import annotations
 
-from app.render_options import (add_sky_and_scene_defaults, add_accuracy_arguments, add_display_arguments, add_scene_arguments,
-                                load_scene_from_args, settings_from_args)
+from app.render_options import (add_accuracy_arguments, add_display_arguments, add_scene_arguments, add_sky_and_scene_defaults,
+                                apply_analysis_discretisation, load_scene_from_args, settings_from_args)
 
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser("plan", help="print the effect plan of a render without rendering it")
     add_scene_arguments(parser)
-    parser.add_argument("--points", metavar="FILE.csv", help="plan a probe request for these points instead of the view")
+    parser.add_argument("--points", metavar="FILE.csv", help="plan a probe request for these points instead of the view "
+                                                              "(as `skylight probe` does it: 2° elements by default)")
     add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     add_display_arguments(parser)
@@ -20,6 +21,8 @@ def run(args) -> int:
     from app.render_options import print_accuracy_notes, sun_requested_from_args
     from render.scene import load_probe_points
 
+    if args.points:  # the plan of `skylight probe`: its discretisation
+        apply_analysis_discretisation(args)
     scene = load_scene_from_args(args)
     settings = settings_from_args(args, scene)
     with headless_renderer(settings, scene) as renderer:

@@ -61,8 +61,10 @@ class SkyPanel(QWidget):
             return
         params = self.settings.sky.parameters
         for p in spec.parameters:
-            value = params.get(p.name, p.default)
-            optional = p.default is None      # lowest spinbox value = "not set" (the model derives it)
+            twin = spec.twin(p.name) if hasattr(spec, "twin") else None
+            value = None if twin is not None and twin in params else params.get(p.name, p.default)
+            # lowest spinbox value = "not set" (the model derives it, or its twin sets the level)
+            optional = p.default is None or twin is not None
             if _is_integer(p):
                 editor = QSpinBox()
                 lo = int(p.minimum if p.minimum is not None else -10**9)
@@ -111,4 +113,12 @@ class SkyPanel(QWidget):
             self.settings.sky.parameters.pop(name, None)
         else:
             self.settings.sky.parameters[name] = value
+            spec = self.models.get(self.model_box.currentData())
+            twin = spec.twin(name) if spec is not None and hasattr(spec, "twin") else None
+            if twin is not None:  # one of a pair sets the level: the other is no longer given
+                self.settings.sky.parameters.pop(twin, None)
+                other = self.editors[twin]
+                other.blockSignals(True)
+                other.setValue(other.minimum())
+                other.blockSignals(False)
         self.changed(False)
