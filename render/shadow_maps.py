@@ -29,9 +29,10 @@ class LightFrames:
     depth_range: np.ndarray  # (K,2) depth −X·d of near and far planes [m]
     needs_map: np.ndarray  # (K,) bool: some occluder can block some receiver
 
-    def texel_size(self, resolution: int) -> np.ndarray:
-        """World size of one texel [m] (the larger of the two axes)."""
-        return np.maximum(np.ptp(self.u_range, axis=1), np.ptp(self.v_range, axis=1)) / resolution
+    def texel_size(self, resolution: int, indices=slice(None)) -> np.ndarray:
+        """World size of one texel [m] (the larger of the two axes), of every element or of ``indices``."""
+        u, v = self.u_range[indices], self.v_range[indices]
+        return np.maximum(u[:, 1] - u[:, 0], v[:, 1] - v[:, 0]) / resolution
 
     def matrices(self) -> np.ndarray:
         """(K,4,4) orthographic world-to-clip matrices (depth: near plane → −1, far → +1)."""
@@ -123,7 +124,7 @@ def pack_frames(frames: LightFrames, indices: np.ndarray, resolution: int, tile_
     rec[:, 3, 0] = 1.0 / np.ptp(frames.u_range[indices], axis=1)
     rec[:, 3, 1] = 1.0 / np.ptp(frames.v_range[indices], axis=1)
     rec[:, 3, 2] = np.ptp(frames.depth_range[indices], axis=1)
-    rec[:, 3, 3] = frames.texel_size(resolution)[indices]
+    rec[:, 3, 3] = frames.texel_size(resolution, indices)
     rec[:, 4, 0:2] = tile_origins
     rec[:, 4, 2] = resolution
     return rec.tobytes()
