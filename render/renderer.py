@@ -17,6 +17,7 @@ with V_k = L_k ∫_k ω dΩ the irradiance vector of sky element k. A render run
 from __future__ import annotations
 
 import hashlib
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -819,8 +820,17 @@ class Renderer:
         return result
 
     def render_probes(self, points, normals, sky_elements, sun, settings: RenderSettings | None = None,
-                      progress: ProgressCallback | None = None, cancel: CancelCallback | None = None) -> RenderResult:
-        """Illuminance [lx] at probe points (local metres) with unit normals: (N,) float64."""
+                      progress: ProgressCallback | None = None, cancel: CancelCallback | None = None,
+                      refined=None) -> RenderResult:
+        """Illuminance [lx] at probe points (local metres) with unit normals: (N,) float64.
+
+        ``refined``: the same sky cut into Δθ/2 × Δφ/2 elements (nested in ``sky_elements``' grid).
+        Where a probe's view of an element may be partial — its visibility, or whether it lies in
+        front of the receiver, differs from one of its four neighbours' — that element's term is
+        replaced by the sum of its four children's, each with its own shadow map (an edge
+        refinement: binary visibility per element is the discretisation's main error indoors).
+        The correction is added in float64.
+        """
         ensure_current(self.ctx)
         t0 = time.perf_counter()
         receivers = self._probe_receivers(points, normals)
@@ -829,8 +839,74 @@ class Renderer:
         result.illuminance = result.illuminance[:n]
         result.sky_illuminance = result.sky_illuminance[:n]
         result.sun_illuminance = result.sun_illuminance[:n]
+        if refined is not None and sky_elements is not None and len(sky_elements.directions):
+            t = time.perf_counter()
+            correction, edges = self._edge_correction(receivers, n, sky_elements, refined, settings or self.settings,
+                                                      cancel)
+            result.sky_illuminance = result.sky_illuminance + correction
+            result.illuminance = result.illuminance + correction
+            result.plan.run("edge refinement", edges, "elements a probe may see partly (its visibility or facing "
+                            "differs from a neighbour's), each replaced by its 4 half-size children (float64)")
+            result.stats.seconds["refinement"] = time.perf_counter() - t
         result.stats.seconds["total"] = time.perf_counter() - t0
         return result
+
+    def _probe_visibility(self, vis: _Visibility, count: int, probes: int, texels: int) -> np.ndarray:
+        """(probes, count) H of every element of ``vis`` at the probes (always-visible ones: True)."""
+        visible = np.zeros((probes, count), dtype=bool)
+        visible[:, vis.always_visible] = True
+        shifts = np.arange(32, dtype=np.uint32)
+        for chunk in vis.chunks:
+            words = np.frombuffer(chunk.buffer.read(), dtype=np.uint32).reshape(-1, texels)[:, :probes]
+            bits = ((words[:, None, :] >> shifts[None, :, None]) & 1).reshape(-1, probes)[:len(chunk.elements)]
+            visible[:, chunk.elements] = bits.T.astype(bool)
+        return visible
+
+    def _edge_correction(self, receivers: _Receivers, probes: int, coarse, fine, settings: RenderSettings,
+                         cancel) -> tuple[np.ndarray, int]:
+        """Σ over each probe's edge elements of (its children's terms − its own term) [lx], and the count."""
+        children = nested_children(coarse, fine)              # (K, 4) fine indices of each coarse element
+        grid = element_grid(coarse)                           # (Nθ, Nφ) coarse indices
+        normals = receivers.normals[:probes]
+        vis = self._sky_visibility
+        if vis is None or vis.stream is not None:
+            raise InputError("edge refinement needs the probes' visibility kept (not streamed)")
+        coarse_v = np.asarray(coarse.irradiance_vectors, dtype=np.float64)
+        visible = self._probe_visibility(vis, len(coarse_v), probes, receivers.texels)
+        facing = normals @ coarse_v.T > 0.0
+        state = (visible & facing)[:, grid]                   # (P, Nθ, Nφ)
+        edge = np.zeros_like(state)
+        edge |= state != np.roll(state, 1, axis=2)
+        edge |= state != np.roll(state, -1, axis=2)
+        edge[:, 1:] |= state[:, 1:] != state[:, :-1]
+        edge[:, :-1] |= state[:, :-1] != state[:, 1:]
+        for _ in range(int(os.environ.get("REFINE_DILATE", "0"))):
+            grown = edge | np.roll(edge, 1, axis=2) | np.roll(edge, -1, axis=2)
+            grown[:, 1:] |= edge[:, :-1]
+            grown[:, :-1] |= edge[:, 1:]
+            edge = grown
+        edges = np.zeros((probes, len(coarse_v)), dtype=bool)
+        edges[:, grid] = edge
+        if os.environ.get("REFINE_ALL"):
+            edges[:] = True
+        needed = np.nonzero(edges.any(axis=0))[0]
+        if not len(needed):
+            return np.zeros(probes), 0
+        sub = children[needed].ravel()                        # fine elements to test
+        fine_d = np.asarray(fine.directions, dtype=np.float64)[sub]
+        fine_v = np.asarray(fine.irradiance_vectors, dtype=np.float64)[sub]
+        magnitude = np.linalg.norm(fine_v, axis=1)
+        contributes = (magnitude > 0.0) & (normals @ fine_v.T > -2e-3 * magnitude).any(axis=0)
+        resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
+        fine_vis, _ = self._visibility(fine_d, contributes, receivers, resolution, None, None, cancel)
+        try:
+            fine_visible = self._probe_visibility(fine_vis, len(sub), probes, receivers.texels)
+        finally:
+            fine_vis.release()
+        fine_terms = (fine_visible * np.maximum(0.0, normals @ fine_v.T)).reshape(probes, len(needed), 4).sum(axis=2)
+        coarse_terms = visible[:, needed] * np.maximum(0.0, normals @ coarse_v[needed].T)
+        correction = (edges[:, needed] * (fine_terms - coarse_terms)).sum(axis=1)
+        return correction, int(edges.sum())
 
     # ---------------------------------------------------------------- internals
     def _sky_arrays(self, sky_elements):
@@ -1052,6 +1128,31 @@ def _probe_windows(frames: LightFrames, batch: np.ndarray, origins: np.ndarray, 
                 rects.append((int(origins[i, 0] + x0), int(origins[i, 1] + y0), int(x1 - x0), int(y1 - y0)))
         windows.append(rects)
     return windows
+
+
+def element_grid(elements) -> np.ndarray:
+    """(Nθ, Nφ) element indices of a discretised sky by ring and azimuth step (its bounds)."""
+    dt, dp = np.radians(elements.dtheta_deg), np.radians(elements.dphi_deg)
+    ring = np.rint(np.asarray(elements.theta_bounds)[:, 0] / dt).astype(np.int64)
+    step = np.rint(np.asarray(elements.phi_bounds)[:, 0] / dp).astype(np.int64)
+    grid = np.full((ring.max() + 1, step.max() + 1), -1, dtype=np.int64)
+    grid[ring, step] = np.arange(len(ring))
+    if (grid < 0).any():
+        raise InputError("the sky elements do not form a full Δθ × Δφ grid")
+    return grid
+
+
+def nested_children(coarse, fine) -> np.ndarray:
+    """(K, 4) indices into ``fine`` (Δ/2) of the four children of each ``coarse`` element."""
+    if not (np.isclose(fine.dtheta_deg * 2, coarse.dtheta_deg) and np.isclose(fine.dphi_deg * 2, coarse.dphi_deg)):
+        raise InputError(f"refinement needs Δθ/2 × Δφ/2 elements ({coarse.dtheta_deg / 2:g}° × "
+                         f"{coarse.dphi_deg / 2:g}°), got {fine.dtheta_deg:g}° × {fine.dphi_deg:g}°")
+    coarse_grid, fine_grid = element_grid(coarse), element_grid(fine)
+    rings, steps = np.nonzero(coarse_grid >= 0)
+    children = np.empty((len(rings), 4), dtype=np.int64)
+    for i, (a, b) in enumerate([(0, 0), (0, 1), (1, 0), (1, 1)]):
+        children[coarse_grid[rings, steps], i] = fine_grid[2 * rings + a, 2 * steps + b]
+    return children
 
 
 def _chunk_size(texels: int) -> int:
