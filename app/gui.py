@@ -436,8 +436,9 @@ class GuiApp:
             self.viewport.make_current()
             if self.probe_renderer is None:
                 self.probe_renderer = Renderer(self.viewport.ctx, self.scene, self.settings.render_settings())
+            refined = self.settings.refined_sky_elements(inputs.model) if inputs.elements is not None else None
             probe = self.probe_renderer.render_probes(point[None], normal[None], inputs.elements, inputs.sun,
-                                                      self.settings.render_settings())
+                                                      self.settings.render_settings(), refined=refined)
         except Exception as exc:  # noqa: BLE001
             self.window.show_error("Probe failed", str(exc), modal=False)
             return None

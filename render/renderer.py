@@ -17,7 +17,6 @@ with V_k = L_k ∫_k ω dΩ the irradiance vector of sky element k. A render run
 from __future__ import annotations
 
 import hashlib
-import os
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -842,7 +841,7 @@ class Renderer:
         if refined is not None and sky_elements is not None and len(sky_elements.directions):
             t = time.perf_counter()
             correction, edges = self._edge_correction(receivers, n, sky_elements, refined, settings or self.settings,
-                                                      cancel)
+                                                      progress, cancel)
             result.sky_illuminance = result.sky_illuminance + correction
             result.illuminance = result.illuminance + correction
             result.plan.run("edge refinement", edges, "elements a probe may see partly (its visibility or facing "
@@ -863,32 +862,26 @@ class Renderer:
         return visible
 
     def _edge_correction(self, receivers: _Receivers, probes: int, coarse, fine, settings: RenderSettings,
-                         cancel) -> tuple[np.ndarray, int]:
+                         progress, cancel) -> tuple[np.ndarray, int]:
         """Σ over each probe's edge elements of (its children's terms − its own term) [lx], and the count."""
         children = nested_children(coarse, fine)              # (K, 4) fine indices of each coarse element
         grid = element_grid(coarse)                           # (Nθ, Nφ) coarse indices
         normals = receivers.normals[:probes]
-        vis = self._sky_visibility
-        if vis is None or vis.stream is not None:
+        resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
+        coarse_d, coarse_v = self._sky_arrays(coarse)
+        magnitude = np.linalg.norm(coarse_v, axis=1)
+        contributes = (magnitude > 0.0) & (receivers.normals @ coarse_v.T > -2e-3 * magnitude).any(axis=0)
+        # The render just kept these bits (or drew nothing because its sum was kept: drawn now).
+        vis, _ = self._visibility(coarse_d, contributes, receivers, resolution, self._sky_visibility, None, cancel)
+        self._sky_visibility = vis if vis.cacheable else None
+        if not vis.cacheable:
+            vis.release()
             raise InputError("edge refinement needs the probes' visibility kept (not streamed)")
-        coarse_v = np.asarray(coarse.irradiance_vectors, dtype=np.float64)
         visible = self._probe_visibility(vis, len(coarse_v), probes, receivers.texels)
         facing = normals @ coarse_v.T > 0.0
-        state = (visible & facing)[:, grid]                   # (P, Nθ, Nφ)
-        edge = np.zeros_like(state)
-        edge |= state != np.roll(state, 1, axis=2)
-        edge |= state != np.roll(state, -1, axis=2)
-        edge[:, 1:] |= state[:, 1:] != state[:, :-1]
-        edge[:, :-1] |= state[:, :-1] != state[:, 1:]
-        for _ in range(int(os.environ.get("REFINE_DILATE", "0"))):
-            grown = edge | np.roll(edge, 1, axis=2) | np.roll(edge, -1, axis=2)
-            grown[:, 1:] |= edge[:, :-1]
-            grown[:, :-1] |= edge[:, 1:]
-            edge = grown
+        edge = partial_view_elements((visible & facing)[:, grid])
         edges = np.zeros((probes, len(coarse_v)), dtype=bool)
         edges[:, grid] = edge
-        if os.environ.get("REFINE_ALL"):
-            edges[:] = True
         needed = np.nonzero(edges.any(axis=0))[0]
         if not len(needed):
             return np.zeros(probes), 0
@@ -897,8 +890,8 @@ class Renderer:
         fine_v = np.asarray(fine.irradiance_vectors, dtype=np.float64)[sub]
         magnitude = np.linalg.norm(fine_v, axis=1)
         contributes = (magnitude > 0.0) & (normals @ fine_v.T > -2e-3 * magnitude).any(axis=0)
-        resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
-        fine_vis, _ = self._visibility(fine_d, contributes, receivers, resolution, None, None, cancel)
+        report = None if progress is None else (lambda f, message: progress(f, f"edge refinement: {message}"))
+        fine_vis, _ = self._visibility(fine_d, contributes, receivers, resolution, None, report, cancel, (0.0, 1.0))
         try:
             fine_visible = self._probe_visibility(fine_vis, len(sub), probes, receivers.texels)
         finally:
@@ -1128,6 +1121,32 @@ def _probe_windows(frames: LightFrames, batch: np.ndarray, origins: np.ndarray, 
                 rects.append((int(origins[i, 0] + x0), int(origins[i, 1] + y0), int(x1 - x0), int(y1 - y0)))
         windows.append(rects)
     return windows
+
+
+#: Rings of neighbours added around the elements whose state differs from a neighbour's: a thin
+#: aperture can cover parts of elements whose centres, and their neighbours', all read hidden.
+EDGE_DILATION = 1
+
+
+def partial_view_elements(state: np.ndarray, dilation: int = EDGE_DILATION) -> np.ndarray:
+    """(P, Nθ, Nφ) True where a probe may see an element partly.
+
+    ``state``: (P, Nθ, Nφ) whether each element is visible and in front of each probe. An element
+    is marked where its state differs from one of its four neighbours' (azimuth wraps around),
+    then the marks grow by ``dilation`` rings.
+    """
+    def grow(mark, source):
+        out = mark | np.roll(source, 1, axis=2) | np.roll(source, -1, axis=2)
+        out[:, 1:] |= source[:, :-1]
+        out[:, :-1] |= source[:, 1:]
+        return out
+
+    edge = (state != np.roll(state, 1, axis=2)) | (state != np.roll(state, -1, axis=2))
+    edge[:, 1:] |= state[:, 1:] != state[:, :-1]
+    edge[:, :-1] |= state[:, :-1] != state[:, 1:]
+    for _ in range(dilation):
+        edge = grow(edge, edge)
+    return edge
 
 
 def element_grid(elements) -> np.ndarray:

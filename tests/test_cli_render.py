@@ -251,3 +251,20 @@ def test_zenith_luminance_and_diffuse_illuminance_together_are_refused(tmp_path,
     assert main(["probe", OPEN, "--points", str(points), "--sky", sky, "--zenith-luminance", "3000",
                  "--diffuse-illuminance", "5000"]) == 2
     assert "give --zenith-luminance or --diffuse-illuminance, not both" in capsys.readouterr().err
+
+
+def test_probe_refines_partly_seen_elements_unless_told_not_to(tmp_path, capsys, gl_context):
+    """A point in the court sees the wall tops cut through elements: they are refined (plan line),
+    and --no-refine keeps them whole; the two answers differ by less than the element size makes."""
+    points = tmp_path / "p.csv"
+    points.write_text("x,y,z,nx,ny,nz\n0,0,0.8,0,0,1\n0,-9.99,3,0,1,0\n")
+    common = ["probe", "sample_scenes/courtyard", "--points", str(points), "--sky", "cie-overcast",
+              "--dtheta", "10", "--dphi", "10", "--mode", "float"]
+    values = {}
+    for flags in ([], ["--no-refine"]):
+        assert main([*common, *flags]) == 0
+        captured = capsys.readouterr()
+        assert ("edge refinement" in captured.err) == (not flags)
+        values[bool(flags)] = np.array([float(line.split(",")[-1]) for line in captured.out.splitlines()[1:]])
+    assert np.all(values[True] > 0) and not np.allclose(values[False], values[True])
+    np.testing.assert_allclose(values[False], values[True], rtol=0.1)

@@ -7,6 +7,8 @@ import pytest
 from render.cpu_reference import cpu_sky_illuminance
 from render.renderer import Renderer, RenderSettings
 from render.scene import load_probe_points, load_scene
+from sky_models.errors import InputError
+from sky_models.sun import SunPosition
 from tests.sky_fixtures import uniform_sky
 
 SAMPLES = "sample_scenes"
@@ -132,3 +134,65 @@ def test_open_vertical_facade_under_the_cie_overcast_sky_is_the_closed_form(open
     result = renderer.render_probes(points, normals, discretise_sky(model, delta, delta), None,
                                     RenderSettings(mode="float"))
     np.testing.assert_allclose(result.illuminance, 1000.0 * (2.0 / 3.0) * (np.pi / 4.0 + 2.0 / 3.0), rtol=2e-4)
+
+
+def _courtyard_probes():
+    scene = load_scene(f"{SAMPLES}/courtyard/scene.toml")
+    points, normals = load_probe_points(scene, f"{SAMPLES}/courtyard/probes.csv")
+    return scene, points, normals
+
+
+def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, monkeypatch):
+    """With every element marked, the refined probes equal a render at Δ/2: the children, their
+    maps and the correction are right whatever the edge test picks."""
+    import render.renderer as renderer_module
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    scene, points, normals = _courtyard_probes()
+    model = create_sky_model("cie", cie_type=12, zenith_luminance=3000.0, sun=SunPosition(35.0, 135.0))
+    coarse, fine = discretise_sky(model, 10.0, 10.0), discretise_sky(model, 5.0, 5.0)
+    renderer = Renderer(gl_context, scene)
+    try:
+        monkeypatch.setattr(renderer_module, "partial_view_elements", lambda state: np.ones_like(state))
+        refined = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=fine)
+        half = renderer.render_probes(points, normals, fine, None, RenderSettings(mode="float"))
+    finally:
+        renderer.release()
+    np.testing.assert_allclose(refined.illuminance, half.illuminance, rtol=1e-5, atol=1e-3)
+    assert "edge refinement" in refined.plan.format()
+
+
+def test_edge_refinement_comes_close_to_the_half_size_render(gl_context):
+    """5° probes in the courtyard against a 1° CPU ray cast: refining the elements a probe may see
+    partly removes most of the coarse error, about as a 2.5° render does."""
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    scene, points, normals = _courtyard_probes()
+    model = create_sky_model("cie-overcast", diffuse_illuminance=10000.0)
+    reference_sky = discretise_sky(model, 1.0, 1.0)
+    reference = cpu_sky_illuminance(scene, points, normals, reference_sky.directions, reference_sky.irradiance_vectors)
+    coarse, fine = discretise_sky(model, 5.0, 5.0), discretise_sky(model, 2.5, 2.5)
+    renderer = Renderer(gl_context, scene)
+    try:
+        plain = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float")).illuminance
+        refined = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=fine)
+        half = renderer.render_probes(points, normals, fine, None, RenderSettings(mode="float")).illuminance
+    finally:
+        renderer.release()
+    lit = reference > 100.0
+    error = {name: np.mean(np.abs(values[lit] / reference[lit] - 1.0))
+             for name, values in (("plain", plain), ("refined", refined.illuminance), ("half", half))}
+    assert error["refined"] < 0.6 * error["plain"], error
+    assert error["refined"] < 1.5 * error["half"] + 1e-3, error
+
+
+def test_refinement_needs_half_size_elements():
+    from render.renderer import nested_children
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    model = create_sky_model("uniform", luminance=1000.0)
+    with pytest.raises(InputError, match="Δθ/2 × Δφ/2"):
+        nested_children(discretise_sky(model, 10.0, 10.0), discretise_sky(model, 2.0, 2.0))
