@@ -209,6 +209,7 @@ class Renderer:
         # (key, values, slice plan) of the last sky and sun sums: a render that changes only one
         # component recomputes only that one.
         self._sky_sum: tuple | None = None
+        self._refinement: tuple | None = None   # (key, correction, pairs) of the last edge refinement
         self._sun_sum: tuple | None = None
         self._last_fit: tuple | None = None
         self._solid_vertices = 0
@@ -272,6 +273,7 @@ class Renderer:
                 vis.release()
         self._sky_visibility = self._sun_visibility = None
         self._sky_sum = self._sun_sum = None
+        self._refinement = None
 
     # ---------------------------------------------------------------- receivers
     def _set_receivers(self, receivers: _Receivers) -> _Receivers:
@@ -834,19 +836,40 @@ class Renderer:
         t0 = time.perf_counter()
         receivers = self._probe_receivers(points, normals)
         n = len(points)
-        result = self._render(receivers, sky_elements, sun, settings, progress, cancel, f"{n} probe points")
+        settings = settings or self.settings
+        refine = refined is not None and sky_elements is not None and len(sky_elements.directions)
+        main_progress = progress
+        if refine and progress is not None:  # the render, then the refinement: one bar from 0 to 1
+            main_progress = lambda f, message: progress(0.7 * f, message)  # noqa: E731
+        result = self._render(receivers, sky_elements, sun, settings, main_progress, cancel, f"{n} probe points")
         result.illuminance = result.illuminance[:n]
         result.sky_illuminance = result.sky_illuminance[:n]
         result.sun_illuminance = result.sun_illuminance[:n]
-        if refined is not None and sky_elements is not None and len(sky_elements.directions):
+        if refine and not receivers.sparse:
+            result.plan.skip("edge refinement", 1, f"more than {settings.sparse_probe_limit} probes: the children's "
+                             "maps would cover most of the sky (render at a finer Δ instead)")
+        elif refine:
             t = time.perf_counter()
-            correction, edges = self._edge_correction(receivers, n, sky_elements, refined, settings or self.settings,
-                                                      progress, cancel)
+            old_settings, self.settings = self.settings, settings
+            try:
+                report = None if progress is None else (
+                    lambda f, message: progress(0.7 + 0.3 * f, f"edge refinement: {message}"))
+                correction, edges, maps, reused = self._edge_correction(receivers, n, sky_elements, refined, settings,
+                                                                        report, cancel)
+            finally:
+                self.settings = old_settings
             result.sky_illuminance = result.sky_illuminance + correction
             result.illuminance = result.illuminance + correction
-            result.plan.run("edge refinement", edges, "elements a probe may see partly (its visibility or facing "
-                            "differs from a neighbour's), each replaced by its 4 half-size children (float64)")
+            result.stats.shadow_maps_drawn += maps
+            what = (f"{edges} probe × element pairs seen partly (visibility or facing differs from a neighbour's), "
+                    "each element replaced by its 4 half-size children, added in float64")
+            if reused:
+                result.plan.skip("edge refinement", edges, what + ": sky and probes unchanged, correction reused")
+            else:
+                result.plan.run("edge refinement", maps, f"shadow maps of children: {what}")
             result.stats.seconds["refinement"] = time.perf_counter() - t
+            if progress is not None:
+                progress(1.0, "done")
         result.stats.seconds["total"] = time.perf_counter() - t0
         return result
 
@@ -862,8 +885,18 @@ class Renderer:
         return visible
 
     def _edge_correction(self, receivers: _Receivers, probes: int, coarse, fine, settings: RenderSettings,
-                         progress, cancel) -> tuple[np.ndarray, int]:
-        """Σ over each probe's edge elements of (its children's terms − its own term) [lx], and the count."""
+                         progress, cancel) -> tuple[np.ndarray, int, int, bool]:
+        """Σ over each probe's edge elements of (its children's terms − its own term) [lx].
+
+        Returns (correction, probe × element pairs refined, children's maps drawn, reused): the
+        correction is kept for the same sky and probes (a sun change redraws no map).
+        """
+        fine_d_all, fine_v_all = self._sky_arrays(fine)
+        key = _digest("refine", *self._sky_arrays(coarse), fine_d_all, fine_v_all, receivers.key,
+                      settings.map_resolution(settings.shadow_resolution, receivers.sparse),
+                      settings.normal_offset_texels, settings.depth_bias_texels)
+        if self._refinement is not None and self._refinement[0] == key:
+            return self._refinement[1].copy(), self._refinement[2], 0, True
         children = nested_children(coarse, fine)              # (K, 4) fine indices of each coarse element
         grid = element_grid(coarse)                           # (Nθ, Nφ) coarse indices
         normals = receivers.normals[:probes]
@@ -884,22 +917,26 @@ class Renderer:
         edges[:, grid] = edge
         needed = np.nonzero(edges.any(axis=0))[0]
         if not len(needed):
-            return np.zeros(probes), 0
+            self._refinement = (key, np.zeros(probes), 0)
+            return np.zeros(probes), 0, 0, False
         sub = children[needed].ravel()                        # fine elements to test
         fine_d = np.asarray(fine.directions, dtype=np.float64)[sub]
         fine_v = np.asarray(fine.irradiance_vectors, dtype=np.float64)[sub]
         magnitude = np.linalg.norm(fine_v, axis=1)
         contributes = (magnitude > 0.0) & (normals @ fine_v.T > -2e-3 * magnitude).any(axis=0)
-        report = None if progress is None else (lambda f, message: progress(f, f"edge refinement: {message}"))
-        fine_vis, _ = self._visibility(fine_d, contributes, receivers, resolution, None, report, cancel, (0.0, 1.0))
+        fine_vis, _ = self._visibility(fine_d, contributes, receivers, resolution, None, progress, cancel, (0.0, 1.0))
         try:
+            if not fine_vis.cacheable:
+                raise InputError("edge refinement: the children's visibility does not fit visibility_cache_bytes")
             fine_visible = self._probe_visibility(fine_vis, len(sub), probes, receivers.texels)
+            maps = fine_vis.maps_drawn
         finally:
             fine_vis.release()
         fine_terms = (fine_visible * np.maximum(0.0, normals @ fine_v.T)).reshape(probes, len(needed), 4).sum(axis=2)
         coarse_terms = visible[:, needed] * np.maximum(0.0, normals @ coarse_v[needed].T)
         correction = (edges[:, needed] * (fine_terms - coarse_terms)).sum(axis=1)
-        return correction, int(edges.sum())
+        self._refinement = (key, correction.copy(), int(edges.sum()))
+        return correction, int(edges.sum()), int(maps), False
 
     # ---------------------------------------------------------------- internals
     def _sky_arrays(self, sky_elements):

@@ -196,3 +196,67 @@ def test_refinement_needs_half_size_elements():
     model = create_sky_model("uniform", luminance=1000.0)
     with pytest.raises(InputError, match="Δθ/2 × Δφ/2"):
         nested_children(discretise_sky(model, 10.0, 10.0), discretise_sky(model, 2.0, 2.0))
+
+
+def test_children_lie_inside_their_parents():
+    from render.renderer import nested_children
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    model = create_sky_model("uniform", luminance=1000.0)
+    coarse, fine = discretise_sky(model, 10.0, 5.0), discretise_sky(model, 5.0, 2.5)
+    children = nested_children(coarse, fine)
+    assert sorted(children.ravel()) == list(range(len(fine.directions)))
+    for bounds in ("theta_bounds", "phi_bounds"):
+        parent, child = np.asarray(getattr(coarse, bounds)), np.asarray(getattr(fine, bounds))[children]
+        assert np.all(child[..., 0] >= parent[:, None, 0] - 1e-12) and np.all(child[..., 1] <= parent[:, None, 1] + 1e-12)
+
+
+def test_partial_view_elements_marks_both_sides_of_a_change_and_grows():
+    from render.renderer import partial_view_elements
+
+    state = np.zeros((1, 6, 12), dtype=bool)
+    state[0, :3, :] = True                              # visible above ring 3 all around
+    state[0, 4, 11] = True                               # one visible element across the azimuth seam
+    plain = partial_view_elements(state, dilation=0)[0]
+    assert plain[2].all() and plain[3].all() and not plain[0].any() and not plain[1].any()
+    assert plain[4, 11] and plain[4, 0] and plain[4, 10] and plain[5, 11] and not plain[5, 5]
+    grown = partial_view_elements(state, dilation=1)[0]
+    assert grown[1].all() and grown[5, 0] and not grown[0].any()
+
+
+def test_refinement_is_kept_for_a_sun_change_and_counts_its_maps(gl_context):
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+    from sky_models.sun import Sun
+
+    scene, points, normals = _courtyard_probes()
+    model = create_sky_model("cie-overcast", diffuse_illuminance=10000.0)
+    coarse, fine = discretise_sky(model, 10.0, 10.0), discretise_sky(model, 5.0, 5.0)
+    renderer = Renderer(gl_context, scene)
+    try:
+        first = renderer.render_probes(points, normals, coarse, Sun(SunPosition(40.0, 180.0), 50000.0),
+                                       RenderSettings(mode="float"), refined=fine)
+        second = renderer.render_probes(points, normals, coarse, Sun(SunPosition(45.0, 180.0), 50000.0),
+                                        RenderSettings(mode="float"), refined=fine)
+    finally:
+        renderer.release()
+    assert first.stats.shadow_maps_drawn > 100             # the sky's, the sun's and the children's
+    assert second.stats.shadow_maps_drawn == 1             # the new sun map only
+    np.testing.assert_array_equal(first.sky_illuminance, second.sky_illuminance)
+    assert "correction reused" in second.plan.format()
+
+
+def test_refinement_is_left_out_for_many_probes(open_ground_renderer):
+    """Over more than the sparse limit the children's maps would cover most of the sky: skipped, said so."""
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    _, renderer = open_ground_renderer
+    model = create_sky_model("uniform", luminance=L)
+    points = np.column_stack([np.linspace(-40.0, 40.0, 70), np.zeros(70), np.full(70, 0.5)])
+    normals = np.tile([0.0, 0.0, 1.0], (70, 1))
+    result = renderer.render_probes(points, normals, discretise_sky(model, 15.0, 15.0), None,
+                                    RenderSettings(mode="float"), refined=discretise_sky(model, 7.5, 7.5))
+    assert "more than 64 probes" in result.plan.format()
+    np.testing.assert_allclose(result.illuminance, np.pi * L, rtol=5e-3)
