@@ -236,25 +236,20 @@ class Settings:
         spec = SKY_MODELS.get(self.sky.model)
         return bool(spec is not None and spec.requires_sun and spec.name != "cie")
 
-    def sky_elements(self, model=None):
+    def sky_elements(self, model=None, split: int = 1):
+        """The discretised sky; ``split`` 2: at Δθ/2 × Δφ/2 (the children a probe's edge refinement uses)."""
         from sky_models.discretisation import discretise_sky
 
         model = model if model is not None else self.sky_model()
         if model is None:
             return None
         acc = self.accuracy
-        return discretise_sky(model, float(acc.dtheta_deg), float(acc.dphi_deg), subsamples=int(acc.subsamples))
+        return discretise_sky(model, float(acc.dtheta_deg) / split, float(acc.dphi_deg) / split,
+                              subsamples=int(acc.subsamples))
 
     def refined_sky_elements(self, model=None):
         """The sky at Δθ/2 × Δφ/2: the children that a probe request's edge refinement draws from."""
-        from sky_models.discretisation import discretise_sky
-
-        model = model if model is not None else self.sky_model()
-        if model is None:
-            return None
-        acc = self.accuracy
-        return discretise_sky(model, float(acc.dtheta_deg) / 2.0, float(acc.dphi_deg) / 2.0,
-                              subsamples=int(acc.subsamples))
+        return self.sky_elements(model, split=2)
 
     def sun_light(self, model=None, requested: bool | None = None):
         """The direct sun for the renderer's sun pass, or None (disabled, none given, below horizon).

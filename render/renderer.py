@@ -902,8 +902,7 @@ class Renderer:
         normals = receivers.normals[:probes]
         resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
         coarse_d, coarse_v = self._sky_arrays(coarse)
-        magnitude = np.linalg.norm(coarse_v, axis=1)
-        contributes = (magnitude > 0.0) & (receivers.normals @ coarse_v.T > -2e-3 * magnitude).any(axis=0)
+        contributes = _contributing(receivers.normals, coarse_v)
         # The render just kept these bits (or drew nothing because its sum was kept: drawn now).
         vis, _ = self._visibility(coarse_d, contributes, receivers, resolution, self._sky_visibility, None, cancel)
         self._sky_visibility = vis if vis.cacheable else None
@@ -922,8 +921,7 @@ class Renderer:
         sub = children[needed].ravel()                        # fine elements to test
         fine_d = np.asarray(fine.directions, dtype=np.float64)[sub]
         fine_v = np.asarray(fine.irradiance_vectors, dtype=np.float64)[sub]
-        magnitude = np.linalg.norm(fine_v, axis=1)
-        contributes = (magnitude > 0.0) & (normals @ fine_v.T > -2e-3 * magnitude).any(axis=0)
+        contributes = _contributing(receivers.normals, fine_v)
         fine_vis, _ = self._visibility(fine_d, contributes, receivers, resolution, None, progress, cancel, (0.0, 1.0))
         try:
             if not fine_vis.cacheable:
@@ -969,8 +967,7 @@ class Renderer:
         contributes = np.zeros(len(directions), dtype=bool)
         if len(directions):
             magnitude = np.linalg.norm(vectors, axis=1)
-            facing = (receivers.normals @ vectors.T > -2e-3 * magnitude).any(axis=0) if len(receivers.normals) else np.zeros(len(vectors), bool)
-            contributes = (magnitude > 0.0) & facing
+            contributes = _contributing(receivers.normals, vectors)
             if (~contributes).any():
                 plan.skip("sky element", int((~contributes).sum()),
                           "contributes nothing: zero luminance, or behind every receiver's surface")
@@ -1184,6 +1181,14 @@ def partial_view_elements(state: np.ndarray, dilation: int = EDGE_DILATION) -> n
     for _ in range(dilation):
         edge = grow(edge, edge)
     return edge
+
+
+def _contributing(normals: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """Elements with some luminance that lie (within rounding) in front of some receiver."""
+    magnitude = np.linalg.norm(vectors, axis=1)
+    if not len(normals):
+        return np.zeros(len(vectors), dtype=bool)
+    return (magnitude > 0.0) & (normals @ vectors.T > -2e-3 * magnitude).any(axis=0)
 
 
 def element_grid(elements) -> np.ndarray:

@@ -63,6 +63,19 @@ class ModelSpec:
         raise KeyError(name)
 
 
+#: The level of a CIE sky (general or overcast): its zenith luminance or its diffuse horizontal
+#: illuminance, one or the other.
+_CIE_LEVEL = (
+    ParameterSpec("zenith_luminance", "Zenith luminance", "cd/m²", 0.0, 1e6, None,
+                  "Zenith luminance L_z (instead of diffuse_illuminance).",
+                  "--zenith-luminance"),
+    ParameterSpec("diffuse_illuminance", "Diffuse horizontal illuminance", "lx", 0.0,
+                  2e5, 10000.0,
+                  "Unobstructed horizontal illuminance from the sky (default when no "
+                  "zenith luminance is given).", "--diffuse-illuminance"),
+)
+_CIE_LEVEL_PAIR = ("zenith_luminance", "diffuse_illuminance")
+
 SKY_MODELS: dict[str, ModelSpec] = {
     "uniform": ModelSpec(
         name="uniform", label="Uniform sky",
@@ -81,18 +94,12 @@ SKY_MODELS: dict[str, ModelSpec] = {
             ParameterSpec("cie_type", "Sky type", "", 1, 15, 1,
                           "CIE standard sky type 1..15 (1 overcast … 12 clear … 15 turbid).",
                           "--cie-type", choices=tuple(range(1, 16)), integer=True),
-            ParameterSpec("zenith_luminance", "Zenith luminance", "cd/m²", 0.0, 1e6, None,
-                          "Zenith luminance L_z (instead of diffuse_illuminance).",
-                          "--zenith-luminance"),
-            ParameterSpec("diffuse_illuminance", "Diffuse horizontal illuminance", "lx", 0.0,
-                          2e5, 10000.0,
-                          "Unobstructed horizontal illuminance from the sky (default when no "
-                          "zenith luminance is given).", "--diffuse-illuminance"),
+            *_CIE_LEVEL,
         ),
         requires_sun=True,
         reliability_note=("Standard relative distributions; types 1, 3, 5 do not depend on the "
                           "sun. No direct sun illuminance is defined: give --sun-illuminance."),
-        exclusive=(("zenith_luminance", "diffuse_illuminance"),),
+        exclusive=(_CIE_LEVEL_PAIR,),
     ),
     "cie-overcast": ModelSpec(
         name="cie-overcast", label="CIE standard overcast sky (Moon & Spencer)",
@@ -100,17 +107,11 @@ SKY_MODELS: dict[str, ModelSpec] = {
                      "the 15 types as a separate formula; the sky of the daylight factor (Radiance's "
                      "gensky -c). E_h = 7π/9 · L_z."),
         parameters=(
-            ParameterSpec("zenith_luminance", "Zenith luminance", "cd/m²", 0.0, 1e6, None,
-                          "Zenith luminance L_z (instead of diffuse_illuminance).",
-                          "--zenith-luminance"),
-            ParameterSpec("diffuse_illuminance", "Diffuse horizontal illuminance", "lx", 0.0,
-                          2e5, 10000.0,
-                          "Unobstructed horizontal illuminance from the sky (default when no "
-                          "zenith luminance is given).", "--diffuse-illuminance"),
+            *_CIE_LEVEL,
         ),
         requires_sun=False,
         reliability_note="A standard distribution for overcast design conditions; no sun.",
-        exclusive=(("zenith_luminance", "diffuse_illuminance"),),
+        exclusive=(_CIE_LEVEL_PAIR,),
     ),
     "perez": ModelSpec(
         name="perez", label="Perez all-weather sky (1993)",

@@ -33,3 +33,16 @@ def ctx(gl_context):
     assert gl_context.error == "GL_NO_ERROR"
     yield gl_context
     assert gl_context.error == "GL_NO_ERROR"
+
+
+@pytest.fixture(scope="module")
+def courtyard(gl_context):
+    """(scene, renderer) of the courtyard sample, one renderer per test module (a module may
+    define its own ``courtyard``: tests/test_sensor_grid.py does, without GL)."""
+    from render.renderer import Renderer
+    from render.scene import load_scene
+
+    scene = load_scene("sample_scenes/courtyard/scene.toml")
+    renderer = Renderer(gl_context, scene)
+    yield scene, renderer
+    renderer.release()

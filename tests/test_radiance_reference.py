@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from render.radiance_compare import run_rtrace, run_sky_generator, sky_as_glow, sky_luminance
-from render.renderer import Renderer, RenderSettings
+from render.renderer import RenderSettings
 from render.scene import load_scene
 from sky_models.discretisation import discretise_sky
 from sky_models.registry import create_sky_model
@@ -141,14 +141,6 @@ COURT_POINTS = np.array([[0, 0, 0.8], [6, -7, 0.8], [-8, 8, 0.8],
                          [0, -9.99, 3], [0, 9.99, 3], [9.99, 0, 3], [-9.99, 0, 3], [0, -9.99, 8], [5, 9.99, 1.5]], float)
 COURT_NORMALS = np.array([[0, 0, 1], [0, 0, 1], [0, 0, 1],
                           [0, 1, 0], [0, -1, 0], [-1, 0, 0], [1, 0, 0], [0, 1, 0], [0, -1, 0]], float)
-
-
-@pytest.fixture(scope="module")
-def courtyard(gl_context):
-    scene = load_scene("sample_scenes/courtyard/scene.toml")
-    renderer = Renderer(gl_context, scene)
-    yield scene, renderer
-    renderer.release()
 
 
 def _court_skies():

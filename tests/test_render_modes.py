@@ -14,14 +14,6 @@ from tests.sky_fixtures import uniform_sky, vector_solid_angles
 L = 10000.0 / np.pi
 
 
-@pytest.fixture(scope="module")
-def courtyard(gl_context):
-    scene = load_scene("sample_scenes/courtyard/scene.toml")
-    renderer = Renderer(gl_context, scene)
-    yield scene, renderer
-    renderer.release()
-
-
 def _gradient_sky(delta):
     """A sky whose luminance varies 50× over the dome, so contributions span many magnitudes."""
     sky = uniform_sky(L, delta)

@@ -185,7 +185,6 @@ def settings_inputs_from_args(args, scene, *, with_sun: bool = True):
 
 def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = True) -> int:
     """Shared body of ``grid`` and ``df``: render the grid, print the table, write the files."""
-    apply_analysis_discretisation(args)
     from render.analysis import (DF_NAME, DF_TITLE, ILLUMINANCE_TITLE, PictureError, compute_grid, format_statistics, grid_statistics,
                                  render_picture, surface_samples, write_grid_csv, write_grid_vtk, write_surface_vtk)
     from render.context import create_headless_context
@@ -194,6 +193,7 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
 
     from render.sensor_grid import classify_sensors, drop_outdoor, format_face_groups
 
+    apply_analysis_discretisation(args)
     scene = load_scene(args.scene, up=args.up, units=args.units)
     if getattr(args, "list_faces", False):
         print(format_face_groups(scene))

@@ -43,13 +43,14 @@ def probe_values(settings, scene, points, normals, progress=None, ctx=None, sun_
 
 def run(args) -> int:
     """The input CSV's columns, as written, plus ``illuminance`` [lx]; the CSV is read once."""
-    apply_analysis_discretisation(args)
     import csv
 
     from app.pipeline import check_output_path
     from app.render_options import print_accuracy_notes, sun_requested_from_args
     from render.export import write_csv
     from render.scene import read_probe_table
+
+    apply_analysis_discretisation(args)
 
     if args.out:
         check_output_path(args.out, formats=None)  # before rendering
