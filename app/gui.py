@@ -481,8 +481,9 @@ class GuiApp:
         The grid comes from ``render.sensor_grid.work_plane_grid`` (the scene's footprint; for the
         daylight factor without its outdoor sensors, ``drop_outdoor``, as ``skylight df``); it is
         computed by ``render.analysis.compute_grid`` on the probe renderer with the viewport's
-        context current (as a probe click), under the current settings' sky and accuracy. The
-        daylight factor (sky component) runs no sun pass, as ``skylight df``.
+        context current (as a probe click), under the current settings' sky and accuracy, with the
+        edge refinement of ``skylight grid``. The daylight factor (sky component) runs no sun pass,
+        as ``skylight df``.
         """
         w, panel = self.window, self.window.analysis_panel
         if self.scene is None:
@@ -515,8 +516,9 @@ class GuiApp:
             self.viewport.make_current()
             if self.probe_renderer is None:
                 self.probe_renderer = Renderer(self.viewport.ctx, self.scene, rs)
+            refined = self.settings.refined_sky_elements(inputs.model) if inputs.elements is not None else None
             result = compute_grid(self.probe_renderer, grid, inputs.elements, sun, rs, progress=self._progress,
-                                  cancel=lambda: self.cancel_requested)
+                                  cancel=lambda: self.cancel_requested, refined=refined)
             if df:
                 if result.daylight_factor is None:
                     raise InputError("the sky's unobstructed horizontal illuminance is 0 lx: no daylight factor")

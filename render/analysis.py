@@ -195,13 +195,16 @@ class GridResult:
         return out
 
 
-def compute_grid(renderer, grid, sky_elements, sun=None, settings=None, progress=None, cancel=None) -> GridResult:
+def compute_grid(renderer, grid, sky_elements, sun=None, settings=None, progress=None, cancel=None,
+                 refined=None) -> GridResult:
     """Render the grid's sensors through the renderer's probe path.
 
-    The daylight factor column is computed from the sky part only, against
-    ``sky_elements.horizontal_illuminance()`` (when the sky elements provide it).
+    ``refined``: the sky at Δθ/2 × Δφ/2, for the edge refinement of the elements a sensor sees
+    partly (``Renderer.render_probes``). The daylight factor column is computed from the sky part
+    only, against ``sky_elements.horizontal_illuminance()`` (when the sky elements provide it).
     """
-    result = renderer.render_probes(grid.points, grid.normals, sky_elements, sun, settings, progress, cancel)
+    result = renderer.render_probes(grid.points, grid.normals, sky_elements, sun, settings, progress, cancel,
+                                    refined=refined)
     e0 = None
     df = None
     if sky_elements is not None and hasattr(sky_elements, "horizontal_illuminance"):

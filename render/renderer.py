@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import moderngl
@@ -169,6 +169,18 @@ class _Visibility:
         if self.stream is not None:
             self.stream.close()
         self.key = None     # released bits match no request (a cancelled rebuild leaves it referenced)
+
+
+@dataclass
+class _Refinement:
+    """An edge refinement's outcome (``Renderer._edge_correction``)."""
+
+    key: str
+    correction: np.ndarray          # (probes,) [lx], added in float64
+    pairs: int                      # probe × element pairs seen partly
+    maps: int = 0                   # children's maps drawn now
+    reused: bool = False            # the correction of the same sky and probes, kept
+    limited: str | None = None      # which pairs were refined, when not all
 
 
 def _digest(*arrays) -> str:
@@ -435,14 +447,20 @@ class Renderer:
                        settings.depth_bias_texels)
 
     def _visibility(self, directions: np.ndarray, contributes: np.ndarray, receivers: _Receivers, resolution: int,
-                    cached: _Visibility | None, progress, cancel, progress_span=(0.0, 0.8)) -> tuple[_Visibility, bool]:
+                    cached: _Visibility | None, progress, cancel, progress_span=(0.0, 0.8),
+                    wanted: list | None = None) -> tuple[_Visibility, bool]:
         """Visibility bits for the contributing elements; reuses ``cached`` when nothing changed.
 
         Bits that fit ``visibility_cache_bytes`` are computed now and kept; larger ones are
         streamed: each chunk is computed when the summation reaches it and released after, so
         memory stays at one chunk (≤ 128 MiB) whatever the image size and Δ.
+
+        ``wanted``: per element, the indices of the receiver points whose bits are needed; each map
+        is then rasterised only in windows around those points, and every other bit is undefined.
         """
         key = self._visibility_key(directions, contributes, receivers, resolution, self.settings)
+        if wanted is not None:
+            key = _digest(key, "wanted", np.array([len(w) for w in wanted]), *wanted)
         if cached is not None and cached.key == key:
             return cached, True
         if cached is not None:
@@ -452,7 +470,7 @@ class Renderer:
         if len(mapped):
             self.last_max_texel_size = float(frames.texel_size(resolution)[mapped].max())
         always = compact_order(directions, np.nonzero(~needs_map & contributes)[0])
-        chunks = self._visibility_chunks(frames, mapped, receivers, resolution, progress, cancel, progress_span)
+        chunks = self._visibility_chunks(frames, mapped, receivers, resolution, progress, cancel, progress_span, wanted)
         total_bytes = 4 * receivers.texels * -(-len(mapped) // 32)
         if total_bytes <= self.settings.visibility_cache_bytes:
             built: list[_Chunk] = []
@@ -466,7 +484,7 @@ class Renderer:
         return _Visibility(key, [], always, len(mapped), mapped, stream=chunks), False
 
     def _visibility_chunks(self, frames: LightFrames, mapped: np.ndarray, receivers: _Receivers, resolution: int,
-                           progress, cancel, progress_span):
+                           progress, cancel, progress_span, wanted: list | None = None):
         """Yield the visibility chunks of ``mapped``, one SSBO of ≤ MAX_ELEMENTS elements each."""
         texels = receivers.texels
         per_chunk = _chunk_size(texels)
@@ -488,8 +506,12 @@ class Renderer:
                     cols = atlas.size[0] // resolution
                     origins = np.array([[(i % cols) * resolution, (i // cols) * resolution] for i in range(len(batch))],
                                        dtype=np.float64)
-                    windows = _probe_windows(frames, batch, origins, receivers.points, resolution) \
-                        if receivers.sparse else None
+                    windows = None
+                    if wanted is not None:
+                        windows = _probe_windows(frames, batch, origins, receivers.points, resolution,
+                                                 [wanted[k] for k in batch])
+                    elif receivers.sparse:
+                        windows = _probe_windows(frames, batch, origins, receivers.points, resolution)
                     self._draw_shadow_maps(fbo, vao, matrices, batch, origins, resolution, windows)
                     packed = pack_frames(frames, batch, resolution, origins)
                     frame_buffer = self.ctx.buffer(packed + bytes(80 * MAX_BATCH - len(packed)))
@@ -828,9 +850,10 @@ class Renderer:
         ``refined``: the same sky cut into Δθ/2 × Δφ/2 elements (nested in ``sky_elements``' grid).
         Where a probe's view of an element may be partial — its visibility, or whether it lies in
         front of the receiver, differs from one of its four neighbours' — that element's term is
-        replaced by the sum of its four children's, each with its own shadow map (an edge
-        refinement: binary visibility per element is the discretisation's main error indoors).
-        The correction is added in float64.
+        replaced by the sum of its four children's, each with its own shadow map rasterised only
+        around the probes that refine its parent (an edge refinement: binary visibility per
+        element is the discretisation's main error indoors). The correction is added in float64;
+        at most REFINE_PAIR_LIMIT probe × element pairs are refined, the likeliest to change first.
         """
         ensure_current(self.ctx)
         t0 = time.perf_counter()
@@ -845,28 +868,27 @@ class Renderer:
         result.illuminance = result.illuminance[:n]
         result.sky_illuminance = result.sky_illuminance[:n]
         result.sun_illuminance = result.sun_illuminance[:n]
-        if refine and not receivers.sparse:
-            result.plan.skip("edge refinement", 1, f"more than {settings.sparse_probe_limit} probes: the children's "
-                             "maps would cover most of the sky (render at a finer Δ instead)")
-        elif refine:
+        if refine:
             t = time.perf_counter()
             old_settings, self.settings = self.settings, settings
             try:
                 report = None if progress is None else (
                     lambda f, message: progress(0.7 + 0.3 * f, f"edge refinement: {message}"))
-                correction, edges, maps, reused = self._edge_correction(receivers, n, sky_elements, refined, settings,
-                                                                        report, cancel)
+                refinement = self._edge_correction(receivers, n, sky_elements, refined, settings, report, cancel)
             finally:
                 self.settings = old_settings
-            result.sky_illuminance = result.sky_illuminance + correction
-            result.illuminance = result.illuminance + correction
-            result.stats.shadow_maps_drawn += maps
-            what = (f"{edges} probe × element pairs seen partly (visibility or facing differs from a neighbour's), "
-                    "each element replaced by its 4 half-size children, added in float64")
-            if reused:
-                result.plan.skip("edge refinement", edges, what + ": sky and probes unchanged, correction reused")
+            what = (f"{refinement.pairs} probe × element pairs seen partly (visibility or facing differs from a "
+                    "neighbour's), each element replaced by its 4 half-size children, added in float64")
+            if refinement.limited:
+                what += f"; refined: {refinement.limited}"
+            result.sky_illuminance = result.sky_illuminance + refinement.correction
+            result.illuminance = result.illuminance + refinement.correction
+            result.stats.shadow_maps_drawn += refinement.maps
+            if refinement.reused:
+                result.plan.skip("edge refinement", refinement.pairs, what + ": sky and probes unchanged, correction reused")
             else:
-                result.plan.run("edge refinement", maps, f"shadow maps of children: {what}")
+                result.plan.run("edge refinement", refinement.maps,
+                                f"shadow maps of children, each only around the probes refining its parent: {what}")
             result.stats.seconds["refinement"] = time.perf_counter() - t
             if progress is not None:
                 progress(1.0, "done")
@@ -884,23 +906,40 @@ class Renderer:
             visible[:, chunk.elements] = bits.T.astype(bool)
         return visible
 
+    @staticmethod
+    def _pair_visibility(vis: _Visibility, probe: np.ndarray, element: np.ndarray, texels: int) -> np.ndarray:
+        """H at (probe, element) pairs of ``vis`` (elements as indexed in its directions): (pairs,) bool."""
+        out = np.zeros(len(probe), dtype=bool)
+        out[np.isin(element, vis.always_visible)] = True
+        for chunk in vis.chunks:
+            position = np.full(int(max(element.max(), chunk.elements.max())) + 1, -1, dtype=np.int64)
+            position[chunk.elements] = np.arange(len(chunk.elements))
+            at = position[element]
+            hit = at >= 0
+            if hit.any():
+                words = np.frombuffer(chunk.buffer.read(), dtype=np.uint32).reshape(-1, texels)
+                bits = words[at[hit] >> 5, probe[hit]] >> (at[hit] & 31).astype(np.uint32)
+                out[hit] = (bits & 1).astype(bool)
+        return out
+
     def _edge_correction(self, receivers: _Receivers, probes: int, coarse, fine, settings: RenderSettings,
-                         progress, cancel) -> tuple[np.ndarray, int, int, bool]:
+                         progress, cancel) -> _Refinement:
         """Σ over each probe's edge elements of (its children's terms − its own term) [lx].
 
-        Returns (correction, probe × element pairs refined, children's maps drawn, reused): the
-        correction is kept for the same sky and probes (a sun change redraws no map).
+        Each child's map is rasterised only around the probes that refine its parent, so the cost
+        grows with the probe × element pairs refined (at most REFINE_PAIR_LIMIT, the likeliest to
+        change), not with probes × the union of their edges. The correction is kept for the
+        same sky and probes (a sun change redraws no map).
         """
         fine_d_all, fine_v_all = self._sky_arrays(fine)
-        key = _digest("refine", *self._sky_arrays(coarse), fine_d_all, fine_v_all, receivers.key,
-                      settings.map_resolution(settings.shadow_resolution, receivers.sparse),
-                      settings.normal_offset_texels, settings.depth_bias_texels)
-        if self._refinement is not None and self._refinement[0] == key:
-            return self._refinement[1].copy(), self._refinement[2], 0, True
+        resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
+        key = _digest("refine", *self._sky_arrays(coarse), fine_d_all, fine_v_all, receivers.key, resolution,
+                      settings.normal_offset_texels, settings.depth_bias_texels, REFINE_PAIR_LIMIT)
+        if self._refinement is not None and self._refinement.key == key:
+            return replace(self._refinement, correction=self._refinement.correction.copy(), maps=0, reused=True)
         children = nested_children(coarse, fine)              # (K, 4) fine indices of each coarse element
         grid = element_grid(coarse)                           # (Nθ, Nφ) coarse indices
         normals = receivers.normals[:probes]
-        resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
         coarse_d, coarse_v = self._sky_arrays(coarse)
         contributes = _contributing(receivers.normals, coarse_v)
         # The render just kept these bits (or drew nothing because its sum was kept: drawn now).
@@ -910,31 +949,58 @@ class Renderer:
             vis.release()
             raise InputError("edge refinement needs the probes' visibility kept (not streamed)")
         visible = self._probe_visibility(vis, len(coarse_v), probes, receivers.texels)
-        facing = normals @ coarse_v.T > 0.0
-        edge = partial_view_elements((visible & facing)[:, grid])
-        edges = np.zeros((probes, len(coarse_v)), dtype=bool)
-        edges[:, grid] = edge
-        needed = np.nonzero(edges.any(axis=0))[0]
-        if not len(needed):
-            self._refinement = (key, np.zeros(probes), 0)
-            return np.zeros(probes), 0, 0, False
-        sub = children[needed].ravel()                        # fine elements to test
+        pair_probe, pair_element, pair_core = [], [], []
+        for p0 in range(0, probes, 256):                     # (probes, K) temporaries in slices
+            rows = slice(p0, min(probes, p0 + 256))
+            state = visible[rows] & (normals[rows] @ coarse_v.T > 0.0)
+            edge = partial_view_elements(state[:, grid])
+            core = partial_view_elements(state[:, grid], dilation=0)[edge]   # before the growth
+            p, ring, step = np.nonzero(edge)
+            pair_probe.append(p + p0)
+            pair_element.append(grid[ring, step])
+            pair_core.append(core)
+        pair_probe, pair_element = np.concatenate(pair_probe), np.concatenate(pair_element)
+        pair_core = np.concatenate(pair_core)
+        pairs = len(pair_probe)
+        empty = np.zeros(probes)
+        if not pairs:
+            self._refinement = _Refinement(key, empty, 0)
+            return _Refinement(key, empty.copy(), 0)
+        limited, seen = None, pairs
+        if pairs > REFINE_PAIR_LIMIT:
+            # Keep the pairs whose element could be most wrong: where the state changes first (the
+            # grown ring after), each by its bound |children − element| ≤ n·V_k.
+            weight = np.einsum("pj,pj->p", normals[pair_probe], coarse_v[pair_element])
+            keep = np.sort(np.lexsort((-weight, ~pair_core))[:REFINE_PAIR_LIMIT])
+            limited = (f"the {REFINE_PAIR_LIMIT} of {pairs} pairs likeliest to change (where the state changes, "
+                       "then the grown ring; larger terms first), the limit per request (render at a finer Δ for the rest)")
+            pair_probe, pair_element = pair_probe[keep], pair_element[keep]
+        order = np.lexsort((pair_probe, pair_element))        # pairs grouped by element
+        pair_probe, pair_element = pair_probe[order], pair_element[order]
+        needed, first = np.unique(pair_element, return_index=True)
+        slot = np.searchsorted(needed, pair_element)          # the pair's element among ``needed``
+        sub = children[needed].ravel()                        # fine elements to test: 4 per needed
+        wanted = [w for w in np.split(pair_probe, first[1:]) for _ in range(4)]
         fine_d = np.asarray(fine.directions, dtype=np.float64)[sub]
         fine_v = np.asarray(fine.irradiance_vectors, dtype=np.float64)[sub]
         contributes = _contributing(receivers.normals, fine_v)
-        fine_vis, _ = self._visibility(fine_d, contributes, receivers, resolution, None, progress, cancel, (0.0, 1.0))
+        fine_vis, _ = self._visibility(fine_d, contributes, receivers, resolution, None, progress, cancel, (0.0, 1.0),
+                                       wanted=wanted)
         try:
             if not fine_vis.cacheable:
                 raise InputError("edge refinement: the children's visibility does not fit visibility_cache_bytes")
-            fine_visible = self._probe_visibility(fine_vis, len(sub), probes, receivers.texels)
+            child = (4 * slot)[:, None] + np.arange(4)[None, :]      # (pairs, 4) positions in ``sub``
+            fine_visible = self._pair_visibility(fine_vis, np.repeat(pair_probe, 4), child.ravel(),
+                                            receivers.texels).reshape(-1, 4)
             maps = fine_vis.maps_drawn
         finally:
             fine_vis.release()
-        fine_terms = (fine_visible * np.maximum(0.0, normals @ fine_v.T)).reshape(probes, len(needed), 4).sum(axis=2)
-        coarse_terms = visible[:, needed] * np.maximum(0.0, normals @ coarse_v[needed].T)
-        correction = (edges[:, needed] * (fine_terms - coarse_terms)).sum(axis=1)
-        self._refinement = (key, correction.copy(), int(edges.sum()))
-        return correction, int(edges.sum()), int(maps), False
+        n = normals[pair_probe]
+        fine_terms = (fine_visible * np.maximum(0.0, np.einsum("pj,pcj->pc", n, fine_v[child]))).sum(axis=1)
+        coarse_terms = visible[pair_probe, pair_element] * np.maximum(0.0, np.einsum("pj,pj->p", n, coarse_v[pair_element]))
+        correction = np.bincount(pair_probe, weights=fine_terms - coarse_terms, minlength=probes)
+        self._refinement = _Refinement(key, correction.copy(), seen, limited=limited)
+        return _Refinement(key, correction, seen, int(maps), limited=limited)
 
     # ---------------------------------------------------------------- internals
     def _sky_arrays(self, sky_elements):
@@ -1135,11 +1201,14 @@ PROBE_WINDOW_TEXELS = 4   # half-size of the rasterised window around a sparse p
 
 
 def _probe_windows(frames: LightFrames, batch: np.ndarray, origins: np.ndarray, points: np.ndarray,
-                   resolution: int) -> list[list[tuple[int, int, int, int]]]:
+                   resolution: int, wanted: list | None = None) -> list[list[tuple[int, int, int, int]]]:
     """Per element of the batch, the atlas rectangles around each probe's projection in its map.
 
     The window (±PROBE_WINDOW_TEXELS) covers the texel a probe reads after its normal offset
-    (half a texel) with room to spare.
+    (half a texel) with room to spare. Windows whose probes fall in the same WINDOW_CELL² block
+    of texels are merged into their bounding rectangle: one draw instead of several (a draw
+    costs far more than its few texels on llvmpipe), the same depth in every texel.
+    ``wanted``: per element of the batch, the indices of the points that need it (default: all).
     """
     u = (points @ frames.u[batch].T - frames.u_range[batch, 0]) / np.ptp(frames.u_range[batch], axis=1)
     v = (points @ frames.v[batch].T - frames.v_range[batch, 0]) / np.ptp(frames.v_range[batch], axis=1)
@@ -1147,19 +1216,38 @@ def _probe_windows(frames: LightFrames, batch: np.ndarray, origins: np.ndarray, 
     r = PROBE_WINDOW_TEXELS
     windows = []
     for i in range(len(batch)):
-        rects = []
-        for x, y in zip(px[:, i], py[:, i]):
-            x0, y0 = max(0, x - r), max(0, y - r)
-            x1, y1 = min(resolution, x + r + 1), min(resolution, y + r + 1)
-            if x1 > x0 and y1 > y0:
-                rects.append((int(origins[i, 0] + x0), int(origins[i, 1] + y0), int(x1 - x0), int(y1 - y0)))
-        windows.append(rects)
+        chosen = slice(None) if wanted is None else wanted[i]
+        x, y = px[chosen, i], py[chosen, i]
+        x0, y0 = np.maximum(0, x - r), np.maximum(0, y - r)
+        x1, y1 = np.minimum(resolution, x + r + 1), np.minimum(resolution, y + r + 1)
+        keep = (x1 > x0) & (y1 > y0)
+        if not keep.any():
+            windows.append([])
+            continue
+        x, y, x0, y0, x1, y1 = (a[keep] for a in (x, y, x0, y0, x1, y1))
+        cell = (np.clip(x, 0, resolution - 1) // WINDOW_CELL) * (resolution // WINDOW_CELL + 1) \
+            + np.clip(y, 0, resolution - 1) // WINDOW_CELL
+        order = np.argsort(cell, kind="stable")
+        starts = np.flatnonzero(np.r_[True, np.diff(cell[order]) != 0])
+        gx0, gy0 = np.minimum.reduceat(x0[order], starts), np.minimum.reduceat(y0[order], starts)
+        gx1, gy1 = np.maximum.reduceat(x1[order], starts), np.maximum.reduceat(y1[order], starts)
+        ox, oy = int(origins[i, 0]), int(origins[i, 1])
+        windows.append([(ox + int(a), oy + int(b), int(c - a), int(d - b)) for a, b, c, d in zip(gx0, gy0, gx1, gy1)])
     return windows
+
+
+#: Side of the texel blocks in which sparse probes' windows are merged [texels].
+WINDOW_CELL = 256
 
 
 #: Rings of neighbours added around the elements whose state differs from a neighbour's: a thin
 #: aperture can cover parts of elements whose centres, and their neighbours', all read hidden.
 EDGE_DILATION = 1
+
+#: At most this many probe × element pairs refined in one request (the house's 165-sensor DF grid
+#: at 2° has 81 000: ≈ 7 s on llvmpipe). Beyond it (large outdoor grids, whose every sensor sees
+#: a long skyline) the pairs likeliest to change are refined and the plan says so.
+REFINE_PAIR_LIMIT = 150_000
 
 
 def partial_view_elements(state: np.ndarray, dilation: int = EDGE_DILATION) -> np.ndarray:

@@ -195,3 +195,37 @@ def test_analysis_commands_default_to_two_degree_elements(gl_context, tmp_path, 
     assert main(["grid", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50", "--no-picture",
                  "--settings", str(settings), "--out", str(tmp_path / "g")]) == 0
     assert "Δθ 5° × Δφ 5°" in capsys.readouterr().out
+
+
+def test_df_refines_the_elements_a_sensor_sees_partly(gl_context, tmp_path, capsys):
+    """The house's 165 room sensors at 5°: the edge refinement (plan line; not with --no-refine)
+    brings the DF closer to a 1° CPU ray cast of the same sky, on average, at the 90th percentile
+    and at the worst sensor."""
+    from render.cpu_reference import cpu_sky_illuminance
+    from render.scene import load_scene
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    values = {}
+    for label, flags in (("refined", []), ("plain", ["--no-refine"])):
+        out = tmp_path / label
+        rc = main(["df", f"{SAMPLES}/house/scene.toml", "--plane", "0.8", "--spacing", "0.5", "--dtheta", "5",
+                   "--dphi", "5", "--mode", "float", "--no-picture", "--out", str(out), *flags])
+        captured = capsys.readouterr()
+        assert rc == 0, captured.err
+        assert ("edge refinement" in captured.err) == (label == "refined")
+        rows = _read_csv(out / "df.csv")
+        values[label] = np.array([float(r["df_sky_component_pct"]) for r in rows])
+    points = np.array([[float(r[k]) for k in ("x", "y", "z")] for r in rows])
+    scene = load_scene(f"{SAMPLES}/house/scene.toml")
+    model = create_sky_model("cie-overcast", diffuse_illuminance=10000.0)
+    sky = discretise_sky(model, 1.0, 1.0)
+    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    cpu = cpu_sky_illuminance(scene, scene.points_to_local(points), normals, sky.directions, sky.irradiance_vectors)
+    reference = 100.0 * cpu / sky.horizontal_illuminance()
+    error = {label: np.abs(v / reference - 1.0) for label, v in values.items()}
+    # measured: mean 7.3 % → 4.7 %, p90 13.9 % → 9.5 %, worst 86 % → 69 % (a sensor deep in the room)
+    summary = {k: (e.mean(), np.percentile(e, 90), e.max()) for k, e in error.items()}
+    assert error["refined"].mean() < 0.8 * error["plain"].mean(), summary
+    assert np.percentile(error["refined"], 90) < 0.8 * np.percentile(error["plain"], 90), summary
+    assert error["refined"].max() < error["plain"].max(), summary

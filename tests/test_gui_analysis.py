@@ -92,13 +92,15 @@ def test_courtyard_grid_equals_headless_compute_grid(make_gui, qtbot, gl_context
         inputs = build_inputs(gui.settings, scene)
         renderer = Renderer(gl_context, scene, rs)
         try:
-            reference = compute_grid(renderer, work_plane_grid(scene, 0.8, 5.0), inputs.elements, inputs.sun, rs)
+            reference = compute_grid(renderer, work_plane_grid(scene, 0.8, 5.0), inputs.elements, inputs.sun, rs,
+                                     refined=gui.settings.refined_sky_elements(inputs.model))
         finally:
             renderer.release()
     release_current_egl()
     assert len(reference.grid) == len(state.grid) == 16
     np.testing.assert_allclose(state.grid.points, reference.grid.points)
-    np.testing.assert_allclose(state.values, reference.illuminance, rtol=0.01)
+    np.testing.assert_allclose(state.values, reference.illuminance, rtol=1e-6)   # the same path, refined as headless
+    assert "edge refinement" in state.result.plan.format()
 
     # the projection is the renderer's: a surface point seen at a pixel projects back onto that pixel
     result = gui.last_result

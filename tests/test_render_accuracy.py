@@ -142,25 +142,68 @@ def _courtyard_probes():
     return scene, points, normals
 
 
-def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, monkeypatch):
+def _courtyard_sensors():
+    """More sensors than the sparse-probe limit (64): the court's work plane and two facades."""
+    from render.sensor_grid import work_plane_grid
+
+    scene = load_scene(f"{SAMPLES}/courtyard/scene.toml")
+    grid = work_plane_grid(scene, 0.8, 2.5)
+    points, normals = load_probe_points(scene, f"{SAMPLES}/courtyard/probes.csv")
+    return scene, np.vstack([grid.points, points]), np.vstack([grid.normals, normals])
+
+
+@pytest.mark.parametrize("probes", ["sparse", "dense"])
+def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, monkeypatch, probes):
     """With every element marked, the refined probes equal a render at Δ/2: the children, their
-    maps and the correction are right whatever the edge test picks."""
+    maps (rasterised only around the probes that need them) and the correction are right whatever
+    the edge test picks, for a few probes and for more than the sparse limit (full maps)."""
     import render.renderer as renderer_module
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 
-    scene, points, normals = _courtyard_probes()
+    scene, points, normals = _courtyard_probes() if probes == "sparse" else _courtyard_sensors()
+    assert (len(points) <= 64) == (probes == "sparse")
     model = create_sky_model("cie", cie_type=12, zenith_luminance=3000.0, sun=SunPosition(35.0, 135.0))
     coarse, fine = discretise_sky(model, 10.0, 10.0), discretise_sky(model, 5.0, 5.0)
     renderer = Renderer(gl_context, scene)
     try:
-        monkeypatch.setattr(renderer_module, "partial_view_elements", lambda state: np.ones_like(state))
+        monkeypatch.setattr(renderer_module, "partial_view_elements", lambda state, dilation=1: np.ones_like(state))
         refined = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=fine)
         half = renderer.render_probes(points, normals, fine, None, RenderSettings(mode="float"))
     finally:
         renderer.release()
     np.testing.assert_allclose(refined.illuminance, half.illuminance, rtol=1e-5, atol=1e-3)
     assert "edge refinement" in refined.plan.format()
+
+
+def test_refinement_over_the_pair_limit_refines_the_largest_terms(gl_context, monkeypatch):
+    """Past REFINE_PAIR_LIMIT the pairs likeliest to be wrong are refined: the plan says so, and the
+    error against a 1° CPU ray cast lies between the plain and the fully refined one."""
+    import render.renderer as renderer_module
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    scene, points, normals = _courtyard_sensors()
+    model = create_sky_model("cie-overcast", diffuse_illuminance=10000.0)
+    reference_sky = discretise_sky(model, 1.0, 1.0)
+    reference = cpu_sky_illuminance(scene, points, normals, reference_sky.directions, reference_sky.irradiance_vectors)
+    coarse, fine = discretise_sky(model, 5.0, 5.0), discretise_sky(model, 2.5, 2.5)
+    renderer = Renderer(gl_context, scene)
+    try:
+        plain = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float")).illuminance
+        full = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=fine)
+        pairs = int(full.plan.format().split(" probe × element pairs")[0].split()[-1])
+        monkeypatch.setattr(renderer_module, "REFINE_PAIR_LIMIT", pairs // 4)
+        limited = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=fine)
+    finally:
+        renderer.release()
+    assert f"the {pairs // 4} of {pairs} pairs likeliest to change" in limited.plan.format()
+    lit = reference > 100.0
+    error = {name: np.mean(np.abs(values[lit] / reference[lit] - 1.0))
+             for name, values in (("plain", plain), ("full", full.illuminance), ("limited", limited.illuminance))}
+    assert error["full"] < error["limited"] < error["plain"], error
+    # a quarter of the pairs, the likeliest to change first, remove a good part of the error (measured: half)
+    assert error["plain"] - error["limited"] > 0.3 * (error["plain"] - error["full"]), error
 
 
 def test_edge_refinement_comes_close_to_the_half_size_render(gl_context):
@@ -245,18 +288,3 @@ def test_refinement_is_kept_for_a_sun_change_and_counts_its_maps(gl_context):
     assert second.stats.shadow_maps_drawn == 1             # the new sun map only
     np.testing.assert_array_equal(first.sky_illuminance, second.sky_illuminance)
     assert "correction reused" in second.plan.format()
-
-
-def test_refinement_is_left_out_for_many_probes(open_ground_renderer):
-    """Over more than the sparse limit the children's maps would cover most of the sky: skipped, said so."""
-    from sky_models.discretisation import discretise_sky
-    from sky_models.registry import create_sky_model
-
-    _, renderer = open_ground_renderer
-    model = create_sky_model("uniform", luminance=L)
-    points = np.column_stack([np.linspace(-40.0, 40.0, 70), np.zeros(70), np.full(70, 0.5)])
-    normals = np.tile([0.0, 0.0, 1.0], (70, 1))
-    result = renderer.render_probes(points, normals, discretise_sky(model, 15.0, 15.0), None,
-                                    RenderSettings(mode="float"), refined=discretise_sky(model, 7.5, 7.5))
-    assert "more than 64 probes" in result.plan.format()
-    np.testing.assert_allclose(result.illuminance, np.pi * L, rtol=5e-3)

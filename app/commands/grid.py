@@ -83,6 +83,9 @@ def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) ->
     group.add_argument("--surfaces", action="store_true",
                        help="also write surfaces.vtp: illuminance at every triangle corner of the model")
     group.add_argument("--no-picture", action="store_true", help="do not render the 3D picture")
+    group.add_argument("--no-refine", dest="refine", action="store_false",
+                       help="keep every element whole (default: each element a sensor may see partly, e.g. at a "
+                            "window's edge, is replaced by its four Δ/2 children)")
     group.add_argument("--out", metavar="DIR",
                        help="folder for the CSV, VTK and PNG files (created if missing)"
                             + (" (required)" if out_required else ""))
@@ -139,7 +142,8 @@ def render_settings_from_args(args):
 
 
 def sky_inputs_from_args(args, *, with_sun: bool = True):
-    """(sky model, sky elements, sun, label) from the sky, sun and discretisation flags."""
+    """(sky model, sky elements, their Δ/2 children or None, sun, label) from the sky, sun and
+    discretisation flags; the children (for the edge refinement) unless ``--no-refine``."""
     from app.sky_options import discretisation_from_args, sky_from_args, sun_from_args
     from sky_models.discretisation import discretise_sky
     from sky_models.sun import Sun
@@ -151,6 +155,8 @@ def sky_inputs_from_args(args, *, with_sun: bool = True):
     model = sky_from_args(args)
     opts = discretisation_from_args(args)
     elements = discretise_sky(model, opts.dtheta_deg, opts.dphi_deg, subsamples=opts.subsamples) if model else None
+    refined = discretise_sky(model, opts.dtheta_deg / 2, opts.dphi_deg / 2, subsamples=opts.subsamples) \
+        if model and getattr(args, "refine", False) else None
     sun = None
     if with_sun and not getattr(args, "no_sun", False):
         sun = model.sun if model is not None else None
@@ -162,11 +168,12 @@ def sky_inputs_from_args(args, *, with_sun: bool = True):
     label = f"{args.sky} ({described}), Δθ {opts.dtheta_deg:g}° × Δφ {opts.dphi_deg:g}°" if model else "none"
     if elements is None and (sun is None or not sun.direct_normal_illuminance):
         raise InputError("nothing to compute: no sky (--sky none) and no sun with a direct normal illuminance")
-    return model, elements, sun, label
+    return model, elements, refined, sun, label
 
 
 def settings_inputs_from_args(args, scene, *, with_sun: bool = True):
-    """(RenderSettings, sky elements, sun, label) from ``--settings FILE`` with the given flags applied."""
+    """(RenderSettings, sky elements, their Δ/2 children or None, sun, label) from ``--settings FILE``
+    with the given flags applied."""
     from app.pipeline import build_inputs
     from app.render_options import settings_from_args
 
@@ -180,7 +187,9 @@ def settings_inputs_from_args(args, scene, *, with_sun: bool = True):
         if inputs.elements is not None else "none"
     if inputs.elements is None and (sun is None or not sun.direct_normal_illuminance):
         raise InputError("nothing to compute: no sky in the settings and no sun with a direct normal illuminance")
-    return settings.render_settings(), inputs.elements, sun, label
+    refined = settings.refined_sky_elements(inputs.model) \
+        if inputs.elements is not None and getattr(args, "refine", False) else None
+    return settings.render_settings(), inputs.elements, refined, sun, label
 
 
 def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = True) -> int:
@@ -213,10 +222,10 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
                   "e.g. under an overhang); they are kept" + ("" if daylight_factor else
                                                             " (skylight df drops them)"), file=sys.stderr)
     if getattr(args, "settings", None):
-        settings, elements, sun, sky_label = settings_inputs_from_args(args, scene, with_sun=with_sun)
+        settings, elements, refined, sun, sky_label = settings_inputs_from_args(args, scene, with_sun=with_sun)
     else:
         settings = render_settings_from_args(args)
-        _, elements, sun, sky_label = sky_inputs_from_args(args, with_sun=with_sun)
+        _, elements, refined, sun, sky_label = sky_inputs_from_args(args, with_sun=with_sun)
     if daylight_factor and elements is None:
         raise InputError("the daylight factor needs a sky (not --sky none)")
     out = _out_dir(args.out)
@@ -224,7 +233,7 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     ctx = create_headless_context()
     renderer = Renderer(ctx, scene, settings)
     try:
-        result = compute_grid(renderer, grid, elements, sun, settings, progress=ProgressLine(stem))
+        result = compute_grid(renderer, grid, elements, sun, settings, progress=ProgressLine(stem), refined=refined)
         corner = None
         if args.surfaces and out is not None:
             points, normals = surface_samples(scene)
