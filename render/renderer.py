@@ -181,6 +181,7 @@ class _Refinement:
     maps: int = 0                   # children's maps drawn now
     reused: bool = False            # the correction of the same sky and probes, kept
     limited: str | None = None      # which pairs were refined, when not all
+    skipped: str | None = None      # why nothing was refined
 
 
 def _digest(*arrays) -> str:
@@ -489,7 +490,8 @@ class Renderer:
         texels = receivers.texels
         per_chunk = _chunk_size(texels)
         tiles = _tiles_per_batch(resolution, len(mapped), self.settings.atlas_bytes)
-        vao, _ = self._occluder_vao(receivers.points)
+        vao, occluders = self._occluder_vao(receivers.points)
+        most = window_limit(len(occluders) // 3, resolution)
         vis_prog = self._program("visibility.glsl")
         matrices = frames.matrices()
         t_lo, t_hi = progress_span
@@ -507,11 +509,9 @@ class Renderer:
                     origins = np.array([[(i % cols) * resolution, (i // cols) * resolution] for i in range(len(batch))],
                                        dtype=np.float64)
                     windows = None
-                    if wanted is not None:
+                    if wanted is not None or receivers.sparse:
                         windows = _probe_windows(frames, batch, origins, receivers.points, resolution,
-                                                 [wanted[k] for k in batch])
-                    elif receivers.sparse:
-                        windows = _probe_windows(frames, batch, origins, receivers.points, resolution)
+                                                 None if wanted is None else [wanted[k] for k in batch], most)
                     self._draw_shadow_maps(fbo, vao, matrices, batch, origins, resolution, windows)
                     packed = pack_frames(frames, batch, resolution, origins)
                     frame_buffer = self.ctx.buffer(packed + bytes(80 * MAX_BATCH - len(packed)))
@@ -881,14 +881,16 @@ class Renderer:
                     "neighbour's), each element replaced by its 4 half-size children, added in float64")
             if refinement.limited:
                 what += f"; refined: {refinement.limited}"
-            result.sky_illuminance = result.sky_illuminance + refinement.correction
-            result.illuminance = result.illuminance + refinement.correction
-            result.stats.shadow_maps_drawn += refinement.maps
-            if refinement.reused:
+            if refinement.skipped:
+                result.plan.skip("edge refinement", 1, refinement.skipped)
+            elif refinement.reused:
                 result.plan.skip("edge refinement", refinement.pairs, what + ": sky and probes unchanged, correction reused")
             else:
                 result.plan.run("edge refinement", refinement.maps,
                                 f"shadow maps of children, each only around the probes refining its parent: {what}")
+            result.sky_illuminance = result.sky_illuminance + refinement.correction
+            result.illuminance = result.illuminance + refinement.correction
+            result.stats.shadow_maps_drawn += refinement.maps
             result.stats.seconds["refinement"] = time.perf_counter() - t
             if progress is not None:
                 progress(1.0, "done")
@@ -943,11 +945,15 @@ class Renderer:
         coarse_d, coarse_v = self._sky_arrays(coarse)
         contributes = _contributing(receivers.normals, coarse_v)
         # The render just kept these bits (or drew nothing because its sum was kept: drawn now).
+        too_big = (f"the probes' visibility exceeds visibility_cache_bytes ({settings.visibility_cache_bytes >> 20} MiB) "
+                   "and is not kept: render at a finer Δ instead")
+        if 4 * receivers.texels * -(-int(contributes.sum()) // 32) > settings.visibility_cache_bytes:
+            return _Refinement(key, np.zeros(probes), 0, skipped=too_big)
         vis, _ = self._visibility(coarse_d, contributes, receivers, resolution, self._sky_visibility, None, cancel)
         self._sky_visibility = vis if vis.cacheable else None
         if not vis.cacheable:
             vis.release()
-            raise InputError("edge refinement needs the probes' visibility kept (not streamed)")
+            return _Refinement(key, np.zeros(probes), 0, skipped=too_big)
         visible = self._probe_visibility(vis, len(coarse_v), probes, receivers.texels)
         pair_probe, pair_element, pair_core = [], [], []
         for p0 in range(0, probes, 256):                     # (probes, K) temporaries in slices
@@ -983,12 +989,14 @@ class Renderer:
         wanted = [w for w in np.split(pair_probe, first[1:]) for _ in range(4)]
         fine_d = np.asarray(fine.directions, dtype=np.float64)[sub]
         fine_v = np.asarray(fine.irradiance_vectors, dtype=np.float64)[sub]
-        contributes = _contributing(receivers.normals, fine_v)
+        contributes = _contributing(_distinct_normals(normals), fine_v)
+        if 4 * receivers.texels * -(-int(contributes.sum()) // 32) > settings.visibility_cache_bytes:
+            return _Refinement(key, np.zeros(probes), seen, skipped=(
+                f"the children's visibility would exceed visibility_cache_bytes ({settings.visibility_cache_bytes >> 20} "
+                "MiB): render at a finer Δ instead"))
         fine_vis, _ = self._visibility(fine_d, contributes, receivers, resolution, None, progress, cancel, (0.0, 1.0),
                                        wanted=wanted)
         try:
-            if not fine_vis.cacheable:
-                raise InputError("edge refinement: the children's visibility does not fit visibility_cache_bytes")
             child = (4 * slot)[:, None] + np.arange(4)[None, :]      # (pairs, 4) positions in ``sub``
             fine_visible = self._pair_visibility(fine_vis, np.repeat(pair_probe, 4), child.ravel(),
                                             receivers.texels).reshape(-1, 4)
@@ -1201,26 +1209,28 @@ PROBE_WINDOW_TEXELS = 4   # half-size of the rasterised window around a sparse p
 
 
 def _probe_windows(frames: LightFrames, batch: np.ndarray, origins: np.ndarray, points: np.ndarray,
-                   resolution: int, wanted: list | None = None) -> list[list[tuple[int, int, int, int]]]:
+                   resolution: int, wanted: list | None = None,
+                   most: float = float("inf")) -> list[list[tuple[int, int, int, int]]]:
     """Per element of the batch, the atlas rectangles around each probe's projection in its map.
 
     The window (±PROBE_WINDOW_TEXELS) covers the texel a probe reads after its normal offset
     (half a texel) with room to spare. Windows whose probes fall in the same WINDOW_CELL² block
     of texels are merged into their bounding rectangle: one draw instead of several (a draw
-    costs far more than its few texels on llvmpipe), the same depth in every texel.
+    costs far more than its few texels on llvmpipe), the same depth in every texel. An element
+    with more than ``most`` rectangles gets its whole tile (:func:`window_limit`).
     ``wanted``: per element of the batch, the indices of the points that need it (default: all).
     """
-    u = (points @ frames.u[batch].T - frames.u_range[batch, 0]) / np.ptp(frames.u_range[batch], axis=1)
-    v = (points @ frames.v[batch].T - frames.v_range[batch, 0]) / np.ptp(frames.v_range[batch], axis=1)
-    px, py = np.floor(u * resolution).astype(np.int64), np.floor(v * resolution).astype(np.int64)  # (N,B)
     r = PROBE_WINDOW_TEXELS
     windows = []
-    for i in range(len(batch)):
-        chosen = slice(None) if wanted is None else wanted[i]
-        x, y = px[chosen, i], py[chosen, i]
+    for i, k in enumerate(batch):
+        chosen = points if wanted is None else points[wanted[i]]
+        u = (chosen @ frames.u[k] - frames.u_range[k, 0]) / np.ptp(frames.u_range[k])
+        v = (chosen @ frames.v[k] - frames.v_range[k, 0]) / np.ptp(frames.v_range[k])
+        x, y = np.floor(u * resolution).astype(np.int64), np.floor(v * resolution).astype(np.int64)
         x0, y0 = np.maximum(0, x - r), np.maximum(0, y - r)
         x1, y1 = np.minimum(resolution, x + r + 1), np.minimum(resolution, y + r + 1)
         keep = (x1 > x0) & (y1 > y0)
+        ox, oy = int(origins[i, 0]), int(origins[i, 1])
         if not keep.any():
             windows.append([])
             continue
@@ -1229,11 +1239,29 @@ def _probe_windows(frames: LightFrames, batch: np.ndarray, origins: np.ndarray, 
             + np.clip(y, 0, resolution - 1) // WINDOW_CELL
         order = np.argsort(cell, kind="stable")
         starts = np.flatnonzero(np.r_[True, np.diff(cell[order]) != 0])
+        if len(starts) > most:
+            windows.append([(ox, oy, resolution, resolution)])
+            continue
         gx0, gy0 = np.minimum.reduceat(x0[order], starts), np.minimum.reduceat(y0[order], starts)
         gx1, gy1 = np.maximum.reduceat(x1[order], starts), np.maximum.reduceat(y1[order], starts)
-        ox, oy = int(origins[i, 0]), int(origins[i, 1])
         windows.append([(ox + int(a), oy + int(b), int(c - a), int(d - b)) for a, b, c, d in zip(gx0, gy0, gx1, gy1)])
     return windows
+
+
+# llvmpipe's cost of drawing a shadow map, measured on 2 cores (house: 230 faces, 14 720 faces):
+DRAW_SECONDS = 37e-6                  # one scissored draw call
+DRAW_SECONDS_PER_TRIANGLE = 0.036e-6  # its vertex work, which a scissor does not cut
+FILL_SECONDS_PER_TEXEL = 0.22e-9      # depth fill of a whole tile
+
+
+def window_limit(triangles: int, resolution: int) -> float:
+    """Rectangles per map above which one whole-tile draw is cheaper than a draw per rectangle.
+
+    Each draw processes every occluder triangle whatever its scissor; the whole tile costs one
+    draw plus its fill. (The result is the same either way: every texel's depth is the same.)
+    """
+    draw = DRAW_SECONDS + DRAW_SECONDS_PER_TRIANGLE * triangles
+    return 1.0 + FILL_SECONDS_PER_TEXEL * resolution ** 2 / draw
 
 
 #: Side of the texel blocks in which sparse probes' windows are merged [texels].

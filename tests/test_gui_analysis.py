@@ -99,7 +99,8 @@ def test_courtyard_grid_equals_headless_compute_grid(make_gui, qtbot, gl_context
     release_current_egl()
     assert len(reference.grid) == len(state.grid) == 16
     np.testing.assert_allclose(state.grid.points, reference.grid.points)
-    np.testing.assert_allclose(state.values, reference.illuminance, rtol=1e-6)   # the same path, refined as headless
+    # wiring, not accuracy: the GUI refines its grid as the headless path does (tests/test_cli_grid.py checks the accuracy)
+    np.testing.assert_allclose(state.values, reference.illuminance, rtol=1e-6)
     assert "edge refinement" in state.result.plan.format()
 
     # the projection is the renderer's: a surface point seen at a pixel projects back onto that pixel

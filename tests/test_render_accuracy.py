@@ -176,6 +176,56 @@ def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, mo
     assert "edge refinement" in refined.plan.format()
 
 
+@pytest.mark.parametrize("probes", ["sparse", "dense"])
+def test_windows_of_the_refined_pairs_equal_whole_tiles(gl_context, monkeypatch, probes):
+    """A random half of the pairs marked: each child's map drawn only around the probes that
+    refine its parent gives exactly what whole tiles give (no probe reads another's stale texels,
+    and each child's probe list is its own)."""
+    import render.renderer as renderer_module
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    scene, points, normals = _courtyard_probes() if probes == "sparse" else _courtyard_sensors()
+    model = create_sky_model("cie", cie_type=12, zenith_luminance=3000.0, sun=SunPosition(35.0, 135.0))
+    coarse, fine = discretise_sky(model, 10.0, 10.0), discretise_sky(model, 5.0, 5.0)
+    marks = {}
+
+    def random_marks(state, dilation=1):
+        if state.shape not in marks:
+            marks[state.shape] = np.random.default_rng(7).random(state.shape) < 0.5
+        return marks[state.shape].copy()
+
+    monkeypatch.setattr(renderer_module, "partial_view_elements", random_marks)
+    values = {}
+    for label, limit in (("windows", float("inf")), ("tiles", 0.0)):
+        monkeypatch.setattr(renderer_module, "window_limit", lambda triangles, resolution, limit=limit: limit)
+        renderer = Renderer(gl_context, scene)
+        try:
+            result = renderer.render_probes(points, normals, coarse, None, RenderSettings(
+                mode="float", shadow_resolution=512, probe_shadow_resolution=512), refined=fine)
+        finally:
+            renderer.release()
+        values[label] = result.illuminance
+        assert "edge refinement" in result.plan.format()
+    np.testing.assert_array_equal(values["windows"], values["tiles"])
+
+
+def test_refinement_is_left_out_when_the_visibility_is_not_kept(courtyard):
+    """Visibility too large to keep (streamed): nothing to refine from; the plan says so."""
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    _, renderer = courtyard
+    _, points, normals = _courtyard_sensors()
+    model = create_sky_model("cie-overcast", diffuse_illuminance=10000.0)
+    coarse, fine = discretise_sky(model, 10.0, 10.0), discretise_sky(model, 5.0, 5.0)
+    small = RenderSettings(mode="float", visibility_cache_bytes=1024)
+    plain = renderer.render_probes(points, normals, coarse, None, small)
+    result = renderer.render_probes(points, normals, coarse, None, small, refined=fine)
+    assert "exceeds visibility_cache_bytes" in result.plan.format()
+    np.testing.assert_array_equal(result.illuminance, plain.illuminance)
+
+
 def test_refinement_over_the_pair_limit_refines_the_largest_terms(gl_context, monkeypatch):
     """Past REFINE_PAIR_LIMIT the pairs likeliest to be wrong are refined: the plan says so, and the
     error against a 1° CPU ray cast lies between the plain and the fully refined one."""

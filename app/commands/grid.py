@@ -81,7 +81,7 @@ def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) ->
                                 "they are dropped: the daylight factor is an interior measure)")
     group.add_argument("--target", type=float, help="threshold for the 'share >=' statistic (lx for grid, %% for df)")
     group.add_argument("--surfaces", action="store_true",
-                       help="also write surfaces.vtp: illuminance at every triangle corner of the model")
+                       help="also write surfaces.vtp: illuminance at every triangle corner of the model (not edge-refined)")
     group.add_argument("--no-picture", action="store_true", help="do not render the 3D picture")
     group.add_argument("--no-refine", dest="refine", action="store_false",
                        help="keep every element whole (default: each element a sensor may see partly, e.g. at a "
