@@ -100,6 +100,7 @@ class GuiApp:
         self.last_result = None              # the last fine RenderResult (the settings' accuracy)
         self.last_coarse = False
         self.last_probe = None               # (point_local, normal, E)
+        self.last_probe_plan = None          # its effect plan (edge refinement included)
         self.grid_state: GridState | None = None   # the Analysis panel's last grid
         self.grid_pixels = None              # (cols, rows) of the grid dots drawn on the shown image
         self.busy = False
@@ -446,6 +447,7 @@ class GuiApp:
             self.viewport.doneCurrent()
         value = float(probe.illuminance[0])
         self.last_probe = (point, normal, value)
+        self.last_probe_plan = probe.plan
         shown = self.scene.points_from_local(point[None])[0]
         self.window.probe_label.setText(
             f"Probe ({shown[0]:.2f}, {shown[1]:.2f}, {shown[2]:.2f}) m, normal ({normal[0]:.2f}, {normal[1]:.2f}, "

@@ -7,6 +7,7 @@ widget state alone. Images are small (160×120, Δ = 15°, 256² shadow maps) to
 from __future__ import annotations
 
 import os
+import re
 
 os.environ.setdefault("QT_QPA_PLATFORM", "xcb")  # QOpenGLWidget has no GL on "offscreen"
 
@@ -173,16 +174,21 @@ def test_probe_click_matches_skylight_probe(make_gui, qtbot, gl_context, tmp_pat
 
     gui = make_gui()
     result = gui.last_result
-    rows, cols = np.nonzero(result.mask)
-    k = len(rows) // 3
+    # the darkest upward-facing lit pixel: the court's ground by a wall, which sees the wall tops
+    # cut through sky elements (so the click's edge refinement has pairs to refine)
+    upward = result.mask & (result.normals[..., 2] > 0.9) & (result.illuminance > 0.0)
+    rows, cols = np.nonzero(upward)
+    k = int(np.argmin(result.illuminance[rows, cols]))
     qtbot.mouseClick(gui.viewport, Qt.MouseButton.LeftButton, pos=gui.viewport.pixel_to_widget(cols[k], rows[k]))
     qtbot.waitUntil(lambda: gui.last_probe is not None, timeout=TIMEOUT_MS)
     point, normal, value = gui.last_probe
     np.testing.assert_allclose(point, result.positions[rows[k], cols[k]], atol=1e-5)
     assert "lx" in gui.window.probe_label.text()
+    refinement = re.search(r"edge refinement: .*?(\d+) probe × element pairs seen partly", gui.last_probe_plan.format())
+    assert refinement and int(refinement[1]) > 0, gui.last_probe_plan.format()
     with gl_context:
         reference = probe_values(gui.settings, gui.scene, point[None], normal[None], ctx=gl_context).illuminance[0]
-    assert value == pytest.approx(reference, rel=0.01)
+    assert value == pytest.approx(reference, rel=1e-4)                 # refined as `skylight probe`
     gui.pin_last_probe()
     assert len(gui.window.probes_panel.rows) == 1
     csv = tmp_path / "probes.csv"
