@@ -47,6 +47,28 @@ def apply_analysis_discretisation(args: argparse.Namespace) -> None:
             setattr(args, flag, ANALYSIS_DELTA_DEG)
 
 
+def add_refine_arguments(parser) -> None:
+    """``--refine-levels N`` / ``--no-refine`` of probe, grid and df (dest ``refine_levels``)."""
+    from app.settings import MAX_REFINE_LEVELS, REFINE_LEVELS
+
+    def levels(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+        if not 0 <= value <= MAX_REFINE_LEVELS:
+            raise argparse.ArgumentTypeError(f"must be 0 to {MAX_REFINE_LEVELS}, got {value}")
+        return value
+
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--refine-levels", type=levels, default=REFINE_LEVELS, metavar="N",
+                       help=f"levels of edge refinement (default {REFINE_LEVELS}): each element a sensor may see "
+                            "partly, e.g. at a window's edge, is replaced by its four Δ/2 children, and those still "
+                            "on an edge by theirs (Δ/4), …")
+    where.add_argument("--no-refine", dest="refine_levels", action="store_const", const=0,
+                       help="keep every element whole (= --refine-levels 0)")
+
+
 def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", metavar="SCENE", help="scene.toml, a folder holding one, or a bare mesh (OBJ, glTF/GLB, STL, PLY)")
     parser.add_argument("--up", choices=("z", "y"), help="up axis of a bare mesh")

@@ -15,6 +15,12 @@ from render.false_colour import FalseColourSettings
 from render.renderer import RenderSettings
 from sky_models.errors import InputError
 
+#: Levels of edge refinement of probes and grids (Renderer.render_probes(refined=...)): at 2°,
+#: against a 0.25° ray cast, the house's DF grid is 2.9 % off on average unrefined, 1.9 % with one
+#: level (Δ/2), 1.0 % with two (Δ/2 then Δ/4), for about 1.5× then 2.5× the time.
+REFINE_LEVELS = 2
+MAX_REFINE_LEVELS = 3
+
 SETTINGS_VERSION = 1
 
 
@@ -247,9 +253,13 @@ class Settings:
         return discretise_sky(model, float(acc.dtheta_deg) / split, float(acc.dphi_deg) / split,
                               subsamples=int(acc.subsamples))
 
-    def refined_sky_elements(self, model=None):
-        """The sky at Δθ/2 × Δφ/2: the children that a probe request's edge refinement draws from."""
-        return self.sky_elements(model, split=2)
+    def refined_sky_elements(self, model=None, levels: int | None = None):
+        """The skies at Δ/2, Δ/4, … (``levels`` of them, default REFINE_LEVELS; None for 0): the
+        children that the edge refinement of probes and grids draws from, level by level."""
+        levels = REFINE_LEVELS if levels is None else int(levels)
+        if levels <= 0 or (model if model is not None else self.sky_model()) is None:
+            return None
+        return [self.sky_elements(model, split=2 ** level) for level in range(1, levels + 1)]
 
     def sun_light(self, model=None, requested: bool | None = None):
         """The direct sun for the renderer's sun pass, or None (disabled, none given, below horizon).

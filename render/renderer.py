@@ -182,6 +182,7 @@ class _Refinement:
     reused: bool = False            # the correction of the same sky and probes, kept
     limited: str | None = None      # which pairs were refined, when not all
     skipped: str | None = None      # why nothing was refined
+    levels: int = 0                 # levels of children drawn (1: Δ/2; 2: Δ/2 then Δ/4)
 
 
 def _digest(*arrays) -> str:
@@ -847,7 +848,8 @@ class Renderer:
                       refined=None) -> RenderResult:
         """Illuminance [lx] at probe points (local metres) with unit normals: (N,) float64.
 
-        ``refined``: the same sky cut into Δθ/2 × Δφ/2 elements (nested in ``sky_elements``' grid).
+        ``refined``: the same sky cut into Δθ/2 × Δφ/2 elements (nested in ``sky_elements``' grid),
+        or a list of them at Δ/2, Δ/4, … for more levels (children still on an edge refined again).
         Where a probe's view of an element may be partial — its visibility, or whether it lies in
         front of the receiver, differs from one of its four neighbours' — that element's term is
         replaced by the sum of its four children's, each with its own shadow map rasterised only
@@ -874,11 +876,13 @@ class Renderer:
             try:
                 report = None if progress is None else (
                     lambda f, message: progress(0.7 + 0.3 * f, f"edge refinement: {message}"))
-                refinement = self._edge_correction(receivers, n, sky_elements, refined, settings, report, cancel)
+                finer = list(refined) if isinstance(refined, (list, tuple)) else [refined]
+                refinement = self._edge_correction(receivers, n, sky_elements, finer, settings, report, cancel)
             finally:
                 self.settings = old_settings
             what = (f"{refinement.pairs} probe × element pairs seen partly (visibility or facing differs from a "
-                    "neighbour's), each element replaced by its 4 half-size children, added in float64")
+                    "neighbour's), each element replaced by its 4 half-size children"
+                    + (f", {refinement.levels} levels deep" if refinement.levels > 1 else "") + ", added in float64")
             if refinement.limited:
                 what += f"; refined: {refinement.limited}"
             if refinement.skipped:
@@ -924,91 +928,138 @@ class Renderer:
                 out[hit] = (bits & 1).astype(bool)
         return out
 
-    def _edge_correction(self, receivers: _Receivers, probes: int, coarse, fine, settings: RenderSettings,
+    def _edge_correction(self, receivers: _Receivers, probes: int, coarse, finer: list, settings: RenderSettings,
                          progress, cancel) -> _Refinement:
-        """Σ over each probe's edge elements of (its children's terms − its own term) [lx].
+        """Σ over each probe's edge elements of (its children's terms − its own term) [lx], level by level.
 
-        Each child's map is rasterised only around the probes that refine its parent, so the cost
-        grows with the probe × element pairs refined (at most REFINE_PAIR_LIMIT, the likeliest to
-        change), not with probes × the union of their edges. The correction is kept for the
-        same sky and probes (a sun change redraws no map).
+        ``finer``: the sky at Δ/2, Δ/4, …: level 1 replaces each edge element of the coarse sky by
+        its four children; each further level replaces the children that still lie on an edge
+        (their state differs from a neighbour's at their own size) by theirs. Each child's map is
+        rasterised only around the probes that refine its parent, so the cost grows with the
+        probe × element pairs refined (at most REFINE_PAIR_LIMIT per level, the likeliest to
+        change), not with probes × the union of their edges. The correction is kept for the same
+        sky and probes (a sun change redraws no map).
         """
-        fine_d_all, fine_v_all = self._sky_arrays(fine)
+        levels = [coarse, *finer]
         resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
-        key = _digest("refine", *self._sky_arrays(coarse), fine_d_all, fine_v_all, receivers.key, resolution,
-                      settings.normal_offset_texels, settings.depth_bias_texels, REFINE_PAIR_LIMIT)
+        key = _digest("refine", *(a for sky in levels for a in self._sky_arrays(sky)), receivers.key, resolution,
+                      settings.normal_offset_texels, settings.depth_bias_texels, REFINE_PAIR_LIMIT,
+                      REFINE_LEVEL_DILATION)
         if self._refinement is not None and self._refinement.key == key:
             return replace(self._refinement, correction=self._refinement.correction.copy(), maps=0, reused=True)
-        children = nested_children(coarse, fine)              # (K, 4) fine indices of each coarse element
-        grid = element_grid(coarse)                           # (Nθ, Nφ) coarse indices
+        grids = [element_grid(sky) for sky in levels]        # (Nθ, Nφ) element indices per level
         normals = receivers.normals[:probes]
         coarse_d, coarse_v = self._sky_arrays(coarse)
         contributes = _contributing(receivers.normals, coarse_v)
-        # The render just kept these bits (or drew nothing because its sum was kept: drawn now).
         too_big = (f"the probes' visibility exceeds visibility_cache_bytes ({settings.visibility_cache_bytes >> 20} MiB) "
                    "and is not kept: render at a finer Δ instead")
         if 4 * receivers.texels * -(-int(contributes.sum()) // 32) > settings.visibility_cache_bytes:
             return _Refinement(key, np.zeros(probes), 0, skipped=too_big)
+        # The render just kept these bits (or drew nothing because its sum was kept: drawn now).
         vis, _ = self._visibility(coarse_d, contributes, receivers, resolution, self._sky_visibility, None, cancel)
         self._sky_visibility = vis if vis.cacheable else None
         if not vis.cacheable:
             vis.release()
             return _Refinement(key, np.zeros(probes), 0, skipped=too_big)
         visible = self._probe_visibility(vis, len(coarse_v), probes, receivers.texels)
-        pair_probe, pair_element, pair_core = [], [], []
-        for p0 in range(0, probes, 256):                     # (probes, K) temporaries in slices
-            rows = slice(p0, min(probes, p0 + 256))
-            state = visible[rows] & (normals[rows] @ coarse_v.T > 0.0)
-            edge = partial_view_elements(state[:, grid])
-            core = partial_view_elements(state[:, grid], dilation=0)[edge]   # before the growth
-            p, ring, step = np.nonzero(edge)
-            pair_probe.append(p + p0)
-            pair_element.append(grid[ring, step])
-            pair_core.append(core)
-        pair_probe, pair_element = np.concatenate(pair_probe), np.concatenate(pair_element)
-        pair_core = np.concatenate(pair_core)
-        pairs = len(pair_probe)
-        empty = np.zeros(probes)
-        if not pairs:
-            self._refinement = _Refinement(key, empty, 0)
-            return _Refinement(key, empty.copy(), 0)
-        limited, seen = None, pairs
-        if pairs > REFINE_PAIR_LIMIT:
-            # Keep the pairs whose element could be most wrong: where the state changes first (the
-            # grown ring after), each by its bound |children − element| ≤ n·V_k.
-            weight = np.einsum("pj,pj->p", normals[pair_probe], coarse_v[pair_element])
-            keep = np.sort(np.lexsort((-weight, ~pair_core))[:REFINE_PAIR_LIMIT])
-            limited = (f"the {REFINE_PAIR_LIMIT} of {pairs} pairs likeliest to change (where the state changes, "
-                       "then the grown ring; larger terms first), the limit per request (render at a finer Δ for the rest)")
-            pair_probe, pair_element = pair_probe[keep], pair_element[keep]
+        refined_levels: list[tuple] = []                    # per level: (pair probe, child, child visible)
+
+        def state_at(level: int, rows: slice) -> tuple[np.ndarray, np.ndarray]:
+            """(state, refined) on level ``level``'s grid for probes ``rows``: visible and in front,
+            the parents' state where a cell was not refined; refined: cells drawn at this level."""
+            state = (visible[rows] & (normals[rows] @ coarse_v.T > 0.0))[:, grids[0]]
+            drawn = np.zeros_like(state)
+            for done, (probe, child, child_visible) in enumerate(refined_levels[:level], start=1):
+                state = state.repeat(2, axis=1).repeat(2, axis=2)
+                drawn = np.zeros_like(state)
+                inside = (probe >= rows.start) & (probe < rows.stop)
+                ring, step = np.divmod(cell_of[done][child[inside]], grids[done].shape[1])
+                facing = np.einsum("pj,pj->p", normals[probe[inside]], self._sky_arrays(levels[done])[1][child[inside]]) > 0.0
+                state[probe[inside] - rows.start, ring, step] = child_visible[inside] & facing
+                drawn[probe[inside] - rows.start, ring, step] = True
+            return state, drawn
+
+        cell_of = [np.argsort(grid.ravel()) for grid in grids]   # element index → flat cell index
+        correction, seen, maps, limited = np.zeros(probes), 0, 0, []
+        for level in range(len(finer)):
+            parent_v = self._sky_arrays(levels[level])[1]
+            pair_probe, pair_element, pair_core = [], [], []
+            for p0 in range(0, probes, 256):                 # (probes, cells) temporaries in slices
+                rows = slice(p0, min(probes, p0 + 256))
+                state, drawn = state_at(level, rows)
+                if level == 0:
+                    edge = partial_view_elements(state)
+                    core = partial_view_elements(state, dilation=0)
+                else:
+                    edge = core = partial_view_elements(state, dilation=REFINE_LEVEL_DILATION) & drawn
+                p, ring, step = np.nonzero(edge)
+                pair_probe.append(p + p0)
+                pair_element.append(grids[level][ring, step])
+                pair_core.append(core[edge])
+            pair_probe, pair_element = np.concatenate(pair_probe), np.concatenate(pair_element)
+            pair_core = np.concatenate(pair_core)
+            seen += len(pair_probe)
+            if not len(pair_probe):
+                break
+            if len(pair_probe) > REFINE_PAIR_LIMIT:
+                # Keep the pairs whose element could be most wrong: where the state changes first (the
+                # grown ring after), each by its bound |children − element| ≤ n·V_k.
+                weight = np.einsum("pj,pj->p", normals[pair_probe], parent_v[pair_element])
+                keep = np.sort(np.lexsort((-weight, ~pair_core))[:REFINE_PAIR_LIMIT])
+                limited.append(f"level {level + 1}: the {REFINE_PAIR_LIMIT} of {len(pair_probe)} pairs likeliest to "
+                               "change (where the state changes, then the grown ring; larger terms first)")
+                pair_probe, pair_element = pair_probe[keep], pair_element[keep]
+            if level == 0:
+                parent_visible = visible[pair_probe, pair_element]
+            else:  # the parents are the previous level's children: their visibility was drawn
+                probe, child, child_visible = refined_levels[-1]
+                known = probe * len(parent_v) + child
+                order = np.argsort(known)
+                parent_visible = child_visible[order][np.searchsorted(known[order], pair_probe * len(parent_v) + pair_element)]
+            span = (level / len(finer), (level + 1) / len(finer))
+            report = None if progress is None else (
+                lambda f, message, span=span, level=level: progress(span[0] + (span[1] - span[0]) * f,
+                                                                   f"level {level + 1}: {message}"))
+            outcome = self._children_visibility(receivers, probes, levels[level], levels[level + 1], pair_probe,
+                                                pair_element, resolution, settings, report, cancel)
+            if isinstance(outcome, str):
+                return _Refinement(key, np.zeros(probes), seen, skipped=outcome)
+            child, child_visible, drawn_maps = outcome      # (pairs, 4) each
+            maps += drawn_maps
+            n = normals[pair_probe]
+            child_v = self._sky_arrays(levels[level + 1])[1]
+            child_terms = (child_visible * np.maximum(0.0, np.einsum("pj,pcj->pc", n, child_v[child]))).sum(axis=1)
+            parent_terms = parent_visible * np.maximum(0.0, np.einsum("pj,pj->p", n, parent_v[pair_element]))
+            correction += np.bincount(pair_probe, weights=child_terms - parent_terms, minlength=probes)
+            refined_levels.append((np.repeat(pair_probe, 4), child.ravel(), child_visible.ravel()))
+        note = "; ".join(limited) + " (the limit per level; render at a finer Δ for the rest)" if limited else None
+        self._refinement = _Refinement(key, correction.copy(), seen, limited=note, levels=len(refined_levels))
+        return _Refinement(key, correction, seen, int(maps), limited=note, levels=len(refined_levels))
+
+    def _children_visibility(self, receivers: _Receivers, probes: int, parent, child_sky, pair_probe: np.ndarray,
+                             pair_element: np.ndarray, resolution: int, settings: RenderSettings, progress, cancel):
+        """H of the four children of each (probe, element) pair: (children (pairs, 4), visible
+        (pairs, 4), maps drawn), each child's map drawn only around its pairs' probes; or why not."""
+        children = nested_children(parent, child_sky)         # (K, 4) child indices of each parent element
         order = np.lexsort((pair_probe, pair_element))        # pairs grouped by element
-        pair_probe, pair_element = pair_probe[order], pair_element[order]
-        needed, first = np.unique(pair_element, return_index=True)
-        slot = np.searchsorted(needed, pair_element)          # the pair's element among ``needed``
-        sub = children[needed].ravel()                        # fine elements to test: 4 per needed
-        wanted = [w for w in np.split(pair_probe, first[1:]) for _ in range(4)]
-        fine_d = np.asarray(fine.directions, dtype=np.float64)[sub]
-        fine_v = np.asarray(fine.irradiance_vectors, dtype=np.float64)[sub]
-        contributes = _contributing(_distinct_normals(normals), fine_v)
+        needed, first = np.unique(pair_element[order], return_index=True)
+        wanted = [w for w in np.split(pair_probe[order], first[1:]) for _ in range(4)]
+        sub = children[needed].ravel()                        # child elements to draw: 4 per needed
+        child_d, child_v = self._sky_arrays(child_sky)
+        contributes = _contributing(_distinct_normals(receivers.normals[:probes]), child_v[sub])
         if 4 * receivers.texels * -(-int(contributes.sum()) // 32) > settings.visibility_cache_bytes:
-            return _Refinement(key, np.zeros(probes), seen, skipped=(
-                f"the children's visibility would exceed visibility_cache_bytes ({settings.visibility_cache_bytes >> 20} "
-                "MiB): render at a finer Δ instead"))
-        fine_vis, _ = self._visibility(fine_d, contributes, receivers, resolution, None, progress, cancel, (0.0, 1.0),
-                                       wanted=wanted)
+            return (f"the children's visibility would exceed visibility_cache_bytes "
+                    f"({settings.visibility_cache_bytes >> 20} MiB): render at a finer Δ instead")
+        fine_vis, _ = self._visibility(child_d[sub], contributes, receivers, resolution, None, progress, cancel,
+                                       (0.0, 1.0), wanted=wanted)
         try:
-            child = (4 * slot)[:, None] + np.arange(4)[None, :]      # (pairs, 4) positions in ``sub``
-            fine_visible = self._pair_visibility(fine_vis, np.repeat(pair_probe, 4), child.ravel(),
+            slot = np.searchsorted(needed, pair_element)      # the pair's element among ``needed``
+            at = (4 * slot)[:, None] + np.arange(4)[None, :]  # (pairs, 4) positions in ``sub``
+            visible = self._pair_visibility(fine_vis, np.repeat(pair_probe, 4), at.ravel(),
                                             receivers.texels).reshape(-1, 4)
-            maps = fine_vis.maps_drawn
+            return sub[at], visible, fine_vis.maps_drawn
         finally:
             fine_vis.release()
-        n = normals[pair_probe]
-        fine_terms = (fine_visible * np.maximum(0.0, np.einsum("pj,pcj->pc", n, fine_v[child]))).sum(axis=1)
-        coarse_terms = visible[pair_probe, pair_element] * np.maximum(0.0, np.einsum("pj,pj->p", n, coarse_v[pair_element]))
-        correction = np.bincount(pair_probe, weights=fine_terms - coarse_terms, minlength=probes)
-        self._refinement = _Refinement(key, correction.copy(), seen, limited=limited)
-        return _Refinement(key, correction, seen, int(maps), limited=limited)
 
     # ---------------------------------------------------------------- internals
     def _sky_arrays(self, sky_elements):
@@ -1272,7 +1323,11 @@ WINDOW_CELL = 256
 #: aperture can cover parts of elements whose centres, and their neighbours', all read hidden.
 EDGE_DILATION = 1
 
-#: At most this many probe × element pairs refined in one request (the house's 165-sensor DF grid
+#: Rings grown around the marks of the second and later levels (inside the refined cells only):
+#: the first level's ring already widened the edge.
+REFINE_LEVEL_DILATION = 0
+
+#: At most this many probe × element pairs refined per level of one request (the house's 165-sensor DF grid
 #: at 2° has 81 000: ≈ 7 s on llvmpipe). Beyond it (large outdoor grids, whose every sensor sees
 #: a long skyline) the pairs likeliest to change are refined and the plan says so.
 REFINE_PAIR_LIMIT = 150_000

@@ -254,17 +254,26 @@ def test_zenith_luminance_and_diffuse_illuminance_together_are_refused(tmp_path,
 
 
 def test_probe_refines_partly_seen_elements_unless_told_not_to(tmp_path, capsys, gl_context):
-    """A point in the court sees the wall tops cut through elements: they are refined (plan line),
-    and --no-refine keeps them whole; the two answers differ by less than the element size makes."""
+    """A point in the court sees the wall tops cut through elements: they are refined two levels deep
+    by default (plan line), one with --refine-levels 1, and --no-refine keeps them whole; the
+    answers differ by less than the element size makes; a bad level count is refused."""
     points = tmp_path / "p.csv"
     points.write_text("x,y,z,nx,ny,nz\n0,0,0.8,0,0,1\n0,-9.99,3,0,1,0\n")
     common = ["probe", "sample_scenes/courtyard", "--points", str(points), "--sky", "cie-overcast",
               "--dtheta", "10", "--dphi", "10", "--mode", "float"]
     values = {}
-    for flags in ([], ["--no-refine"]):
+    for label, flags in (("two", []), ("one", ["--refine-levels", "1"]), ("none", ["--no-refine"])):
         assert main([*common, *flags]) == 0
         captured = capsys.readouterr()
-        assert ("edge refinement" in captured.err) == (not flags)
-        values[bool(flags)] = np.array([float(line.split(",")[-1]) for line in captured.out.splitlines()[1:]])
-    assert np.all(values[True] > 0) and not np.allclose(values[False], values[True])
-    np.testing.assert_allclose(values[False], values[True], rtol=0.1)
+        assert ("edge refinement" in captured.err) == (label != "none")
+        assert ("2 levels deep" in captured.err) == (label == "two")
+        values[label] = np.array([float(line.split(",")[-1]) for line in captured.out.splitlines()[1:]])
+    assert np.all(values["none"] > 0) and not np.allclose(values["one"], values["none"])
+    assert not np.allclose(values["two"], values["one"])
+    np.testing.assert_allclose(values["one"], values["none"], rtol=0.1)
+    np.testing.assert_allclose(values["two"], values["one"], rtol=0.05)
+    for flags, message in ((["--refine-levels", "4"], "--refine-levels: must be 0 to 3, got 4"),
+                           (["--refine-levels", "1", "--no-refine"], "not allowed with argument")):
+        with pytest.raises(SystemExit) as exit_info:
+            main([*common, *flags])
+        assert exit_info.value.code == 2 and message in capsys.readouterr().err

@@ -152,11 +152,11 @@ def _courtyard_sensors():
     return scene, np.vstack([grid.points, points]), np.vstack([grid.normals, normals])
 
 
-@pytest.mark.parametrize("probes", ["sparse", "dense"])
-def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, monkeypatch, probes):
-    """With every element marked, the refined probes equal a render at Δ/2: the children, their
-    maps (rasterised only around the probes that need them) and the correction are right whatever
-    the edge test picks, for a few probes and for more than the sparse limit (full maps)."""
+@pytest.mark.parametrize("probes, levels", [("sparse", 1), ("dense", 1), ("sparse", 2)])
+def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, monkeypatch, probes, levels):
+    """With every element marked, the refined probes equal a render at Δ/2 (two levels: Δ/4): the
+    children, their maps (rasterised only around the probes that need them) and the correction
+    are right whatever the edge test picks, for a few probes and for more than the sparse limit."""
     import render.renderer as renderer_module
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
@@ -164,16 +164,18 @@ def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, mo
     scene, points, normals = _courtyard_probes() if probes == "sparse" else _courtyard_sensors()
     assert (len(points) <= 64) == (probes == "sparse")
     model = create_sky_model("cie", cie_type=12, zenith_luminance=3000.0, sun=SunPosition(35.0, 135.0))
-    coarse, fine = discretise_sky(model, 10.0, 10.0), discretise_sky(model, 5.0, 5.0)
+    coarse = discretise_sky(model, 10.0, 10.0)
+    finer = [discretise_sky(model, 10.0 / 2 ** level, 10.0 / 2 ** level) for level in range(1, levels + 1)]
     renderer = Renderer(gl_context, scene)
     try:
         monkeypatch.setattr(renderer_module, "partial_view_elements", lambda state, dilation=1: np.ones_like(state))
-        refined = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=fine)
-        half = renderer.render_probes(points, normals, fine, None, RenderSettings(mode="float"))
+        refined = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=finer)
+        half = renderer.render_probes(points, normals, finer[-1], None, RenderSettings(mode="float"))
     finally:
         renderer.release()
     np.testing.assert_allclose(refined.illuminance, half.illuminance, rtol=1e-5, atol=1e-3)
     assert "edge refinement" in refined.plan.format()
+    assert ("2 levels deep" in refined.plan.format()) == (levels == 2)
 
 
 @pytest.mark.parametrize("probes", ["sparse", "dense"])
@@ -256,29 +258,35 @@ def test_refinement_over_the_pair_limit_refines_the_largest_terms(gl_context, mo
     assert error["plain"] - error["limited"] > 0.3 * (error["plain"] - error["full"]), error
 
 
-def test_edge_refinement_comes_close_to_the_half_size_render(gl_context):
-    """5° probes in the courtyard against a 1° CPU ray cast: refining the elements a probe may see
-    partly removes most of the coarse error, about as a 2.5° render does."""
+def test_edge_refinement_comes_close_to_the_finer_renders(gl_context):
+    """5° probes in the courtyard against a 0.5° CPU ray cast: refining the elements a probe may see
+    partly removes most of the coarse error, about as a 2.5° render does; a second level (the
+    children still on an edge, at 1.25°) about as a 1.25° render does."""
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 
     scene, points, normals = _courtyard_probes()
     model = create_sky_model("cie-overcast", diffuse_illuminance=10000.0)
-    reference_sky = discretise_sky(model, 1.0, 1.0)
+    reference_sky = discretise_sky(model, 0.5, 0.5)
     reference = cpu_sky_illuminance(scene, points, normals, reference_sky.directions, reference_sky.irradiance_vectors)
-    coarse, fine = discretise_sky(model, 5.0, 5.0), discretise_sky(model, 2.5, 2.5)
+    coarse, fine, finer = (discretise_sky(model, d, d) for d in (5.0, 2.5, 1.25))
+    float_mode = RenderSettings(mode="float")
     renderer = Renderer(gl_context, scene)
     try:
-        plain = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float")).illuminance
-        refined = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=fine)
-        half = renderer.render_probes(points, normals, fine, None, RenderSettings(mode="float")).illuminance
+        values = {"plain": renderer.render_probes(points, normals, coarse, None, float_mode).illuminance,
+                  "one level": renderer.render_probes(points, normals, coarse, None, float_mode, refined=fine).illuminance,
+                  "two levels": renderer.render_probes(points, normals, coarse, None, float_mode,
+                                                       refined=[fine, finer]).illuminance,
+                  "2.5°": renderer.render_probes(points, normals, fine, None, float_mode).illuminance,
+                  "1.25°": renderer.render_probes(points, normals, finer, None, float_mode).illuminance}
     finally:
         renderer.release()
     lit = reference > 100.0
-    error = {name: np.mean(np.abs(values[lit] / reference[lit] - 1.0))
-             for name, values in (("plain", plain), ("refined", refined.illuminance), ("half", half))}
-    assert error["refined"] < 0.6 * error["plain"], error
-    assert error["refined"] < 1.5 * error["half"] + 1e-3, error
+    error = {name: np.mean(np.abs(v[lit] / reference[lit] - 1.0)) for name, v in values.items()}
+    assert error["one level"] < 0.6 * error["plain"], error
+    assert error["one level"] < 1.5 * error["2.5°"] + 1e-3, error
+    assert error["two levels"] < error["one level"], error
+    assert error["two levels"] < 1.5 * error["1.25°"] + 1e-3, error
 
 
 def test_refinement_needs_half_size_elements():

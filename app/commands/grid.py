@@ -35,7 +35,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from app.render_options import (ProgressLine, add_accuracy_arguments, add_sky_and_scene_defaults,
+from app.render_options import (ProgressLine, add_accuracy_arguments, add_refine_arguments, add_sky_and_scene_defaults,
                                 apply_analysis_discretisation, use_analysis_discretisation)
 from sky_models.errors import InputError
 
@@ -83,9 +83,7 @@ def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) ->
     group.add_argument("--surfaces", action="store_true",
                        help="also write surfaces.vtp: illuminance at every triangle corner of the model (not edge-refined)")
     group.add_argument("--no-picture", action="store_true", help="do not render the 3D picture")
-    group.add_argument("--no-refine", dest="refine", action="store_false",
-                       help="keep every element whole (default: each element a sensor may see partly, e.g. at a "
-                            "window's edge, is replaced by its four Δ/2 children)")
+    add_refine_arguments(group)
     group.add_argument("--out", metavar="DIR",
                        help="folder for the CSV, VTK and PNG files (created if missing)"
                             + (" (required)" if out_required else ""))
@@ -143,7 +141,8 @@ def render_settings_from_args(args):
 
 def sky_inputs_from_args(args, *, with_sun: bool = True):
     """(sky model, sky elements, their Δ/2 children or None, sun, label) from the sky, sun and
-    discretisation flags; the children (for the edge refinement) unless ``--no-refine``."""
+    discretisation flags; the children are the skies at Δ/2, Δ/4, … of the edge refinement
+    (``--refine-levels``, none with ``--no-refine``)."""
     from app.sky_options import discretisation_from_args, sky_from_args, sun_from_args
     from sky_models.discretisation import discretise_sky
     from sky_models.sun import Sun
@@ -155,8 +154,9 @@ def sky_inputs_from_args(args, *, with_sun: bool = True):
     model = sky_from_args(args)
     opts = discretisation_from_args(args)
     elements = discretise_sky(model, opts.dtheta_deg, opts.dphi_deg, subsamples=opts.subsamples) if model else None
-    refined = discretise_sky(model, opts.dtheta_deg / 2, opts.dphi_deg / 2, subsamples=opts.subsamples) \
-        if model and getattr(args, "refine", False) else None
+    levels = getattr(args, "refine_levels", 0)
+    refined = [discretise_sky(model, opts.dtheta_deg / 2 ** level, opts.dphi_deg / 2 ** level, subsamples=opts.subsamples)
+               for level in range(1, levels + 1)] if model and levels else None
     sun = None
     if with_sun and not getattr(args, "no_sun", False):
         sun = model.sun if model is not None else None
@@ -187,8 +187,8 @@ def settings_inputs_from_args(args, scene, *, with_sun: bool = True):
         if inputs.elements is not None else "none"
     if inputs.elements is None and (sun is None or not sun.direct_normal_illuminance):
         raise InputError("nothing to compute: no sky in the settings and no sun with a direct normal illuminance")
-    refined = settings.refined_sky_elements(inputs.model) \
-        if inputs.elements is not None and getattr(args, "refine", False) else None
+    refined = settings.refined_sky_elements(inputs.model, getattr(args, "refine_levels", 0)) \
+        if inputs.elements is not None else None
     return settings.render_settings(), inputs.elements, refined, sun, label
 
 

@@ -5,7 +5,8 @@ import sys
 
 import numpy as np
 
-from app.render_options import (ProgressLine, add_accuracy_arguments, add_scene_arguments, add_sky_and_scene_defaults,
+from app.render_options import (ProgressLine, add_accuracy_arguments, add_refine_arguments, add_scene_arguments,
+                                add_sky_and_scene_defaults,
                                 apply_analysis_discretisation, load_scene_from_args, settings_from_args,
                                 use_analysis_discretisation)
 
@@ -15,26 +16,25 @@ def add_parser(subparsers) -> None:
     add_scene_arguments(parser)
     parser.add_argument("--points", required=True, metavar="FILE.csv", help="CSV with header x,y,z,nx,ny,nz (scene coordinates); other columns are copied to the output")
     parser.add_argument("--out", metavar="FILE.csv", help="write the CSV here instead of standard output")
-    parser.add_argument("--no-refine", dest="refine", action="store_false",
-                        help="keep every element whole (default: each element a probe may see partly, e.g. at a "
-                             "window's edge, is replaced by its four Δ/2 children)")
+    add_refine_arguments(parser)
     add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     use_analysis_discretisation(parser)
     parser.set_defaults(handler=run)
 
 
-def probe_values(settings, scene, points, normals, progress=None, ctx=None, sun_requested=None, refine=True):
+def probe_values(settings, scene, points, normals, progress=None, ctx=None, sun_requested=None, refine_levels=None):
     """Illuminance at probe points (local frame) for these settings, on a headless context.
 
-    ``refine``: replace each element a probe may see partly by its four Δ/2 children
+    ``refine_levels`` (default ``app.settings.REFINE_LEVELS``; 0: none): replace each element a
+    probe may see partly by its four Δ/2 children, those still on an edge by theirs, …
     (``Renderer.render_probes(refined=...)``).
     """
     from app.pipeline import build_inputs, explain_plan, headless_renderer
 
     with headless_renderer(settings, scene, ctx) as renderer:
         inputs = build_inputs(settings, scene, sun_requested)
-        refined = settings.refined_sky_elements(inputs.model) if refine and inputs.elements is not None else None
+        refined = settings.refined_sky_elements(inputs.model, refine_levels) if inputs.elements is not None else None
         result = renderer.render_probes(points, normals, inputs.elements, inputs.sun, settings.render_settings(), progress,
                                         refined=refined)
         explain_plan(result.plan, settings, inputs)
@@ -58,7 +58,7 @@ def run(args) -> int:
     settings = settings_from_args(args, scene)
     points, normals, header, table = read_probe_table(scene, args.points)
     result = probe_values(settings, scene, points, normals, progress=ProgressLine("probe"),
-                          sun_requested=sun_requested_from_args(args), refine=args.refine)
+                          sun_requested=sun_requested_from_args(args), refine_levels=args.refine_levels)
     print(result.plan.format(), file=sys.stderr)
     print_accuracy_notes(result.plan, settings, args, file=sys.stderr)
     out_header = [*header, "illuminance"]
