@@ -1,8 +1,9 @@
 """``skylight plan SCENE``: the effect plan (passes run and skipped, with reasons) without rendering."""
 from __future__ import annotations
 
-from app.render_options import (add_accuracy_arguments, add_display_arguments, add_scene_arguments, add_sky_and_scene_defaults,
-                                apply_analysis_discretisation, load_scene_from_args, settings_from_args)
+from app.render_options import (add_accuracy_arguments, add_display_arguments, add_refine_arguments, add_scene_arguments,
+                                add_sky_and_scene_defaults, apply_analysis_discretisation, load_scene_from_args,
+                                settings_from_args)
 
 
 def add_parser(subparsers) -> None:
@@ -10,6 +11,7 @@ def add_parser(subparsers) -> None:
     add_scene_arguments(parser)
     parser.add_argument("--points", metavar="FILE.csv", help="plan a probe request for these points instead of the view "
                                                               "(as `skylight probe` does it: 2° elements by default)")
+    add_refine_arguments(parser)
     add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     add_display_arguments(parser)
@@ -30,6 +32,12 @@ def run(args) -> int:
         if args.points:
             points, normals = load_probe_points(scene, args.points)
             plan = renderer.plan_probes(points, normals, inputs.elements, inputs.sun)
+            if args.refine_levels and inputs.elements is not None:
+                from render.renderer import REFINE_PAIR_LIMIT
+
+                plan.run("edge refinement", args.refine_levels,
+                         "levels (Δ/2, Δ/4, …) of the elements each probe sees partly, drawn after the render: "
+                         f"which they are is known from its visibility (at most {REFINE_PAIR_LIMIT} pairs per level)")
         else:
             plan = renderer.plan_image(inputs.camera, settings.display.width, settings.display.height,
                                        inputs.elements, inputs.sun)
