@@ -61,8 +61,9 @@ def add_refine_arguments(parser) -> None:
         return value
 
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--refine-levels", type=levels, default=REFINE_LEVELS, metavar="N",
-                       help=f"levels of edge refinement (default {REFINE_LEVELS}): each element a sensor may see "
+    where.add_argument("--refine-levels", type=levels, default=None, metavar="N",
+                       help=f"levels of edge refinement (default: a --settings file's, else {REFINE_LEVELS}): each "
+                            "element a sensor may see "
                             "partly, e.g. at a window's edge, is replaced by its four Δ/2 children, and those still "
                             "on an edge by theirs (Δ/4), …")
     where.add_argument("--no-refine", dest="refine_levels", action="store_const", const=0,

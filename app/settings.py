@@ -53,6 +53,7 @@ class AccuracySettings:
     bits: int = 16
     shadow_resolution: int = 1024
     sun_resolution: int = 2048
+    refine_levels: int = REFINE_LEVELS       # edge refinement of probes and grids (0: none)
 
 
 @dataclass
@@ -160,6 +161,9 @@ class Settings:
             value = getattr(acc, name)
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise InputError(f"{name.replace('_deg', '')} must be a positive number of degrees, got {value!r}")
+        levels = acc.refine_levels
+        if isinstance(levels, bool) or not isinstance(levels, int) or not 0 <= levels <= MAX_REFINE_LEVELS:
+            raise InputError(f"refine_levels must be an integer from 0 to {MAX_REFINE_LEVELS}, got {levels!r}")
         self.render_settings().validate()
         if self.display.view not in ("falsecolor", "shaded"):
             raise InputError(f"view must be 'falsecolor' or 'shaded', got {self.display.view!r}")
@@ -254,9 +258,9 @@ class Settings:
                               subsamples=int(acc.subsamples))
 
     def refined_sky_elements(self, model=None, levels: int | None = None):
-        """The skies at Δ/2, Δ/4, … (``levels`` of them, default REFINE_LEVELS; None for 0): the
-        children that the edge refinement of probes and grids draws from, level by level."""
-        levels = REFINE_LEVELS if levels is None else int(levels)
+        """The skies at Δ/2, Δ/4, … (``levels`` of them, default ``accuracy.refine_levels``; None
+        for 0): the children that the edge refinement of probes and grids draws from, level by level."""
+        levels = self.accuracy.refine_levels if levels is None else int(levels)
         if levels <= 0 or (model if model is not None else self.sky_model()) is None:
             return None
         return [self.sky_elements(model, split=2 ** level) for level in range(1, levels + 1)]

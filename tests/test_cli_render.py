@@ -277,3 +277,12 @@ def test_probe_refines_partly_seen_elements_unless_told_not_to(tmp_path, capsys,
         with pytest.raises(SystemExit) as exit_info:
             main([*common, *flags])
         assert exit_info.value.code == 2 and message in capsys.readouterr().err
+    # a settings file's levels stand (the GUI's Accuracy panel writes them); the flag overrides them
+    from app.settings import Settings
+
+    settings = Settings()
+    settings.accuracy.refine_levels = 0
+    path = settings.save(tmp_path / "s.json")
+    for flags, refined in (([], False), (["--refine-levels", "1"], True)):
+        assert main([*common, "--settings", str(path), *flags]) == 0
+        assert ("edge refinement" in capsys.readouterr().err) == refined

@@ -197,6 +197,29 @@ def test_probe_click_matches_skylight_probe(make_gui, qtbot, gl_context, tmp_pat
     assert float(table["illuminance"]) == pytest.approx(value, rel=1e-5)
 
 
+def test_accuracy_panel_sets_the_probe_clicks_refinement_levels(make_gui, qtbot):
+    """The panel's "Edge refinement" box is the settings' refine_levels: off, one level, two."""
+    gui = make_gui()
+    result = gui.last_result
+    upward = result.mask & (result.normals[..., 2] > 0.9) & (result.illuminance > 0.0)
+    rows, cols = np.nonzero(upward)
+    k = int(np.argmin(result.illuminance[rows, cols]))
+    panel = gui.window.accuracy_panel
+    assert panel.refine.value() == gui.settings.accuracy.refine_levels == 2
+    seen = {}
+    for levels in (0, 1, 2):
+        panel.refine.setValue(levels)
+        assert gui.settings.accuracy.refine_levels == levels
+        settle(qtbot, gui)
+        gui.last_probe = None
+        qtbot.mouseClick(gui.viewport, Qt.MouseButton.LeftButton, pos=gui.viewport.pixel_to_widget(cols[k], rows[k]))
+        qtbot.waitUntil(lambda: gui.last_probe is not None, timeout=TIMEOUT_MS)
+        plan = gui.last_probe_plan.format()
+        assert ("edge refinement" in plan) == (levels > 0) and ("2 levels deep" in plan) == (levels == 2), plan
+        seen[levels] = gui.last_probe[2]
+    assert len(set(seen.values())) == 3                      # each level changes the value
+
+
 def test_export_equals_skylight_render(make_gui, qtbot, tmp_path):
     from app.cli import main
     from render.export import read_exr

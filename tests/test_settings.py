@@ -47,3 +47,28 @@ def test_settings_file_errors_name_the_file(tmp_path):
     path.write_text(json.dumps(data))
     with pytest.raises(InputError, match=r"s\.json: unknown sky model 'unifrom'"):
         Settings.load(path)
+
+
+def test_refine_levels_are_saved_checked_and_default_for_old_files(tmp_path):
+    import json
+
+    import pytest
+
+    from app.settings import REFINE_LEVELS, Settings
+    from sky_models.errors import InputError
+
+    path = tmp_path / "s.json"
+    settings = Settings()
+    settings.accuracy.refine_levels = 1
+    settings.save(path)
+    assert Settings.load(path).accuracy.refine_levels == 1
+    assert [e.dtheta_deg for e in Settings.load(path).refined_sky_elements()] == [2.5]   # 5° → one level
+    data = json.loads(path.read_text())
+    del data["accuracy"]["refine_levels"]                 # a file written before the setting existed
+    path.write_text(json.dumps(data))
+    assert Settings.load(path).accuracy.refine_levels == REFINE_LEVELS
+    for bad in (4, -1, 1.5, True):
+        data["accuracy"]["refine_levels"] = bad
+        path.write_text(json.dumps(data))
+        with pytest.raises(InputError, match="refine_levels must be an integer from 0 to 3"):
+            Settings.load(path)

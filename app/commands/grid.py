@@ -143,6 +143,7 @@ def sky_inputs_from_args(args, *, with_sun: bool = True):
     """(sky model, sky elements, their Δ/2 children or None, sun, label) from the sky, sun and
     discretisation flags; the children are the skies at Δ/2, Δ/4, … of the edge refinement
     (``--refine-levels``, none with ``--no-refine``)."""
+    from app.settings import REFINE_LEVELS
     from app.sky_options import discretisation_from_args, sky_from_args, sun_from_args
     from sky_models.discretisation import discretise_sky
     from sky_models.sun import Sun
@@ -154,7 +155,8 @@ def sky_inputs_from_args(args, *, with_sun: bool = True):
     model = sky_from_args(args)
     opts = discretisation_from_args(args)
     elements = discretise_sky(model, opts.dtheta_deg, opts.dphi_deg, subsamples=opts.subsamples) if model else None
-    levels = getattr(args, "refine_levels", 0)
+    levels = getattr(args, "refine_levels", None)
+    levels = REFINE_LEVELS if levels is None else levels
     refined = [discretise_sky(model, opts.dtheta_deg / 2 ** level, opts.dphi_deg / 2 ** level, subsamples=opts.subsamples)
                for level in range(1, levels + 1)] if model and levels else None
     sun = None
@@ -187,7 +189,7 @@ def settings_inputs_from_args(args, scene, *, with_sun: bool = True):
         if inputs.elements is not None else "none"
     if inputs.elements is None and (sun is None or not sun.direct_normal_illuminance):
         raise InputError("nothing to compute: no sky in the settings and no sun with a direct normal illuminance")
-    refined = settings.refined_sky_elements(inputs.model, getattr(args, "refine_levels", 0)) \
+    refined = settings.refined_sky_elements(inputs.model, getattr(args, "refine_levels", None)) \
         if inputs.elements is not None else None
     return settings.render_settings(), inputs.elements, refined, sun, label
 

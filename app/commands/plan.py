@@ -32,10 +32,11 @@ def run(args) -> int:
         if args.points:
             points, normals = load_probe_points(scene, args.points)
             plan = renderer.plan_probes(points, normals, inputs.elements, inputs.sun)
-            if args.refine_levels and inputs.elements is not None:
+            levels = settings.accuracy.refine_levels if args.refine_levels is None else args.refine_levels
+            if levels and inputs.elements is not None:
                 from render.renderer import REFINE_PAIR_LIMIT
 
-                plan.run("edge refinement", args.refine_levels,
+                plan.run("edge refinement", levels,
                          "levels (Δ/2, Δ/4, …) of the elements each probe sees partly, drawn after the render: "
                          f"which they are is known from its visibility (at most {REFINE_PAIR_LIMIT} pairs per level)")
         else:

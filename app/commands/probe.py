@@ -26,7 +26,7 @@ def add_parser(subparsers) -> None:
 def probe_values(settings, scene, points, normals, progress=None, ctx=None, sun_requested=None, refine_levels=None):
     """Illuminance at probe points (local frame) for these settings, on a headless context.
 
-    ``refine_levels`` (default ``app.settings.REFINE_LEVELS``; 0: none): replace each element a
+    ``refine_levels`` (default ``settings.accuracy.refine_levels``; 0: none): replace each element a
     probe may see partly by its four Δ/2 children, those still on an edge by theirs, …
     (``Renderer.render_probes(refined=...)``).
     """

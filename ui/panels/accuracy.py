@@ -1,4 +1,5 @@
-"""Accuracy panel: discretisation Δθ/Δφ, accumulation mode, slices, bits, shadow resolution.
+"""Accuracy panel: discretisation Δθ/Δφ, accumulation mode, slices, bits, shadow resolution, and
+the levels of edge refinement of probe clicks and grids.
 
 Shows the planner's pass count and error bound before a render and the measured time after;
 warns that ``naive8`` at fine Δ (≤ 5°) loses light in its 8-bit target.
@@ -44,6 +45,12 @@ class AccuracyPanel(QWidget):
         form.addRow("Slices S", self.slices)
         form.addRow("Bits B", self.bits)
         form.addRow("Shadow maps", self.shadow)
+        self.refine = QSpinBox(); self.refine.setRange(0, 3)          # app.settings.MAX_REFINE_LEVELS
+        self.refine.setSpecialValueText("off")
+        self.refine.setToolTip("Edge refinement of probe clicks and grids: each sky element a sensor sees partly "
+                               "(e.g. at a window's edge) is replaced by its four Δ/2 children, those still on an "
+                               "edge by theirs (Δ/4), … — levels; more is more accurate and slower")
+        form.addRow("Edge refinement", self.refine)
         self.warning = QLabel(); self.warning.setWordWrap(True); self.warning.setStyleSheet("color: #b45309")
         self.plan_label = QLabel(); self.plan_label.setWordWrap(True)
         self.plan_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
@@ -61,6 +68,7 @@ class AccuracyPanel(QWidget):
             w.valueChanged.connect(self._edited)
         self.mode.currentIndexChanged.connect(self._edited)
         self.shadow.currentIndexChanged.connect(self._edited)
+        self.refine.valueChanged.connect(self._edited)
 
     @staticmethod
     def _angle(tip: str) -> QDoubleSpinBox:
@@ -74,7 +82,7 @@ class AccuracyPanel(QWidget):
         return box
 
     def _widgets(self):
-        return (self.dtheta, self.dphi, self.mode, self.slices, self.bits, self.shadow)
+        return (self.dtheta, self.dphi, self.mode, self.slices, self.bits, self.shadow, self.refine)
 
     def sync(self) -> None:
         a = self.settings.accuracy
@@ -90,6 +98,7 @@ class AccuracyPanel(QWidget):
             self.shadow.addItem(f"{a.shadow_resolution}²", a.shadow_resolution)
             index = self.shadow.count() - 1
         self.shadow.setCurrentIndex(index)
+        self.refine.setValue(int(a.refine_levels))
         for w in self._widgets():
             w.blockSignals(False)
         self._update()
@@ -113,6 +122,7 @@ class AccuracyPanel(QWidget):
         a.slices = int(self.slices.value())
         a.bits = int(self.bits.value())
         a.shadow_resolution = int(self.shadow.currentData())
+        a.refine_levels = int(self.refine.value())
         self._update()
         self.changed(False)
 
