@@ -199,8 +199,8 @@ def compute_grid(renderer, grid, sky_elements, sun=None, settings=None, progress
                  refined=None) -> GridResult:
     """Render the grid's sensors through the renderer's probe path.
 
-    ``refined``: the sky at Δθ/2 × Δφ/2, for the edge refinement of the elements a sensor sees
-    partly (``Renderer.render_probes``). The daylight factor column is computed from the sky part
+    ``refined``: the skies at Δ/2, Δ/4, … (or one at Δ/2), for the edge refinement of the elements
+    a sensor sees partly (``Renderer.render_probes``). The daylight factor column is computed from the sky part
     only, against ``sky_elements.horizontal_illuminance()`` (when the sky elements provide it).
     """
     result = renderer.render_probes(grid.points, grid.normals, sky_elements, sun, settings, progress, cancel,

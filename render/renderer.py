@@ -855,7 +855,8 @@ class Renderer:
         replaced by the sum of its four children's, each with its own shadow map rasterised only
         around the probes that refine its parent (an edge refinement: binary visibility per
         element is the discretisation's main error indoors). The correction is added in float64;
-        at most REFINE_PAIR_LIMIT probe × element pairs are refined, the likeliest to change first.
+        at most REFINE_PAIR_LIMIT probe × element pairs are refined per level, the likeliest to
+        change first.
         """
         ensure_current(self.ctx)
         t0 = time.perf_counter()
@@ -984,8 +985,9 @@ class Renderer:
         for level in range(len(finer)):
             parent_v = self._sky_arrays(levels[level])[1]
             pair_probe, pair_element, pair_core = [], [], []
-            for p0 in range(0, probes, 256):                 # (probes, cells) temporaries in slices
-                rows = slice(p0, min(probes, p0 + 256))
+            rows_per_slice = max(8, 256 >> (2 * level))     # (probes, cells) temporaries: ≤ 256 × 8100 × 4^level
+            for p0 in range(0, probes, rows_per_slice):
+                rows = slice(p0, min(probes, p0 + rows_per_slice))
                 state, drawn = state_at(level, rows)
                 if level == 0:
                     edge = partial_view_elements(state)
@@ -1007,7 +1009,8 @@ class Renderer:
                 weight = np.einsum("pj,pj->p", normals[pair_probe], parent_v[pair_element])
                 keep = np.sort(np.lexsort((-weight, ~pair_core))[:REFINE_PAIR_LIMIT])
                 limited.append(f"level {level + 1}: the {REFINE_PAIR_LIMIT} of {len(pair_probe)} pairs likeliest to "
-                               "change (where the state changes, then the grown ring; larger terms first)")
+                               "change (" + ("where the state changes, then the grown ring; " if level == 0 else "")
+                               + "larger terms first)")
                 pair_probe, pair_element = pair_probe[keep], pair_element[keep]
             if level == 0:
                 parent_visible = visible[pair_probe, pair_element]
@@ -1015,7 +1018,10 @@ class Renderer:
                 probe, child, child_visible = refined_levels[-1]
                 known = probe * len(parent_v) + child
                 order = np.argsort(known)
-                parent_visible = child_visible[order][np.searchsorted(known[order], pair_probe * len(parent_v) + pair_element)]
+                query = pair_probe * len(parent_v) + pair_element
+                at = np.searchsorted(known[order], query)
+                assert np.array_equal(known[order][np.minimum(at, len(known) - 1)], query), "a marked cell was not drawn"
+                parent_visible = child_visible[order][at]
             span = (level / len(finer), (level + 1) / len(finer))
             report = None if progress is None else (
                 lambda f, message, span=span, level=level: progress(span[0] + (span[1] - span[0]) * f,
@@ -1023,7 +1029,10 @@ class Renderer:
             outcome = self._children_visibility(receivers, probes, levels[level], levels[level + 1], pair_probe,
                                                 pair_element, resolution, settings, report, cancel)
             if isinstance(outcome, str):
-                return _Refinement(key, np.zeros(probes), seen, skipped=outcome)
+                if level == 0:
+                    return _Refinement(key, np.zeros(probes), seen, skipped=outcome)
+                limited.append(f"level {level + 1} and deeper left out: {outcome}")   # keep the levels above
+                break
             child, child_visible, drawn_maps = outcome      # (pairs, 4) each
             maps += drawn_maps
             n = normals[pair_probe]
@@ -1032,7 +1041,7 @@ class Renderer:
             parent_terms = parent_visible * np.maximum(0.0, np.einsum("pj,pj->p", n, parent_v[pair_element]))
             correction += np.bincount(pair_probe, weights=child_terms - parent_terms, minlength=probes)
             refined_levels.append((np.repeat(pair_probe, 4), child.ravel(), child_visible.ravel()))
-        note = "; ".join(limited) + " (the limit per level; render at a finer Δ for the rest)" if limited else None
+        note = "; ".join(limited) + " (render at a finer Δ for the rest)" if limited else None
         self._refinement = _Refinement(key, correction.copy(), seen, limited=note, levels=len(refined_levels))
         return _Refinement(key, correction, seen, int(maps), limited=note, levels=len(refined_levels))
 

@@ -152,7 +152,7 @@ def _courtyard_sensors():
     return scene, np.vstack([grid.points, points]), np.vstack([grid.normals, normals])
 
 
-@pytest.mark.parametrize("probes, levels", [("sparse", 1), ("dense", 1), ("sparse", 2)])
+@pytest.mark.parametrize("probes, levels", [("sparse", 1), ("dense", 1), ("sparse", 2), ("dense", 2)])
 def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, monkeypatch, probes, levels):
     """With every element marked, the refined probes equal a render at Δ/2 (two levels: Δ/4): the
     children, their maps (rasterised only around the probes that need them) and the correction
@@ -226,6 +226,88 @@ def test_refinement_is_left_out_when_the_visibility_is_not_kept(courtyard):
     result = renderer.render_probes(points, normals, coarse, None, small, refined=fine)
     assert "exceeds visibility_cache_bytes" in result.plan.format()
     np.testing.assert_array_equal(result.illuminance, plain.illuminance)
+
+
+def test_two_level_refinement_equals_an_independent_sum_over_whole_maps(gl_context, monkeypatch):
+    """Random first-level marks, the real second-level marks: the correction equals one formed here
+    from every element's visibility at Δ, Δ/2 and Δ/4 (whole maps, no windows, no pairs), with this
+    test's own neighbour test and child layout (child (2i+a, 2j+b) of parent (i, j))."""
+    import render.renderer as renderer_module
+    from render.renderer import EDGE_DILATION, element_grid
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    scene, points, normals = _courtyard_probes()
+    count = len(points)
+    model = create_sky_model("cie", cie_type=12, zenith_luminance=3000.0, sun=SunPosition(35.0, 135.0))
+    skies = [discretise_sky(model, d, d) for d in (10.0, 5.0, 2.5)]
+    grids = [element_grid(sky) for sky in skies]
+    first_marks = np.random.default_rng(3).random((count,) + grids[0].shape) < 0.3
+    real = renderer_module.partial_view_elements
+
+    def marks(state, dilation=EDGE_DILATION):
+        return first_marks[:len(state)].copy() if state.shape[1:] == grids[0].shape else real(state, dilation)
+
+    monkeypatch.setattr(renderer_module, "partial_view_elements", marks)
+    settings = RenderSettings(mode="float")
+    renderer = Renderer(gl_context, scene)
+    try:
+        plain = renderer.render_probes(points, normals, skies[0], None, settings).sky_illuminance
+        refined = renderer.render_probes(points, normals, skies[0], None, settings, refined=skies[1:]).sky_illuminance
+        receivers = renderer._probe_receivers(points, normals)
+        visible = []
+        for sky in skies:        # every element's H at the probes, from whole maps
+            d, v = np.asarray(sky.directions, float), np.asarray(sky.irradiance_vectors, float)
+            vis, _ = renderer._visibility(d, np.ones(len(d), bool), receivers,
+                                          settings.map_resolution(settings.shadow_resolution, True), None, None, None)
+            visible.append(renderer._probe_visibility(vis, len(d), count, receivers.texels))
+            vis.release()
+    finally:
+        renderer.release()
+
+    def differs(state):      # 4-neighbour state change, azimuth wraps
+        out = (state != np.roll(state, 1, axis=2)) | (state != np.roll(state, -1, axis=2))
+        out[:, 1:] |= state[:, 1:] != state[:, :-1]
+        out[:, :-1] |= state[:, :-1] != state[:, 1:]
+        return out
+
+    dots = [normals @ np.asarray(sky.irradiance_vectors, float).T for sky in skies]
+    state = [visible[level][:, grids[level]] & (dots[level][:, grids[level]] > 0.0) for level in range(3)]
+    terms = [(visible[level] * np.maximum(0.0, dots[level]))[:, grids[level]] for level in range(3)]
+
+    def children_sum(fine):  # (P, 2Nθ, 2Nφ) → (P, Nθ, Nφ): the four children of each parent
+        return fine[:, 0::2, 0::2] + fine[:, 0::2, 1::2] + fine[:, 1::2, 0::2] + fine[:, 1::2, 1::2]
+
+    drawn = first_marks.repeat(2, axis=1).repeat(2, axis=2)
+    second_state = np.where(drawn, state[1], state[0].repeat(2, axis=1).repeat(2, axis=2))
+    second_marks = differs(second_state) & drawn
+    expected = (first_marks * (children_sum(terms[1]) - terms[0])).sum(axis=(1, 2)) \
+        + (second_marks * (children_sum(terms[2]) - terms[1])).sum(axis=(1, 2))
+    assert second_marks.any()
+    np.testing.assert_allclose(refined - plain, expected, rtol=1e-6, atol=1e-3)
+
+
+def test_a_second_level_too_large_to_keep_leaves_the_first(gl_context, monkeypatch):
+    """The children's visibility of level 2 does not fit visibility_cache_bytes, level 1's does:
+    level 1 stands (everything marked: the Δ/2 render) and the plan says level 2 was left out."""
+    import render.renderer as renderer_module
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    scene, points, normals = _courtyard_probes()
+    model = create_sky_model("cie-overcast", diffuse_illuminance=10000.0)
+    skies = [discretise_sky(model, d, d) for d in (10.0, 5.0, 2.5)]   # 648, 2592, 10368 elements
+    monkeypatch.setattr(renderer_module, "partial_view_elements", lambda state, dilation=1: np.ones_like(state))
+    # 100 words per probe: the 648 and the 2592 elements' bits fit (21 and 81 words), 10368 do not (324)
+    small = RenderSettings(mode="float", visibility_cache_bytes=4 * len(points) * 100)
+    renderer = Renderer(gl_context, scene)
+    try:
+        refined = renderer.render_probes(points, normals, skies[0], None, small, refined=skies[1:])
+        half = renderer.render_probes(points, normals, skies[1], None, small)
+    finally:
+        renderer.release()
+    assert "level 2 and deeper left out" in refined.plan.format()
+    np.testing.assert_allclose(refined.illuminance, half.illuminance, rtol=1e-5, atol=1e-3)
 
 
 def test_refinement_over_the_pair_limit_refines_the_largest_terms(gl_context, monkeypatch):
