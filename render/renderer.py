@@ -1281,30 +1281,36 @@ def _probe_windows(frames: LightFrames, batch: np.ndarray, origins: np.ndarray, 
     ``wanted``: per element of the batch, the indices of the points that need it (default: all).
     """
     r = PROBE_WINDOW_TEXELS
-    windows = []
-    for i, k in enumerate(batch):
-        chosen = points if wanted is None else points[wanted[i]]
-        u = (chosen @ frames.u[k] - frames.u_range[k, 0]) / np.ptp(frames.u_range[k])
-        v = (chosen @ frames.v[k] - frames.v_range[k, 0]) / np.ptp(frames.v_range[k])
-        x, y = np.floor(u * resolution).astype(np.int64), np.floor(v * resolution).astype(np.int64)
-        x0, y0 = np.maximum(0, x - r), np.maximum(0, y - r)
-        x1, y1 = np.minimum(resolution, x + r + 1), np.minimum(resolution, y + r + 1)
-        keep = (x1 > x0) & (y1 > y0)
-        ox, oy = int(origins[i, 0]), int(origins[i, 1])
-        if not keep.any():
-            windows.append([])
-            continue
-        x, y, x0, y0, x1, y1 = (a[keep] for a in (x, y, x0, y0, x1, y1))
-        cell = (np.clip(x, 0, resolution - 1) // WINDOW_CELL) * (resolution // WINDOW_CELL + 1) \
-            + np.clip(y, 0, resolution - 1) // WINDOW_CELL
-        order = np.argsort(cell, kind="stable")
-        starts = np.flatnonzero(np.r_[True, np.diff(cell[order]) != 0])
-        if len(starts) > most:
-            windows.append([(ox, oy, resolution, resolution)])
-            continue
-        gx0, gy0 = np.minimum.reduceat(x0[order], starts), np.minimum.reduceat(y0[order], starts)
-        gx1, gy1 = np.maximum.reduceat(x1[order], starts), np.maximum.reduceat(y1[order], starts)
-        windows.append([(ox + int(a), oy + int(b), int(c - a), int(d - b)) for a, b, c, d in zip(gx0, gy0, gx1, gy1)])
+    b = len(batch)
+    if wanted is None:
+        element = np.repeat(np.arange(b), len(points))
+        point = np.tile(np.arange(len(points)), b)
+    else:  # every (element of the batch, wanted point) at once
+        element = np.repeat(np.arange(b), [len(w) for w in wanted])
+        point = np.concatenate(wanted).astype(np.int64) if b else np.zeros(0, np.int64)
+    k = np.asarray(batch)[element]
+    u = (np.einsum("ij,ij->i", points[point], frames.u[k]) - frames.u_range[k, 0]) / np.ptp(frames.u_range[k], axis=1)
+    v = (np.einsum("ij,ij->i", points[point], frames.v[k]) - frames.v_range[k, 0]) / np.ptp(frames.v_range[k], axis=1)
+    x, y = np.floor(u * resolution).astype(np.int64), np.floor(v * resolution).astype(np.int64)
+    x0, y0 = np.maximum(0, x - r), np.maximum(0, y - r)
+    x1, y1 = np.minimum(resolution, x + r + 1), np.minimum(resolution, y + r + 1)
+    keep = (x1 > x0) & (y1 > y0)
+    element, x, y, x0, y0, x1, y1 = (a[keep] for a in (element, x, y, x0, y0, x1, y1))
+    cells = resolution // WINDOW_CELL + 1
+    cell = (element * cells + np.clip(x, 0, resolution - 1) // WINDOW_CELL) * cells \
+        + np.clip(y, 0, resolution - 1) // WINDOW_CELL
+    order = np.argsort(cell, kind="stable")
+    starts = np.flatnonzero(np.r_[True, np.diff(cell[order]) != 0]) if len(cell) else np.zeros(0, np.int64)
+    owner = element[order][starts]                       # the element of each merged rectangle
+    gx0, gy0 = np.minimum.reduceat(x0[order], starts), np.minimum.reduceat(y0[order], starts)
+    gx1, gy1 = np.maximum.reduceat(x1[order], starts), np.maximum.reduceat(y1[order], starts)
+    per_element = np.bincount(owner, minlength=b)
+    windows = [[] for _ in range(b)]
+    for i in np.nonzero(per_element > most)[0]:          # more draws than one whole tile is worth
+        windows[i] = [(int(origins[i, 0]), int(origins[i, 1]), resolution, resolution)]
+    small = per_element[owner] <= most
+    for i, a, c, e, f in zip(owner[small], gx0[small], gy0[small], gx1[small], gy1[small]):
+        windows[i].append((int(origins[i, 0] + a), int(origins[i, 1] + c), int(e - a), int(f - c)))
     return windows
 
 
