@@ -189,6 +189,8 @@ def test_analysis_commands_default_to_two_degree_elements(gl_context, tmp_path, 
     planned = capsys.readouterr().out
     assert elements.search(planned)[1] == "8100"  # the plan of that probe request
     assert re.search(r"^\s*2\s+edge refinement: levels", planned, re.M)  # and its refinement, two levels
+    assert main(["plan", f"{SAMPLES}/open_ground/scene.toml", "--sky", "uniform", "--no-refine"]) == 2
+    assert "plan a probe request: give --points" in capsys.readouterr().err
     assert main(["probe", f"{SAMPLES}/open_ground/scene.toml", "--points", str(points), "--sky", "uniform",
                  "--dtheta", "10", "--dphi", "10"]) == 0
     assert elements.search(capsys.readouterr().err)[1] == "324"

@@ -25,6 +25,10 @@ def run(args) -> int:
 
     if args.points:  # the plan of `skylight probe`: its discretisation
         apply_analysis_discretisation(args)
+    elif args.refine_levels is not None:
+        from sky_models.errors import InputError
+
+        raise InputError("--refine-levels and --no-refine plan a probe request: give --points FILE.csv")
     scene = load_scene_from_args(args)
     settings = settings_from_args(args, scene)
     with headless_renderer(settings, scene) as renderer:
