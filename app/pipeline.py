@@ -78,12 +78,12 @@ def check_output_path(path, formats=IMAGE_FORMATS) -> None:
     """
     from pathlib import Path
 
-    from render.export import _check_target
+    from render.export import check_target
 
     suffix = str(path).lower().rsplit(".", 1)[-1] if "." in Path(path).name else ""
     if formats is not None and suffix not in formats:
         raise InputError(f"unknown image format for {path}: use " + " or ".join(f".{f}" for f in formats))
-    _check_target(Path(path))
+    check_target(Path(path))
 
 
 def view_images(result: RenderResult, settings: Settings) -> tuple[np.ndarray, np.ndarray]:

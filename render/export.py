@@ -61,7 +61,11 @@ def _file_mode(path: Path) -> int:
     return 0o644
 
 
-def _check_target(path: Path) -> None:
+def check_target(path: Path) -> None:
+    """Refuse a path that cannot be written (clear message, nothing left behind): a missing or
+    unwritable directory, a directory in its place, or a filesystem that takes no files there
+    (/proc, read-only mounts: a test file is created and removed; root passes permission bits)."""
+    path = Path(path)
     parent = path.parent
     if not parent.exists():
         raise ExportError(f"cannot write {path}: directory {parent} does not exist")
@@ -71,6 +75,12 @@ def _check_target(path: Path) -> None:
         raise ExportError(f"cannot write {path}: it is a directory")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ExportError(f"cannot write {path}: directory {parent} is not writable")
+    try:
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".check")
+    except OSError as exc:
+        raise ExportError(f"cannot write {path}: {exc.strerror or exc}") from None
+    os.close(fd)
+    _remove_quietly(Path(probe))
 
 
 def _remove_quietly(tmp: Path) -> None:
@@ -121,7 +131,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         target is left as it was.
     """
     path = Path(path)
-    _check_target(path)
+    check_target(path)
     try:
         fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     except OSError as exc:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -50,6 +51,21 @@ def test_render_to_unwritable_path_fails_cleanly(tmp_path, capsys, gl_context):
     assert code == 2
     assert "skylight: error:" in capsys.readouterr().err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="needs Linux's /proc")
+@pytest.mark.parametrize("command", ["render", "probe"])
+def test_a_filesystem_that_takes_no_files_is_refused_before_rendering(tmp_path, capsys, command):
+    """/proc exists and root may 'write' it by the permission bits, but no file can be created
+    there: refused at once (no plan printed: nothing was rendered), nothing left behind."""
+    points = tmp_path / "p.csv"
+    points.write_text("x,y,z,nx,ny,nz\n0,0,0.01,0,0,1\n")
+    target = "/proc/skylight-test.png" if command == "render" else "/proc/skylight-test.csv"
+    extra = [] if command == "render" else ["--points", str(points)]
+    assert main([command, OPEN, *extra, "--out", target, "--sky", "uniform", *FAST]) == 2
+    err = capsys.readouterr().err
+    assert f"cannot write {target}" in err and "Effect plan" not in err
+    assert not os.path.exists(target)
 
 
 def test_probe_csv_uniform_sky_and_sun_only(tmp_path, gl_context):
