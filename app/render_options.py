@@ -62,10 +62,10 @@ def add_refine_arguments(parser) -> None:
 
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--refine-levels", type=levels, default=None, metavar="N",
-                       help=f"levels of edge refinement (default: a --settings file's, else {REFINE_LEVELS}): each "
-                            "element a sensor may see "
+                       help=f"levels of edge refinement, 0 to {MAX_REFINE_LEVELS} (default: a --settings file's, else "
+                            f"{REFINE_LEVELS}): each element a sensor may see "
                             "partly, e.g. at a window's edge, is replaced by its four Δ/2 children, and those still "
-                            "on an edge by theirs (Δ/4), …")
+                            "on an edge by theirs (Δ/4), and so on")
     where.add_argument("--no-refine", dest="refine_levels", action="store_const", const=0,
                        help="keep every element whole (= --refine-levels 0)")
 
@@ -82,7 +82,9 @@ def add_accuracy_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--mode", choices=MODES, help="accumulation mode (default bits)")
     group.add_argument("--slices", type=int, help="bit-decomposition slices S (default 4)")
     group.add_argument("--bits", type=int, help="fixed-point bits B (default 16)")
-    group.add_argument("--shadow-resolution", type=int, help="shadow-map resolution per sky element [texels] (default 1024)")
+    group.add_argument("--shadow-resolution", type=int,
+                       help="shadow-map resolution per sky element [texels] (default 1024; requests of up to 64 probe "
+                            "points use at least 2048², drawn only around the probes)")
     group.add_argument("--sun-resolution", type=int, help="the sun's shadow-map resolution [texels] (default 2048)")
     group.add_argument("--no-sun", action="store_true", help="no direct-sun pass")
 

@@ -163,7 +163,7 @@ class Settings:
                 raise InputError(f"{name.replace('_deg', '')} must be a positive number of degrees, got {value!r}")
         levels = acc.refine_levels
         if isinstance(levels, bool) or not isinstance(levels, int) or not 0 <= levels <= MAX_REFINE_LEVELS:
-            raise InputError(f"refine_levels must be an integer from 0 to {MAX_REFINE_LEVELS}, got {levels!r}")
+            raise InputError(f"refine_levels must be an integer from 0 to {MAX_REFINE_LEVELS}, got {json.dumps(levels)}")
         self.render_settings().validate()
         if self.display.view not in ("falsecolor", "shaded"):
             raise InputError(f"view must be 'falsecolor' or 'shaded', got {self.display.view!r}")

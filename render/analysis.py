@@ -454,7 +454,8 @@ def _picture_worker(inputs: str, output: str) -> int:
         plotter.set_background("white")
         plotter.add_mesh(model, color="lightgrey", opacity=0.35, show_edges=False)
         plotter.add_mesh(tiles, scalars=title, cmap=cmap, clim=tuple(float(x) for x in d["clim"]), show_edges=False,
-                         scalar_bar_args={"title": title, "color": "black", "vertical": True, "fmt": fmt,
+                         scalar_bar_args={"title": title.replace(" (", "\n("), "color": "black", "vertical": True,
+                                          "fmt": fmt,
                                           "position_x": 0.86, "position_y": 0.1})
         plotter.camera.position = tuple(cam[0:3])
         plotter.camera.focal_point = tuple(cam[3:6])

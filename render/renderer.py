@@ -1164,7 +1164,8 @@ class Renderer:
                 plan.skip("sun", 1, "sun and receivers unchanged since the last render: its sum reused")
             else:
                 plan.run("sun", 1, f"direct sun, its own {sun_res}² shadow map, added in float32")
-        plan.skip("ground-reflected light", 1, "not computed: values are the sky component (SC) of the daylight factor")
+        plan.skip("ground-reflected light", 1, "not computed: no reflected light in these values (as a daylight "
+                  "factor, the sky component)")
         plan.skip("interreflections", 1, "not computed")
         return plan, slice_plan, contributes
 

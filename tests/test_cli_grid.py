@@ -217,7 +217,8 @@ def test_df_refines_the_elements_a_sensor_sees_partly(gl_context, tmp_path, caps
                    "--dphi", "5", "--mode", "float", "--no-picture", "--out", str(out), *flags])
         captured = capsys.readouterr()
         assert rc == 0, captured.err
-        assert ("edge refinement" in captured.err) == (label == "refined")
+        assert ("edge refinement: shadow maps of children" in captured.err) == (label == "refined")
+        assert ("edge refinement: off" in captured.err) == (label == "plain")
         rows = _read_csv(out / "df.csv")
         values[label] = np.array([float(r["df_sky_component_pct"]) for r in rows])
     points = np.array([[float(r[k]) for k in ("x", "y", "z")] for r in rows])

@@ -281,7 +281,8 @@ def test_probe_refines_partly_seen_elements_unless_told_not_to(tmp_path, capsys,
     for label, flags in (("two", []), ("one", ["--refine-levels", "1"]), ("none", ["--no-refine"])):
         assert main([*common, *flags]) == 0
         captured = capsys.readouterr()
-        assert ("edge refinement" in captured.err) == (label != "none")
+        assert ("edge refinement: shadow maps of children" in captured.err) == (label != "none")
+        assert ("edge refinement: off" in captured.err) == (label == "none")
         assert ("2 levels deep" in captured.err) == (label == "two")
         values[label] = np.array([float(line.split(",")[-1]) for line in captured.out.splitlines()[1:]])
     assert np.all(values["none"] > 0) and not np.allclose(values["one"], values["none"])
@@ -301,4 +302,4 @@ def test_probe_refines_partly_seen_elements_unless_told_not_to(tmp_path, capsys,
     path = settings.save(tmp_path / "s.json")
     for flags, refined in (([], False), (["--refine-levels", "1"], True)):
         assert main([*common, "--settings", str(path), *flags]) == 0
-        assert ("edge refinement" in capsys.readouterr().err) == refined
+        assert ("edge refinement: shadow maps of children" in capsys.readouterr().err) == refined

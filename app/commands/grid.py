@@ -236,6 +236,8 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     renderer = Renderer(ctx, scene, settings)
     try:
         result = compute_grid(renderer, grid, elements, sun, settings, progress=ProgressLine(stem), refined=refined)
+        if refined is None and elements is not None:
+            result.plan.skip("edge refinement", 1, "off (--no-refine, or refine_levels 0 in the settings)")
         corner = None
         if args.surfaces and out is not None:
             points, normals = surface_samples(scene)

@@ -37,7 +37,9 @@ def run(args) -> int:
             points, normals = load_probe_points(scene, args.points)
             plan = renderer.plan_probes(points, normals, inputs.elements, inputs.sun)
             levels = settings.accuracy.refine_levels if args.refine_levels is None else args.refine_levels
-            if levels and inputs.elements is not None:
+            if not levels and inputs.elements is not None:
+                plan.skip("edge refinement", 1, "off (--no-refine, or refine_levels 0 in the settings)")
+            elif levels and inputs.elements is not None:
                 from render.renderer import REFINE_PAIR_LIMIT
 
                 plan.run("edge refinement", levels,

@@ -37,6 +37,8 @@ def probe_values(settings, scene, points, normals, progress=None, ctx=None, sun_
         refined = settings.refined_sky_elements(inputs.model, refine_levels) if inputs.elements is not None else None
         result = renderer.render_probes(points, normals, inputs.elements, inputs.sun, settings.render_settings(), progress,
                                         refined=refined)
+        if refined is None and inputs.elements is not None:
+            result.plan.skip("edge refinement", 1, "off (--no-refine, or refine_levels 0 in the settings)")
         explain_plan(result.plan, settings, inputs)
         return result
 
