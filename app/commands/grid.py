@@ -217,10 +217,10 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     if grid.kind == "work plane":
         if daylight_factor and not getattr(args, "include_outdoor", False):
             grid, _, note = drop_outdoor(scene, grid)
-            print(f"grid: {note}", file=sys.stderr)
+            print(f"{stem}: {note}", file=sys.stderr)
         else:
             outdoor = int(classify_sensors(scene, grid.points)[0].sum())
-            print(f"grid: note: {outdoor} of {len(grid)} sensors are outdoors (open sky above, or outside the walls, "
+            print(f"{stem}: note: {outdoor} of {len(grid)} sensors are outdoors (open sky above, or outside the walls, "
                   "e.g. under an overhang); they are kept" + ("" if daylight_factor else
                                                             " (skylight df drops them)"), file=sys.stderr)
     if getattr(args, "settings", None):
@@ -231,13 +231,18 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     if daylight_factor and elements is None:
         raise InputError("the daylight factor needs a sky (not --sky none)")
     out = _out_dir(args.out)
-    print(f"grid: {grid.describe()}", file=sys.stderr)
+    print(f"{stem}: {grid.describe()}", file=sys.stderr)
     ctx = create_headless_context()
     renderer = Renderer(ctx, scene, settings)
     try:
         result = compute_grid(renderer, grid, elements, sun, settings, progress=ProgressLine(stem), refined=refined)
         if refined is None and elements is not None:
             result.plan.skip("edge refinement", 1, "off (--no-refine, or refine_levels 0 in the settings)")
+        if not with_sun:
+            from dataclasses import replace
+
+            result.plan.skipped = [replace(p, reason="a daylight factor is the sky's alone: no sun pass")
+                                   if p.name == "sun" else p for p in result.plan.skipped]
         corner = None
         if args.surfaces and out is not None:
             points, normals = surface_samples(scene)
