@@ -20,6 +20,17 @@ from sky_models.errors import InputError
 #: level (Δ/2), 1.0 % with two (Δ/2 then Δ/4), for about 1.5× then 2.5× the time.
 REFINE_LEVELS = 2
 MAX_REFINE_LEVELS = 3
+REFINE_OFF = "off (--no-refine, or refine_levels 0 in the settings)"   # the plan's line when levels are 0
+
+
+def halved_skies(model, dtheta_deg: float, dphi_deg: float, subsamples: int, levels: int):
+    """The skies at Δ/2, Δ/4, … (``levels`` of them), or None: the edge refinement's children."""
+    from sky_models.discretisation import discretise_sky
+
+    if model is None or levels <= 0:
+        return None
+    return [discretise_sky(model, dtheta_deg / 2 ** level, dphi_deg / 2 ** level, subsamples=subsamples)
+            for level in range(1, levels + 1)]
 
 SETTINGS_VERSION = 1
 
@@ -246,24 +257,23 @@ class Settings:
         spec = SKY_MODELS.get(self.sky.model)
         return bool(spec is not None and spec.requires_sun and spec.name != "cie")
 
-    def sky_elements(self, model=None, split: int = 1):
-        """The discretised sky; ``split`` 2: at Δθ/2 × Δφ/2 (the children a probe's edge refinement uses)."""
+    def sky_elements(self, model=None):
+        """The discretised sky at the accuracy settings' Δθ × Δφ."""
         from sky_models.discretisation import discretise_sky
 
         model = model if model is not None else self.sky_model()
         if model is None:
             return None
         acc = self.accuracy
-        return discretise_sky(model, float(acc.dtheta_deg) / split, float(acc.dphi_deg) / split,
-                              subsamples=int(acc.subsamples))
+        return discretise_sky(model, float(acc.dtheta_deg), float(acc.dphi_deg), subsamples=int(acc.subsamples))
 
     def refined_sky_elements(self, model=None, levels: int | None = None):
         """The skies at Δ/2, Δ/4, … (``levels`` of them, default ``accuracy.refine_levels``; None
         for 0): the children that the edge refinement of probes and grids draws from, level by level."""
-        levels = self.accuracy.refine_levels if levels is None else int(levels)
-        if levels <= 0 or (model if model is not None else self.sky_model()) is None:
-            return None
-        return [self.sky_elements(model, split=2 ** level) for level in range(1, levels + 1)]
+        acc = self.accuracy
+        model = model if model is not None else self.sky_model()
+        return halved_skies(model, float(acc.dtheta_deg), float(acc.dphi_deg), int(acc.subsamples),
+                            acc.refine_levels if levels is None else int(levels))
 
     def sun_light(self, model=None, requested: bool | None = None):
         """The direct sun for the renderer's sun pass, or None (disabled, none given, below horizon).

@@ -943,14 +943,16 @@ class Renderer:
         """
         levels = [coarse, *finer]
         resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
-        key = _digest("refine", *(a for sky in levels for a in self._sky_arrays(sky)), receivers.key, resolution,
+        arrays = [self._sky_arrays(sky) for sky in levels]  # (directions, vectors) per level
+        vectors = [v for _, v in arrays]
+        key = _digest("refine", *(a for pair in arrays for a in pair), receivers.key, resolution,
                       settings.normal_offset_texels, settings.depth_bias_texels, REFINE_PAIR_LIMIT,
                       REFINE_LEVEL_DILATION)
         if self._refinement is not None and self._refinement.key == key:
             return replace(self._refinement, correction=self._refinement.correction.copy(), maps=0, reused=True)
         grids = [element_grid(sky) for sky in levels]        # (Nθ, Nφ) element indices per level
         normals = receivers.normals[:probes]
-        coarse_d, coarse_v = self._sky_arrays(coarse)
+        coarse_d, coarse_v = arrays[0]
         contributes = _contributing(receivers.normals, coarse_v)
         too_big = (f"the probes' visibility exceeds visibility_cache_bytes ({settings.visibility_cache_bytes >> 20} MiB) "
                    "and is not kept: render at a finer Δ instead")
@@ -975,7 +977,7 @@ class Renderer:
                 drawn = np.zeros_like(state)
                 inside = (probe >= rows.start) & (probe < rows.stop)
                 ring, step = np.divmod(cell_of[done][child[inside]], grids[done].shape[1])
-                facing = np.einsum("pj,pj->p", normals[probe[inside]], self._sky_arrays(levels[done])[1][child[inside]]) > 0.0
+                facing = np.einsum("pj,pj->p", normals[probe[inside]], vectors[done][child[inside]]) > 0.0
                 state[probe[inside] - rows.start, ring, step] = child_visible[inside] & facing
                 drawn[probe[inside] - rows.start, ring, step] = True
             return state, drawn
@@ -983,7 +985,7 @@ class Renderer:
         cell_of = [np.argsort(grid.ravel()) for grid in grids]   # element index → flat cell index
         correction, seen, maps, limited = np.zeros(probes), 0, 0, []
         for level in range(len(finer)):
-            parent_v = self._sky_arrays(levels[level])[1]
+            parent_v = vectors[level]
             pair_probe, pair_element, pair_core = [], [], []
             rows_per_slice = max(8, 256 >> (2 * level))     # (probes, cells) temporaries: ≤ 256 × 8100 × 4^level
             for p0 in range(0, probes, rows_per_slice):
@@ -1036,7 +1038,7 @@ class Renderer:
             child, child_visible, drawn_maps = outcome      # (pairs, 4) each
             maps += drawn_maps
             n = normals[pair_probe]
-            child_v = self._sky_arrays(levels[level + 1])[1]
+            child_v = vectors[level + 1]
             child_terms = (child_visible * np.maximum(0.0, np.einsum("pj,pcj->pc", n, child_v[child]))).sum(axis=1)
             parent_terms = parent_visible * np.maximum(0.0, np.einsum("pj,pj->p", n, parent_v[pair_element]))
             correction += np.bincount(pair_probe, weights=child_terms - parent_terms, minlength=probes)

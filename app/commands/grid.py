@@ -35,6 +35,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from app.settings import REFINE_OFF
 from app.render_options import (ProgressLine, add_accuracy_arguments, add_refine_arguments, add_sky_and_scene_defaults,
                                 apply_analysis_discretisation, use_analysis_discretisation)
 from sky_models.errors import InputError
@@ -143,7 +144,7 @@ def sky_inputs_from_args(args, *, with_sun: bool = True):
     """(sky model, sky elements, their Δ/2 children or None, sun, label) from the sky, sun and
     discretisation flags; the children are the skies at Δ/2, Δ/4, … of the edge refinement
     (``--refine-levels``, none with ``--no-refine``)."""
-    from app.settings import REFINE_LEVELS
+    from app.settings import REFINE_LEVELS, halved_skies
     from app.sky_options import discretisation_from_args, sky_from_args, sun_from_args
     from sky_models.discretisation import discretise_sky
     from sky_models.sun import Sun
@@ -156,9 +157,8 @@ def sky_inputs_from_args(args, *, with_sun: bool = True):
     opts = discretisation_from_args(args)
     elements = discretise_sky(model, opts.dtheta_deg, opts.dphi_deg, subsamples=opts.subsamples) if model else None
     levels = getattr(args, "refine_levels", None)
-    levels = REFINE_LEVELS if levels is None else levels
-    refined = [discretise_sky(model, opts.dtheta_deg / 2 ** level, opts.dphi_deg / 2 ** level, subsamples=opts.subsamples)
-               for level in range(1, levels + 1)] if model and levels else None
+    refined = halved_skies(model, opts.dtheta_deg, opts.dphi_deg, opts.subsamples,
+                           REFINE_LEVELS if levels is None else levels)
     sun = None
     if with_sun and not getattr(args, "no_sun", False):
         sun = model.sun if model is not None else None
@@ -237,7 +237,7 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     try:
         result = compute_grid(renderer, grid, elements, sun, settings, progress=ProgressLine(stem), refined=refined)
         if refined is None and elements is not None:
-            result.plan.skip("edge refinement", 1, "off (--no-refine, or refine_levels 0 in the settings)")
+            result.plan.skip("edge refinement", 1, REFINE_OFF)
         if not with_sun:
             from dataclasses import replace
 

@@ -1,6 +1,7 @@
 """``skylight plan SCENE``: the effect plan (passes run and skipped, with reasons) without rendering."""
 from __future__ import annotations
 
+from app.settings import REFINE_OFF
 from app.render_options import (add_accuracy_arguments, add_display_arguments, add_refine_arguments, add_scene_arguments,
                                 add_sky_and_scene_defaults, apply_analysis_discretisation, load_scene_from_args,
                                 settings_from_args)
@@ -38,7 +39,7 @@ def run(args) -> int:
             plan = renderer.plan_probes(points, normals, inputs.elements, inputs.sun)
             levels = settings.accuracy.refine_levels if args.refine_levels is None else args.refine_levels
             if not levels and inputs.elements is not None:
-                plan.skip("edge refinement", 1, "off (--no-refine, or refine_levels 0 in the settings)")
+                plan.skip("edge refinement", 1, REFINE_OFF)
             elif levels and inputs.elements is not None:
                 from render.renderer import REFINE_PAIR_LIMIT
 

@@ -5,6 +5,7 @@ import sys
 
 import numpy as np
 
+from app.settings import REFINE_OFF
 from app.render_options import (ProgressLine, add_accuracy_arguments, add_refine_arguments, add_scene_arguments,
                                 add_sky_and_scene_defaults,
                                 apply_analysis_discretisation, load_scene_from_args, settings_from_args,
@@ -38,7 +39,7 @@ def probe_values(settings, scene, points, normals, progress=None, ctx=None, sun_
         result = renderer.render_probes(points, normals, inputs.elements, inputs.sun, settings.render_settings(), progress,
                                         refined=refined)
         if refined is None and inputs.elements is not None:
-            result.plan.skip("edge refinement", 1, "off (--no-refine, or refine_levels 0 in the settings)")
+            result.plan.skip("edge refinement", 1, REFINE_OFF)
         explain_plan(result.plan, settings, inputs)
         return result
 
