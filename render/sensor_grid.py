@@ -677,7 +677,9 @@ def classify_sensors(scene, points, *, rays: int = ENCLOSURE_RAYS) -> tuple[np.n
     dirs = np.vstack([[0.0, 0.0, 1.0], np.stack([np.cos(a), np.sin(a), np.zeros(rays)], axis=1)])
     m = len(dirs)
     for k, shift in enumerate(_SHIFTS):
-        idx = np.flatnonzero(~in_solid) if k == 0 else np.flatnonzero(~in_solid & ~outdoor)
+        # Points on a wall's outer face read outdoors from where they are: the shifted copies (1 mm
+        # into the wall) are tried for every point not yet in a solid, outdoor ones included.
+        idx = np.flatnonzero(~in_solid)
         if len(idx) == 0:
             break
         kind = _first_hits(mesh, np.repeat(p[idx] + shift, m, axis=0), np.tile(dirs, (len(idx), 1))).reshape(-1, m)

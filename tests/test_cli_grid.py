@@ -140,8 +140,8 @@ def test_df_in_the_house_keeps_only_the_room(gl_context, tmp_path, capsys):
                "--no-picture", "--out", str(out)])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
-    assert "df: dropped 26 sensors inside walls" in captured.err
-    assert "dropped 47 sensors with open sky above or outside the walls (outdoors)" in captured.err
+    assert "df: dropped 39 sensors inside walls" in captured.err
+    assert "dropped 34 sensors with open sky above or outside the walls (outdoors)" in captured.err
     assert "sun: a daylight factor is the sky's alone: no sun pass" in captured.err
     rows = _read_csv(out / "df.csv")
     assert len(rows) == 165

@@ -173,9 +173,11 @@ def test_house_interior_grid_drops_outdoor_and_in_wall_sensors():
     grid = work_plane_grid(scene, 0.8, 0.5)
     assert len(grid) == 238  # the roof's footprint, overhang included
     kept, n, note = drop_outdoor(scene, grid)
-    assert n == 47 and "dropped 47 sensors with open sky above or outside the walls" in note
-    assert "--include-outdoor" in note and "26 sensors inside walls" in note
-    assert len(kept) == 238 - 47 - 26 and kept.excluded_outdoor == 47
+    # by the geometry: 34 sensors outside the walls' outer faces (x = ±4, y = ±3), 39 in the walls
+    # or on their outer faces (within 1 mm: x = ±4 exactly), 165 in the room
+    assert n == 34 and "dropped 34 sensors with open sky above or outside the walls" in note
+    assert "--include-outdoor" in note and "39 sensors inside walls" in note
+    assert len(kept) == 238 - 34 - 39 and kept.excluded_outdoor == 34
     # every kept sensor is in the room: inner faces of the 0.25 m walls at x = ±3.75, y = ±2.75
     assert np.all(np.abs(kept.points[:, 0]) < 3.75) and np.all(np.abs(kept.points[:, 1]) < 2.75)
     outdoor, solid = classify_sensors(scene, [[0, -3.5, 0.8], [0, 0, 0.8], [0, 2.9, 0.8], [0, -12, 0.8]])
