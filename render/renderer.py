@@ -146,6 +146,7 @@ class _Chunk:
 
     elements: np.ndarray
     buffer: moderngl.Buffer | None
+    partial: moderngl.Buffer | None = None   # bits of the elements a receiver may see partly (a search)
 
 
 @dataclass
@@ -163,8 +164,9 @@ class _Visibility:
 
     def release(self) -> None:
         for chunk in self.chunks:
-            if chunk.buffer is not None:
-                chunk.buffer.release()
+            for buffer in (chunk.buffer, chunk.partial):
+                if buffer is not None:
+                    buffer.release()
         self.chunks = []
         if self.stream is not None:
             self.stream.close()
@@ -428,29 +430,42 @@ class Renderer:
             self._atlas = (key, tex, fbo)
         return self._atlas
 
-    def _fit(self, directions: np.ndarray, receivers: _Receivers, resolution: int) -> tuple[LightFrames, np.ndarray]:
+    def _fit(self, directions: np.ndarray, receivers: _Receivers, resolution: int,
+             spread: np.ndarray | None = None) -> tuple[LightFrames, np.ndarray]:
         """The light frames of ``directions`` fitted to these receivers (the last fit is kept: the
-        plan and the render of one request fit the same maps)."""
-        key = _digest(directions, receivers.key, resolution)
+        plan and the render of one request fit the same maps); ``spread``: with room for the
+        blocker search (``fit_light_frames``)."""
+        key = _digest(directions, receivers.key, resolution, spread)
         if self._last_fit is not None and self._last_fit[0] == key:
             return self._last_fit[1], self._last_fit[1].needs_map
         _, occluder_points = self._occluder_vao(receivers.points)
         frames = []
         for start in range(0, len(directions), 256):
-            frames.append(fit_light_frames(directions[start:start + 256], occluder_points, receivers.points, resolution))
+            frames.append(fit_light_frames(directions[start:start + 256], occluder_points, receivers.points, resolution,
+                                           None if spread is None else spread[start:start + 256], SEARCH_TEXELS))
         merged = LightFrames(*(np.concatenate([getattr(f, name) for f in frames]) for name in LightFrames.__dataclass_fields__))
         self._last_fit = (key, merged)
         return merged, merged.needs_map
 
     @staticmethod
-    def _visibility_key(directions, contributes, receivers: _Receivers, resolution: int, settings: RenderSettings) -> str:
-        """What the visibility bits depend on: elements, receivers, map resolution and bias."""
-        return _digest(directions, contributes, receivers.key, resolution, settings.normal_offset_texels,
-                       settings.depth_bias_texels)
+    def _visibility_key(directions, contributes, receivers: _Receivers, resolution: int, settings: RenderSettings,
+                        wanted: list | None = None, spread: np.ndarray | None = None, search: bool = False) -> str:
+        """What the visibility bits depend on: elements, receivers, map resolution and bias (and the
+        points each map is drawn around, and the blocker search's cones)."""
+        key = _digest(directions, contributes, receivers.key, resolution, settings.normal_offset_texels,
+                      settings.depth_bias_texels)
+        if wanted is not None:
+            key = _digest(key, "wanted", np.array([len(w) for w in wanted]), *wanted)
+        if spread is not None:
+            key = _digest(key, "spread", spread, SEARCH_TEXELS)
+        if search:
+            key = _digest(key, "search", SEARCH_STEPS)
+        return key
 
     def _visibility(self, directions: np.ndarray, contributes: np.ndarray, receivers: _Receivers, resolution: int,
                     cached: _Visibility | None, progress, cancel, progress_span=(0.0, 0.8),
-                    wanted: list | None = None) -> tuple[_Visibility, bool]:
+                    wanted: list | None = None, spread: np.ndarray | None = None,
+                    search: bool = False) -> tuple[_Visibility, bool]:
         """Visibility bits for the contributing elements; reuses ``cached`` when nothing changed.
 
         Bits that fit ``visibility_cache_bytes`` are computed now and kept; larger ones are
@@ -459,47 +474,55 @@ class Renderer:
 
         ``wanted``: per element, the indices of the receiver points whose bits are needed; each map
         is then rasterised only in windows around those points, and every other bit is undefined.
+        ``spread``: per element, tan of its angular radius about its direction (probe requests): the
+        maps are fitted with room for a blocker search (``fit_light_frames``); with ``search``,
+        each chunk also holds the bits of the elements a receiver may see partly
+        (``visibility.glsl``'s blocker search), for the edge refinement.
         """
-        key = self._visibility_key(directions, contributes, receivers, resolution, self.settings)
-        if wanted is not None:
-            key = _digest(key, "wanted", np.array([len(w) for w in wanted]), *wanted)
+        search = search and spread is not None
+        key = self._visibility_key(directions, contributes, receivers, resolution, self.settings, wanted, spread, search)
         if cached is not None and cached.key == key:
             return cached, True
         if cached is not None:
             cached.release()
-        frames, needs_map = self._fit(directions, receivers, resolution)
+        frames, needs_map = self._fit(directions, receivers, resolution, spread)
         mapped = compact_order(directions, np.nonzero(needs_map & contributes)[0])
         if len(mapped):
             self.last_max_texel_size = float(frames.texel_size(resolution)[mapped].max())
         always = compact_order(directions, np.nonzero(~needs_map & contributes)[0])
-        chunks = self._visibility_chunks(frames, mapped, receivers, resolution, progress, cancel, progress_span, wanted)
-        total_bytes = 4 * receivers.texels * -(-len(mapped) // 32)
+        chunks = self._visibility_chunks(frames, mapped, receivers, resolution, progress, cancel, progress_span, wanted,
+                                         spread if search else None)
+        total_bytes = 4 * receivers.texels * -(-len(mapped) // 32) * (2 if search else 1)
         if total_bytes <= self.settings.visibility_cache_bytes:
             built: list[_Chunk] = []
             try:
                 built.extend(chunks)
             except BaseException:  # cancelled part-way: release what was built
-                for chunk in built:
-                    chunk.buffer.release()
+                _Visibility(None, built, always, 0, mapped).release()
                 raise
             return _Visibility(key, built, always, len(mapped), mapped), False
         return _Visibility(key, [], always, len(mapped), mapped, stream=chunks), False
 
     def _visibility_chunks(self, frames: LightFrames, mapped: np.ndarray, receivers: _Receivers, resolution: int,
-                           progress, cancel, progress_span, wanted: list | None = None):
-        """Yield the visibility chunks of ``mapped``, one SSBO of ≤ MAX_ELEMENTS elements each."""
+                           progress, cancel, progress_span, wanted: list | None = None,
+                           spread: np.ndarray | None = None):
+        """Yield the visibility chunks of ``mapped``, one SSBO of ≤ MAX_ELEMENTS elements each (and
+        one of the elements seen partly, with ``spread``)."""
         texels = receivers.texels
         per_chunk = _chunk_size(texels)
         tiles = _tiles_per_batch(resolution, len(mapped), self.settings.atlas_bytes)
         vao, occluders = self._occluder_vao(receivers.points)
         most = window_limit(len(occluders) // 3, resolution)
-        vis_prog = self._program("visibility.glsl")
+        search = spread is not None
+        vis_prog = self._program("visibility.glsl", **({"PARTIAL_SEARCH": 1} if search else {}))
+        window = PROBE_WINDOW_TEXELS + (int(np.ceil(SEARCH_TEXELS)) + 2 if search else 0)
         matrices = frames.matrices()
         t_lo, t_hi = progress_span
         for c0 in range(0, len(mapped), per_chunk):
             elements = mapped[c0:c0 + per_chunk]
             words = -(-len(elements) // 32)
             buffer = self.ctx.buffer(reserve=4 * words * texels)
+            partial = self.ctx.buffer(reserve=4 * words * texels) if search else None
             try:
                 for b0 in range(0, len(elements), tiles):
                     if cancel is not None and cancel():
@@ -512,12 +535,16 @@ class Renderer:
                     windows = None
                     if wanted is not None or receivers.sparse:
                         windows = _probe_windows(frames, batch, origins, receivers.points, resolution,
-                                                 None if wanted is None else [wanted[k] for k in batch], most)
+                                                 None if wanted is None else [wanted[k] for k in batch], most,
+                                                 window)
                     self._draw_shadow_maps(fbo, vao, matrices, batch, origins, resolution, windows)
-                    packed = pack_frames(frames, batch, resolution, origins)
+                    packed = pack_frames(frames, batch, resolution, origins, None if spread is None else spread[batch])
                     frame_buffer = self.ctx.buffer(packed + bytes(80 * MAX_BATCH - len(packed)))
                     frame_buffer.bind_to_uniform_block(0)
                     buffer.bind_to_storage_buffer(1)
+                    if search:
+                        partial.bind_to_storage_buffer(2)
+                        _set_uniforms(vis_prog, search_steps=SEARCH_STEPS, search_texels=SEARCH_TEXELS)
                     atlas.use(location=0)
                     receivers.bind(vis_prog)
                     _set_uniforms(vis_prog, shadow_atlas=0, batch_count=len(batch), first_slot=b0,
@@ -530,8 +557,10 @@ class Renderer:
                         progress(t_lo + (t_hi - t_lo) * done, f"shadow maps {c0 + b0 + len(batch)}/{len(mapped)}")
             except BaseException:
                 buffer.release()
+                if partial is not None:
+                    partial.release()
                 raise
-            yield _Chunk(elements, buffer)
+            yield _Chunk(elements, buffer, partial)
 
     def _draw_shadow_maps(self, fbo, vao, matrices: np.ndarray, batch: np.ndarray, origins: np.ndarray, resolution: int,
                           windows: list | None = None):
@@ -819,10 +848,13 @@ class Renderer:
         receivers = self._image_receivers(camera, width, height)
         return self._plan(receivers, sky_elements, sun, settings or self.settings, f"camera view {width}×{height}")[0]
 
-    def plan_probes(self, points, normals, sky_elements, sun, settings: RenderSettings | None = None) -> EffectPlan:
+    def plan_probes(self, points, normals, sky_elements, sun, settings: RenderSettings | None = None,
+                    refine: bool = False) -> EffectPlan:
+        """The effect plan of a probe render (``refine``: with the edge refinement's blocker search)."""
         ensure_current(self.ctx)
         receivers = self._probe_receivers(points, normals)
-        return self._plan(receivers, sky_elements, sun, settings or self.settings, f"{len(points)} probe points")[0]
+        return self._plan(receivers, sky_elements, sun, settings or self.settings, f"{len(points)} probe points",
+                          element_spread(sky_elements), refine)[0]
 
     def render_image(self, camera, width: int, height: int, sky_elements, sun, settings: RenderSettings | None = None,
                      progress: ProgressCallback | None = None, cancel: CancelCallback | None = None) -> RenderResult:
@@ -851,7 +883,10 @@ class Renderer:
         ``refined``: the same sky cut into Δθ/2 × Δφ/2 elements (nested in ``sky_elements``' grid),
         or a list of them at Δ/2, Δ/4, … for more levels (children still on an edge refined again).
         Where a probe's view of an element may be partial — its visibility, or whether it lies in
-        front of the receiver, differs from one of its four neighbours' — that element's term is
+        front of the receiver, differs from one of its four neighbours', or a blocker search in the
+        element's map (``visibility.glsl``) finds a surface across part of its cone where the centre
+        is open, or an opening where it is blocked: a thin slot or fin between element centres —
+        that element's term is
         replaced by the sum of its four children's, each with its own shadow map rasterised only
         around the probes that refine its parent (an edge refinement: binary visibility per
         element is the discretisation's main error indoors). The correction is added in float64;
@@ -867,7 +902,8 @@ class Renderer:
         main_progress = progress
         if refine and progress is not None:  # the render, then the refinement: one bar from 0 to 1
             main_progress = lambda f, message: progress(0.7 * f, message)  # noqa: E731
-        result = self._render(receivers, sky_elements, sun, settings, main_progress, cancel, f"{n} probe points")
+        result = self._render(receivers, sky_elements, sun, settings, main_progress, cancel, f"{n} probe points",
+                              probes=True, search=bool(refine))
         result.illuminance = result.illuminance[:n]
         result.sky_illuminance = result.sky_illuminance[:n]
         result.sun_illuminance = result.sun_illuminance[:n]
@@ -882,7 +918,8 @@ class Renderer:
             finally:
                 self.settings = old_settings
             what = (f"{refinement.pairs} probe × element pairs seen partly (visibility or facing differs from a "
-                    "neighbour's), each element replaced by its 4 half-size children"
+                    "neighbour's, or a blocker search in the element's map finds part of it open or blocked), each "
+                    "element replaced by its 4 half-size children"
                     + (f", {refinement.levels} levels deep" if refinement.levels > 1 else "") + ", added in float64")
             if refinement.limited:
                 what += f"; refined: {refinement.limited}"
@@ -902,29 +939,35 @@ class Renderer:
         result.stats.seconds["total"] = time.perf_counter() - t0
         return result
 
-    def _probe_visibility(self, vis: _Visibility, count: int, probes: int, texels: int) -> np.ndarray:
-        """(probes, count) H of every element of ``vis`` at the probes (always-visible ones: True)."""
+    def _probe_visibility(self, vis: _Visibility, count: int, probes: int, texels: int,
+                          partial: bool = False) -> np.ndarray:
+        """(probes, count) H of every element of ``vis`` at the probes (always-visible ones: True);
+        ``partial``: whether the blocker search found the element seen partly (always-visible: no)."""
         visible = np.zeros((probes, count), dtype=bool)
-        visible[:, vis.always_visible] = True
+        visible[:, vis.always_visible] = not partial
         shifts = np.arange(32, dtype=np.uint32)
         for chunk in vis.chunks:
-            words = np.frombuffer(chunk.buffer.read(), dtype=np.uint32).reshape(-1, texels)[:, :probes]
+            buffer = chunk.partial if partial else chunk.buffer
+            words = np.frombuffer(buffer.read(), dtype=np.uint32).reshape(-1, texels)[:, :probes]
             bits = ((words[:, None, :] >> shifts[None, :, None]) & 1).reshape(-1, probes)[:len(chunk.elements)]
             visible[:, chunk.elements] = bits.T.astype(bool)
         return visible
 
     @staticmethod
-    def _pair_visibility(vis: _Visibility, probe: np.ndarray, element: np.ndarray, texels: int) -> np.ndarray:
-        """H at (probe, element) pairs of ``vis`` (elements as indexed in its directions): (pairs,) bool."""
+    def _pair_visibility(vis: _Visibility, probe: np.ndarray, element: np.ndarray, texels: int,
+                         partial: bool = False) -> np.ndarray:
+        """H at (probe, element) pairs of ``vis`` (elements as indexed in its directions): (pairs,) bool;
+        ``partial``: whether the blocker search found the element seen partly instead."""
         out = np.zeros(len(probe), dtype=bool)
-        out[np.isin(element, vis.always_visible)] = True
+        out[np.isin(element, vis.always_visible)] = not partial
         for chunk in vis.chunks:
             position = np.full(int(max(element.max(), chunk.elements.max())) + 1, -1, dtype=np.int64)
             position[chunk.elements] = np.arange(len(chunk.elements))
             at = position[element]
             hit = at >= 0
             if hit.any():
-                words = np.frombuffer(chunk.buffer.read(), dtype=np.uint32).reshape(-1, texels)
+                buffer = chunk.partial if partial else chunk.buffer
+                words = np.frombuffer(buffer.read(), dtype=np.uint32).reshape(-1, texels)
                 bits = words[at[hit] >> 5, probe[hit]] >> (at[hit] & 31).astype(np.uint32)
                 out[hit] = (bits & 1).astype(bool)
         return out
@@ -956,31 +999,37 @@ class Renderer:
         contributes = _contributing(receivers.normals, coarse_v)
         too_big = (f"the probes' visibility exceeds visibility_cache_bytes ({settings.visibility_cache_bytes >> 20} MiB) "
                    "and is not kept: render at a finer Δ instead")
-        if 4 * receivers.texels * -(-int(contributes.sum()) // 32) > settings.visibility_cache_bytes:
+        if 8 * receivers.texels * -(-int(contributes.sum()) // 32) > settings.visibility_cache_bytes:
             return _Refinement(key, np.zeros(probes), 0, skipped=too_big)
         # The render just kept these bits (or drew nothing because its sum was kept: drawn now).
-        vis, _ = self._visibility(coarse_d, contributes, receivers, resolution, self._sky_visibility, None, cancel)
+        vis, _ = self._visibility(coarse_d, contributes, receivers, resolution, self._sky_visibility, None, cancel,
+                                  spread=element_spread(coarse), search=True)
         self._sky_visibility = vis if vis.cacheable else None
         if not vis.cacheable:
             vis.release()
             return _Refinement(key, np.zeros(probes), 0, skipped=too_big)
         visible = self._probe_visibility(vis, len(coarse_v), probes, receivers.texels)
-        refined_levels: list[tuple] = []                    # per level: (pair probe, child, child visible)
+        searched = self._probe_visibility(vis, len(coarse_v), probes, receivers.texels, partial=True)
+        refined_levels: list[tuple] = []    # per level: (pair probe, child, child visible, child found partly seen)
 
-        def state_at(level: int, rows: slice) -> tuple[np.ndarray, np.ndarray]:
-            """(state, refined) on level ``level``'s grid for probes ``rows``: visible and in front,
-            the parents' state where a cell was not refined; refined: cells drawn at this level."""
-            state = (visible[rows] & (normals[rows] @ coarse_v.T > 0.0))[:, grids[0]]
+        def state_at(level: int, rows: slice) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            """(state, refined, found) on level ``level``'s grid for probes ``rows``: visible and in
+            front, the parents' state where a cell was not refined; refined: cells drawn at this
+            level; found: cells in front that the blocker search found seen partly."""
+            in_front = normals[rows] @ coarse_v.T > 0.0
+            state = (visible[rows] & in_front)[:, grids[0]]
+            found = (searched[rows] & in_front)[:, grids[0]]
             drawn = np.zeros_like(state)
-            for done, (probe, child, child_visible) in enumerate(refined_levels[:level], start=1):
+            for done, (probe, child, child_visible, child_found) in enumerate(refined_levels[:level], start=1):
                 state = state.repeat(2, axis=1).repeat(2, axis=2)
-                drawn = np.zeros_like(state)
+                drawn, found = np.zeros_like(state), np.zeros_like(state)
                 inside = (probe >= rows.start) & (probe < rows.stop)
                 ring, step = np.divmod(cell_of[done][child[inside]], grids[done].shape[1])
                 facing = np.einsum("pj,pj->p", normals[probe[inside]], vectors[done][child[inside]]) > 0.0
                 state[probe[inside] - rows.start, ring, step] = child_visible[inside] & facing
+                found[probe[inside] - rows.start, ring, step] = child_found[inside] & facing
                 drawn[probe[inside] - rows.start, ring, step] = True
-            return state, drawn
+            return state, drawn, found
 
         cell_of = [np.argsort(grid.ravel()) for grid in grids]   # element index → flat cell index
         correction, seen, maps, limited = np.zeros(probes), 0, 0, []
@@ -990,12 +1039,13 @@ class Renderer:
             rows_per_slice = max(8, 256 >> (2 * level))     # (probes, cells) temporaries: ≤ 256 × 8100 × 4^level
             for p0 in range(0, probes, rows_per_slice):
                 rows = slice(p0, min(probes, p0 + rows_per_slice))
-                state, drawn = state_at(level, rows)
+                state, drawn, found = state_at(level, rows)
+                # state changes between neighbours, and what the blocker search found
                 if level == 0:
-                    edge = partial_view_elements(state)
-                    core = partial_view_elements(state, dilation=0)
+                    edge = partial_view_elements(state) | found
+                    core = partial_view_elements(state, dilation=0) | found
                 else:
-                    edge = core = partial_view_elements(state, dilation=REFINE_LEVEL_DILATION) & drawn
+                    edge = core = (partial_view_elements(state, dilation=REFINE_LEVEL_DILATION) | found) & drawn
                 p, ring, step = np.nonzero(edge)
                 pair_probe.append(p + p0)
                 pair_element.append(grids[level][ring, step])
@@ -1017,7 +1067,7 @@ class Renderer:
             if level == 0:
                 parent_visible = visible[pair_probe, pair_element]
             else:  # the parents are the previous level's children: their visibility was drawn
-                probe, child, child_visible = refined_levels[-1]
+                probe, child, child_visible, _ = refined_levels[-1]
                 known = probe * len(parent_v) + child
                 order = np.argsort(known)
                 query = pair_probe * len(parent_v) + pair_element
@@ -1029,28 +1079,31 @@ class Renderer:
                 lambda f, message, span=span, level=level: progress(span[0] + (span[1] - span[0]) * f,
                                                                    f"level {level + 1}: {message}"))
             outcome = self._children_visibility(receivers, probes, levels[level], levels[level + 1], pair_probe,
-                                                pair_element, resolution, settings, report, cancel)
+                                                pair_element, resolution, settings, report, cancel,
+                                                search=level + 1 < len(finer))
             if isinstance(outcome, str):
                 if level == 0:
                     return _Refinement(key, np.zeros(probes), seen, skipped=outcome)
                 limited.append(f"level {level + 1} and deeper left out: {outcome}")   # keep the levels above
                 break
-            child, child_visible, drawn_maps = outcome      # (pairs, 4) each
+            child, child_visible, child_found, drawn_maps = outcome      # (pairs, 4) each
             maps += drawn_maps
             n = normals[pair_probe]
             child_v = vectors[level + 1]
             child_terms = (child_visible * np.maximum(0.0, np.einsum("pj,pcj->pc", n, child_v[child]))).sum(axis=1)
             parent_terms = parent_visible * np.maximum(0.0, np.einsum("pj,pj->p", n, parent_v[pair_element]))
             correction += np.bincount(pair_probe, weights=child_terms - parent_terms, minlength=probes)
-            refined_levels.append((np.repeat(pair_probe, 4), child.ravel(), child_visible.ravel()))
+            refined_levels.append((np.repeat(pair_probe, 4), child.ravel(), child_visible.ravel(), child_found.ravel()))
         note = "; ".join(limited) + " (render at a finer Δ for the rest)" if limited else None
         self._refinement = _Refinement(key, correction.copy(), seen, limited=note, levels=len(refined_levels))
         return _Refinement(key, correction, seen, int(maps), limited=note, levels=len(refined_levels))
 
     def _children_visibility(self, receivers: _Receivers, probes: int, parent, child_sky, pair_probe: np.ndarray,
-                             pair_element: np.ndarray, resolution: int, settings: RenderSettings, progress, cancel):
+                             pair_element: np.ndarray, resolution: int, settings: RenderSettings, progress, cancel,
+                             search: bool = True):
         """H of the four children of each (probe, element) pair: (children (pairs, 4), visible
-        (pairs, 4), maps drawn), each child's map drawn only around its pairs' probes; or why not."""
+        (pairs, 4), found partly seen by the blocker search (pairs, 4; all False without
+        ``search``), maps drawn), each child's map drawn only around its pairs' probes; or why not."""
         children = nested_children(parent, child_sky)         # (K, 4) child indices of each parent element
         order = np.lexsort((pair_probe, pair_element))        # pairs grouped by element
         needed, first = np.unique(pair_element[order], return_index=True)
@@ -1058,17 +1111,19 @@ class Renderer:
         sub = children[needed].ravel()                        # child elements to draw: 4 per needed
         child_d, child_v = self._sky_arrays(child_sky)
         contributes = _contributing(_distinct_normals(receivers.normals[:probes]), child_v[sub])
-        if 4 * receivers.texels * -(-int(contributes.sum()) // 32) > settings.visibility_cache_bytes:
+        if 4 * (2 if search else 1) * receivers.texels * -(-int(contributes.sum()) // 32) > settings.visibility_cache_bytes:
             return (f"the children's visibility would exceed visibility_cache_bytes "
                     f"({settings.visibility_cache_bytes >> 20} MiB): render at a finer Δ instead")
         fine_vis, _ = self._visibility(child_d[sub], contributes, receivers, resolution, None, progress, cancel,
-                                       (0.0, 1.0), wanted=wanted)
+                                       (0.0, 1.0), wanted=wanted, spread=element_spread(child_sky)[sub], search=search)
         try:
             slot = np.searchsorted(needed, pair_element)      # the pair's element among ``needed``
             at = (4 * slot)[:, None] + np.arange(4)[None, :]  # (pairs, 4) positions in ``sub``
             visible = self._pair_visibility(fine_vis, np.repeat(pair_probe, 4), at.ravel(),
                                             receivers.texels).reshape(-1, 4)
-            return sub[at], visible, fine_vis.maps_drawn
+            found = np.zeros_like(visible) if not search else self._pair_visibility(
+                fine_vis, np.repeat(pair_probe, 4), at.ravel(), receivers.texels, partial=True).reshape(-1, 4)
+            return sub[at], visible, found, fine_vis.maps_drawn
         finally:
             fine_vis.release()
 
@@ -1093,7 +1148,8 @@ class Renderer:
         d = np.asarray(sun.position.direction, dtype=np.float64)
         return d, None
 
-    def _plan(self, receivers: _Receivers, sky_elements, sun, settings: RenderSettings, what: str):
+    def _plan(self, receivers: _Receivers, sky_elements, sun, settings: RenderSettings, what: str, spread=None,
+              search: bool = False):
         settings.validate()
         plan = EffectPlan()
         plan.run("receiver buffer", 1, what)
@@ -1109,8 +1165,10 @@ class Renderer:
                           "contributes nothing: zero luminance, or behind every receiver's surface")
             cached = self._sky_visibility
             resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
-            key = self._visibility_key(directions, contributes, receivers, resolution, settings)
-            sky_key = self._sky_key(key, vectors, settings)
+            key = self._visibility_key(directions, contributes, receivers, resolution, settings, spread=spread,
+                                       search=search and spread is not None)
+            sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings,
+                                                         spread=spread), vectors, settings)
             sum_reused = self._sky_sum is not None and self._sky_sum[0] == sky_key
             if cached is not None and cached.key == key:
                 reused = len(cached.mapped)
@@ -1120,7 +1178,7 @@ class Renderer:
                 mapped, unblockable = len(cached.mapped), len(cached.always_visible)
                 order = _summation_order(cached)
             else:
-                _, needs = self._fit(directions, receivers, resolution)
+                _, needs = self._fit(directions, receivers, resolution, spread)
                 # The order _visibility will give the elements: mapped ones first, then the rest.
                 order = np.concatenate([compact_order(directions, np.nonzero(needs & contributes)[0]),
                                         compact_order(directions, np.nonzero(~needs & contributes)[0])])
@@ -1190,11 +1248,11 @@ class Renderer:
                        vector)
 
     def _sky_component(self, directions, vectors, contributes, receivers: _Receivers, resolution: int,
-                       settings: RenderSettings, stats: RenderStats, progress, cancel):
+                       settings: RenderSettings, stats: RenderStats, progress, cancel, spread=None, search=False):
         """The sky's E [lx] per receiver: visibility (drawn or reused), then the mode's summation."""
         t = time.perf_counter()
         vis, reused = self._visibility(directions, contributes, receivers, resolution, self._sky_visibility,
-                                       progress, cancel)
+                                       progress, cancel, spread=spread, search=search)
         stats.visibility_reused = reused
         stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
         # Streamed visibility is consumed by this summation and never kept.
@@ -1219,12 +1277,18 @@ class Renderer:
             stats.seconds["visibility"] = stats.seconds["summation"]  # interleaved with the summation
         return sky, slice_plan
 
-    def _render(self, receivers, sky_elements, sun, settings, progress, cancel, what) -> RenderResult:
+    def _render(self, receivers, sky_elements, sun, settings, progress, cancel, what,
+                probes: bool = False, search: bool = False) -> RenderResult:
+        """``probes``: maps fitted for the blocker search; ``search``: also find the elements each
+        receiver may see partly (for the edge refinement)."""
         settings = settings or self.settings
         old_settings = self.settings
         self.settings = settings
         try:
-            plan, slice_plan, contributes = self._plan(receivers, sky_elements, sun, settings, what)
+            # probe maps are fitted with room for the blocker search, whether it runs or not (the
+            # same maps, so the same values, with or without the refinement)
+            spread = element_spread(sky_elements) if probes else None
+            plan, slice_plan, contributes = self._plan(receivers, sky_elements, sun, settings, what, spread, search)
             stats = RenderStats()
             texels = receivers.texels
             directions, vectors = self._sky_arrays(sky_elements)
@@ -1232,7 +1296,8 @@ class Renderer:
             sky = np.zeros(texels)
             if len(directions) and contributes.any():
                 resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
-                sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings),
+                sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings,
+                                                             spread=spread),
                                         vectors, settings)
                 if self._sky_sum is not None and self._sky_sum[0] == sky_key:
                     sky, slice_plan = self._sky_sum[1].copy(), self._sky_sum[2]
@@ -1240,7 +1305,7 @@ class Renderer:
                 else:
                     self._sky_sum = None
                     sky, slice_plan = self._sky_component(directions, vectors, contributes, receivers, resolution,
-                                                          settings, stats, progress, cancel)
+                                                          settings, stats, progress, cancel, spread, search)
                     self._sky_sum = (sky_key, sky.copy(), slice_plan)
             sun_values = np.zeros(texels)
             sun_direction, _ = self._sun_vector(sun)
@@ -1270,20 +1335,33 @@ class Renderer:
 
 PROBE_WINDOW_TEXELS = 4   # half-size of the rasterised window around a sparse probe [texels]
 
+#: The blocker search for partly seen elements (``visibility.glsl``): at most (2·SEARCH_STEPS + 1)²
+#: taps per receiver and element, over a radius of at most SEARCH_TEXELS texels.
+SEARCH_STEPS = 4
+SEARCH_TEXELS = 16.0
+
+
+def element_spread(sky_elements) -> np.ndarray | None:
+    """tan of each element's angular radius (its blocker search's cone), at most tan 45°; None for
+    a set of elements without bounds (directions and vectors only: no search)."""
+    if sky_elements is None or not hasattr(sky_elements, "angular_radius"):
+        return None
+    return np.tan(np.minimum(sky_elements.angular_radius(), np.pi / 4))
+
 
 def _probe_windows(frames: LightFrames, batch: np.ndarray, origins: np.ndarray, points: np.ndarray,
-                   resolution: int, wanted: list | None = None,
-                   most: float = float("inf")) -> list[list[tuple[int, int, int, int]]]:
+                   resolution: int, wanted: list | None = None, most: float = float("inf"),
+                   radius: int | None = None) -> list[list[tuple[int, int, int, int]]]:
     """Per element of the batch, the atlas rectangles around each probe's projection in its map.
 
-    The window (±PROBE_WINDOW_TEXELS) covers the texel a probe reads after its normal offset
-    (half a texel) with room to spare. Windows whose probes fall in the same WINDOW_CELL² block
+    The window (±``radius``, default PROBE_WINDOW_TEXELS) covers the texel a probe reads after its
+    normal offset (half a texel) with room to spare, and the blocker search's taps when it runs. Windows whose probes fall in the same WINDOW_CELL² block
     of texels are merged into their bounding rectangle: one draw instead of several (a draw
     costs far more than its few texels on llvmpipe), the same depth in every texel. An element
     with more than ``most`` rectangles gets its whole tile (:func:`window_limit`).
     ``wanted``: per element of the batch, the indices of the points that need it (default: all).
     """
-    r = PROBE_WINDOW_TEXELS
+    r = PROBE_WINDOW_TEXELS if radius is None else radius
     b = len(batch)
     if wanted is None:
         element = np.repeat(np.arange(b), len(points))

@@ -77,8 +77,17 @@ def occluder_face_mask(vertices: np.ndarray, faces: np.ndarray, face_normals: np
 
 
 def fit_light_frames(directions: np.ndarray, occluder_points: np.ndarray, receiver_points: np.ndarray,
-                     resolution: int) -> LightFrames:
-    """Fit one orthographic frame per direction to occluders ∩ receivers (see module doc)."""
+                     resolution: int, spread: np.ndarray | None = None,
+                     search_texels: float | None = None) -> LightFrames:
+    """Fit one orthographic frame per direction to occluders ∩ receivers (see module doc).
+
+    ``spread`` (tan of each element's angular radius) with ``search_texels``: the frames also hold
+    each receiver's blocker search (``visibility.glsl``): its radius, the farthest an occluder lies
+    above a receiver times the spread, is added to the margin (so an element whose cone, not only
+    its centre, meets an occluder gets a map), and a texel is made no finer than that radius over
+    ``search_texels`` (nor coarser than a map of the occluders' whole extent), so that the search's
+    taps reach the element's edge: a lone probe's map would otherwise be a few centimetres wide.
+    """
     d = np.asarray(directions, dtype=np.float64)
     d = d / np.linalg.norm(d, axis=1, keepdims=True)
     u, v = light_basis(d)
@@ -94,6 +103,12 @@ def fit_light_frames(directions: np.ndarray, occluder_points: np.ndarray, receiv
     rec_v = np.stack([r_v.min(0), r_v.max(0)], axis=1)
     # Margin for the receivers' normal offset: a few texels of the occluder extent's resolution.
     margin = RECEIVER_MARGIN_TEXELS * np.maximum(np.ptp(occ_u, 1), np.ptp(occ_v, 1)) / resolution + 1e-4
+    smallest = 0.0
+    if spread is not None:
+        radius = np.maximum(0.0, o_d.max(0) - r_d.min(0)) * np.asarray(spread, dtype=np.float64)   # [m]
+        margin = np.maximum(margin, radius)
+        occluder_extent = np.maximum(np.ptp(occ_u, 1), np.ptp(occ_v, 1))
+        smallest = np.minimum(resolution * radius / search_texels, occluder_extent)
     u_lo = np.maximum(occ_u[:, 0], rec_u[:, 0] - margin)
     u_hi = np.minimum(occ_u[:, 1], rec_u[:, 1] + margin)
     v_lo = np.maximum(occ_v[:, 0], rec_v[:, 0] - margin)
@@ -103,7 +118,7 @@ def fit_light_frames(directions: np.ndarray, occluder_points: np.ndarray, receiv
     in_front = o_d.max(0) > r_d.min(0) + 1e-6
     needs_map = overlaps & in_front
     # Square texels: grow the shorter side so both axes have the same texel size.
-    size = np.maximum(u_hi - u_lo, v_hi - v_lo)
+    size = np.maximum(np.maximum(u_hi - u_lo, v_hi - v_lo), smallest)
     size = np.where(needs_map, np.maximum(size, 1e-3), 1.0)
     u_mid, v_mid = (u_lo + u_hi) / 2, (v_lo + v_hi) / 2
     u_range = np.stack([u_mid - size / 2, u_mid + size / 2], axis=1)
@@ -114,8 +129,10 @@ def fit_light_frames(directions: np.ndarray, occluder_points: np.ndarray, receiv
     return LightFrames(u, v, d, u_range, v_range, depth_range, needs_map)
 
 
-def pack_frames(frames: LightFrames, indices: np.ndarray, resolution: int, tile_origins: np.ndarray) -> bytes:
-    """The std430 ``LightFrame`` records (5 vec4 each) of ``indices`` for the visibility shader."""
+def pack_frames(frames: LightFrames, indices: np.ndarray, resolution: int, tile_origins: np.ndarray,
+                spread: np.ndarray | None = None) -> bytes:
+    """The std430 ``LightFrame`` records (5 vec4 each) of ``indices`` for the visibility shader
+    (``spread``: tan of each element's angular radius, for its blocker search)."""
     n = len(indices)
     rec = np.zeros((n, 5, 4), dtype=np.float32)
     rec[:, 0, :3], rec[:, 0, 3] = frames.u[indices], frames.u_range[indices, 0]
@@ -127,4 +144,6 @@ def pack_frames(frames: LightFrames, indices: np.ndarray, resolution: int, tile_
     rec[:, 3, 3] = frames.texel_size(resolution, indices)
     rec[:, 4, 0:2] = tile_origins
     rec[:, 4, 2] = resolution
+    if spread is not None:
+        rec[:, 4, 3] = spread
     return rec.tobytes()

@@ -104,6 +104,22 @@ class SkyElements:
         """L_k V_k (N, 3) [lx]: mean luminance times the exact vector solid angle."""
         return self.luminance[:, None] * self.vector_solid_angles
 
+    def angular_radius(self) -> np.ndarray:
+        """(N,) [rad]: the largest angle between each element's direction and a point of the element.
+
+        The farthest points are corners: along a meridian the angle grows monotonically from the
+        nearest point, and along a parallel it grows with |φ − φ_d|.
+        """
+        t, p = np.asarray(self.theta_bounds), np.asarray(self.phi_bounds)
+        d = np.asarray(self.directions, dtype=np.float64)
+        cosine = np.ones(len(d))
+        for a in (0, 1):
+            for b in (0, 1):
+                corner = np.stack([np.sin(t[:, a]) * np.sin(p[:, b]), np.sin(t[:, a]) * np.cos(p[:, b]),
+                                   np.cos(t[:, a])], axis=-1)
+                cosine = np.minimum(cosine, np.einsum("ij,ij->i", d, corner))
+        return np.arccos(np.clip(cosine, -1.0, 1.0))
+
     def horizontal_illuminance(self) -> float:
         """Unobstructed horizontal illuminance Σ_k F_k,z [lx] (π·L for a uniform sky)."""
         return float(np.sum(self.irradiance_vectors[:, 2]))

@@ -249,6 +249,8 @@ def test_two_level_refinement_equals_an_independent_sum_over_whole_maps(gl_conte
         return first_marks[:len(state)].copy() if state.shape[1:] == grids[0].shape else real(state, dilation)
 
     monkeypatch.setattr(renderer_module, "partial_view_elements", marks)
+    # the first level's marks are these alone: a zero cone gives the blocker search nothing to find
+    monkeypatch.setattr(renderer_module, "element_spread", lambda sky: np.zeros(len(sky.directions)))
     settings = RenderSettings(mode="float")
     renderer = Renderer(gl_context, scene)
     try:
@@ -428,3 +430,98 @@ def test_refinement_is_kept_for_a_sun_change_and_counts_its_maps(gl_context):
     assert second.stats.shadow_maps_drawn == 1             # the new sun map only
     np.testing.assert_array_equal(first.sky_illuminance, second.sky_illuminance)
     assert "correction reused" in second.plan.format()
+
+
+def _closed_hall_with_roof_hole(hole_y: float):
+    """A 40 m × 40 m hall, walls and roof (0.02 m thick, at 5 m) closed but for a 1 m × 0.15 m hole."""
+    from render.scene import scene_from_arrays
+    from tests.test_hard_cases import _box, _merge
+
+    top, t, a = 5.0, 0.02, 20.0
+    hy0, hy1 = hole_y - 0.075, hole_y + 0.075
+    parts = [_box((-a - 0.2, -a - 0.2, -0.02), (a + 0.2, a + 0.2, 0.0)),                # floor
+             _box((-a - 0.2, -a - 0.2, 0.0), (-a, a + 0.2, top)), _box((a, -a - 0.2, 0.0), (a + 0.2, a + 0.2, top)),
+             _box((-a, -a - 0.2, 0.0), (a, -a, top)), _box((-a, a, 0.0), (a, a + 0.2, top)),
+             _box((-a - 0.2, -a - 0.2, top), (a + 0.2, hy0, top + t)), _box((-a - 0.2, hy1, top), (a + 0.2, a + 0.2, top + t)),
+             _box((-a - 0.2, hy0, top), (-0.5, hy1, top + t)), _box((0.5, hy0, top), (a + 0.2, hy1, top + t))]
+    vertices, faces = _merge(parts)
+    return scene_from_arrays(vertices, faces, name="roof hole")
+
+
+def _open_ground_with_beam(beam: bool = True):
+    """Open ground, a 0.5 m high wall 20 m away, and a 0.5 m × 0.1 m beam 2 m up, 0.93 m off the
+    probe's vertical."""
+    from render.scene import scene_from_arrays
+    from tests.test_hard_cases import _box, _merge
+
+    ground = (np.array([[-30, -30, 0], [30, -30, 0], [30, 30, 0], [-30, 30, 0]], float), np.array([[0, 1, 2], [0, 2, 3]]))
+    parts = [ground, _box((20.0, -10.0, 0.0), (20.3, 10.0, 0.5))]
+    if beam:
+        parts.append(_box((-0.25, 0.883, 2.0), (0.25, 0.983, 2.05)))
+    vertices, faces = _merge(parts)
+    return scene_from_arrays(vertices, faces, name="beam")
+
+
+@pytest.mark.parametrize("case", ["hole", "beam"])
+def test_blocker_search_finds_apertures_and_obstacles_between_element_centres(gl_context, monkeypatch, case):
+    """A 0.15 m roof hole 30° from the zenith seen through 5° elements lies between ring centres
+    (27.5°, 32.5°): every element's centre and its neighbours' read hidden, so the state test
+    refines nothing and the probe reads 0 lx. A 0.1 m beam seen 23–27° from the zenith is missed
+    the same way on open ground. The blocker search in each element's map (at Δ and at Δ/2) finds
+    both: two levels of refinement (1.25°: binary children across a 1.6° hole) come within 40 % of
+    what the hole lets in (the beam takes away) by a 0.25° CPU ray cast; with the search's cone set
+    to zero, refinement leaves most of it missed."""
+    import render.renderer as renderer_module
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    model = create_sky_model("uniform", luminance=L)
+    reference_sky = discretise_sky(model, 0.25, 0.25)
+    points = np.array([[0.0, 0.0, 0.8 if case == "hole" else 0.01]])
+    normals = np.array([[0.0, 0.0, 1.0]])
+
+    def ray_cast(scene):
+        return cpu_sky_illuminance(scene, points, normals, reference_sky.directions, reference_sky.irradiance_vectors)[0]
+
+    if case == "hole":
+        scene, without = _closed_hall_with_roof_hole(4.2 * np.tan(np.radians(30.0))), 0.0
+    else:
+        scene, without = _open_ground_with_beam(), ray_cast(_open_ground_with_beam(beam=False))
+    reference = ray_cast(scene)
+    effect = abs(reference - without)          # the hole's light, or the beam's shadow [lx]
+    assert effect > 5.0
+    coarse, finer = discretise_sky(model, 5.0, 5.0), [discretise_sky(model, 2.5, 2.5), discretise_sky(model, 1.25, 1.25)]
+    settings = RenderSettings(mode="float")
+    values = {}
+    for label in ("searched", "unsearched"):
+        if label == "unsearched":
+            monkeypatch.setattr(renderer_module, "element_spread", lambda sky: np.zeros(len(sky.directions)))
+        renderer = Renderer(gl_context, scene)
+        try:
+            values["plain", label] = renderer.render_probes(points, normals, coarse, None, settings).illuminance[0]
+            values[label] = renderer.render_probes(points, normals, coarse, None, settings, refined=finer).illuminance[0]
+        finally:
+            renderer.release()
+    plain, searched, unsearched = values["plain", "searched"], values["searched"], values["unsearched"]
+    assert abs(plain - without) < 0.1 * effect, (plain, reference, without)        # the centres miss it
+    assert abs(unsearched - without) < 0.5 * effect, (unsearched, reference, without)
+    assert abs(searched - reference) < 0.4 * effect, (searched, reference, plain)
+
+
+def test_angular_radius_reaches_every_point_of_an_element():
+    """The largest angle from an element's direction to a dense sampling of the element (its
+    boundary and inside) equals the corner angle given, for elements at the zenith, mid-sky and
+    the horizon."""
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    sky = discretise_sky(create_sky_model("uniform", luminance=1000.0), 10.0, 15.0)
+    radius = sky.angular_radius()
+    s = np.linspace(0.0, 1.0, 41)
+    for k in (0, 5, len(sky.directions) // 2, len(sky.directions) - 1):
+        (t0, t1), (p0, p1) = sky.theta_bounds[k], sky.phi_bounds[k]
+        theta, phi = np.meshgrid(t0 + s * (t1 - t0), p0 + s * (p1 - p0), indexing="ij")
+        omega = np.stack([np.sin(theta) * np.sin(phi), np.sin(theta) * np.cos(phi), np.cos(theta)], -1).reshape(-1, 3)
+        sampled = np.arccos(np.clip(omega @ sky.directions[k], -1.0, 1.0)).max()
+        assert sampled == pytest.approx(radius[k], abs=1e-9)
+        assert 0.0 < radius[k] < np.radians(15.0)

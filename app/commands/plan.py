@@ -36,8 +36,8 @@ def run(args) -> int:
         inputs = build_inputs(settings, scene, sun_requested_from_args(args))
         if args.points:
             points, normals = load_probe_points(scene, args.points)
-            plan = renderer.plan_probes(points, normals, inputs.elements, inputs.sun)
             levels = settings.accuracy.refine_levels if args.refine_levels is None else args.refine_levels
+            plan = renderer.plan_probes(points, normals, inputs.elements, inputs.sun, refine=bool(levels))
             if not levels and inputs.elements is not None:
                 plan.skip("edge refinement", 1, REFINE_OFF)
             elif levels and inputs.elements is not None:

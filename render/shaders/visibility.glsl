@@ -1,4 +1,5 @@
-// Visibility H_k of a batch of sky elements for every receiver texel, one bit per element.
+// Visibility H_k of a batch of sky elements for every receiver texel, one bit per element (with
+// PARTIAL_SEARCH, also whether a receiver may see the element only partly: partly_seen).
 // Each invocation handles one receiver and every element of the batch.
 #if defined COMPUTE_SHADER
 layout(local_size_x = 8, local_size_y = 8) in;
@@ -8,7 +9,7 @@ struct LightFrame {
     vec4 v_v0;          // light-space y axis, and its lower bound [m]
     vec4 d_near;        // unit direction towards the sky element, depth of the near plane [m]
     vec4 inv_extent;    // 1/(u1-u0), 1/(v1-v0), far-near [m], texel size [m]
-    vec4 tile;          // tile origin in the atlas [texels] (x, y), tile size [texels], unused
+    vec4 tile;          // tile origin in the atlas [texels] (x, y), tile size [texels], tan of the element's angular radius
 };
 layout(std140, binding = 0) uniform LightFrames { LightFrame frames[MAX_BATCH]; };
 layout(std430, binding = 1) buffer Visibility { uint visibility[]; };
@@ -22,7 +23,15 @@ uniform int first_slot;                // visibility slot (bit index) of the bat
 uniform float normal_offset_texels;
 uniform float depth_bias_texels;
 
-bool lit(LightFrame f, vec3 p, vec3 n) {
+// Where a receiver reads an element's map: its texel (in the tile), depth and bias [m].
+struct Lookup {
+    vec2 texel;            // position in the tile [texels]
+    float receiver_depth;  // depth of the offset receiver along the light direction [m]
+    float bias;            // slope-scaled depth bias [m]
+    float stored;          // depth in [0, 1] at the texel; 1 = nothing drawn (or outside the map)
+};
+
+Lookup look_up(LightFrame f, vec3 p, vec3 n) {
     vec3 d = f.d_near.xyz;
     float texel = f.inv_extent.w;
     float cos_angle = clamp(abs(dot(n, d)), 0.05, 1.0);
@@ -30,21 +39,86 @@ bool lit(LightFrame f, vec3 p, vec3 n) {
     vec3 q = p + n * (normal_offset_texels * texel);
     vec2 uv = vec2((dot(q, f.u_u0.xyz) - f.u_u0.w) * f.inv_extent.x,
                    (dot(q, f.v_v0.xyz) - f.v_v0.w) * f.inv_extent.y);
-    if (any(lessThan(uv, vec2(0.0))) || any(greaterThanEqual(uv, vec2(1.0)))) return true;
-    ivec2 texel_index = ivec2(f.tile.xy) + ivec2(uv * f.tile.z);
-    float stored = texelFetch(shadow_atlas, texel_index, 0).r;
-    if (stored >= 1.0) return true;
-    float occluder_depth = f.d_near.w + stored * f.inv_extent.z;
-    float receiver_depth = -dot(q, d);
+    Lookup l;
+    l.texel = uv * f.tile.z;
+    l.receiver_depth = -dot(q, d);
     float slope = sqrt(1.0 - cos_angle * cos_angle) / cos_angle;
-    float bias = texel * depth_bias_texels * (1.0 + min(slope, 3.0));
-    return receiver_depth <= occluder_depth + bias;
+    l.bias = texel * depth_bias_texels * (1.0 + min(slope, 3.0));
+    l.stored = 1.0;
+    if (all(greaterThanEqual(uv, vec2(0.0))) && all(lessThan(uv, vec2(1.0))))
+        l.stored = texelFetch(shadow_atlas, ivec2(f.tile.xy) + ivec2(l.texel), 0).r;
+    return l;
 }
+
+float occluder_depth(LightFrame f, float stored) {
+    return f.d_near.w + stored * f.inv_extent.z;
+}
+
+bool lit(LightFrame f, Lookup l) {
+    return l.stored >= 1.0 || l.receiver_depth <= occluder_depth(f, l.stored) + l.bias;
+}
+
+#if defined PARTIAL_SEARCH
+layout(std430, binding = 2) buffer Partial { uint partial[]; };
+uniform int search_steps;        // taps per side of the centre: (2·steps + 1)² at most
+uniform float search_texels;     // largest search radius [texels]
+
+// Depth in [0, 1] at a texel of the tile; -1 outside the map (unknown).
+float stored_at(LightFrame f, vec2 texel) {
+    if (any(lessThan(texel, vec2(0.0))) || any(greaterThanEqual(texel, vec2(f.tile.z)))) return -1.0;
+    return texelFetch(shadow_atlas, ivec2(f.tile.xy) + ivec2(texel), 0).r;
+}
+
+// Whether some direction of the element, not only its centre, may be blocked where the centre is
+// lit, or open where it is blocked: a blocker search in the element's map over the receiver's
+// cone of directions, as in percentage-closer soft shadows (Fernando, "Percentage-closer soft
+// shadows", SIGGRAPH 2005 sketch). A texel at lateral offset o [m] whose surface lies s [m] nearer
+// the sky than the receiver is met by the receiver's direction d + o/s; the element spans
+// directions up to tan α = f.tile.w from d. Centre lit: a surface with |o| ≤ s·tan α blocks part
+// of the element. Centre blocked at distance s_c: a texel with |o| ≤ s_c·tan α where nothing lies
+// above the receiver's depth (nothing drawn, or only surfaces behind it) lets part of it through.
+// (A texel that only shows a surface deeper than the blocker's, but above the receiver, is not
+// counted: the map cannot tell a hole in a roof from the roof's edge beyond which a wall blocks.)
+bool partly_seen(LightFrame f, Lookup l, bool centre_lit) {
+    float texel = f.inv_extent.w;
+    float spread = f.tile.w;
+    float centre_depth = occluder_depth(f, l.stored);
+    float reach = l.receiver_depth - (centre_lit ? f.d_near.w : centre_depth);   // [m]
+    float radius = min(reach * spread / texel, search_texels);                  // [texels]
+    if (radius < 1.0) return false;
+    int steps = int(min(float(search_steps), ceil(radius)));
+    float stride = radius / float(steps);
+    for (int i = -steps; i <= steps; ++i) {
+        for (int j = -steps; j <= steps; ++j) {
+            vec2 offset = vec2(i, j) * stride;                    // [texels]
+            float lateral = length(offset) * texel;                // [m]
+            if (lateral > reach * spread) continue;
+            float stored = stored_at(f, l.texel + offset);
+            if (stored < 0.0) continue;                            // outside the map: unknown
+            float depth = occluder_depth(f, stored);
+            bool blocks = stored < 1.0 && l.receiver_depth - depth > l.bias;
+            if (centre_lit) {
+                if (blocks && lateral <= (l.receiver_depth - depth) * spread) return true;
+            } else if (!blocks) {
+                return true;
+            }
+        }
+    }
+    return false;
+}
+#endif
 
 void store(int word, int index, int count, uint bits, bool merge) {
     int at = word * count + index;
     visibility[at] = merge ? (visibility[at] | bits) : bits;
 }
+
+#if defined PARTIAL_SEARCH
+void store_partial(int word, int index, int count, uint bits, bool merge) {
+    int at = word * count + index;
+    partial[at] = merge ? (partial[at] | bits) : bits;
+}
+#endif
 
 void main() {
     ivec2 pix = ivec2(gl_GlobalInvocationID.xy);
@@ -58,17 +132,35 @@ void main() {
     int word = first_slot >> 5;
     bool merge = (first_slot & 31) != 0;
     uint bits = 0u;
+    uint partly = 0u;
     for (int k = 0; k < batch_count; ++k) {
         int slot = first_slot + k;
         if ((slot >> 5) != word) {
             store(word, index, count, bits, merge);
+#if defined PARTIAL_SEARCH
+            store_partial(word, index, count, partly, merge);
+            partly = 0u;
+#endif
             word = slot >> 5;
             merge = false;
             bits = 0u;
         }
+        uint bit = 1u << uint(slot & 31);
         // Elements behind the receiver's surface contribute nothing: no lookup needed.
-        if (valid && (dot(n, frames[k].d_near.xyz) <= 0.0 || lit(frames[k], p.xyz, n))) bits |= (1u << uint(slot & 31));
+        if (valid && dot(n, frames[k].d_near.xyz) <= 0.0) {
+            bits |= bit;
+        } else if (valid) {
+            Lookup l = look_up(frames[k], p.xyz, n);
+            bool centre_lit = lit(frames[k], l);
+            if (centre_lit) bits |= bit;
+#if defined PARTIAL_SEARCH
+            if (partly_seen(frames[k], l, centre_lit)) partly |= bit;
+#endif
+        }
     }
     store(word, index, count, bits, merge);
+#if defined PARTIAL_SEARCH
+    store_partial(word, index, count, partly, merge);
+#endif
 }
 #endif
