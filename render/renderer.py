@@ -442,14 +442,14 @@ class Renderer:
         frames = []
         for start in range(0, len(directions), 256):
             frames.append(fit_light_frames(directions[start:start + 256], occluder_points, receivers.points, resolution,
-                                           None if spread is None else spread[start:start + 256], SEARCH_TEXELS))
+                                           None if spread is None else spread[start:start + 256]))
         merged = LightFrames(*(np.concatenate([getattr(f, name) for f in frames]) for name in LightFrames.__dataclass_fields__))
         self._last_fit = (key, merged)
         return merged, merged.needs_map
 
     @staticmethod
     def _visibility_key(directions, contributes, receivers: _Receivers, resolution: int, settings: RenderSettings,
-                        wanted: list | None = None, spread: np.ndarray | None = None, search: bool = False) -> str:
+                        wanted: list | None = None, spread: np.ndarray | None = None) -> str:
         """What the visibility bits depend on: elements, receivers, map resolution and bias (and the
         points each map is drawn around, and the blocker search's cones)."""
         key = _digest(directions, contributes, receivers.key, resolution, settings.normal_offset_texels,
@@ -457,15 +457,12 @@ class Renderer:
         if wanted is not None:
             key = _digest(key, "wanted", np.array([len(w) for w in wanted]), *wanted)
         if spread is not None:
-            key = _digest(key, "spread", spread, SEARCH_TEXELS)
-        if search:
-            key = _digest(key, "search", SEARCH_STEPS)
+            key = _digest(key, "search", spread, SEARCH_STEPS, SEARCH_TEXELS)
         return key
 
     def _visibility(self, directions: np.ndarray, contributes: np.ndarray, receivers: _Receivers, resolution: int,
                     cached: _Visibility | None, progress, cancel, progress_span=(0.0, 0.8),
-                    wanted: list | None = None, spread: np.ndarray | None = None,
-                    search: bool = False) -> tuple[_Visibility, bool]:
+                    wanted: list | None = None, spread: np.ndarray | None = None) -> tuple[_Visibility, bool]:
         """Visibility bits for the contributing elements; reuses ``cached`` when nothing changed.
 
         Bits that fit ``visibility_cache_bytes`` are computed now and kept; larger ones are
@@ -474,13 +471,12 @@ class Renderer:
 
         ``wanted``: per element, the indices of the receiver points whose bits are needed; each map
         is then rasterised only in windows around those points, and every other bit is undefined.
-        ``spread``: per element, tan of its angular radius about its direction (probe requests): the
-        maps are fitted with room for a blocker search (``fit_light_frames``); with ``search``,
-        each chunk also holds the bits of the elements a receiver may see partly
-        (``visibility.glsl``'s blocker search), for the edge refinement.
+        ``spread``: per element, tan of its angular radius about its direction: each chunk then also
+        holds the bits of the elements a receiver may see partly (``visibility.glsl``'s blocker
+        search), for the edge refinement; an element whose cone can reach an occluder gets a map
+        (``fit_light_frames``).
         """
-        search = search and spread is not None
-        key = self._visibility_key(directions, contributes, receivers, resolution, self.settings, wanted, spread, search)
+        key = self._visibility_key(directions, contributes, receivers, resolution, self.settings, wanted, spread)
         if cached is not None and cached.key == key:
             return cached, True
         if cached is not None:
@@ -491,8 +487,8 @@ class Renderer:
             self.last_max_texel_size = float(frames.texel_size(resolution)[mapped].max())
         always = compact_order(directions, np.nonzero(~needs_map & contributes)[0])
         chunks = self._visibility_chunks(frames, mapped, receivers, resolution, progress, cancel, progress_span, wanted,
-                                         spread if search else None)
-        total_bytes = 4 * receivers.texels * -(-len(mapped) // 32) * (2 if search else 1)
+                                         spread)
+        total_bytes = _visibility_bytes(receivers.texels, len(mapped), spread is not None)
         if total_bytes <= self.settings.visibility_cache_bytes:
             built: list[_Chunk] = []
             try:
@@ -854,7 +850,7 @@ class Renderer:
         ensure_current(self.ctx)
         receivers = self._probe_receivers(points, normals)
         return self._plan(receivers, sky_elements, sun, settings or self.settings, f"{len(points)} probe points",
-                          element_spread(sky_elements), refine)[0]
+                          element_spread(sky_elements) if refine else None)[0]
 
     def render_image(self, camera, width: int, height: int, sky_elements, sun, settings: RenderSettings | None = None,
                      progress: ProgressCallback | None = None, cancel: CancelCallback | None = None) -> RenderResult:
@@ -903,7 +899,7 @@ class Renderer:
         if refine and progress is not None:  # the render, then the refinement: one bar from 0 to 1
             main_progress = lambda f, message: progress(0.7 * f, message)  # noqa: E731
         result = self._render(receivers, sky_elements, sun, settings, main_progress, cancel, f"{n} probe points",
-                              probes=True, search=bool(refine))
+                              search=bool(refine))
         result.illuminance = result.illuminance[:n]
         result.sky_illuminance = result.sky_illuminance[:n]
         result.sun_illuminance = result.sun_illuminance[:n]
@@ -999,11 +995,11 @@ class Renderer:
         contributes = _contributing(receivers.normals, coarse_v)
         too_big = (f"the probes' visibility exceeds visibility_cache_bytes ({settings.visibility_cache_bytes >> 20} MiB) "
                    "and is not kept: render at a finer Δ instead")
-        if 8 * receivers.texels * -(-int(contributes.sum()) // 32) > settings.visibility_cache_bytes:
+        if _visibility_bytes(receivers.texels, int(contributes.sum()), True) > settings.visibility_cache_bytes:
             return _Refinement(key, np.zeros(probes), 0, skipped=too_big)
         # The render just kept these bits (or drew nothing because its sum was kept: drawn now).
         vis, _ = self._visibility(coarse_d, contributes, receivers, resolution, self._sky_visibility, None, cancel,
-                                  spread=element_spread(coarse), search=True)
+                                  spread=element_spread(coarse))
         self._sky_visibility = vis if vis.cacheable else None
         if not vis.cacheable:
             vis.release()
@@ -1111,11 +1107,11 @@ class Renderer:
         sub = children[needed].ravel()                        # child elements to draw: 4 per needed
         child_d, child_v = self._sky_arrays(child_sky)
         contributes = _contributing(_distinct_normals(receivers.normals[:probes]), child_v[sub])
-        if 4 * (2 if search else 1) * receivers.texels * -(-int(contributes.sum()) // 32) > settings.visibility_cache_bytes:
+        if _visibility_bytes(receivers.texels, int(contributes.sum()), search) > settings.visibility_cache_bytes:
             return (f"the children's visibility would exceed visibility_cache_bytes "
                     f"({settings.visibility_cache_bytes >> 20} MiB): render at a finer Δ instead")
         fine_vis, _ = self._visibility(child_d[sub], contributes, receivers, resolution, None, progress, cancel,
-                                       (0.0, 1.0), wanted=wanted, spread=element_spread(child_sky)[sub], search=search)
+                                       (0.0, 1.0), wanted=wanted, spread=element_spread(child_sky)[sub] if search else None)
         try:
             slot = np.searchsorted(needed, pair_element)      # the pair's element among ``needed``
             at = (4 * slot)[:, None] + np.arange(4)[None, :]  # (pairs, 4) positions in ``sub``
@@ -1148,8 +1144,7 @@ class Renderer:
         d = np.asarray(sun.position.direction, dtype=np.float64)
         return d, None
 
-    def _plan(self, receivers: _Receivers, sky_elements, sun, settings: RenderSettings, what: str, spread=None,
-              search: bool = False):
+    def _plan(self, receivers: _Receivers, sky_elements, sun, settings: RenderSettings, what: str, spread=None):
         settings.validate()
         plan = EffectPlan()
         plan.run("receiver buffer", 1, what)
@@ -1165,10 +1160,9 @@ class Renderer:
                           "contributes nothing: zero luminance, or behind every receiver's surface")
             cached = self._sky_visibility
             resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
-            key = self._visibility_key(directions, contributes, receivers, resolution, settings, spread=spread,
-                                       search=search and spread is not None)
-            sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings,
-                                                         spread=spread), vectors, settings)
+            key = self._visibility_key(directions, contributes, receivers, resolution, settings, spread=spread)
+            sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings),
+                                    vectors, settings)
             sum_reused = self._sky_sum is not None and self._sky_sum[0] == sky_key
             if cached is not None and cached.key == key:
                 reused = len(cached.mapped)
@@ -1248,11 +1242,11 @@ class Renderer:
                        vector)
 
     def _sky_component(self, directions, vectors, contributes, receivers: _Receivers, resolution: int,
-                       settings: RenderSettings, stats: RenderStats, progress, cancel, spread=None, search=False):
+                       settings: RenderSettings, stats: RenderStats, progress, cancel, spread=None):
         """The sky's E [lx] per receiver: visibility (drawn or reused), then the mode's summation."""
         t = time.perf_counter()
         vis, reused = self._visibility(directions, contributes, receivers, resolution, self._sky_visibility,
-                                       progress, cancel, spread=spread, search=search)
+                                       progress, cancel, spread=spread)
         stats.visibility_reused = reused
         stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
         # Streamed visibility is consumed by this summation and never kept.
@@ -1278,17 +1272,14 @@ class Renderer:
         return sky, slice_plan
 
     def _render(self, receivers, sky_elements, sun, settings, progress, cancel, what,
-                probes: bool = False, search: bool = False) -> RenderResult:
-        """``probes``: maps fitted for the blocker search; ``search``: also find the elements each
-        receiver may see partly (for the edge refinement)."""
+                search: bool = False) -> RenderResult:
+        """``search``: also find the elements each receiver may see partly (for the edge refinement)."""
         settings = settings or self.settings
         old_settings = self.settings
         self.settings = settings
         try:
-            # probe maps are fitted with room for the blocker search, whether it runs or not (the
-            # same maps, so the same values, with or without the refinement)
-            spread = element_spread(sky_elements) if probes else None
-            plan, slice_plan, contributes = self._plan(receivers, sky_elements, sun, settings, what, spread, search)
+            spread = element_spread(sky_elements) if search else None
+            plan, slice_plan, contributes = self._plan(receivers, sky_elements, sun, settings, what, spread)
             stats = RenderStats()
             texels = receivers.texels
             directions, vectors = self._sky_arrays(sky_elements)
@@ -1296,8 +1287,7 @@ class Renderer:
             sky = np.zeros(texels)
             if len(directions) and contributes.any():
                 resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
-                sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings,
-                                                             spread=spread),
+                sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings),
                                         vectors, settings)
                 if self._sky_sum is not None and self._sky_sum[0] == sky_key:
                     sky, slice_plan = self._sky_sum[1].copy(), self._sky_sum[2]
@@ -1305,7 +1295,7 @@ class Renderer:
                 else:
                     self._sky_sum = None
                     sky, slice_plan = self._sky_component(directions, vectors, contributes, receivers, resolution,
-                                                          settings, stats, progress, cancel, spread, search)
+                                                          settings, stats, progress, cancel, spread)
                     self._sky_sum = (sky_key, sky.copy(), slice_plan)
             sun_values = np.zeros(texels)
             sun_direction, _ = self._sun_vector(sun)
@@ -1481,6 +1471,11 @@ def nested_children(coarse, fine) -> np.ndarray:
     for i, (a, b) in enumerate([(0, 0), (0, 1), (1, 0), (1, 1)]):
         children[coarse_grid[rings, steps], i] = fine_grid[2 * rings + a, 2 * steps + b]
     return children
+
+
+def _visibility_bytes(texels: int, elements: int, search: bool) -> int:
+    """Bytes of the visibility bits of ``elements`` at ``texels`` receivers (twice with the search's bits)."""
+    return 4 * texels * -(-elements // 32) * (2 if search else 1)
 
 
 def _chunk_size(texels: int) -> int:

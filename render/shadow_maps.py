@@ -77,16 +77,14 @@ def occluder_face_mask(vertices: np.ndarray, faces: np.ndarray, face_normals: np
 
 
 def fit_light_frames(directions: np.ndarray, occluder_points: np.ndarray, receiver_points: np.ndarray,
-                     resolution: int, spread: np.ndarray | None = None,
-                     search_texels: float | None = None) -> LightFrames:
+                     resolution: int, spread: np.ndarray | None = None) -> LightFrames:
     """Fit one orthographic frame per direction to occluders ∩ receivers (see module doc).
 
-    ``spread`` (tan of each element's angular radius) with ``search_texels``: the frames also hold
-    each receiver's blocker search (``visibility.glsl``): its radius, the farthest an occluder lies
-    above a receiver times the spread, is added to the margin (so an element whose cone, not only
-    its centre, meets an occluder gets a map), and a texel is made no finer than that radius over
-    ``search_texels`` (nor coarser than a map of the occluders' whole extent), so that the search's
-    taps reach the element's edge: a lone probe's map would otherwise be a few centimetres wide.
+    ``spread`` (tan of each element's angular radius): an element whose blocker search
+    (``visibility.glsl``) can reach an occluder, the farthest an occluder lies above a receiver
+    times the spread, gets a map even where its centre cannot be blocked (framed to that reach);
+    every other frame is the one fitted without it, so the values do not change. The search reads
+    what the frame holds: a lone probe's frame is a few centimetres wide, and its search as short.
     """
     d = np.asarray(directions, dtype=np.float64)
     d = d / np.linalg.norm(d, axis=1, keepdims=True)
@@ -103,22 +101,26 @@ def fit_light_frames(directions: np.ndarray, occluder_points: np.ndarray, receiv
     rec_v = np.stack([r_v.min(0), r_v.max(0)], axis=1)
     # Margin for the receivers' normal offset: a few texels of the occluder extent's resolution.
     margin = RECEIVER_MARGIN_TEXELS * np.maximum(np.ptp(occ_u, 1), np.ptp(occ_v, 1)) / resolution + 1e-4
-    smallest = 0.0
+
+    def window(m):
+        lo_u, hi_u = np.maximum(occ_u[:, 0], rec_u[:, 0] - m), np.minimum(occ_u[:, 1], rec_u[:, 1] + m)
+        lo_v, hi_v = np.maximum(occ_v[:, 0], rec_v[:, 0] - m), np.minimum(occ_v[:, 1], rec_v[:, 1] + m)
+        return lo_u, hi_u, lo_v, hi_v, (hi_u > lo_u) & (hi_v > lo_v)
+
+    u_lo, u_hi, v_lo, v_hi, overlaps = window(margin)
     if spread is not None:
-        radius = np.maximum(0.0, o_d.max(0) - r_d.min(0)) * np.asarray(spread, dtype=np.float64)   # [m]
-        margin = np.maximum(margin, radius)
-        occluder_extent = np.maximum(np.ptp(occ_u, 1), np.ptp(occ_v, 1))
-        smallest = np.minimum(resolution * radius / search_texels, occluder_extent)
-    u_lo = np.maximum(occ_u[:, 0], rec_u[:, 0] - margin)
-    u_hi = np.minimum(occ_u[:, 1], rec_u[:, 1] + margin)
-    v_lo = np.maximum(occ_v[:, 0], rec_v[:, 0] - margin)
-    v_hi = np.minimum(occ_v[:, 1], rec_v[:, 1] + margin)
-    overlaps = (u_hi > u_lo) & (v_hi > v_lo)
+        # An element whose cone, not only its centre, reaches an occluder gets a map, framed to the
+        # search's reach; the others keep their frame (and their values).
+        reach = np.maximum(0.0, o_d.max(0) - r_d.min(0)) * np.asarray(spread, dtype=np.float64)   # [m]
+        wide = window(np.maximum(margin, reach))
+        only_cone = wide[4] & ~overlaps
+        u_lo, u_hi, v_lo, v_hi = (np.where(only_cone, w, a) for w, a in zip(wide[:4], (u_lo, u_hi, v_lo, v_hi)))
+        overlaps = wide[4]
     # An occluder can block only if part of it is nearer the sky (larger X·d) than some receiver.
     in_front = o_d.max(0) > r_d.min(0) + 1e-6
     needs_map = overlaps & in_front
     # Square texels: grow the shorter side so both axes have the same texel size.
-    size = np.maximum(np.maximum(u_hi - u_lo, v_hi - v_lo), smallest)
+    size = np.maximum(u_hi - u_lo, v_hi - v_lo)
     size = np.where(needs_map, np.maximum(size, 1e-3), 1.0)
     u_mid, v_mid = (u_lo + u_hi) / 2, (v_lo + v_hi) / 2
     u_range = np.stack([u_mid - size / 2, u_mid + size / 2], axis=1)

@@ -23,7 +23,7 @@ import numpy as np
 
 from sky_models.base import SkyModel
 from sky_models.errors import InputError
-from sky_models.quadrature import hemisphere_cosine_integral_adaptive
+from sky_models.quadrature import _directions as unit_directions, hemisphere_cosine_integral_adaptive
 from sky_models.sun import check_finite
 
 
@@ -115,9 +115,7 @@ class SkyElements:
         cosine = np.ones(len(d))
         for a in (0, 1):
             for b in (0, 1):
-                corner = np.stack([np.sin(t[:, a]) * np.sin(p[:, b]), np.sin(t[:, a]) * np.cos(p[:, b]),
-                                   np.cos(t[:, a])], axis=-1)
-                cosine = np.minimum(cosine, np.einsum("ij,ij->i", d, corner))
+                cosine = np.minimum(cosine, np.einsum("ij,ij->i", d, unit_directions(t[:, a], p[:, b])))
         return np.arccos(np.clip(cosine, -1.0, 1.0))
 
     def horizontal_illuminance(self) -> float:

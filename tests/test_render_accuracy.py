@@ -477,11 +477,15 @@ def test_blocker_search_finds_apertures_and_obstacles_between_element_centres(gl
 
     model = create_sky_model("uniform", luminance=L)
     reference_sky = discretise_sky(model, 0.25, 0.25)
-    points = np.array([[0.0, 0.0, 0.8 if case == "hole" else 0.01]])
-    normals = np.array([[0.0, 0.0, 1.0]])
+    # the probe under test, and four more spread over the site: the maps span them all (a lone
+    # probe's maps are a few centimetres wide, and its search as short)
+    z = 0.8 if case == "hole" else 0.01
+    points = np.array([[0.0, 0.0, z], [-15.0, -15.0, z], [15.0, -15.0, z], [-15.0, 15.0, z], [15.0, 15.0, z]])
+    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
 
     def ray_cast(scene):
-        return cpu_sky_illuminance(scene, points, normals, reference_sky.directions, reference_sky.irradiance_vectors)[0]
+        return cpu_sky_illuminance(scene, points[:1], normals[:1], reference_sky.directions,
+                                   reference_sky.irradiance_vectors)[0]
 
     if case == "hole":
         scene, without = _closed_hall_with_roof_hole(4.2 * np.tan(np.radians(30.0))), 0.0

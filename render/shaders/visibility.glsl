@@ -23,27 +23,24 @@ uniform int first_slot;                // visibility slot (bit index) of the bat
 uniform float normal_offset_texels;
 uniform float depth_bias_texels;
 
-// Where a receiver reads an element's map: its texel (in the tile), depth and bias [m].
+// Where a receiver reads an element's map: its texel (in the tile) and depth.
 struct Lookup {
     vec2 texel;            // position in the tile [texels]
     float receiver_depth;  // depth of the offset receiver along the light direction [m]
-    float bias;            // slope-scaled depth bias [m]
+    float cos_angle;       // |n·d|, clamped to [0.05, 1]
     float stored;          // depth in [0, 1] at the texel; 1 = nothing drawn (or outside the map)
 };
 
 Lookup look_up(LightFrame f, vec3 p, vec3 n) {
     vec3 d = f.d_near.xyz;
-    float texel = f.inv_extent.w;
-    float cos_angle = clamp(abs(dot(n, d)), 0.05, 1.0);
-    // Normal offset and a slope-scaled depth bias, both in units of this map's texel size.
-    vec3 q = p + n * (normal_offset_texels * texel);
+    // Normal offset (and, in depth_bias, a slope-scaled depth bias) in units of this map's texel size.
+    vec3 q = p + n * (normal_offset_texels * f.inv_extent.w);
     vec2 uv = vec2((dot(q, f.u_u0.xyz) - f.u_u0.w) * f.inv_extent.x,
                    (dot(q, f.v_v0.xyz) - f.v_v0.w) * f.inv_extent.y);
     Lookup l;
     l.texel = uv * f.tile.z;
     l.receiver_depth = -dot(q, d);
-    float slope = sqrt(1.0 - cos_angle * cos_angle) / cos_angle;
-    l.bias = texel * depth_bias_texels * (1.0 + min(slope, 3.0));
+    l.cos_angle = clamp(abs(dot(n, d)), 0.05, 1.0);
     l.stored = 1.0;
     if (all(greaterThanEqual(uv, vec2(0.0))) && all(lessThan(uv, vec2(1.0))))
         l.stored = texelFetch(shadow_atlas, ivec2(f.tile.xy) + ivec2(l.texel), 0).r;
@@ -54,8 +51,15 @@ float occluder_depth(LightFrame f, float stored) {
     return f.d_near.w + stored * f.inv_extent.z;
 }
 
+// Slope-scaled depth bias [m] (computed only where something was drawn: it costs a sqrt).
+float depth_bias(LightFrame f, Lookup l) {
+    float slope = sqrt(1.0 - l.cos_angle * l.cos_angle) / l.cos_angle;
+    return f.inv_extent.w * depth_bias_texels * (1.0 + min(slope, 3.0));
+}
+
 bool lit(LightFrame f, Lookup l) {
-    return l.stored >= 1.0 || l.receiver_depth <= occluder_depth(f, l.stored) + l.bias;
+    if (l.stored >= 1.0) return true;
+    return l.receiver_depth <= occluder_depth(f, l.stored) + depth_bias(f, l);
 }
 
 #if defined PARTIAL_SEARCH
@@ -83,6 +87,7 @@ bool partly_seen(LightFrame f, Lookup l, bool centre_lit) {
     float texel = f.inv_extent.w;
     float spread = f.tile.w;
     float centre_depth = occluder_depth(f, l.stored);
+    float bias = depth_bias(f, l);
     float reach = l.receiver_depth - (centre_lit ? f.d_near.w : centre_depth);   // [m]
     float radius = min(reach * spread / texel, search_texels);                  // [texels]
     if (radius < 1.0) return false;
@@ -96,7 +101,7 @@ bool partly_seen(LightFrame f, Lookup l, bool centre_lit) {
             float stored = stored_at(f, l.texel + offset);
             if (stored < 0.0) continue;                            // outside the map: unknown
             float depth = occluder_depth(f, stored);
-            bool blocks = stored < 1.0 && l.receiver_depth - depth > l.bias;
+            bool blocks = stored < 1.0 && l.receiver_depth - depth > bias;
             if (centre_lit) {
                 if (blocks && lateral <= (l.receiver_depth - depth) * spread) return true;
             } else if (!blocks) {
