@@ -38,6 +38,7 @@ MAX_TEXTURE = 16384
 LOCAL_SIZE = 8
 MAX_BATCH = 128                       # shadow maps per atlas (light frames in one uniform block)
 MAX_ELEMENTS = 4096                   # elements per summation segment (one 64 KiB uniform block)
+TABLE_NORMALS = 64                    # receiver normals whose `bits` slices are tabulated (element_pass.glsl)
 GL_CLIP_DISTANCE0 = 0x3000
 
 ProgressCallback = Callable[[float, str], None]
@@ -124,6 +125,15 @@ class _Receivers:
     host_position: np.ndarray  # (H,W,4)
     host_normal: np.ndarray    # (H,W,4)
     sparse: bool = False       # a few probes: maps are rasterised only around them
+    _classes: tuple | None = None
+
+    def normal_classes(self) -> tuple[np.ndarray, moderngl.Buffer]:
+        """The ``TABLE_NORMALS`` commonest receiver normals (float32, bit for bit) and, per texel,
+        the index of its normal among them (−1: another normal, or no receiver) in an int32 SSBO."""
+        if self._classes is None:
+            normals, classes = normal_classes(self.host_position, self.host_normal)
+            self._classes = normals, self.position.ctx.buffer(classes.tobytes())
+        return self._classes
 
     @property
     def texels(self) -> int:
@@ -138,6 +148,8 @@ class _Receivers:
     def release(self) -> None:
         self.position.release()
         self.normal.release()
+        if self._classes is not None:
+            self._classes[1].release()
 
 
 @dataclass
@@ -719,9 +731,10 @@ class Renderer:
         accumulate = self._program("accumulate.glsl", SLICE_TARGETS=targets, GROUPS_PER_PASS=per_pass)
         empty_vao = ctx.vertex_array(prog, [])
         acc_vao = ctx.vertex_array(accumulate, [])
-        dummy = ctx.buffer(reserve=4)
+        dummy = ctx.buffer(reserve=16)
         receivers.bind(prog)
         prog["inv_scale"].value = plan.inv_scale
+        table_normals, classes = receivers.normal_classes() if mode == "bits" else (None, None)
         units = [3 + i for i in range(len(eight))]
         accumulate["sources"].value = units if len(units) > 1 else units[0]  # a 1-array is a plain uniform
         ctx.blend_func = moderngl.ONE, moderngl.ONE
@@ -758,6 +771,11 @@ class Renderer:
                                                "renderer's segments")
                         mine.append((start - position, stop - start))
                         next_group += 1
+                    slices = self._slice_table(table_normals, len(elements), mine, plan)
+                    (slices or dummy).bind_to_storage_buffer(2)
+                    classes.bind_to_storage_buffer(3)
+                    prog["slotted"].value = bool(slotted)
+                    prog["table_elements"].value = len(elements)
                     for i in range(0, len(mine), per_pass):
                         if cancel is not None and cancel():
                             raise RenderCancelled()
@@ -772,6 +790,8 @@ class Renderer:
                         add_eight_into_wide()
                     position = end
                     table.release()
+                    if slices is not None:
+                        slices.release()
                     continue
                 for i in range(len(elements)):
                     if cancel is not None and position % 64 == 0 and cancel():
@@ -801,6 +821,52 @@ class Renderer:
         for obj in [empty_vao, acc_vao, eight_fbo, wide_fbo, dummy, *eight, *wide]:
             obj.release()
         return result
+
+    def _slice_table(self, table_normals: np.ndarray, count: int, groups, plan: SlicePlan) -> moderngl.Buffer | None:
+        """``slice_table`` of element_pass.glsl for a segment of ``count`` elements (its uniform
+        block bound), or None without table normals.
+
+        q_k(n_m) is drawn by the pass itself (OUTPUT_MODE 4: the slice loop's own arithmetic), then
+        sliced, summed within each of ``groups`` ((first, count), segment-local) and packed a slice
+        per byte, with each q_k's own slices beside the sums.
+        """
+        rows = len(table_normals)
+        if rows == 0 or count == 0:
+            return None
+        ctx = self.ctx
+        prog = self._program("element_pass.glsl", OUTPUT_MODE=4, TABLE_NORMALS=TABLE_NORMALS)
+        padded = np.zeros((TABLE_NORMALS, 4), dtype="f4")
+        padded[:rows, :3] = table_normals
+        prog["table_normal"].write(padded.tobytes())
+        prog["inv_scale"].value = plan.inv_scale
+        target = ctx.texture((count, rows), 1, dtype="u4")
+        fbo = ctx.framebuffer(color_attachments=[target])
+        vao = ctx.vertex_array(prog, [])
+        fbo.use()
+        ctx.disable(moderngl.BLEND)
+        vao.render(moderngl.TRIANGLES, vertices=3)
+        q = np.frombuffer(target.read(), dtype=np.uint32).reshape(rows, count).astype(np.int64)
+        self._park()
+        for obj in (vao, fbo, target):
+            obj.release()
+        shifts = plan.slice_bits * np.arange(plan.slices)
+        digits = (q[:, :, None] >> shifts) & ((1 << plan.slice_bits) - 1)       # (rows, count, S)
+        running = np.cumsum(digits, axis=1)
+        first = np.zeros(count, dtype=np.int64)
+        for start, length in groups:
+            first[start:start + length] = start
+        before = np.where(first[None, :, None] > 0, running[:, np.maximum(first - 1, 0), :], 0)
+        sums = running - before
+        if sums.max(initial=0) > 255:
+            raise RuntimeError("a bits group's slice sum exceeds 255: the plan does not bound these elements")
+        byte = 8 * np.arange(4)
+
+        def pack(values, part):
+            lanes = values[:, :, 4 * part:4 * part + 4]
+            return (lanes << byte[:lanes.shape[2]]).sum(axis=2) if lanes.shape[2] else np.zeros(lanes.shape[:2], np.int64)
+
+        table = np.stack([pack(sums, 0), pack(sums, 1), pack(digits, 0), pack(digits, 1)], axis=2).astype(np.uint32)
+        return ctx.buffer(table.tobytes())
 
     def element_contributions(self, vis_elements: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Per-element float32 f_k of the last render's sky, as the GPU computes them.
@@ -1535,6 +1601,27 @@ def _set_uniforms(program, **values) -> None:
 
 def _groups(size: tuple[int, int]) -> tuple[int, int, int]:
     return (-(-size[0] // LOCAL_SIZE), -(-size[1] // LOCAL_SIZE), 1)
+
+
+def normal_classes(host_position: np.ndarray, host_normal: np.ndarray,
+                   limit: int = TABLE_NORMALS) -> tuple[np.ndarray, np.ndarray]:
+    """(M,3) float32 table normals and (texels,) int32 class of each texel (−1: none).
+
+    The table holds the ``limit`` commonest normals among the receivers, compared bit for bit
+    (a texel in class m has exactly that normal, so a table of q_k(n_m) is its own q_k).
+    """
+    normals = np.ascontiguousarray(host_normal.reshape(-1, 4)[:, :3], dtype=np.float32)
+    hit = host_position.reshape(-1, 4)[:, 3] > 0.5
+    classes = np.full(len(normals), -1, dtype=np.int32)
+    if not hit.any():
+        return np.zeros((0, 3), np.float32), classes
+    distinct, first, inverse, counts = np.unique(normals[hit].view(np.uint32), axis=0, return_index=True,
+                                                 return_inverse=True, return_counts=True)
+    kept = np.argsort(-counts, kind="stable")[:limit]
+    rank = np.full(len(distinct), -1, dtype=np.int32)
+    rank[kept] = np.arange(len(kept), dtype=np.int32)
+    classes[hit] = rank[inverse.ravel()]
+    return normals[hit][first[kept]], classes
 
 
 def _distinct_normals(normals: np.ndarray) -> np.ndarray:

@@ -22,8 +22,8 @@ def _gradient_sky(delta):
     return sky
 
 
-# Every packing of slices into bytes in element_pass.glsl: 8-bit slices (the bytes as they are),
-# 4-bit (nibble spread, one or two targets), and the general loop (2- and 3-bit slices).
+# Every packing of slices into bytes in element_pass.glsl (8-, 4-, 3- and 2-bit slices, one or two
+# targets), through the tabulated slices (the view's few normals are all in the table).
 @pytest.mark.parametrize("mode, slices, total_bits", [("bits", 4, 16), ("bits", 2, 16), ("bits", 8, 16), ("bits", 3, 24),
                                                       ("bits", 6, 24), ("bits", 4, 12), ("bits", 1, 8), ("accum", 1, 16)])
 def test_quantised_modes_equal_the_exact_integer_sum(courtyard, mode, slices, total_bits):
@@ -399,6 +399,58 @@ def test_bits_over_several_segments_equals_the_exact_integer_sum(gl_context):
         np.testing.assert_array_equal(result.sky_illuminance.astype(np.float64), expected.astype(np.float32))
     finally:
         renderer.release()
+
+
+def test_normal_classes_tabulate_the_commonest_normals_bit_for_bit():
+    from render.renderer import normal_classes
+
+    up, tilted = [0.0, 0.0, 1.0], [0.6, 0.0, 0.8]
+    next_to_up = [0.0, np.nextafter(np.float32(0), np.float32(1)), 1.0]   # one ulp away: its own class
+    normals = np.array([up, up, up, tilted, tilted, next_to_up, up, [1.0, 0.0, 0.0]], np.float32)
+    hit = np.array([1, 1, 1, 1, 1, 1, 0, 1], np.float32)          # texel 6 holds no receiver
+    host_normal = np.zeros((2, 4, 4), np.float32)
+    host_position = np.zeros((2, 4, 4), np.float32)
+    host_normal[..., :3] = normals.reshape(2, 4, 3)
+    host_position[..., 3] = hit.reshape(2, 4)
+    table, classes = normal_classes(host_position, host_normal, limit=3)
+    np.testing.assert_array_equal(table[:2], np.array([up, tilted], np.float32))
+    assert table.shape == (3, 3)
+    assert list(classes[:6]) == [0, 0, 0, 1, 1, classes[5]] and classes[6] == -1
+    assert sorted([classes[5], classes[7]]) == [-1, 2]   # one of the two single normals fits the table
+    assert np.array_equal(table[classes[5]], normals[5]) if classes[5] >= 0 else np.array_equal(table[2], normals[7])
+
+
+@pytest.mark.parametrize("slices", [4, 8])
+def test_bits_with_table_and_loop_normals_equals_the_exact_integer_sum(gl_context, slices):
+    """Probes with 120 distinct normals (more than the table's 64) around the court's walls: those
+    in the table read tabulated slices, the rest form theirs in the loop; every value is the
+    planner's integer sum of the GPU's own f_k."""
+    from render.renderer import TABLE_NORMALS, normal_classes
+
+    scene = load_scene("sample_scenes/courtyard/scene.toml")
+    renderer = Renderer(gl_context, scene)
+    rng = np.random.default_rng(5)
+    count = 200
+    points = scene.points_to_local(np.column_stack([rng.uniform(-9.5, 9.5, count), rng.uniform(-9.5, 9.5, count),
+                                                    rng.uniform(0.2, 6.0, count)]))
+    normals = rng.normal(size=(count, 3))
+    normals[120:] = [0.0, 0.0, 1.0]                      # the commonest normal: in the table
+    try:
+        sky = _gradient_sky(5.0)
+        result = renderer.render_probes(points, normals, sky, None,
+                                        RenderSettings(mode="bits", bits=16, slices=slices, shadow_resolution=256))
+        receivers = renderer._receivers
+        _, classes = normal_classes(receivers.host_position, receivers.host_normal)
+        _, contributions = renderer.element_contributions()
+    finally:
+        renderer.release()
+    # The up normal and 63 of the random ones are tabulated; 57 random ones are summed in the loop.
+    assert len(np.unique(classes[classes >= 0])) == TABLE_NORMALS and (classes[:count] < 0).sum() == 120 - 63
+    # Partly hidden skies: the word runs are neither all visible nor all hidden.
+    visible = (contributions > 0).sum(axis=0)[:count]
+    assert np.any((visible > 0) & (visible < np.median(visible)))
+    expected = exact_bits_sum(contributions, result.slice_plan)[:count]
+    np.testing.assert_array_equal(result.sky_illuminance, expected)
 
 
 def test_float_bound_holds_over_many_segments(gl_context, monkeypatch):

@@ -8,7 +8,13 @@
 //      per group, for up to GROUPS_PER_PASS groups at once (render target g * SLICE_TARGETS + t):
 //      each group's slices summed over its elements [group_first[g], + group_count[g]) (the planner
 //      proved every channel sum <= 255, so the 8-bit target holds it exactly). Words of hidden
-//      elements are skipped whole.
+//      elements are skipped whole. A receiver whose normal is one of the table's normals
+//      (normal_class >= 0) reads its q_k's slices from slice_table instead of forming them: per
+//      run of a group's elements within one visibility word, the group's running slice sums give
+//      the run's total, then the fewer of its visible or hidden elements are added or taken off
+//      one by one. The slices are packed one per byte: every partial sum is a subset of the group,
+//      <= 255 per channel, so bytes never carry or borrow. The same integers, fewer operations.
+//   4: q_k for element x and table normal y into a uint target (the table's source, same f_k)
 #if defined VERTEX_SHADER
 void main() {
     // A full-screen triangle.
@@ -27,7 +33,16 @@ uniform float inv_scale;      // 1 / s [1/lx]
 #if OUTPUT_MODE == 3
 uniform int group_first[GROUPS_PER_PASS];   // the groups of this pass, within this segment
 uniform int group_count[GROUPS_PER_PASS];   // 0: no group (its targets get zeros)
+uniform bool slotted;                       // false: every element of the segment is visible
+uniform int table_elements;                 // elements per table row (this segment's)
+// Per (table normal m, element k) at m * table_elements + k: the packed slices of q_k summed from
+// its group's first element up to k (xy: slices 0-3, 4-7), and those of q_k alone (zw).
+layout(std430, binding = 2) readonly buffer SliceTable { uvec4 slice_table[]; };
+layout(std430, binding = 3) readonly buffer NormalClass { int normal_class[]; };  // per receiver, -1: none
 layout(location = 0) out vec4 slice_sums[GROUPS_PER_PASS * SLICE_TARGETS];
+#elif OUTPUT_MODE == 4
+uniform vec4 table_normal[TABLE_NORMALS];
+layout(location = 0) out uint q_out;
 #else
 uniform int element_index;    // the element drawn
 layout(location = 0) out vec4 out0;
@@ -51,9 +66,44 @@ uint quantise(float f) {
     return uint(floor(scaled + 0.5));
 }
 
+#if OUTPUT_MODE == 3
+// Packed slice sums of the group's elements [lo, hi) (the group starts at first).
+uvec2 run_sum(int row, int first, int lo, int hi) {
+    uvec2 top = slice_table[row + hi - 1].xy;
+    return lo == first ? top : top - slice_table[row + lo - 1].xy;
+}
+
+// Packed slice sums of the visible elements of the group [first, first + count).
+uvec2 table_group_sum(int row, int first, int count, int index, int receivers) {
+    int stop = first + count;
+    if (count <= 0) return uvec2(0u);
+    if (!slotted) return run_sum(row, first, first, stop);
+    uvec2 sums = uvec2(0u);
+    for (int word = first >> 5; word <= (stop - 1) >> 5; ++word) {
+        int lo = max(first, word << 5);
+        int hi = min(stop, (word << 5) + 32);
+        uint range = hi - lo == 32 ? 0xFFFFFFFFu : ((1u << uint(hi - lo)) - 1u) << uint(lo & 31);
+        uint seen = visibility[word * receivers + index] & range;
+        if (seen == 0u) continue;
+        uint hidden = range ^ seen;
+        if (bitCount(seen) <= bitCount(hidden)) {
+            for (; seen != 0u; seen &= seen - 1u) sums += slice_table[row + (word << 5) + findLSB(seen)].zw;
+        } else {
+            sums += run_sum(row, first, lo, hi);
+            for (; hidden != 0u; hidden &= hidden - 1u) sums -= slice_table[row + (word << 5) + findLSB(hidden)].zw;
+        }
+    }
+    return sums;
+}
+#endif
+
 void main() {
     ivec2 pix = ivec2(gl_FragCoord.xy);
-#if OUTPUT_MODE == 0
+#if OUTPUT_MODE == 4
+    // `precise` and the same expressions as contribution() and the slice loop: the same q_k.
+    precise float f = max(0.0, dot(table_normal[pix.y].xyz, elements[pix.x].xyz));
+    q_out = quantise(f);
+#elif OUTPUT_MODE == 0
     out0 = vec4(contribution(pix, element_index), 0.0, 0.0, 0.0);
 #elif OUTPUT_MODE == 1
     out0 = vec4(contribution(pix, element_index) * inv_scale / 255.0, 0.0, 0.0, 0.0);
@@ -67,6 +117,18 @@ void main() {
     vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
     int index = pix.y * receiver_size.x + pix.x;
     int count = receiver_size.x * receiver_size.y;
+    int normal_row = p.w > 0.5 ? normal_class[index] : -1;
+    if (normal_row >= 0) {
+        uvec4 bytes = uvec4(0u, 8u, 16u, 24u);
+        for (int g = 0; g < GROUPS_PER_PASS; ++g) {
+            uvec2 sums = table_group_sum(normal_row * table_elements, group_first[g], group_count[g], index, count);
+            slice_sums[g * SLICE_TARGETS] = vec4((uvec4(sums.x) >> bytes) & 255u) / 255.0;
+#if SLICE_TARGETS > 1
+            slice_sums[g * SLICE_TARGETS + 1] = vec4((uvec4(sums.y) >> bytes) & 255u) / 255.0;
+#endif
+        }
+        return;
+    }
     for (int g = 0; g < GROUPS_PER_PASS; ++g) {
         uvec4 sum0 = uvec4(0u);
         uvec4 sum1 = uvec4(0u);

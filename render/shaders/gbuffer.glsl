@@ -6,7 +6,7 @@ in vec3 in_position;
 in vec3 in_normal;
 in float in_albedo;
 out vec3 v_position;
-out vec3 v_normal;
+flat out vec3 v_normal;
 out float v_albedo;
 void main() {
     v_position = in_position;
@@ -17,7 +17,7 @@ void main() {
 #elif defined FRAGMENT_SHADER
 uniform vec3 camera_position;
 in vec3 v_position;
-in vec3 v_normal;
+flat in vec3 v_normal;
 in float v_albedo;
 layout(location = 0) out vec4 out_position;
 layout(location = 1) out vec4 out_normal;
