@@ -145,16 +145,17 @@ def _rotation(angle_deg: float) -> np.ndarray:
 
 
 def run_rtrace(triangles: np.ndarray, points: np.ndarray, normals: np.ndarray, sky_scene: str,
-               ambient_divisions: int, rotation_deg: float = 0.0, workdir: Path | None = None) -> tuple[np.ndarray, float]:
+               ambient_divisions: int, rotation_deg: float = 0.0, workdir: Path | None = None,
+               repeatable: bool = False) -> tuple[np.ndarray, float]:
     """Radiance's illuminance [lx] at the points and the wall time of oconv + rtrace [s].
 
     ``rtrace -I -ab 1 -aa 0``: each point samples its own hemisphere with ``ambient_divisions``
     rays (no ambient cache), every surface black, so only the directly seen sky counts (a sun in
-    ``sky_text`` adds its direct light). ``-u-``: Radiance's correlated sampling, the same answer
-    on every run (``-u+`` changed from run to run: 3854–3882 lx at one court point over four
-    runs, so a test near its tolerance passed or failed by chance). ``rotation_deg`` turns the
-    scene and the points about the vertical (not the sky): only for azimuth-invariant skies, to
-    sample another pattern (the bench's noise estimate).
+    ``sky_text`` adds its direct light). Sampling is uncorrelated (``-u+``: a new pattern each
+    run, the lower error of the two); ``repeatable`` asks for the correlated ``-u-`` instead, the
+    same answer on every run, for tests near their tolerance (``-u+`` moved 3854–3882 lx at one
+    court point over four runs). ``rotation_deg`` turns the scene and the points about the
+    vertical (not the sky): only for azimuth-invariant skies, to sample another pattern.
     """
     env = radiance_env()
     rot = _rotation(rotation_deg)
@@ -168,7 +169,7 @@ def run_rtrace(triangles: np.ndarray, points: np.ndarray, normals: np.ndarray, s
             subprocess.run(["oconv", str(tmp / "scene.rad")], stdout=oct_file, check=True, env=env,
                            stderr=subprocess.PIPE)
         out = subprocess.run(["rtrace", "-h", "-I", "-ab", "1", "-aa", "0", "-ad", str(ambient_divisions),
-                              "-as", "0", "-lw", f"{0.1 / ambient_divisions:.3g}", "-u-", "-n", "2", str(tmp / "scene.oct")],
+                              "-as", "0", "-lw", f"{0.1 / ambient_divisions:.3g}", "-u-" if repeatable else "-u+", "-n", "2", str(tmp / "scene.oct")],
                              input=ray_text.encode(), capture_output=True, check=True, env=env)
         seconds = time.perf_counter() - t
     return _illuminance(out.stdout), seconds

@@ -75,7 +75,7 @@ def test_uniform_glow_sky_on_the_courtyard_is_the_closed_form():
     luminance = 1000.0
     expected = closed_form_courtyard(world[:, :2], luminance)
     radiance, seconds = run_rtrace(scene.vertices[scene.faces], scene.points_to_local(world), normals,
-                                   radiance_uniform_sky(luminance), 4096)
+                                   radiance_uniform_sky(luminance), 4096, repeatable=True)
     np.testing.assert_allclose(radiance, expected, rtol=0.02)
     assert seconds > 0
 
@@ -160,7 +160,7 @@ def test_courtyard_sky_illuminance_matches_rtrace(courtyard, label, model, gener
     """
     scene, renderer = courtyard
     points = scene.points_to_local(COURT_POINTS)
-    expected, _ = run_rtrace(scene.vertices[scene.faces], points, COURT_NORMALS, sky_as_glow(run_sky_generator(generator)), 16384)
+    expected, _ = run_rtrace(scene.vertices[scene.faces], points, COURT_NORMALS, sky_as_glow(run_sky_generator(generator)), 16384, repeatable=True)
     result = renderer.render_probes(points, COURT_NORMALS, discretise_sky(model, 2.0, 2.0), None,
                                     RenderSettings(mode="float"))
     np.testing.assert_allclose(result.illuminance, expected, rtol=0.015, err_msg=label)
@@ -176,7 +176,7 @@ def test_courtyard_perez_sky_and_sun_match_rtrace(courtyard):
     text = _gendaylit_hour(month, day, hour, dni, dhi)
     model = create_sky_model("perez", dhi=dhi, dni=dni, day_of_year=day_of_year, sun=_sun_from_vector(text))
     points = scene.points_to_local(COURT_POINTS)
-    expected, _ = run_rtrace(scene.vertices[scene.faces], points, COURT_NORMALS, sky_as_glow(text), 16384)
+    expected, _ = run_rtrace(scene.vertices[scene.faces], points, COURT_NORMALS, sky_as_glow(text), 16384, repeatable=True)
     result = renderer.render_probes(points, COURT_NORMALS, discretise_sky(model, 2.0, 2.0), model.sun,
                                     RenderSettings(mode="float"))
     sunlit = result.sun_illuminance > 0
