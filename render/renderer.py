@@ -757,70 +757,71 @@ class Renderer:
                 ctx.blend_equation = moderngl.FUNC_ADD
                 receivers.bind(prog)
                 table = self._element_table(vectors, elements, slotted)
-                (buffer or dummy).bind_to_storage_buffer(1)
-                if mode == "bits":
-                    # The planner ended every group at this segment's end: its groups, per_pass at a
-                    # time, each summed into its own 8-bit targets (written, not blended), then one
-                    # accumulation adds them all into the float32 totals.
-                    end = position + len(elements)
-                    mine = []
-                    while next_group < len(plan.groups) and plan.groups[next_group][0] < end:
-                        start, stop = plan.groups[next_group]
-                        if stop > end:
-                            raise RuntimeError("a bits group crosses a summation segment: plan with the "
-                                               "renderer's segments")
-                        mine.append((start - position, stop - start))
-                        next_group += 1
-                    slices = self._slice_table(table_normals, len(elements), mine, plan)
-                    (slices or dummy).bind_to_storage_buffer(2)
-                    classes.bind_to_storage_buffer(3)
-                    prog["slotted"].value = bool(slotted)
-                    prog["table_elements"].value = len(elements)
-                    for i in range(0, len(mine), per_pass):
-                        if cancel is not None and cancel():
+                slices = None
+                try:
+                    (buffer or dummy).bind_to_storage_buffer(1)
+                    if mode == "bits":
+                        # The planner ended every group at this segment's end: its groups, per_pass at a
+                        # time, each summed into its own 8-bit targets (written, not blended), then one
+                        # accumulation adds them all into the float32 totals.
+                        end = position + len(elements)
+                        mine = []
+                        while next_group < len(plan.groups) and plan.groups[next_group][0] < end:
+                            start, stop = plan.groups[next_group]
+                            if stop > end:
+                                raise RuntimeError("a bits group crosses a summation segment: plan with the "
+                                                   "renderer's segments")
+                            mine.append((start - position, stop - start))
+                            next_group += 1
+                        slices = self._slice_table(table_normals, len(elements), mine, plan)
+                        (slices or dummy).bind_to_storage_buffer(2)
+                        classes.bind_to_storage_buffer(3)
+                        prog["slotted"].value = bool(slotted)
+                        prog["table_elements"].value = len(elements)
+                        for i in range(0, len(mine), per_pass):
+                            if cancel is not None and cancel():
+                                raise RenderCancelled()
+                            part = mine[i:i + per_pass] + [(0, 0)] * (per_pass - len(mine[i:i + per_pass]))
+                            firsts, counts = [first for first, _ in part], [count for _, count in part]
+                            prog["group_first"].value = firsts if per_pass > 1 else firsts[0]
+                            prog["group_count"].value = counts if per_pass > 1 else counts[0]
+                            eight_fbo.use()
+                            ctx.disable(moderngl.BLEND)
+                            empty_vao.render(moderngl.TRIANGLES, vertices=3)
+                            stats.element_passes += 1
+                            add_eight_into_wide()
+                        position = end
+                        continue
+                    for i in range(len(elements)):
+                        if cancel is not None and position % 64 == 0 and cancel():
                             raise RenderCancelled()
-                        part = mine[i:i + per_pass] + [(0, 0)] * (per_pass - len(mine[i:i + per_pass]))
-                        firsts, counts = [first for first, _ in part], [count for _, count in part]
-                        prog["group_first"].value = firsts if per_pass > 1 else firsts[0]
-                        prog["group_count"].value = counts if per_pass > 1 else counts[0]
                         eight_fbo.use()
-                        ctx.disable(moderngl.BLEND)
+                        ctx.enable(moderngl.BLEND)
+                        if mode == "accum":
+                            eight_fbo.clear(0.0, 0.0, 0.0, 0.0)
+                        prog["element_index"].value = i
                         empty_vao.render(moderngl.TRIANGLES, vertices=3)
                         stats.element_passes += 1
-                        add_eight_into_wide()
-                    position = end
+                        if mode == "accum":
+                            add_eight_into_wide()
+                        position += 1
+                finally:
                     table.release()
                     if slices is not None:
                         slices.release()
-                    continue
-                for i in range(len(elements)):
-                    if cancel is not None and position % 64 == 0 and cancel():
-                        raise RenderCancelled()
-                    eight_fbo.use()
-                    ctx.enable(moderngl.BLEND)
-                    if mode == "accum":
-                        eight_fbo.clear(0.0, 0.0, 0.0, 0.0)
-                    prog["element_index"].value = i
-                    empty_vao.render(moderngl.TRIANGLES, vertices=3)
-                    stats.element_passes += 1
-                    if mode == "accum":
-                        add_eight_into_wide()
-                    position += 1
-                table.release()
-        finally:
-            ctx.disable(moderngl.BLEND)
-        if mode == "naive8":
-            units = np.frombuffer(eight[0].read(), dtype=np.uint8).reshape(-1, 4)[:, 0].astype(np.float64)
-            result = plan.scale * units
-        else:
+            if mode == "naive8":
+                units = np.frombuffer(eight[0].read(), dtype=np.uint8).reshape(-1, 4)[:, 0].astype(np.float64)
+                return plan.scale * units
             totals = [np.frombuffer(t.read(), dtype="f4").reshape(-1, 4).astype(np.int64) for t in wide]
-            slices = np.concatenate(totals, axis=1)[:, : (plan.slices if mode == "bits" else 1)]
-            weights = (1 << (plan.slice_bits * np.arange(slices.shape[1]))).astype(np.float64)
-            result = plan.scale * (slices.astype(np.float64) @ weights)
-        self._park()
-        for obj in [empty_vao, acc_vao, eight_fbo, wide_fbo, dummy, *eight, *wide]:
-            obj.release()
-        return result
+            totals = np.concatenate(totals, axis=1)[:, : (plan.slices if mode == "bits" else 1)]
+            weights = (1 << (plan.slice_bits * np.arange(totals.shape[1]))).astype(np.float64)
+            return plan.scale * (totals.astype(np.float64) @ weights)
+        finally:
+            # Also on a cancel or an error: nothing of this summation stays allocated.
+            ctx.disable(moderngl.BLEND)
+            self._park()
+            for obj in [empty_vao, acc_vao, eight_fbo, wide_fbo, dummy, *eight, *wide]:
+                obj.release()
 
     def _slice_table(self, table_normals: np.ndarray, count: int, groups, plan: SlicePlan) -> moderngl.Buffer | None:
         """``slice_table`` of element_pass.glsl for a segment of ``count`` elements (its uniform
@@ -1615,13 +1616,18 @@ def normal_classes(host_position: np.ndarray, host_normal: np.ndarray,
     classes = np.full(len(normals), -1, dtype=np.int32)
     if not hit.any():
         return np.zeros((0, 3), np.float32), classes
-    distinct, first, inverse, counts = np.unique(normals[hit].view(np.uint32), axis=0, return_index=True,
-                                                 return_inverse=True, return_counts=True)
+    bits = normals[hit].view(np.uint32)
+    # Neighbouring texels mostly share a face: find the distinct normals among the runs' heads.
+    starts = np.flatnonzero(np.r_[True, np.any(bits[1:] != bits[:-1], axis=1)])
+    runs = np.diff(np.r_[starts, len(bits)])
+    distinct, first, inverse = np.unique(bits[starts], axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    counts = np.bincount(inverse, weights=runs, minlength=len(distinct))
     kept = np.argsort(-counts, kind="stable")[:limit]
     rank = np.full(len(distinct), -1, dtype=np.int32)
     rank[kept] = np.arange(len(kept), dtype=np.int32)
-    classes[hit] = rank[inverse.ravel()]
-    return normals[hit][first[kept]], classes
+    classes[hit] = np.repeat(rank[inverse], runs)
+    return normals[hit][starts[first[kept]]], classes
 
 
 def _distinct_normals(normals: np.ndarray) -> np.ndarray:

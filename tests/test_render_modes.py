@@ -420,6 +420,16 @@ def test_normal_classes_tabulate_the_commonest_normals_bit_for_bit():
     assert np.array_equal(table[classes[5]], normals[5]) if classes[5] >= 0 else np.array_equal(table[2], normals[7])
 
 
+def _mixed_normal_probes(scene, count=200):
+    """Probes around the court's walls with 120 distinct random normals and 80 facing up."""
+    rng = np.random.default_rng(5)
+    points = scene.points_to_local(np.column_stack([rng.uniform(-9.5, 9.5, count), rng.uniform(-9.5, 9.5, count),
+                                                    rng.uniform(0.2, 6.0, count)]))
+    normals = rng.normal(size=(count, 3))
+    normals[120:] = [0.0, 0.0, 1.0]                      # the commonest normal: in the table
+    return points, normals
+
+
 @pytest.mark.parametrize("slices", [4, 8])
 def test_bits_with_table_and_loop_normals_equals_the_exact_integer_sum(gl_context, slices):
     """Probes with 120 distinct normals (more than the table's 64) around the court's walls: those
@@ -429,12 +439,8 @@ def test_bits_with_table_and_loop_normals_equals_the_exact_integer_sum(gl_contex
 
     scene = load_scene("sample_scenes/courtyard/scene.toml")
     renderer = Renderer(gl_context, scene)
-    rng = np.random.default_rng(5)
     count = 200
-    points = scene.points_to_local(np.column_stack([rng.uniform(-9.5, 9.5, count), rng.uniform(-9.5, 9.5, count),
-                                                    rng.uniform(0.2, 6.0, count)]))
-    normals = rng.normal(size=(count, 3))
-    normals[120:] = [0.0, 0.0, 1.0]                      # the commonest normal: in the table
+    points, normals = _mixed_normal_probes(scene, count)
     try:
         sky = _gradient_sky(5.0)
         result = renderer.render_probes(points, normals, sky, None,
@@ -451,6 +457,38 @@ def test_bits_with_table_and_loop_normals_equals_the_exact_integer_sum(gl_contex
     assert np.any((visible > 0) & (visible < np.median(visible)))
     expected = exact_bits_sum(contributions, result.slice_plan)[:count]
     np.testing.assert_array_equal(result.sky_illuminance, expected)
+
+
+def test_tabulated_normals_are_summed_from_the_table(gl_context, monkeypatch):
+    """With the table zeroed, the tabulated probes read 0 and the others still get the exact sum:
+    the table path is the one that runs for them (both paths give the same integers otherwise)."""
+    from render.renderer import normal_classes
+
+    scene = load_scene("sample_scenes/courtyard/scene.toml")
+    renderer = Renderer(gl_context, scene)
+    points, normals = _mixed_normal_probes(scene)
+    real_table = Renderer._slice_table
+
+    def zeroed_table(self, table_normals, count, groups, plan):
+        table = real_table(self, table_normals, count, groups, plan)
+        if table is not None:
+            table.write(bytes(table.size))
+        return table
+
+    monkeypatch.setattr(Renderer, "_slice_table", zeroed_table)
+    try:
+        result = renderer.render_probes(points, normals, _gradient_sky(5.0), None,
+                                        RenderSettings(mode="bits", bits=16, slices=4, shadow_resolution=256))
+        receivers = renderer._receivers
+        _, classes = normal_classes(receivers.host_position, receivers.host_normal)
+        _, contributions = renderer.element_contributions()
+    finally:
+        renderer.release()
+    tabulated = classes[:len(points)] >= 0
+    expected = exact_bits_sum(contributions, result.slice_plan)[:len(points)]
+    assert (expected[tabulated] > 0).sum() >= 100          # lit: a zero there is the table's
+    assert np.all(result.sky_illuminance[tabulated] == 0.0)
+    np.testing.assert_array_equal(result.sky_illuminance[~tabulated], expected[~tabulated])
 
 
 def test_float_bound_holds_over_many_segments(gl_context, monkeypatch):
