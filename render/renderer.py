@@ -1546,8 +1546,9 @@ def _visibility_bytes(texels: int, elements: int, search: bool) -> int:
 
 
 def _chunk_size(texels: int) -> int:
-    """Elements per visibility chunk: one SSBO of ≤ SSBO_LIMIT_BYTES, a multiple of 32, ≤ MAX_ELEMENTS."""
-    return min(MAX_ELEMENTS, max(32, (SSBO_LIMIT_BYTES // (4 * texels)) // 32 * 32))
+    """Elements per visibility chunk: one SSBO of ≤ SSBO_LIMIT_BYTES (a 4-byte word per texel for
+    each 32 elements), a multiple of 32, ≤ MAX_ELEMENTS."""
+    return min(MAX_ELEMENTS, 32 * max(1, SSBO_LIMIT_BYTES // (4 * texels)))
 
 
 def segment_lengths(mapped: int, always_visible: int, texels: int) -> list[int]:

@@ -244,9 +244,12 @@ def test_downward_wound_ground_is_not_an_occluder(gl_context):
 
 
 @pytest.mark.parametrize("mode", ["float", "bits"])
-def test_streamed_visibility_equals_cached(gl_context, courtyard, mode):
+def test_streamed_visibility_equals_cached(gl_context, courtyard, mode, monkeypatch):
     """Visibility too large for the cache is streamed chunk by chunk into the summation: the same
     result, nothing kept (the next render draws its shadow maps again)."""
+    import render.renderer as renderer_module
+
+    monkeypatch.setattr(renderer_module, "SSBO_LIMIT_BYTES", 4 * 40 * 32)   # chunks of 32 elements: 11 at 10°
     scene, renderer = courtyard
     sky = _gradient_sky(10.0)
     cached = RenderSettings(mode=mode, shadow_resolution=256)
@@ -379,9 +382,13 @@ def test_bits_groups_end_at_segment_boundaries_and_share_passes():
     assert plan_accumulation("bits", bounds, 16, 4).element_passes == -(-300 // 17)
 
 
-def test_bits_over_several_segments_equals_the_exact_integer_sum(gl_context):
-    """A 256² image at 5°: several visibility segments, groups summed 8 per pass, still bit-exact."""
+def test_bits_over_several_segments_equals_the_exact_integer_sum(gl_context, monkeypatch):
+    """A 256² image at 5° in chunks of 128 elements (as a 512² image's limit would be if SSBOs
+    held 16 MiB): several visibility segments, groups summed 8 per pass, still bit-exact."""
+    import render.renderer as renderer_module
     from render.renderer import segment_lengths
+
+    monkeypatch.setattr(renderer_module, "SSBO_LIMIT_BYTES", 4 * 4 * 256 * 256)   # 4 words per texel
 
     scene = load_scene("sample_scenes/courtyard/scene.toml")
     renderer = Renderer(gl_context, scene)
@@ -492,11 +499,11 @@ def test_tabulated_normals_are_summed_from_the_table(gl_context, monkeypatch):
 
 
 def test_float_bound_holds_over_many_segments(gl_context, monkeypatch):
-    """Chunks of 32 elements (as at 1024² images): 254 segments at 2°. The Kahan compensation is
+    """Chunks of 32 elements (the smallest: an SSBO limit of one word per texel): 254 segments at 2°. The Kahan compensation is
     carried from segment to segment, so the stated bound still holds."""
     import render.renderer as renderer_module
 
-    monkeypatch.setattr(renderer_module, "SSBO_LIMIT_BYTES", 4 * 64 * 48 * 32)
+    monkeypatch.setattr(renderer_module, "SSBO_LIMIT_BYTES", 4 * 64 * 48)   # one word per texel
     scene = load_scene("sample_scenes/pavilion/scene.toml")
     renderer = Renderer(gl_context, scene)
     try:
