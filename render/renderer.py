@@ -860,13 +860,10 @@ class Renderer:
         sums = running - before
         if sums.max(initial=0) > 255:
             raise RuntimeError("a bits group's slice sum exceeds 255: the plan does not bound these elements")
-        byte = 8 * np.arange(4)
-
-        def pack(values, part):
-            lanes = values[:, :, 4 * part:4 * part + 4]
-            return (lanes << byte[:lanes.shape[2]]).sum(axis=2) if lanes.shape[2] else np.zeros(lanes.shape[:2], np.int64)
-
-        table = np.stack([pack(sums, 0), pack(sums, 1), pack(digits, 0), pack(digits, 1)], axis=2).astype(np.uint32)
+        # (rows, count, 4) uint32: the sums' slices 0-3 and 4-7, the element's own, a byte each.
+        bytes_ = np.zeros((rows, count, 2, 8), dtype=np.int64)
+        bytes_[:, :, 0, :plan.slices], bytes_[:, :, 1, :plan.slices] = sums, digits
+        table = (bytes_.reshape(rows, count, 4, 4) << (8 * np.arange(4))).sum(axis=3).astype(np.uint32)
         return ctx.buffer(table.tobytes())
 
     def element_contributions(self, vis_elements: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -1412,10 +1409,11 @@ def _probe_windows(frames: LightFrames, batch: np.ndarray, origins: np.ndarray, 
     """Per element of the batch, the atlas rectangles around each probe's projection in its map.
 
     The window (±``radius``, default PROBE_WINDOW_TEXELS) covers the texel a probe reads after its
-    normal offset (half a texel) with room to spare, and the blocker search's taps when it runs. Windows whose probes fall in the same WINDOW_CELL² block
-    of texels are merged into their bounding rectangle: one draw instead of several (a draw
-    costs far more than its few texels on llvmpipe), the same depth in every texel. An element
-    with more than ``most`` rectangles gets its whole tile (:func:`window_limit`).
+    normal offset (half a texel) with room to spare, and the blocker search's taps when it runs.
+    Windows whose probes fall in the same WINDOW_CELL² block of texels are merged into their
+    bounding rectangle: one draw instead of several (a draw costs far more than its few texels on
+    llvmpipe), the same depth in every texel. An element with more than ``most`` rectangles gets
+    its whole tile (:func:`window_limit`).
     ``wanted``: per element of the batch, the indices of the points that need it (default: all).
     """
     r = PROBE_WINDOW_TEXELS if radius is None else radius
