@@ -29,7 +29,8 @@ from render.camera import gl_matrix_bytes, nearest_distance, view_projection
 from render.context import ensure_current
 from render.plan import EffectPlan
 from render.shader_loader import load_compute, load_program
-from render.shadow_maps import LightFrames, fit_light_frames, occluder_face_mask, pack_frames
+from render.shadow_maps import (FRAME_BYTES, LightFrames, element_lowest, fit_light_frames, occluder_boxes,
+                                occluder_ceiling, occluder_face_mask, pack_frames)
 from sky_models.errors import InputError
 
 MIB = 1 << 20
@@ -94,6 +95,10 @@ class RenderStats:
     # (a sun change leaves the sky's sum as it was, a sky change the sun's; DESIGN.md §6).
     sky_reused: bool = False
     sun_reused: bool = False
+    # Receiver × sky element pairs whose shadow map was read, of all pairs of valid receivers and
+    # mapped elements: the others lie above the receiver's occluder ceiling (occluder_ceiling).
+    visibility_lookups: int = 0
+    visibility_pairs: int = 0
     seconds: dict = field(default_factory=dict)
 
 
@@ -161,6 +166,35 @@ class _Chunk:
     partial: moderngl.Buffer | None = None   # bits of the elements a receiver may see partly (a search)
 
 
+class _ReceiverQueue:
+    """The valid receivers of a request sorted by occluder ceiling, highest first, as the
+    visibility shader's ``Queue`` (texel index, ceiling); a word of elements whose lowest
+    direction has sine L needs the prefix of receivers whose ceiling is at least L."""
+
+    def __init__(self, ctx: moderngl.Context, receivers: _Receivers, boxes: np.ndarray, offset: float):
+        valid = receivers.host_position[..., 3].reshape(-1) > 0.5
+        texel = np.nonzero(valid)[0]
+        position = receivers.host_position[..., :3].reshape(-1, 3)[texel]
+        normal = receivers.host_normal[..., :3].reshape(-1, 3)[texel]
+        # Seen from where the lookups are (the normal offset, at the smallest texel), with a margin
+        # for float32 rounding.
+        ceiling = occluder_ceiling(position + normal * np.float32(offset), normal, boxes) + np.float32(1e-6)
+        order = np.argsort(-ceiling, kind="stable")       # stable: neighbouring texels stay together
+        self.ceilings = ceiling[order]
+        records = np.empty((len(order), 2), dtype=np.uint32)
+        records[:, 0] = texel[order]
+        records[:, 1] = self.ceilings.view(np.uint32)
+        self.buffer = ctx.buffer(records.tobytes() if len(records) else bytes(8))
+
+    def needing(self, lowest: float) -> int:
+        """How many receivers (a prefix of the queue) may see an occluder at or above ``lowest``
+        (the sine of a word's lowest element direction, in float32)."""
+        return int(np.count_nonzero(self.ceilings >= np.float32(lowest)))
+
+    def release(self) -> None:
+        self.buffer.release()
+
+
 @dataclass
 class _Visibility:
     key: str
@@ -169,6 +203,7 @@ class _Visibility:
     maps_drawn: int
     mapped: np.ndarray           # elements with a shadow map, in summation order
     stream: object = None        # generator of chunks, computed as the summation reaches them
+    lookups: list = field(default_factory=lambda: [0, 0])   # receiver × element pairs: read, all
 
     @property
     def cacheable(self) -> bool:
@@ -405,7 +440,8 @@ class Renderer:
             tri = self._triangles[order].reshape(-1, 3).astype("f4")
             buffer = self.ctx.buffer(tri.tobytes() if len(tri) else np.zeros(9, "f4").tobytes())
             vao = self.ctx.vertex_array(self._program("shadow_depth.glsl"), [(buffer, "3f", "in_position")])
-            self._occluders = (key, buffer, vao, self._triangles[mask].reshape(-1, 3))
+            occluders = self._triangles[mask]
+            self._occluders = (key, buffer, vao, occluders.reshape(-1, 3), occluder_boxes(occluders))
         return self._occluders[2], self._occluders[3]
 
     def _render_occluders(self, vao, instances: int) -> None:
@@ -498,8 +534,9 @@ class Renderer:
         if len(mapped):
             self.last_max_texel_size = float(frames.texel_size(resolution)[mapped].max())
         always = compact_order(directions, np.nonzero(~needs_map & contributes)[0])
+        lookups = [0, 0]
         chunks = self._visibility_chunks(frames, mapped, receivers, resolution, progress, cancel, progress_span, wanted,
-                                         spread)
+                                         spread, lookups)
         total_bytes = _visibility_bytes(receivers.texels, len(mapped), spread is not None)
         if total_bytes <= self.settings.visibility_cache_bytes:
             built: list[_Chunk] = []
@@ -508,14 +545,21 @@ class Renderer:
             except BaseException:  # cancelled part-way: release what was built
                 _Visibility(None, built, always, 0, mapped).release()
                 raise
-            return _Visibility(key, built, always, len(mapped), mapped), False
-        return _Visibility(key, [], always, len(mapped), mapped, stream=chunks), False
+            return _Visibility(key, built, always, len(mapped), mapped, lookups=lookups), False
+        return _Visibility(key, [], always, len(mapped), mapped, stream=chunks, lookups=lookups), False
 
     def _visibility_chunks(self, frames: LightFrames, mapped: np.ndarray, receivers: _Receivers, resolution: int,
                            progress, cancel, progress_span, wanted: list | None = None,
-                           spread: np.ndarray | None = None):
+                           spread: np.ndarray | None = None, lookups: list | None = None):
         """Yield the visibility chunks of ``mapped``, one SSBO of ≤ MAX_ELEMENTS elements each (and
-        one of the elements seen partly, with ``spread``)."""
+        one of the elements seen partly, with ``spread``).
+
+        Each word of 32 elements is computed only for the receivers that can see an occluder at
+        the elevation of one of its elements (``occluder_ceiling``): a queue of receivers sorted
+        by ceiling, of which each word takes a prefix. The others keep the fill: all seen.
+        ``lookups`` ([read, all] receiver × element pairs) is counted up as the chunks are made.
+        """
+        lookups = [0, 0] if lookups is None else lookups
         texels = receivers.texels
         per_chunk = _chunk_size(texels)
         tiles = _tiles_per_batch(resolution, len(mapped), self.settings.atlas_bytes)
@@ -525,12 +569,20 @@ class Renderer:
         vis_prog = self._program("visibility.glsl", **({"PARTIAL_SEARCH": 1} if search else {}))
         window = PROBE_WINDOW_TEXELS + (int(np.ceil(SEARCH_TEXELS)) + 2 if search else 0)
         matrices = frames.matrices()
+        lowest = element_lowest(frames, spread)
+        if not len(mapped):
+            return
+        offset = self.settings.normal_offset_texels * float(frames.texel_size(resolution, mapped).min())
+        queue = _ReceiverQueue(self.ctx, receivers, self._occluders[4], offset)
         t_lo, t_hi = progress_span
         for c0 in range(0, len(mapped), per_chunk):
             elements = mapped[c0:c0 + per_chunk]
             words = -(-len(elements) // 32)
             buffer = self.ctx.buffer(reserve=4 * words * texels)
+            buffer.clear(chunk=b"\xff\xff\xff\xff")
             partial = self.ctx.buffer(reserve=4 * words * texels) if search else None
+            if partial is not None:
+                partial.clear()
             try:
                 for b0 in range(0, len(elements), tiles):
                     if cancel is not None and cancel():
@@ -546,19 +598,27 @@ class Renderer:
                                                  None if wanted is None else [wanted[k] for k in batch], most,
                                                  window)
                     self._draw_shadow_maps(fbo, vao, matrices, batch, origins, resolution, windows)
-                    packed = pack_frames(frames, batch, resolution, origins, None if spread is None else spread[batch])
-                    frame_buffer = self.ctx.buffer(packed + bytes(80 * MAX_BATCH - len(packed)))
+                    packed = pack_frames(frames, batch, resolution, origins, None if spread is None else spread[batch],
+                                         lowest[batch])
+                    frame_buffer = self.ctx.buffer(packed + bytes(FRAME_BYTES * MAX_BATCH - len(packed)))
                     frame_buffer.bind_to_uniform_block(0)
                     buffer.bind_to_storage_buffer(1)
                     if search:
                         partial.bind_to_storage_buffer(2)
                         _set_uniforms(vis_prog, search_steps=SEARCH_STEPS, search_texels=SEARCH_TEXELS)
+                    queue.buffer.bind_to_storage_buffer(3)
                     atlas.use(location=0)
                     receivers.bind(vis_prog)
-                    _set_uniforms(vis_prog, shadow_atlas=0, batch_count=len(batch), first_slot=b0,
-                                  normal_offset_texels=self.settings.normal_offset_texels,
+                    _set_uniforms(vis_prog, shadow_atlas=0, normal_offset_texels=self.settings.normal_offset_texels,
                                   depth_bias_texels=self.settings.depth_bias_texels)
-                    self._dispatch(vis_prog, receivers.size)
+                    for s0, s1 in _word_runs(b0, b0 + len(batch)):
+                        count = queue.needing(float(lowest[batch[s0 - b0:s1 - b0]].min()))
+                        lookups[0] += count * (s1 - s0)
+                        lookups[1] += len(queue.ceilings) * (s1 - s0)
+                        if count:
+                            _set_uniforms(vis_prog, queue_length=count, slot_count=s1 - s0, first_slot=s0,
+                                          first_frame=s0 - b0)
+                            self._dispatch_queue(vis_prog, count)
                     frame_buffer.release()
                     if progress is not None:
                         done = (c0 + b0 + len(batch)) / len(mapped)
@@ -567,8 +627,10 @@ class Renderer:
                 buffer.release()
                 if partial is not None:
                     partial.release()
+                queue.release()
                 raise
             yield _Chunk(elements, buffer, partial)
+        queue.release()
 
     def _draw_shadow_maps(self, fbo, vao, matrices: np.ndarray, batch: np.ndarray, origins: np.ndarray, resolution: int,
                           windows: list | None = None):
@@ -627,6 +689,14 @@ class Renderer:
         follow: GL needs glMemoryBarrier for both (llvmpipe is synchronous; a GPU is not).
         """
         program.run(*_groups(size))
+        self.ctx.memory_barrier(moderngl.SHADER_STORAGE_BARRIER_BIT | moderngl.BUFFER_UPDATE_BARRIER_BIT)
+
+    def _dispatch_queue(self, program, count: int) -> None:
+        """Run ``visibility.glsl`` over the first ``count`` receivers of its queue (64 per group, in
+        rows of at most 65 535 groups)."""
+        groups = -(-count // 64)
+        width = min(groups, 65535)
+        program.run(width, -(-groups // width), 1)
         self.ctx.memory_barrier(moderngl.SHADER_STORAGE_BARRIER_BIT | moderngl.BUFFER_UPDATE_BARRIER_BIT)
 
     def _groups_per_pass(self, slices: int) -> int:
@@ -1331,6 +1401,8 @@ class Renderer:
             if not vis.cacheable:
                 vis.release()
         stats.seconds["summation"] = time.perf_counter() - t
+        if not reused:
+            stats.visibility_lookups, stats.visibility_pairs = vis.lookups
         if not vis.cacheable:
             stats.seconds["visibility"] = stats.seconds["summation"]  # interleaved with the summation
         return sky, slice_plan
@@ -1541,6 +1613,14 @@ def nested_children(coarse, fine) -> np.ndarray:
 def _visibility_bytes(texels: int, elements: int, search: bool) -> int:
     """Bytes of the visibility bits of ``elements`` at ``texels`` receivers (twice with the search's bits)."""
     return 4 * texels * -(-elements // 32) * (2 if search else 1)
+
+
+def _word_runs(start: int, stop: int):
+    """(first, end) slot runs of [start, stop) that lie within one 32-bit word each."""
+    while start < stop:
+        end = min(stop, (start // 32 + 1) * 32)
+        yield start, end
+        start = end
 
 
 def _chunk_size(texels: int) -> int:

@@ -131,12 +131,26 @@ def fit_light_frames(directions: np.ndarray, occluder_points: np.ndarray, receiv
     return LightFrames(u, v, d, u_range, v_range, depth_range, needs_map)
 
 
+FRAME_BYTES = 6 * 16   # one std140 ``LightFrame`` of visibility.glsl
+
+
+def element_lowest(frames: LightFrames, spread: np.ndarray | None = None) -> np.ndarray:
+    """float32 sine of the elevation of each element's lowest direction that the visibility
+    shader tests: its centre, or with ``spread`` (tan of its angular radius) the foot of its
+    blocker search's cone."""
+    elevation = np.arcsin(np.clip(frames.d[:, 2], -1.0, 1.0))
+    if spread is not None:
+        elevation = elevation - np.arctan(spread)
+    return np.sin(elevation).astype(np.float32)
+
+
 def pack_frames(frames: LightFrames, indices: np.ndarray, resolution: int, tile_origins: np.ndarray,
-                spread: np.ndarray | None = None) -> bytes:
-    """The std430 ``LightFrame`` records (5 vec4 each) of ``indices`` for the visibility shader
-    (``spread``: tan of each element's angular radius, for its blocker search)."""
+                spread: np.ndarray | None, lowest: np.ndarray) -> bytes:
+    """The std140 ``LightFrame`` records (6 vec4 each) of ``indices`` for the visibility shader
+    (``spread``: tan of each element's angular radius, for its blocker search; ``lowest``: the
+    ``element_lowest`` of ``indices``)."""
     n = len(indices)
-    rec = np.zeros((n, 5, 4), dtype=np.float32)
+    rec = np.zeros((n, 6, 4), dtype=np.float32)
     rec[:, 0, :3], rec[:, 0, 3] = frames.u[indices], frames.u_range[indices, 0]
     rec[:, 1, :3], rec[:, 1, 3] = frames.v[indices], frames.v_range[indices, 0]
     rec[:, 2, :3], rec[:, 2, 3] = frames.d[indices], frames.depth_range[indices, 0]
@@ -148,4 +162,73 @@ def pack_frames(frames: LightFrames, indices: np.ndarray, resolution: int, tile_
     rec[:, 4, 2] = resolution
     if spread is not None:
         rec[:, 4, 3] = spread
+    rec[:, 5, 0] = lowest
     return rec.tobytes()
+
+
+OCCLUDER_BOXES = 16   # boxes of the visibility shader's occluder-ceiling test
+
+
+def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.ndarray:
+    """(B ≤ count, 2, 3) axis-aligned boxes (lower, upper corner) that together hold the triangles.
+
+    Top-down, like a bounding-volume hierarchy: the box of largest volume is split, along the
+    axis and at the triangle (ordered by centre) that leave the least total volume, until there
+    are ``count`` boxes. The ground, flat and wide, so comes apart from the buildings on it.
+    ``occluder_ceiling`` bounds from them the highest elevation at which a receiver can see an
+    occluder; the elements above it need no shadow-map lookup.
+    """
+    tri = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
+    if len(tri) == 0:
+        return np.zeros((0, 2, 3))
+    lo, hi = tri.min(axis=1), tri.max(axis=1)
+    centre = (lo + hi) / 2
+    pad = 1e-3 * float(np.max(hi.max(0) - lo.min(0))) + 1e-9   # flat boxes still have a size
+    groups = [np.arange(len(tri))]
+
+    def volume(extent_lo, extent_hi):
+        return np.prod(extent_hi - extent_lo + pad, axis=-1)
+
+    while len(groups) < count:
+        volumes = [volume(lo[g].min(0), hi[g].max(0)) if len(g) > 1 else -1.0 for g in groups]
+        largest = int(np.argmax(volumes))
+        if volumes[largest] < 0:
+            break   # every box holds one triangle
+        group, best = groups[largest], None
+        for axis in range(3):
+            order = group[np.argsort(centre[group, axis], kind="stable")]
+            before = volume(np.minimum.accumulate(lo[order], 0), np.maximum.accumulate(hi[order], 0))
+            after = volume(np.minimum.accumulate(lo[order][::-1], 0), np.maximum.accumulate(hi[order][::-1], 0))[::-1]
+            total = before[:-1] + after[1:]
+            cut = int(np.argmin(total))
+            if best is None or total[cut] < best[0]:
+                best = (total[cut], order[:cut + 1], order[cut + 1:])
+        groups[largest:largest + 1] = [best[1], best[2]]
+    return np.array([[lo[g].min(0), hi[g].max(0)] for g in groups])
+
+
+
+def occluder_ceiling(points: np.ndarray, normals: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """float32 sine of the highest elevation at which each receiver (point, unit normal) can see a
+    part of the ``boxes`` (``occluder_boxes``): a sky direction above it meets no occluder.
+
+    A box that does not rise above the receiver, or lies wholly behind the receiver's plane, is
+    never met by a ray leaving the receiver upwards through its front; any other box is seen at
+    most at atan(rise / horizontal distance to its footprint) (90° from inside its footprint).
+    0 where nothing is seen above the horizon.
+    """
+    q = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    n = np.asarray(normals, dtype=np.float32).reshape(-1, 3)
+    x, y, z = (np.ascontiguousarray(q[:, i]) for i in range(3))
+    ceiling = np.zeros(len(q), dtype=np.float32)
+    for lo, hi in np.asarray(boxes, dtype=np.float32).reshape(-1, 2, 3):
+        rise = hi[2] - z
+        # n·(c − q) for the box's corner c farthest in front of the receiver's plane
+        ahead = sum(n[:, i] * (np.where(n[:, i] > 0.0, hi[i], lo[i]) - q[:, i]) for i in range(3))
+        gap_x = np.maximum(np.maximum(lo[0] - x, x - hi[0]), 0.0)
+        gap_y = np.maximum(np.maximum(lo[1] - y, y - hi[1]), 0.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sine = rise / np.sqrt(rise * rise + gap_x * gap_x + gap_y * gap_y)
+        sine[(rise <= 0.0) | (ahead <= 0.0)] = 0.0
+        np.maximum(ceiling, sine, out=ceiling)
+    return ceiling

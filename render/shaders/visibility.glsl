@@ -1,8 +1,10 @@
-// Visibility H_k of a batch of sky elements for every receiver texel, one bit per element (with
-// PARTIAL_SEARCH, also whether a receiver may see the element only partly: partly_seen).
-// Each invocation handles one receiver and every element of the batch.
+// Visibility H_k of up to 32 sky elements (one word of bits) for the receivers of a queue, one
+// bit per element (with PARTIAL_SEARCH, also whether a receiver may see the element only partly:
+// partly_seen). Each invocation handles one receiver of the queue and every element of the word.
+// Receivers left out of the queue keep the bits the buffer was filled with: all seen (their
+// occluder ceiling lies below every element of the word), none seen partly.
 #if defined COMPUTE_SHADER
-layout(local_size_x = 8, local_size_y = 8) in;
+layout(local_size_x = 64) in;
 
 struct LightFrame {
     vec4 u_u0;          // light-space x axis, and its lower bound [m]
@@ -10,16 +12,23 @@ struct LightFrame {
     vec4 d_near;        // unit direction towards the sky element, depth of the near plane [m]
     vec4 inv_extent;    // 1/(u1-u0), 1/(v1-v0), far-near [m], texel size [m]
     vec4 tile;          // tile origin in the atlas [texels] (x, y), tile size [texels], tan of the element's angular radius
+    vec4 lowest;        // x: sine of the elevation of the lowest direction tested (the centre, or the foot of the search's cone)
 };
 layout(std140, binding = 0) uniform LightFrames { LightFrame frames[MAX_BATCH]; };
 layout(std430, binding = 1) buffer Visibility { uint visibility[]; };
+// A receiver's texel index and the sine of its occluder ceiling (render.shadow_maps.occluder_ceiling):
+// no occluder is seen above that elevation, so an element whose lowest direction lies above it is seen.
+struct Receiver { uint texel; float ceiling; };
+layout(std430, binding = 3) readonly buffer Queue { Receiver queue[]; };
 
 uniform sampler2D receiver_position;   // xyz, w = 1 where a receiver exists
 uniform sampler2D receiver_normal;     // unit normal of the receiver
 uniform sampler2D shadow_atlas;        // depth in [0, 1]; 1 = nothing drawn
 uniform ivec2 receiver_size;
-uniform int batch_count;               // elements in this batch
-uniform int first_slot;                // visibility slot (bit index) of the batch's first element
+uniform int queue_length;              // receivers in the queue that need this word
+uniform int slot_count;                // elements of this dispatch (≤ 32, within one word)
+uniform int first_slot;                // visibility slot (bit index) of its first element
+uniform int first_frame;               // the light frame of its first element
 uniform float normal_offset_texels;
 uniform float depth_bias_texels;
 
@@ -113,59 +122,38 @@ bool partly_seen(LightFrame f, Lookup l, bool centre_lit) {
 }
 #endif
 
-void store(int word, int index, int count, uint bits, bool merge) {
-    int at = word * count + index;
-    visibility[at] = merge ? (visibility[at] | bits) : bits;
-}
-
-#if defined PARTIAL_SEARCH
-void store_partial(int word, int index, int count, uint bits, bool merge) {
-    int at = word * count + index;
-    partial[at] = merge ? (partial[at] | bits) : bits;
-}
-#endif
-
 void main() {
-    ivec2 pix = ivec2(gl_GlobalInvocationID.xy);
-    if (pix.x >= receiver_size.x || pix.y >= receiver_size.y) return;
-    int index = pix.y * receiver_size.x + pix.x;
-    int count = receiver_size.x * receiver_size.y;
-    vec4 p = texelFetch(receiver_position, pix, 0);
+    uint at_queue = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x + gl_GlobalInvocationID.x;
+    if (at_queue >= uint(queue_length)) return;
+    Receiver r = queue[at_queue];
+    int index = int(r.texel);
+    ivec2 pix = ivec2(index % receiver_size.x, index / receiver_size.x);
+    vec3 p = texelFetch(receiver_position, pix, 0).xyz;
     vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
-    bool valid = p.w > 0.5;
-    // Bits of a word split across two batches are merged with what the first batch stored.
-    int word = first_slot >> 5;
-    bool merge = (first_slot & 31) != 0;
     uint bits = 0u;
     uint partly = 0u;
-    for (int k = 0; k < batch_count; ++k) {
-        int slot = first_slot + k;
-        if ((slot >> 5) != word) {
-            store(word, index, count, bits, merge);
-#if defined PARTIAL_SEARCH
-            store_partial(word, index, count, partly, merge);
-            partly = 0u;
-#endif
-            word = slot >> 5;
-            merge = false;
-            bits = 0u;
-        }
-        uint bit = 1u << uint(slot & 31);
-        // Elements behind the receiver's surface contribute nothing: no lookup needed.
-        if (valid && dot(n, frames[k].d_near.xyz) <= 0.0) {
+    for (int i = 0; i < slot_count; ++i) {
+        LightFrame f = frames[first_frame + i];
+        uint bit = 1u << uint((first_slot & 31) + i);
+        // Elements behind the receiver's surface contribute nothing, and those above every
+        // occluder are seen: no lookup needed.
+        if (dot(n, f.d_near.xyz) <= 0.0 || f.lowest.x > r.ceiling) {
             bits |= bit;
-        } else if (valid) {
-            Lookup l = look_up(frames[k], p.xyz, n);
-            bool centre_lit = lit(frames[k], l);
+        } else {
+            Lookup l = look_up(f, p, n);
+            bool centre_lit = lit(f, l);
             if (centre_lit) bits |= bit;
 #if defined PARTIAL_SEARCH
-            if (partly_seen(frames[k], l, centre_lit)) partly |= bit;
+            if (partly_seen(f, l, centre_lit)) partly |= bit;
 #endif
         }
     }
-    store(word, index, count, bits, merge);
+    // Only this dispatch's bits of the word change (a word can span two batches of maps).
+    uint mine = (slot_count == 32 ? ~0u : (1u << uint(slot_count)) - 1u) << uint(first_slot & 31);
+    int at = (first_slot >> 5) * receiver_size.x * receiver_size.y + index;
+    visibility[at] = (visibility[at] & ~mine) | bits;
 #if defined PARTIAL_SEARCH
-    store_partial(word, index, count, partly, merge);
+    partial[at] = (partial[at] & ~mine) | partly;
 #endif
 }
 #endif

@@ -1,0 +1,136 @@
+"""The occluder ceiling: receivers skip the shadow-map lookups of elements above every occluder.
+
+Expected values come from closed forms (a wall's elevation from a point) and from an independent
+CPU ray cast (``render.cpu_reference.visible``), never from the renderer.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from render.cpu_reference import visible
+from render.renderer import Renderer, RenderSettings
+from render.scene import scene_from_arrays
+from render.shadow_maps import occluder_boxes, occluder_ceiling
+from tests.sky_fixtures import uniform_sky
+from tests.test_hard_cases import _box, _merge
+
+
+def _town():
+    """Ground, three blocks of different heights, and a 1 m deep canopy 3 m up over a terrace."""
+    ground = (np.array([[-60, -60, 0], [60, -60, 0], [60, 60, 0], [-60, 60, 0]], float), np.array([[0, 1, 2], [0, 2, 3]]))
+    parts = [ground, _box((-20, -5, 0), (-10, 5, 12)), _box((0, 8, 0), (6, 20, 25)), _box((10, -15, 0), (30, -5, 6)),
+             _box((10, -5, 3), (30, -4, 3.2))]
+    return _merge(parts)
+
+
+def _surface_samples(vertices, faces, count, rng):
+    """Random points on the faces (area-weighted) with their outward face normals."""
+    tri = vertices[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = np.linalg.norm(cross, axis=1)
+    pick = rng.choice(len(faces), size=count, p=area / area.sum())
+    a, b = rng.random((2, count, 1))
+    flip = (a + b) > 1
+    a, b = np.where(flip, 1 - a, a), np.where(flip, 1 - b, b)
+    t = tri[pick]
+    points = t[:, 0] + a * (t[:, 1] - t[:, 0]) + b * (t[:, 2] - t[:, 0])
+    return points, cross[pick] / area[pick, None]
+
+
+def test_boxes_hold_every_triangle_and_part_the_ground_from_the_buildings():
+    vertices, faces = _town()
+    tri = vertices[faces]
+    boxes = occluder_boxes(tri, count=8)
+    assert 1 < len(boxes) <= 8
+    inside = np.all((tri[:, None, :, :] >= boxes[None, :, None, 0] - 1e-12)
+                    & (tri[:, None, :, :] <= boxes[None, :, None, 1] + 1e-12), axis=(2, 3))   # (triangle, box)
+    assert inside.any(axis=1).all()
+    ground_boxes = inside[:2].all(axis=0)
+    # The 120 m ground is not lumped with a block: some box holding it is flat (top at 0 m).
+    assert np.any(ground_boxes & (boxes[:, 1, 2] <= 1e-9))
+    assert occluder_boxes(np.zeros((0, 3, 3))).shape == (0, 2, 3)
+
+
+@pytest.mark.parametrize("distance, height", [(5.0, 10.0), (20.0, 3.0), (0.5, 40.0)])
+def test_the_ceiling_of_a_point_before_a_wall_is_its_top_edge(distance, height):
+    """A long wall (x from d to d + 0.3 m, 10 km wide) seen from the origin: the ceiling is the
+    sine of the top edge's elevation, h / √(h² + d²); nothing is seen from above its top, from
+    behind a surface facing away from it, and everything from under a canopy."""
+    wall = np.array([[[distance, -5000.0, 0.0], [distance + 0.3, 5000.0, height]]])
+    up = np.array([[0.0, 0.0, 1.0]])
+    got = occluder_ceiling(np.zeros((1, 3)), up, wall)[0]
+    assert got == pytest.approx(height / np.hypot(height, distance), rel=1e-6)
+    assert got >= height / np.hypot(height, distance) * (1 - 1e-7)   # never below the closed form
+    assert occluder_ceiling([[0.0, 0.0, height + 0.01]], up, wall)[0] == 0.0
+    assert occluder_ceiling([[0.0, 0.0, 1.0]], [[-1.0, 0.0, 0.0]], wall)[0] == 0.0   # facing away
+    assert occluder_ceiling([[distance + 0.1, 0.0, -1.0]], up, wall)[0] == 1.0      # under it
+
+
+def test_no_direction_above_the_ceiling_meets_an_occluder():
+    """Receivers on every face of a small town (walls, roofs, the ground, under a canopy), and for
+    each 64 random directions in front of it above its ceiling: an independent ray cast finds
+    that all of them escape. The ceiling is also tight enough to matter: most roof and ground
+    receivers have directions above it."""
+    rng = np.random.default_rng(7)
+    vertices, faces = _town()
+    scene = scene_from_arrays(vertices, faces, name="town")
+    points, normals = _surface_samples(scene.vertices, scene.faces, 400, rng)
+    offset = 1e-3
+    ceiling = occluder_ceiling(points + offset * normals, normals, occluder_boxes(scene.vertices[scene.faces]))
+    assert np.mean(ceiling < 0.9) > 0.5
+    some_sky = ceiling < 1.0          # under a block or the canopy nothing lies above the ceiling
+    points, normals, ceiling = points[some_sky], normals[some_sky], ceiling[some_sky]
+    rays = 64
+    origin = np.repeat(points + offset * normals, rays, axis=0)
+    n = np.repeat(normals, rays, axis=0)
+    low = np.repeat(ceiling, rays).astype(np.float64)
+    z = low + (1.0 - low) * (1.0 - rng.random(len(origin)))   # sine of an elevation above the ceiling
+    phi = 2 * np.pi * rng.random(len(origin))
+    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    d = np.stack([r * np.sin(phi), r * np.cos(phi), z], axis=1)
+    front = np.einsum("ij,ij->i", d, n) > 1e-6
+    assert front.sum() > 5000
+    escaped = visible(scene, origin[front], d[front])
+    assert escaped.all(), f"{np.count_nonzero(~escaped)} rays above the ceiling hit an occluder"
+
+
+def test_roofs_above_every_occluder_read_no_map_and_get_the_open_sky(courtyard):
+    """The courtyard's roofs (10 m, nothing higher) skip every lookup: their illuminance is the
+    unobstructed sum Σ max(0, n·V_k) = Σ V_k,z exactly, and the view as a whole reads well under
+    half of its receiver × element pairs."""
+    scene, renderer = courtyard
+    sky = uniform_sky(1000.0 / np.pi, 5.0)
+    res = renderer.render_image(scene.camera, 96, 96, sky, None, RenderSettings(mode="float", shadow_resolution=256))
+    roof = res.mask & (res.positions[..., 2] > 10.0 - 1e-3) & (res.normals[..., 2] > 0.999)
+    assert roof.sum() > 100
+    open_sky = float(np.sum(sky.irradiance_vectors[:, 2]))
+    np.testing.assert_allclose(res.illuminance[roof], open_sky, rtol=1e-5)
+    stats = res.stats
+    assert stats.visibility_pairs == int(res.mask.sum()) * res.stats.shadow_maps_drawn
+    assert 0 < stats.visibility_lookups < 0.5 * stats.visibility_pairs
+
+
+@pytest.mark.parametrize("mode", ["float", "bits"])
+def test_words_split_across_map_batches_give_the_same_bits(gl_context, mode):
+    """With 8 maps per atlas, each word of 32 elements is computed in four dispatches (each
+    writes only its own bits, for its own receivers): the image is the one of 64 maps per atlas.
+    Not bit for bit: an atlas of another height rounds the tiles' edges to other sub-pixels, which
+    moves a texel of a few maps (3 of these 4096 pixels, by < 0.5 %, before the queue existed as
+    after); one word's bits overwritten by another dispatch would change most of the image."""
+    from render.scene import load_scene
+
+    scene = load_scene("sample_scenes/courtyard/scene.toml")
+    sky = uniform_sky(1000.0 / np.pi, 10.0)
+    images = []
+    for atlas_bytes in (256 << 20, 8 * 4 * 256 * 256):
+        renderer = Renderer(gl_context, scene, RenderSettings(atlas_bytes=atlas_bytes))
+        try:
+            res = renderer.render_image(scene.camera, 64, 64, sky, None,
+                                        RenderSettings(mode=mode, shadow_resolution=256, atlas_bytes=atlas_bytes))
+            images.append(res.illuminance)
+        finally:
+            renderer.release()
+    differ = images[0] != images[1]
+    assert differ.sum() <= 8
+    np.testing.assert_allclose(images[1][differ], images[0][differ], rtol=0.01)
