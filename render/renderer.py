@@ -167,11 +167,17 @@ class _Chunk:
 
 
 class _ReceiverQueue:
-    """The valid receivers of a request sorted by occluder ceiling, highest first, as the
-    visibility shader's ``Queue`` (texel index, ceiling); a word of elements whose lowest
-    direction has sine L needs the prefix of receivers whose ceiling is at least L."""
+    """The valid receivers of a request as the visibility shader's ``Queue`` (texel index,
+    occluder ceiling), ordered so that the receivers a run of elements needs come first.
 
-    def __init__(self, ctx: moderngl.Context, receivers: _Receivers, boxes: np.ndarray, offset: float):
+    A run whose lowest direction has sine L needs the receivers whose ceiling is at least L. The
+    queue sorts them by how many of the runs' thresholds their ceiling reaches, most first, and
+    within that in texel order (neighbours stay together for the texture caches): each run takes
+    a prefix.
+    """
+
+    def __init__(self, ctx: moderngl.Context, receivers: _Receivers, boxes: np.ndarray, offset: float,
+                 thresholds: np.ndarray):
         valid = receivers.host_position[..., 3].reshape(-1) > 0.5
         texel = np.nonzero(valid)[0]
         position = receivers.host_position[..., :3].reshape(-1, 3)[texel]
@@ -179,17 +185,20 @@ class _ReceiverQueue:
         # Seen from where the lookups are (the normal offset, at the smallest texel), with a margin
         # for float32 rounding.
         ceiling = occluder_ceiling(position + normal * np.float32(offset), normal, boxes) + np.float32(1e-6)
-        order = np.argsort(-ceiling, kind="stable")       # stable: neighbouring texels stay together
-        self.ceilings = ceiling[order]
+        self.thresholds = np.unique(np.asarray(thresholds, dtype=np.float32))
+        reached = np.searchsorted(self.thresholds, ceiling, side="right")     # thresholds ≤ ceiling
+        order = np.argsort(-reached, kind="stable")
+        self.reached = reached[order]
         records = np.empty((len(order), 2), dtype=np.uint32)
         records[:, 0] = texel[order]
-        records[:, 1] = self.ceilings.view(np.uint32)
+        records[:, 1] = ceiling[order].view(np.uint32)
         self.buffer = ctx.buffer(records.tobytes() if len(records) else bytes(8))
 
     def needing(self, lowest: float) -> int:
-        """How many receivers (a prefix of the queue) may see an occluder at or above ``lowest``
-        (the sine of a word's lowest element direction, in float32)."""
-        return int(np.count_nonzero(self.ceilings >= np.float32(lowest)))
+        """How many receivers (a prefix of the queue) may see an occluder at or above ``lowest``,
+        one of the thresholds (the float32 sine of a run's lowest element direction)."""
+        rank = int(np.searchsorted(self.thresholds, np.float32(lowest), side="left"))
+        return int(np.count_nonzero(self.reached > rank))
 
     def release(self) -> None:
         self.buffer.release()
@@ -573,7 +582,11 @@ class Renderer:
         if not len(mapped):
             return
         offset = self.settings.normal_offset_texels * float(frames.texel_size(resolution, mapped).min())
-        queue = _ReceiverQueue(self.ctx, receivers, self._occluders[4], offset)
+        thresholds = [lowest[mapped[c0 + s0:c0 + s1]].min()
+                      for c0 in range(0, len(mapped), per_chunk)
+                      for b0 in range(0, min(per_chunk, len(mapped) - c0), tiles)
+                      for s0, s1 in _word_runs(b0, min(b0 + tiles, len(mapped) - c0, per_chunk))]
+        queue = _ReceiverQueue(self.ctx, receivers, self._occluders[4], offset, np.array(thresholds))
         t_lo, t_hi = progress_span
         for c0 in range(0, len(mapped), per_chunk):
             elements = mapped[c0:c0 + per_chunk]
@@ -614,7 +627,7 @@ class Renderer:
                     for s0, s1 in _word_runs(b0, b0 + len(batch)):
                         count = queue.needing(float(lowest[batch[s0 - b0:s1 - b0]].min()))
                         lookups[0] += count * (s1 - s0)
-                        lookups[1] += len(queue.ceilings) * (s1 - s0)
+                        lookups[1] += len(queue.reached) * (s1 - s0)
                         if count:
                             _set_uniforms(vis_prog, queue_length=count, slot_count=s1 - s0, first_slot=s0,
                                           first_frame=s0 - b0)
