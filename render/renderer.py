@@ -29,8 +29,8 @@ from render.camera import gl_matrix_bytes, nearest_distance, view_projection
 from render.context import ensure_current
 from render.plan import EffectPlan
 from render.shader_loader import load_compute, load_program
-from render.shadow_maps import (FRAME_BYTES, LightFrames, element_lowest, fit_light_frames, occluder_boxes,
-                                occluder_ceiling, occluder_face_mask, pack_frames)
+from render.shadow_maps import (FRAME_BYTES, LightFrames, azimuth_arc, element_lowest, fit_light_frames,
+                                occluder_boxes, occluder_ceiling, occluder_face_mask, pack_frames)
 from sky_models.errors import InputError
 
 MIB = 1 << 20
@@ -170,35 +170,50 @@ class _ReceiverQueue:
     """The valid receivers of a request as the visibility shader's ``Queue`` (texel index,
     occluder ceiling), ordered so that the receivers a run of elements needs come first.
 
-    A run whose lowest direction has sine L needs the receivers whose ceiling is at least L. The
-    queue sorts them by how many of the runs' thresholds their ceiling reaches, most first, and
-    within that in texel order (neighbours stay together for the texture caches): each run takes
-    a prefix.
+    A run of elements (≤ 32, within one word) whose lowest direction has sine L needs the
+    receivers whose ceiling, over the run's azimuths (``occluder_ceiling`` with the run's arc), is
+    at least L. Runs with the same arc share a segment of the queue: its receivers sorted by how
+    many of those runs' thresholds their ceiling reaches, most first, and within that in texel
+    order (neighbours stay together for the texture caches). Each run takes a prefix of its
+    segment: ``runs[i]`` = (segment offset, receivers).
     """
 
+    SEGMENT_BYTES = 64 * MIB   # all segments together; runs beyond share the full circle's
+
     def __init__(self, ctx: moderngl.Context, receivers: _Receivers, boxes: np.ndarray, offset: float,
-                 thresholds: np.ndarray):
+                 thresholds: np.ndarray, arcs: list):
         valid = receivers.host_position[..., 3].reshape(-1) > 0.5
         texel = np.nonzero(valid)[0]
         position = receivers.host_position[..., :3].reshape(-1, 3)[texel]
         normal = receivers.host_normal[..., :3].reshape(-1, 3)[texel]
-        # Seen from where the lookups are (the normal offset, at the smallest texel), with a margin
-        # for float32 rounding.
-        ceiling = occluder_ceiling(position + normal * np.float32(offset), normal, boxes) + np.float32(1e-6)
-        self.thresholds = np.unique(np.asarray(thresholds, dtype=np.float32))
-        reached = np.searchsorted(self.thresholds, ceiling, side="right")     # thresholds ≤ ceiling
-        order = np.argsort(-reached, kind="stable")
-        self.reached = reached[order]
-        records = np.empty((len(order), 2), dtype=np.uint32)
-        records[:, 0] = texel[order]
-        records[:, 1] = ceiling[order].view(np.uint32)
-        self.buffer = ctx.buffer(records.tobytes() if len(records) else bytes(8))
-
-    def needing(self, lowest: float) -> int:
-        """How many receivers (a prefix of the queue) may see an occluder at or above ``lowest``,
-        one of the thresholds (the float32 sine of a run's lowest element direction)."""
-        rank = int(np.searchsorted(self.thresholds, np.float32(lowest), side="left"))
-        return int(np.count_nonzero(self.reached > rank))
+        # Seen from where the lookups are (the normal offset, at the smallest texel).
+        q = position + normal * np.float32(offset)
+        most = max(1, self.SEGMENT_BYTES // max(1, 8 * len(texel)))
+        distinct = list(dict.fromkeys(a for a in arcs if a is not None))[:most - 1]
+        wedge = [distinct.index(a) if a in distinct else len(distinct) for a in arcs]   # last: full circle
+        ceilings = [] if not distinct else list(occluder_ceiling(q, normal, boxes, np.array(distinct)))
+        if len(distinct) in wedge:
+            ceilings.append(occluder_ceiling(q, normal, boxes))
+        thresholds = np.asarray(thresholds, dtype=np.float32)
+        self.runs, records, start = [None] * len(arcs), [], 0
+        for w, ceiling in enumerate(ceilings):
+            ceiling = ceiling + np.float32(1e-6)          # margin for float32 rounding
+            mine = [i for i, x in enumerate(wedge) if x == w]
+            levels = np.unique(thresholds[mine])
+            reached = np.searchsorted(levels, ceiling, side="right")          # levels ≤ ceiling
+            order = np.argsort((len(levels) - reached).astype(np.uint16), kind="stable")   # a radix sort
+            reached = reached[order]
+            for i in mine:
+                rank = int(np.searchsorted(levels, thresholds[i], side="left"))
+                self.runs[i] = (start, int(np.count_nonzero(reached > rank)))
+            record = np.empty((len(order), 2), dtype=np.uint32)
+            record[:, 0] = texel[order]
+            record[:, 1] = ceiling[order].view(np.uint32)
+            records.append(record)
+            start += len(order)
+        self.receivers = len(texel)
+        data = np.concatenate(records) if records and start else np.zeros((1, 2), np.uint32)
+        self.buffer = ctx.buffer(data)
 
     def release(self) -> None:
         self.buffer.release()
@@ -582,17 +597,21 @@ class Renderer:
         if not len(mapped):
             return
         offset = self.settings.normal_offset_texels * float(frames.texel_size(resolution, mapped).min())
-        thresholds = [lowest[mapped[c0 + s0:c0 + s1]].min()
-                      for c0 in range(0, len(mapped), per_chunk)
-                      for b0 in range(0, min(per_chunk, len(mapped) - c0), tiles)
-                      for s0, s1 in _word_runs(b0, min(b0 + tiles, len(mapped) - c0, per_chunk))]
-        queue = _ReceiverQueue(self.ctx, receivers, self._occluders[4], offset, np.array(thresholds))
+        runs = [mapped[c0 + s0:c0 + s1]
+                for c0 in range(0, len(mapped), per_chunk)
+                for b0 in range(0, min(per_chunk, len(mapped) - c0), tiles)
+                for s0, s1 in _word_runs(b0, min(b0 + tiles, len(mapped) - c0, per_chunk))]
+        # The blocker search's cones reach beyond their centres' azimuths: no arcs with it.
+        arcs = [None if search else azimuth_arc(frames.d[run]) for run in runs]
+        queue = _ReceiverQueue(self.ctx, receivers, self._occluders[4], offset,
+                               np.array([lowest[run].min() for run in runs]), arcs)
+        next_run = 0
         t_lo, t_hi = progress_span
         for c0 in range(0, len(mapped), per_chunk):
             elements = mapped[c0:c0 + per_chunk]
             words = -(-len(elements) // 32)
-            buffer = self.ctx.buffer(reserve=4 * words * texels)
-            buffer.clear(chunk=b"\xff\xff\xff\xff")
+            # Filled with "seen" (an upload: 3× faster than glClearBufferData's pattern on llvmpipe).
+            buffer = self.ctx.buffer(np.full(words * texels, 0xFFFFFFFF, dtype=np.uint32))
             partial = self.ctx.buffer(reserve=4 * words * texels) if search else None
             if partial is not None:
                 partial.clear()
@@ -625,12 +644,13 @@ class Renderer:
                     _set_uniforms(vis_prog, shadow_atlas=0, normal_offset_texels=self.settings.normal_offset_texels,
                                   depth_bias_texels=self.settings.depth_bias_texels)
                     for s0, s1 in _word_runs(b0, b0 + len(batch)):
-                        count = queue.needing(float(lowest[batch[s0 - b0:s1 - b0]].min()))
+                        first, count = queue.runs[next_run]
+                        next_run += 1
                         lookups[0] += count * (s1 - s0)
-                        lookups[1] += len(queue.reached) * (s1 - s0)
+                        lookups[1] += queue.receivers * (s1 - s0)
                         if count:
-                            _set_uniforms(vis_prog, queue_length=count, slot_count=s1 - s0, first_slot=s0,
-                                          first_frame=s0 - b0)
+                            _set_uniforms(vis_prog, queue_offset=first, queue_length=count, slot_count=s1 - s0,
+                                          first_slot=s0, first_frame=s0 - b0)
                             self._dispatch_queue(vis_prog, count)
                     frame_buffer.release()
                     if progress is not None:

@@ -11,7 +11,7 @@ import pytest
 from render.cpu_reference import visible
 from render.renderer import Renderer, RenderSettings
 from render.scene import scene_from_arrays
-from render.shadow_maps import occluder_boxes, occluder_ceiling
+from render.shadow_maps import azimuth_arc, occluder_boxes, occluder_ceiling
 from tests.sky_fixtures import uniform_sky
 from tests.test_hard_cases import _box, _merge
 
@@ -67,6 +67,31 @@ def test_the_ceiling_of_a_point_before_a_wall_is_its_top_edge(distance, height):
     assert occluder_ceiling([[distance + 0.1, 0.0, -1.0]], up, wall)[0] == 1.0      # under it
 
 
+def test_a_wall_counts_only_in_the_wedges_that_reach_it():
+    """A wall 5 m east of the origin (x from 5 to 5.3 m, y from −2 to 2 m, 10 m high), seen at
+    azimuths atan2(5, ±2) = 68.2–111.8°: looking east (60–120°) its top edge at the nearest point
+    is the ceiling; looking west (240–300°), north (−30–30°) or up to 68° nothing is seen; up to
+    69° the wall's corner is in the wedge."""
+    wall = np.array([[[5.0, -2.0, 0.0], [5.3, 2.0, 10.0]]])
+    arcs = np.radians([[60.0, 120.0], [240.0, 300.0], [-30.0, 30.0], [30.0, 68.0], [30.0, 69.0]])
+    got = occluder_ceiling(np.zeros((1, 3)), [[0.0, 0.0, 1.0]], wall, arcs)[:, 0]
+    assert got[0] == pytest.approx(10.0 / np.hypot(10.0, 5.0), rel=1e-6)
+    assert got[1] == 0.0 and got[2] == 0.0 and got[3] == 0.0
+    assert got[4] == pytest.approx(got[0], rel=1e-6)
+
+
+def test_azimuth_arcs_wrap_around_north_and_refuse_half_turns():
+    def directions(degrees):
+        phi = np.radians(degrees)
+        return np.stack([np.sin(phi), np.cos(phi), np.full(len(phi), 0.3)], axis=1)
+
+    start, end = azimuth_arc(directions([350.0, 355.0, 5.0, 10.0]))
+    assert np.degrees(start) == pytest.approx(350.0) and np.degrees(end) == pytest.approx(370.0)
+    start, end = azimuth_arc(directions([40.0, 75.0]))
+    assert (np.degrees(start), np.degrees(end)) == (pytest.approx(40.0), pytest.approx(75.0))
+    assert azimuth_arc(directions([0.0, 90.0, 180.0])) is None
+
+
 def test_no_direction_above_the_ceiling_meets_an_occluder():
     """Receivers on every face of a small town (walls, roofs, the ground, under a canopy), and for
     each 64 random directions in front of it above its ceiling: an independent ray cast finds
@@ -93,6 +118,36 @@ def test_no_direction_above_the_ceiling_meets_an_occluder():
     assert front.sum() > 5000
     escaped = visible(scene, origin[front], d[front])
     assert escaped.all(), f"{np.count_nonzero(~escaped)} rays above the ceiling hit an occluder"
+
+
+def test_no_direction_within_a_wedge_above_its_ceiling_meets_an_occluder():
+    """The same town, eight 40° wedges (one across north) and 32 directions per receiver and
+    wedge above that wedge's ceiling, within its azimuths: all escape (CPU ray cast). And the
+    wedges cut deeper than the whole circle: their ceilings are lower on average."""
+    rng = np.random.default_rng(11)
+    vertices, faces = _town()
+    scene = scene_from_arrays(vertices, faces, name="town")
+    points, normals = _surface_samples(scene.vertices, scene.faces, 300, rng)
+    q = points + 1e-3 * normals
+    boxes = occluder_boxes(scene.vertices[scene.faces])
+    arcs = np.radians([[a - 20.0, a + 20.0] for a in range(0, 360, 45)])
+    wedge = occluder_ceiling(q, normals, boxes, arcs)                   # (8, receivers)
+    assert wedge.shape == (8, len(q))
+    assert wedge.mean() < 0.8 * occluder_ceiling(q, normals, boxes).mean()
+    rays = 32
+    w, i = np.meshgrid(np.arange(len(arcs)), np.arange(len(q)), indexing="ij")
+    w, i = np.repeat(w.ravel(), rays), np.repeat(i.ravel(), rays)
+    keep = wedge[w, i] < 1.0
+    w, i = w[keep], i[keep]
+    low = wedge[w, i].astype(np.float64)
+    z = low + (1.0 - low) * (1.0 - rng.random(len(w)))
+    phi = arcs[w, 0] + (arcs[w, 1] - arcs[w, 0]) * rng.random(len(w))
+    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    d = np.stack([r * np.sin(phi), r * np.cos(phi), z], axis=1)
+    front = np.einsum("ij,ij->i", d, normals[i]) > 1e-6
+    assert front.sum() > 20000
+    escaped = visible(scene, q[i][front], d[front])
+    assert escaped.all(), f"{np.count_nonzero(~escaped)} rays above their wedge's ceiling hit an occluder"
 
 
 def test_roofs_above_every_occluder_read_no_map_and_get_the_open_sky(courtyard):

@@ -25,7 +25,8 @@ uniform sampler2D receiver_position;   // xyz, w = 1 where a receiver exists
 uniform sampler2D receiver_normal;     // unit normal of the receiver
 uniform sampler2D shadow_atlas;        // depth in [0, 1]; 1 = nothing drawn
 uniform ivec2 receiver_size;
-uniform int queue_length;              // receivers in the queue that need this word
+uniform int queue_offset;              // the first receiver of this word's segment of the queue
+uniform int queue_length;              // receivers of the segment that need this word
 uniform int slot_count;                // elements of this dispatch (≤ 32, within one word)
 uniform int first_slot;                // visibility slot (bit index) of its first element
 uniform int first_frame;               // the light frame of its first element
@@ -125,7 +126,7 @@ bool partly_seen(LightFrame f, Lookup l, bool centre_lit) {
 void main() {
     uint at_queue = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x + gl_GlobalInvocationID.x;
     if (at_queue >= uint(queue_length)) return;
-    Receiver r = queue[at_queue];
+    Receiver r = queue[uint(queue_offset) + at_queue];
     int index = int(r.texel);
     ivec2 pix = ivec2(index % receiver_size.x, index / receiver_size.x);
     vec3 p = texelFetch(receiver_position, pix, 0).xyz;
