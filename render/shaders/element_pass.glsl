@@ -86,11 +86,14 @@ uvec2 table_group_sum(int row, int first, int count, int index, int receivers) {
         uint seen = visibility[word * receivers + index] & range;
         if (seen == 0u) continue;
         uint hidden = range ^ seen;
-        if (bitCount(seen) <= bitCount(hidden)) {
-            for (; seen != 0u; seen &= seen - 1u) sums += slice_table[row + (word << 5) + findLSB(seen)].zw;
-        } else {
-            sums += run_sum(row, first, lo, hi);
-            for (; hidden != 0u; hidden &= hidden - 1u) sums -= slice_table[row + (word << 5) + findLSB(hidden)].zw;
+        // One loop over the fewer of the visible and the hidden elements (on a SIMD rasteriser
+        // both arms of a branch run: two loops would cost both).
+        bool add = bitCount(seen) <= bitCount(hidden);
+        uint walk = add ? seen : hidden;
+        if (!add) sums += run_sum(row, first, lo, hi);
+        for (; walk != 0u; walk &= walk - 1u) {
+            uvec2 term = slice_table[row + (word << 5) + findLSB(walk)].zw;
+            sums = add ? sums + term : sums - term;
         }
     }
     return sums;
