@@ -475,13 +475,11 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         renderer.render_image(scene.camera, size // 4, size // 4, uniform_sky(LUMINANCE, 15.0), None,
                               RenderSettings(mode="float", shadow_resolution=256))
         t_preview = time.perf_counter() - t
-        if config.quick:
-            t_full_float, ffull = float("nan"), b
-        else:
-            renderer.invalidate_visibility()
-            t = time.perf_counter()
-            ffull = renderer.render_image(scene.camera, size, size, sky, None, fsettings)
-            t_full_float = time.perf_counter() - t
+        # A full float frame (visibility redrawn): the straightforward loop's own kind of frame.
+        renderer.invalidate_visibility()
+        t = time.perf_counter()
+        ffull = renderer.render_image(scene.camera, size, size, sky, None, fsettings)
+        t_full_float = time.perf_counter() - t
         loop = StraightforwardLoop(ctx, scene)
         try:
             base, bstats = loop.render(ffull.positions, ffull.normals, ffull.mask, sky, 512)
@@ -502,7 +500,7 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
                  "full_lookup_share": b.stats.visibility_lookups / max(1, b.stats.visibility_pairs),
                  "baseline_s": bstats["seconds"], "baseline_passes": bstats["passes"],
                  "baseline_mean_abs_diff_lux": base_err,
-                 "baseline_compared_with": "bits frame" if config.quick else "float frame"}
+                 "baseline_compared_with": "float frame"}
         return paper, paths
     finally:
         renderer.release()
