@@ -29,8 +29,8 @@ from render.camera import gl_matrix_bytes, nearest_distance, view_projection
 from render.context import ensure_current
 from render.plan import EffectPlan
 from render.shader_loader import load_compute, load_program
-from render.shadow_maps import (FRAME_BYTES, LightFrames, azimuth_arc, element_lowest, fit_light_frames,
-                                occluder_boxes, occluder_ceiling, occluder_face_mask, pack_frames)
+from render.shadow_maps import (FRAME_BYTES, OCCLUDER_BOXES, LightFrames, azimuth_arc, element_lowest,
+                                fit_light_frames, occluder_boxes, occluder_face_mask, pack_frames)
 from sky_models.errors import InputError
 
 MIB = 1 << 20
@@ -171,33 +171,33 @@ class _ReceiverQueue:
     occluder ceiling), ordered so that the receivers a run of elements needs come first.
 
     A run of elements (≤ 32, within one word) whose lowest direction has sine L needs the
-    receivers whose ceiling, over the run's azimuths (``occluder_ceiling`` with the run's arc), is
-    at least L. Runs with the same arc share a segment of the queue: its receivers sorted by how
+    receivers whose ceiling over the run's azimuths (``occluder_ceiling.glsl``) is at least L. Runs with the same arc share a segment of the queue: its receivers sorted by how
     many of those runs' thresholds their ceiling reaches, most first, and within that in texel
     order (neighbours stay together for the texture caches). Each run takes a prefix of its
     segment: ``runs[i]`` = (segment offset, receivers).
     """
 
     SEGMENT_BYTES = 64 * MIB   # all segments together; runs beyond share the full circle's
+    MAX_WEDGES = 64            # distinct arcs at most (occluder_ceiling.glsl's uniform array)
 
-    def __init__(self, ctx: moderngl.Context, receivers: _Receivers, boxes: np.ndarray, offset: float,
-                 thresholds: np.ndarray, arcs: list):
-        valid = receivers.host_position[..., 3].reshape(-1) > 0.5
-        texel = np.nonzero(valid)[0]
-        position = receivers.host_position[..., :3].reshape(-1, 3)[texel]
-        normal = receivers.host_normal[..., :3].reshape(-1, 3)[texel]
-        # Seen from where the lookups are (the normal offset, at the smallest texel).
-        q = position + normal * np.float32(offset)
-        most = max(1, self.SEGMENT_BYTES // max(1, 8 * len(texel)))
-        distinct = list(dict.fromkeys(a for a in arcs if a is not None))[:most - 1]
-        wedge = [distinct.index(a) if a in distinct else len(distinct) for a in arcs]   # last: full circle
-        ceilings = [] if not distinct else list(occluder_ceiling(q, normal, boxes, np.array(distinct)))
-        if len(distinct) in wedge:
-            ceilings.append(occluder_ceiling(q, normal, boxes))
+    @classmethod
+    def wedges(cls, arcs: list, receivers: int) -> tuple[list, list]:
+        """The distinct arcs that get a segment of their own (as many as memory allows) and, per
+        run, its segment: an index into them, or len(them) for the full circle."""
+        most = min(cls.MAX_WEDGES, max(0, cls.SEGMENT_BYTES // max(1, 8 * receivers) - 1))
+        distinct = list(dict.fromkeys(a for a in arcs if a is not None))[:most]
+        return distinct, [distinct.index(a) if a in distinct else len(distinct) for a in arcs]
+
+    def __init__(self, ctx: moderngl.Context, receivers: _Receivers, ceilings: np.ndarray, wedge: list,
+                 thresholds: np.ndarray):
+        """``ceilings``: (arcs + 1, texels) from ``Renderer._occluder_ceilings`` (the last row the
+        full circle); ``wedge``: per run, its row (``wedges``); ``thresholds``: per run, the
+        float32 sine of its lowest element direction."""
+        texel = np.nonzero(receivers.host_position[..., 3].reshape(-1) > 0.5)[0]
         thresholds = np.asarray(thresholds, dtype=np.float32)
-        self.runs, records, start = [None] * len(arcs), [], 0
-        for w, ceiling in enumerate(ceilings):
-            ceiling = ceiling + np.float32(1e-6)          # margin for float32 rounding
+        self.runs, records, start = [None] * len(wedge), [], 0
+        for w in sorted(set(wedge)):
+            ceiling = ceilings[w, texel] + np.float32(1e-6)          # margin for float32 rounding
             mine = [i for i, x in enumerate(wedge) if x == w]
             levels = np.unique(thresholds[mine])
             reached = np.searchsorted(levels, ceiling, side="right")          # levels ≤ ceiling
@@ -312,7 +312,9 @@ class Renderer:
                 defines = {"MAX_BATCH": MAX_BATCH, **defines}
             if name in ("sum_float.glsl", "element_pass.glsl"):
                 defines = {"MAX_ELEMENTS": MAX_ELEMENTS, **defines}
-            if name in ("visibility.glsl", "sum_float.glsl"):
+            if name == "occluder_ceiling.glsl":
+                defines = {"MAX_OCCLUDER_BOXES": OCCLUDER_BOXES, "MAX_WEDGES": _ReceiverQueue.MAX_WEDGES, **defines}
+            if name in ("visibility.glsl", "sum_float.glsl", "occluder_ceiling.glsl"):
                 self._programs[key] = load_compute(self.ctx, name, defines)
             else:
                 self._programs[key] = load_program(self.ctx, name, defines)
@@ -596,15 +598,17 @@ class Renderer:
         lowest = element_lowest(frames, spread)
         if not len(mapped):
             return
+        # Seen from where the lookups are: the normal offset, at the smallest texel.
         offset = self.settings.normal_offset_texels * float(frames.texel_size(resolution, mapped).min())
         runs = [mapped[c0 + s0:c0 + s1]
                 for c0 in range(0, len(mapped), per_chunk)
                 for b0 in range(0, min(per_chunk, len(mapped) - c0), tiles)
                 for s0, s1 in _word_runs(b0, min(b0 + tiles, len(mapped) - c0, per_chunk))]
         # The blocker search's cones reach beyond their centres' azimuths: no arcs with it.
-        arcs = [None if search else azimuth_arc(frames.d[run]) for run in runs]
-        queue = _ReceiverQueue(self.ctx, receivers, self._occluders[4], offset,
-                               np.array([lowest[run].min() for run in runs]), arcs)
+        arcs, wedge = _ReceiverQueue.wedges([None if search else azimuth_arc(frames.d[run]) for run in runs],
+                                            receivers.count)
+        queue = _ReceiverQueue(self.ctx, receivers, self._occluder_ceilings(receivers, offset, arcs), wedge,
+                               np.array([lowest[run].min() for run in runs]))
         next_run = 0
         t_lo, t_hi = progress_span
         for c0 in range(0, len(mapped), per_chunk):
@@ -651,7 +655,7 @@ class Renderer:
                         if count:
                             _set_uniforms(vis_prog, queue_offset=first, queue_length=count, slot_count=s1 - s0,
                                           first_slot=s0, first_frame=s0 - b0)
-                            self._dispatch_queue(vis_prog, count)
+                            self._dispatch_linear(vis_prog, count)
                     frame_buffer.release()
                     if progress is not None:
                         done = (c0 + b0 + len(batch)) / len(mapped)
@@ -724,9 +728,54 @@ class Renderer:
         program.run(*_groups(size))
         self.ctx.memory_barrier(moderngl.SHADER_STORAGE_BARRIER_BIT | moderngl.BUFFER_UPDATE_BARRIER_BIT)
 
-    def _dispatch_queue(self, program, count: int) -> None:
-        """Run ``visibility.glsl`` over the first ``count`` receivers of its queue (64 per group, in
-        rows of at most 65 535 groups)."""
+    def _occluder_ceilings(self, receivers: _Receivers, offset: float, arcs: list) -> np.ndarray:
+        """(len(arcs) + 1, texels) float32 occluder ceilings of every receiver texel
+        (``occluder_ceiling.glsl``) within each arc [start, end] [rad] of azimuth, the last row over
+        the whole circle; the receivers seen from ``offset`` [m] along their normals."""
+        boxes = self._occluders[4]
+        prog = self._program("occluder_ceiling.glsl")
+        packed = np.zeros((2 * OCCLUDER_BOXES, 4), dtype="f4")
+        packed[:2 * len(boxes), :3] = boxes.reshape(-1, 3)
+        prog["box"].write(packed.tobytes())
+        edges = np.zeros((_ReceiverQueue.MAX_WEDGES, 4))
+        reach = np.zeros((_ReceiverQueue.MAX_WEDGES, OCCLUDER_BOXES, 4), dtype="f4")
+        if arcs:
+            a = np.asarray(arcs, dtype=np.float64)
+            # widened by a microradian each side
+            edges[:len(a)] = np.stack([np.sin(a[:, 0] - 1e-6), np.cos(a[:, 0] - 1e-6),
+                                       np.sin(a[:, 1] + 1e-6), np.cos(a[:, 1] + 1e-6)], axis=1)
+            reach[:len(a), :len(boxes), :2] = _footprint_reach(edges[:len(a)], boxes)
+        if "wedge" in prog:
+            prog["wedge"].write(edges.astype("f4").tobytes())
+        wedge_boxes = self.ctx.buffer(reach.tobytes())
+        wedge_boxes.bind_to_uniform_block(1)
+        scale = float(max(np.abs(boxes).max(initial=0.0), np.abs(receivers.points).max(initial=0.0)))
+        receivers.bind(prog)
+        _set_uniforms(prog, box_count=len(boxes), wedge_count=len(arcs), offset=offset,
+                      slack=1e-4 + 4e-7 * scale)   # [m] the float32 rounding of the edge tests
+        out = self.ctx.buffer(reserve=4 * (len(arcs) + 1) * receivers.texels)
+        try:
+            out.bind_to_storage_buffer(0)
+            self._dispatch_linear(prog, receivers.texels)
+            return np.frombuffer(out.read(), dtype=np.float32).reshape(len(arcs) + 1, receivers.texels)
+        finally:
+            out.release()
+            wedge_boxes.release()
+
+    def occluder_ceilings(self, points: np.ndarray, normals: np.ndarray, arcs=None, offset: float = 0.0) -> np.ndarray:
+        """Occluder ceilings (sine of the highest elevation at which an occluder may be seen) of
+        probe receivers: (N,) over the whole circle, or (len(arcs), N) within each azimuth arc
+        [start, end] [rad] (atan2(x, y), less than half a turn). The visibility pass skips the
+        elements above them; this is how the tests check it."""
+        receivers = self._probe_receivers(points, normals)
+        self._occluder_vao(receivers.points)
+        rows = self._occluder_ceilings(receivers, offset, [] if arcs is None else [tuple(a) for a in arcs])
+        rows = rows[:, :receivers.count]
+        return rows[-1] if arcs is None else rows[:-1]
+
+    def _dispatch_linear(self, program, count: int) -> None:
+        """Run a compute shader over ``count`` items (64 per group, in rows of at most 65 535
+        groups; the shader forms its index from gl_NumWorkGroups)."""
         groups = -(-count // 64)
         width = min(groups, 65535)
         program.run(width, -(-groups // width), 1)
@@ -1646,6 +1695,19 @@ def nested_children(coarse, fine) -> np.ndarray:
 def _visibility_bytes(texels: int, elements: int, search: bool) -> int:
     """Bytes of the visibility bits of ``elements`` at ``texels`` receivers (twice with the search's bits)."""
     return 4 * texels * -(-elements // 32) * (2 if search else 1)
+
+
+def _footprint_reach(edges: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """(W, B, 2): per wedge (edge directions (sin φ, cos φ) of its start and end) and box, the least
+    cross2(start, c) and the largest cross2(end, c) over the box's footprint corners c, where
+    cross2(e, c) = e.x·c.y − e.y·c.x (``occluder_ceiling.glsl``)."""
+    lo, hi = boxes[None, :, 0, :2], boxes[None, :, 1, :2]
+    corners = np.stack([np.stack([lo[..., 0], lo[..., 1]], -1), np.stack([lo[..., 0], hi[..., 1]], -1),
+                        np.stack([hi[..., 0], lo[..., 1]], -1), np.stack([hi[..., 0], hi[..., 1]], -1)], axis=2)
+    start, end = edges[:, None, None, 0:2], edges[:, None, None, 2:4]
+    cross_start = start[..., 0] * corners[..., 1] - start[..., 1] * corners[..., 0]
+    cross_end = end[..., 0] * corners[..., 1] - end[..., 1] * corners[..., 0]
+    return np.stack([cross_start.min(axis=2), cross_end.max(axis=2)], axis=-1)
 
 
 def _word_runs(start: int, stop: int):

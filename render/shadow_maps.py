@@ -175,8 +175,8 @@ def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.nda
     Top-down, like a bounding-volume hierarchy: the box of largest volume is split, along the
     axis and at the triangle (ordered by centre) that leave the least total volume, until there
     are ``count`` boxes. The ground, flat and wide, so comes apart from the buildings on it.
-    ``occluder_ceiling`` bounds from them the highest elevation at which a receiver can see an
-    occluder; the elements above it need no shadow-map lookup.
+    ``occluder_ceiling.glsl`` bounds from them the highest elevation at which a receiver can see
+    an occluder; the elements above it need no shadow-map lookup.
     """
     tri = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
     if len(tri) == 0:
@@ -206,60 +206,6 @@ def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.nda
         groups[largest:largest + 1] = [best[1], best[2]]
     return np.array([[lo[g].min(0), hi[g].max(0)] for g in groups])
 
-
-
-def occluder_ceiling(points: np.ndarray, normals: np.ndarray, boxes: np.ndarray,
-                     arcs: np.ndarray | None = None) -> np.ndarray:
-    """float32 sine of the highest elevation at which each receiver (point, unit normal) can see a
-    part of the ``boxes`` (``occluder_boxes``): a sky direction above it meets no occluder.
-
-    A box that does not rise above the receiver, or lies wholly behind the receiver's plane, is
-    never met by a ray leaving the receiver upwards through its front; any other box is seen at
-    most at atan(rise / horizontal distance to its footprint) (90° from inside its footprint).
-    0 where nothing is seen above the horizon.
-
-    ``arcs`` (W, 2): azimuth ranges [start, end] [rad] (clockwise from +y, as ``atan2(x, y)``)
-    of less than π: then (W, N), the ceiling of the directions within each range only. A ray
-    whose azimuth lies in the range meets a box only if the footprint reaches into the wedge
-    between the range's two edge directions; a footprint wholly beyond either edge is left out.
-    """
-    q = np.asarray(points, dtype=np.float32).reshape(-1, 3)
-    n = np.asarray(normals, dtype=np.float32).reshape(-1, 3)
-    x, y, z = (np.ascontiguousarray(q[:, i]) for i in range(3))
-    boxes = np.asarray(boxes, dtype=np.float32).reshape(-1, 2, 3)
-    wedges = None if arcs is None else np.asarray(arcs, dtype=np.float64).reshape(-1, 2)
-    ceiling = np.zeros((1 if wedges is None else len(wedges), len(q)), dtype=np.float32)
-    if wedges is not None:
-        # Edge directions e = (sin φ, cos φ), widened by a microradian; cross2(e, c − q) =
-        # (e.x c.y − e.y c.x) − (e.x q.y − e.y q.x) is > 0 where c lies anticlockwise of e.
-        start = np.stack([np.sin(wedges[:, 0] - 1e-6), np.cos(wedges[:, 0] - 1e-6)], axis=1)
-        end = np.stack([np.sin(wedges[:, 1] + 1e-6), np.cos(wedges[:, 1] + 1e-6)], axis=1)
-        at_start = [np.float32(e[0]) * y - np.float32(e[1]) * x for e in start]
-        at_end = [np.float32(e[0]) * y - np.float32(e[1]) * x for e in end]
-        scale = float(max(np.abs(boxes).max(initial=0.0), np.abs(q).max(initial=0.0)))
-        slack = 1e-4 + 4e-7 * scale                        # [m] float32 rounding of the cross products
-    for lo, hi in boxes:
-        rise = hi[2] - z
-        # n·(c − q) for the box's corner c farthest in front of the receiver's plane
-        ahead = sum(n[:, i] * (np.where(n[:, i] > 0.0, hi[i], lo[i]) - q[:, i]) for i in range(3))
-        gap_x = np.maximum(np.maximum(lo[0] - x, x - hi[0]), 0.0)
-        gap_y = np.maximum(np.maximum(lo[1] - y, y - hi[1]), 0.0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            sine = rise / np.sqrt(rise * rise + gap_x * gap_x + gap_y * gap_y)
-        sine[(rise <= 0.0) | (ahead <= 0.0)] = 0.0
-        if wedges is None:
-            np.maximum(ceiling[0], sine, out=ceiling[0])
-            continue
-        if not sine.any():
-            continue
-        for w in range(len(wedges)):
-            (ax, ay), (bx, by) = start[w], end[w]
-            # the footprint's smallest cross2 with the start edge, and its largest with the end edge
-            least = ax * (lo[1] if ax > 0 else hi[1]) - ay * (hi[0] if ay > 0 else lo[0])
-            most = bx * (hi[1] if bx > 0 else lo[1]) - by * (lo[0] if by > 0 else hi[0])
-            within = (at_start[w] >= np.float32(least - slack)) & (at_end[w] <= np.float32(most + slack))
-            np.maximum(ceiling[w], sine * within, out=ceiling[w])
-    return ceiling[0] if wedges is None else ceiling
 
 
 def azimuth_arc(directions: np.ndarray) -> tuple[float, float] | None:

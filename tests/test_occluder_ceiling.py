@@ -1,7 +1,8 @@
 """The occluder ceiling: receivers skip the shadow-map lookups of elements above every occluder.
 
 Expected values come from closed forms (a wall's elevation from a point) and from an independent
-CPU ray cast (``render.cpu_reference.visible``), never from the renderer.
+CPU ray cast (``render.cpu_reference.visible``), never from the renderer. The ceilings are the
+GPU's (``occluder_ceiling.glsl``, through ``Renderer.occluder_ceilings``).
 """
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 from render.cpu_reference import visible
 from render.renderer import Renderer, RenderSettings
 from render.scene import scene_from_arrays
-from render.shadow_maps import azimuth_arc, occluder_boxes, occluder_ceiling
+from render.shadow_maps import azimuth_arc, occluder_boxes
 from tests.sky_fixtures import uniform_sky
 from tests.test_hard_cases import _box, _merge
 
@@ -52,29 +53,38 @@ def test_boxes_hold_every_triangle_and_part_the_ground_from_the_buildings():
     assert occluder_boxes(np.zeros((0, 3, 3))).shape == (0, 2, 3)
 
 
+def _ceilings(gl_context, vertices, faces, points, normals, arcs=None, offset=0.0):
+    renderer = Renderer(gl_context, scene_from_arrays(vertices, faces, name="ceiling"))
+    try:
+        return renderer.occluder_ceilings(np.asarray(points, float), np.asarray(normals, float), arcs, offset)
+    finally:
+        renderer.release()
+
+
 @pytest.mark.parametrize("distance, height", [(5.0, 10.0), (20.0, 3.0), (0.5, 40.0)])
-def test_the_ceiling_of_a_point_before_a_wall_is_its_top_edge(distance, height):
+def test_the_ceiling_of_a_point_before_a_wall_is_its_top_edge(gl_context, distance, height):
     """A long wall (x from d to d + 0.3 m, 10 km wide) seen from the origin: the ceiling is the
     sine of the top edge's elevation, h / √(h² + d²); nothing is seen from above its top, from
     behind a surface facing away from it, and everything from under a canopy."""
-    wall = np.array([[[distance, -5000.0, 0.0], [distance + 0.3, 5000.0, height]]])
-    up = np.array([[0.0, 0.0, 1.0]])
-    got = occluder_ceiling(np.zeros((1, 3)), up, wall)[0]
-    assert got == pytest.approx(height / np.hypot(height, distance), rel=1e-6)
-    assert got >= height / np.hypot(height, distance) * (1 - 1e-7)   # never below the closed form
-    assert occluder_ceiling([[0.0, 0.0, height + 0.01]], up, wall)[0] == 0.0
-    assert occluder_ceiling([[0.0, 0.0, 1.0]], [[-1.0, 0.0, 0.0]], wall)[0] == 0.0   # facing away
-    assert occluder_ceiling([[distance + 0.1, 0.0, -1.0]], up, wall)[0] == 1.0      # under it
+    wall = _box((distance, -5000.0, 0.0), (distance + 0.3, 5000.0, height))
+    points = [[0.0, 0.0, 0.0], [0.0, 0.0, height + 0.01], [0.0, 0.0, 1.0], [distance + 0.1, 0.0, -1.0]]
+    normals = [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    got = _ceilings(gl_context, *wall, points, normals)
+    assert got[0] == pytest.approx(height / np.hypot(height, distance), rel=1e-6)
+    assert got[0] >= height / np.hypot(height, distance) * (1 - 1e-6)   # never below the closed form
+    assert got[1] == 0.0     # above its top
+    assert got[2] == 0.0     # facing away
+    assert got[3] == 1.0     # under it
 
 
-def test_a_wall_counts_only_in_the_wedges_that_reach_it():
+def test_a_wall_counts_only_in_the_wedges_that_reach_it(gl_context):
     """A wall 5 m east of the origin (x from 5 to 5.3 m, y from −2 to 2 m, 10 m high), seen at
     azimuths atan2(5, ±2) = 68.2–111.8°: looking east (60–120°) its top edge at the nearest point
     is the ceiling; looking west (240–300°), north (−30–30°) or up to 68° nothing is seen; up to
     69° the wall's corner is in the wedge."""
-    wall = np.array([[[5.0, -2.0, 0.0], [5.3, 2.0, 10.0]]])
     arcs = np.radians([[60.0, 120.0], [240.0, 300.0], [-30.0, 30.0], [30.0, 68.0], [30.0, 69.0]])
-    got = occluder_ceiling(np.zeros((1, 3)), [[0.0, 0.0, 1.0]], wall, arcs)[:, 0]
+    got = _ceilings(gl_context, *_box((5.0, -2.0, 0.0), (5.3, 2.0, 10.0)), [[0.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]],
+                    arcs)[:, 0]
     assert got[0] == pytest.approx(10.0 / np.hypot(10.0, 5.0), rel=1e-6)
     assert got[1] == 0.0 and got[2] == 0.0 and got[3] == 0.0
     assert got[4] == pytest.approx(got[0], rel=1e-6)
@@ -92,7 +102,7 @@ def test_azimuth_arcs_wrap_around_north_and_refuse_half_turns():
     assert azimuth_arc(directions([0.0, 90.0, 180.0])) is None
 
 
-def test_no_direction_above_the_ceiling_meets_an_occluder():
+def test_no_direction_above_the_ceiling_meets_an_occluder(gl_context):
     """Receivers on every face of a small town (walls, roofs, the ground, under a canopy), and for
     each 64 random directions in front of it above its ceiling: an independent ray cast finds
     that all of them escape. The ceiling is also tight enough to matter: most roof and ground
@@ -102,7 +112,7 @@ def test_no_direction_above_the_ceiling_meets_an_occluder():
     scene = scene_from_arrays(vertices, faces, name="town")
     points, normals = _surface_samples(scene.vertices, scene.faces, 400, rng)
     offset = 1e-3
-    ceiling = occluder_ceiling(points + offset * normals, normals, occluder_boxes(scene.vertices[scene.faces]))
+    ceiling = _ceilings(gl_context, vertices, faces, points, normals, offset=offset)
     assert np.mean(ceiling < 0.9) > 0.5
     some_sky = ceiling < 1.0          # under a block or the canopy nothing lies above the ceiling
     points, normals, ceiling = points[some_sky], normals[some_sky], ceiling[some_sky]
@@ -120,7 +130,7 @@ def test_no_direction_above_the_ceiling_meets_an_occluder():
     assert escaped.all(), f"{np.count_nonzero(~escaped)} rays above the ceiling hit an occluder"
 
 
-def test_no_direction_within_a_wedge_above_its_ceiling_meets_an_occluder():
+def test_no_direction_within_a_wedge_above_its_ceiling_meets_an_occluder(gl_context):
     """The same town, eight 40° wedges (one across north) and 32 directions per receiver and
     wedge above that wedge's ceiling, within its azimuths: all escape (CPU ray cast). And the
     wedges cut deeper than the whole circle: their ceilings are lower on average."""
@@ -129,11 +139,10 @@ def test_no_direction_within_a_wedge_above_its_ceiling_meets_an_occluder():
     scene = scene_from_arrays(vertices, faces, name="town")
     points, normals = _surface_samples(scene.vertices, scene.faces, 300, rng)
     q = points + 1e-3 * normals
-    boxes = occluder_boxes(scene.vertices[scene.faces])
     arcs = np.radians([[a - 20.0, a + 20.0] for a in range(0, 360, 45)])
-    wedge = occluder_ceiling(q, normals, boxes, arcs)                   # (8, receivers)
+    wedge = _ceilings(gl_context, vertices, faces, points, normals, arcs, offset=1e-3)   # (8, receivers)
     assert wedge.shape == (8, len(q))
-    assert wedge.mean() < 0.8 * occluder_ceiling(q, normals, boxes).mean()
+    assert wedge.mean() < 0.8 * _ceilings(gl_context, vertices, faces, points, normals, offset=1e-3).mean()
     rays = 32
     w, i = np.meshgrid(np.arange(len(arcs)), np.arange(len(q)), indexing="ij")
     w, i = np.repeat(w.ravel(), rays), np.repeat(i.ravel(), rays)
