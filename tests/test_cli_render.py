@@ -44,6 +44,24 @@ def test_render_png_and_settings_file_replay(tmp_path, gl_context):
     assert json.loads(image.text["skylight_settings"])["accuracy"]["dtheta_deg"] == 15.0
 
 
+def test_render_reports_how_many_pairs_read_a_shadow_map(tmp_path, capsys, gl_context):
+    """The courtyard's roofs and most of its ground see no occluder at most elements' heights: the
+    command says how many receiver × element pairs read a map, fewer than all."""
+    import re
+
+    from app.settings import Settings
+
+    s = Settings()
+    s.display.width, s.display.height = 64, 48
+    s.accuracy.dtheta_deg = s.accuracy.dphi_deg = 10.0
+    s.accuracy.shadow_resolution = 256
+    path = s.save(tmp_path / "s.json")
+    assert main(["render", "sample_scenes/courtyard", "--settings", str(path), "--out", str(tmp_path / "v.png")]) == 0
+    line = next(l for l in capsys.readouterr().out.splitlines() if l.startswith("visibility:"))
+    read, pairs = (int(x.replace(",", "")) for x in re.match(r"visibility: ([\d,]+) of ([\d,]+) ", line).groups())
+    assert 0 < read < pairs
+
+
 def test_render_to_unwritable_path_fails_cleanly(tmp_path, capsys, gl_context):
     blocker = tmp_path / "file"
     blocker.write_text("x")

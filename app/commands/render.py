@@ -31,6 +31,10 @@ def run(args) -> int:
     if e.size:
         print(f"illuminance: min {e.min():.1f} lx, median {float(_median(e)):.1f} lx, max {e.max():.1f} lx "
               f"({result.stats.seconds.get('total', 0):.2f} s)")
+    stats = result.stats
+    if stats.visibility_pairs:
+        print(f"visibility: {stats.visibility_lookups:,} of {stats.visibility_pairs:,} receiver × element pairs read a "
+              f"shadow map ({stats.visibility_lookups / stats.visibility_pairs:.0%}); the others see no occluder that high")
     print(f"wrote {args.out}")
     return 0
 
