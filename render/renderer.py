@@ -96,7 +96,7 @@ class RenderStats:
     sky_reused: bool = False
     sun_reused: bool = False
     # Receiver × sky element pairs whose shadow map was read, of all pairs of valid receivers and
-    # mapped elements: the others lie above the receiver's occluder ceiling (occluder_ceiling).
+    # mapped elements: the others lie above the receiver's occluder ceiling (occluder_ceiling.glsl).
     visibility_lookups: int = 0
     visibility_pairs: int = 0
     seconds: dict = field(default_factory=dict)
@@ -171,10 +171,11 @@ class _ReceiverQueue:
     occluder ceiling), ordered so that the receivers a run of elements needs come first.
 
     A run of elements (≤ 32, within one word) whose lowest direction has sine L needs the
-    receivers whose ceiling over the run's azimuths (``occluder_ceiling.glsl``) is at least L. Runs with the same arc share a segment of the queue: its receivers sorted by how
-    many of those runs' thresholds their ceiling reaches, most first, and within that in texel
-    order (neighbours stay together for the texture caches). Each run takes a prefix of its
-    segment: ``runs[i]`` = (segment offset, receivers).
+    receivers whose ceiling over the run's azimuths (``occluder_ceiling.glsl``) is at least L.
+    Runs with the same arc share a segment of the queue: its receivers sorted by how many of those
+    runs' thresholds their ceiling reaches, most first, and within that in texel order (neighbours
+    stay together for the texture caches). Each run takes a prefix of its segment: ``runs[i]`` =
+    (segment offset, receivers).
     """
 
     SEGMENT_BYTES = 64 * MIB   # all segments together; runs beyond share the full circle's
@@ -580,9 +581,10 @@ class Renderer:
         """Yield the visibility chunks of ``mapped``, one SSBO of ≤ MAX_ELEMENTS elements each (and
         one of the elements seen partly, with ``spread``).
 
-        Each word of 32 elements is computed only for the receivers that can see an occluder at
-        the elevation of one of its elements (``occluder_ceiling``): a queue of receivers sorted
-        by ceiling, of which each word takes a prefix. The others keep the fill: all seen.
+        Each run of a word's elements is computed only for the receivers that may see an occluder
+        at the height of one of its elements within its azimuths (their occluder ceiling,
+        ``_occluder_ceilings``): a prefix of its segment of the ``_ReceiverQueue``. The other
+        receivers keep the buffer's fill: all seen, none seen partly.
         ``lookups`` ([read, all] receiver × element pairs) is counted up as the chunks are made.
         """
         lookups = [0, 0] if lookups is None else lookups
@@ -611,63 +613,64 @@ class Renderer:
                                np.array([lowest[run].min() for run in runs]))
         next_run = 0
         t_lo, t_hi = progress_span
-        for c0 in range(0, len(mapped), per_chunk):
-            elements = mapped[c0:c0 + per_chunk]
-            words = -(-len(elements) // 32)
-            # Filled with "seen" (an upload: 3× faster than glClearBufferData's pattern on llvmpipe).
-            buffer = self.ctx.buffer(np.full(words * texels, 0xFFFFFFFF, dtype=np.uint32))
-            partial = self.ctx.buffer(reserve=4 * words * texels) if search else None
-            if partial is not None:
-                partial.clear()
-            try:
-                for b0 in range(0, len(elements), tiles):
-                    if cancel is not None and cancel():
-                        raise RenderCancelled()
-                    batch = elements[b0:b0 + tiles]
-                    _, atlas, fbo = self._atlas_for(tiles, resolution)
-                    cols = atlas.size[0] // resolution
-                    origins = np.array([[(i % cols) * resolution, (i // cols) * resolution] for i in range(len(batch))],
-                                       dtype=np.float64)
-                    windows = None
-                    if wanted is not None or receivers.sparse:
-                        windows = _probe_windows(frames, batch, origins, receivers.points, resolution,
-                                                 None if wanted is None else [wanted[k] for k in batch], most,
-                                                 window)
-                    self._draw_shadow_maps(fbo, vao, matrices, batch, origins, resolution, windows)
-                    packed = pack_frames(frames, batch, resolution, origins, None if spread is None else spread[batch],
-                                         lowest[batch])
-                    frame_buffer = self.ctx.buffer(packed + bytes(FRAME_BYTES * MAX_BATCH - len(packed)))
-                    frame_buffer.bind_to_uniform_block(0)
-                    buffer.bind_to_storage_buffer(1)
-                    if search:
-                        partial.bind_to_storage_buffer(2)
-                        _set_uniforms(vis_prog, search_steps=SEARCH_STEPS, search_texels=SEARCH_TEXELS)
-                    queue.buffer.bind_to_storage_buffer(3)
-                    atlas.use(location=0)
-                    receivers.bind(vis_prog)
-                    _set_uniforms(vis_prog, shadow_atlas=0, normal_offset_texels=self.settings.normal_offset_texels,
-                                  depth_bias_texels=self.settings.depth_bias_texels)
-                    for s0, s1 in _word_runs(b0, b0 + len(batch)):
-                        first, count = queue.runs[next_run]
-                        next_run += 1
-                        lookups[0] += count * (s1 - s0)
-                        lookups[1] += queue.receivers * (s1 - s0)
-                        if count:
-                            _set_uniforms(vis_prog, queue_offset=first, queue_length=count, slot_count=s1 - s0,
-                                          first_slot=s0, first_frame=s0 - b0)
-                            self._dispatch_linear(vis_prog, count)
-                    frame_buffer.release()
-                    if progress is not None:
-                        done = (c0 + b0 + len(batch)) / len(mapped)
-                        progress(t_lo + (t_hi - t_lo) * done, f"shadow maps {c0 + b0 + len(batch)}/{len(mapped)}")
-            except BaseException:
-                buffer.release()
+        try:
+            for c0 in range(0, len(mapped), per_chunk):
+                elements = mapped[c0:c0 + per_chunk]
+                words = -(-len(elements) // 32)
+                # Filled with "seen" (an upload: 3× faster than glClearBufferData's pattern on llvmpipe).
+                buffer = self.ctx.buffer(np.full(words * texels, 0xFFFFFFFF, dtype=np.uint32))
+                partial = self.ctx.buffer(reserve=4 * words * texels) if search else None
                 if partial is not None:
-                    partial.release()
-                queue.release()
-                raise
-            yield _Chunk(elements, buffer, partial)
-        queue.release()
+                    partial.clear()
+                try:
+                    for b0 in range(0, len(elements), tiles):
+                        if cancel is not None and cancel():
+                            raise RenderCancelled()
+                        batch = elements[b0:b0 + tiles]
+                        _, atlas, fbo = self._atlas_for(tiles, resolution)
+                        cols = atlas.size[0] // resolution
+                        origins = np.array([[(i % cols) * resolution, (i // cols) * resolution] for i in range(len(batch))],
+                                           dtype=np.float64)
+                        windows = None
+                        if wanted is not None or receivers.sparse:
+                            windows = _probe_windows(frames, batch, origins, receivers.points, resolution,
+                                                     None if wanted is None else [wanted[k] for k in batch], most,
+                                                     window)
+                        self._draw_shadow_maps(fbo, vao, matrices, batch, origins, resolution, windows)
+                        packed = pack_frames(frames, batch, resolution, origins, None if spread is None else spread[batch],
+                                             lowest[batch])
+                        frame_buffer = self.ctx.buffer(packed + bytes(FRAME_BYTES * MAX_BATCH - len(packed)))
+                        frame_buffer.bind_to_uniform_block(0)
+                        buffer.bind_to_storage_buffer(1)
+                        if search:
+                            partial.bind_to_storage_buffer(2)
+                            _set_uniforms(vis_prog, search_steps=SEARCH_STEPS, search_texels=SEARCH_TEXELS)
+                        queue.buffer.bind_to_storage_buffer(3)
+                        atlas.use(location=0)
+                        receivers.bind(vis_prog)
+                        _set_uniforms(vis_prog, shadow_atlas=0, normal_offset_texels=self.settings.normal_offset_texels,
+                                      depth_bias_texels=self.settings.depth_bias_texels)
+                        for s0, s1 in _word_runs(b0, b0 + len(batch)):
+                            first, count = queue.runs[next_run]
+                            next_run += 1
+                            lookups[0] += count * (s1 - s0)
+                            lookups[1] += queue.receivers * (s1 - s0)
+                            if count:
+                                _set_uniforms(vis_prog, queue_offset=first, queue_length=count, slot_count=s1 - s0,
+                                              first_slot=s0, first_frame=s0 - b0)
+                                self._dispatch_linear(vis_prog, count)
+                        frame_buffer.release()
+                        if progress is not None:
+                            done = (c0 + b0 + len(batch)) / len(mapped)
+                            progress(t_lo + (t_hi - t_lo) * done, f"shadow maps {c0 + b0 + len(batch)}/{len(mapped)}")
+                except BaseException:
+                    buffer.release()
+                    if partial is not None:
+                        partial.release()
+                    raise
+                yield _Chunk(elements, buffer, partial)
+        finally:
+            queue.release()   # also when the stream is closed part-way (GeneratorExit at the yield)
 
     def _draw_shadow_maps(self, fbo, vao, matrices: np.ndarray, batch: np.ndarray, origins: np.ndarray, resolution: int,
                           windows: list | None = None):
