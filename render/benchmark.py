@@ -640,9 +640,9 @@ def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> st
             f"  mean difference bits vs accum: {paper['mean_diff_255']:.2f} of 255 (paper: {PAPER_MEAN_DIFF_255})"]
     fb = paths["full_bits_s"]
     out += ["", f"update paths ({paths['scene']}, 5°, {paths['size']}², the bits frame above as the full render):",
-            f"  full render                        {fb:8.3f} s  1.00  ({paths['full_maps']} shadow maps, read by "
-            f"{paths.get('full_lookup_share', 1.0):.0%} of the receiver × element pairs: the others see no occluder "
-            f"that high)",
+            f"  full render                        {fb:8.3f} s  1.00  ({paths['full_maps']} shadow maps; "
+            f"{paths.get('full_lookup_share', 1.0):.0%} of the receiver × element pairs tested: the others see no "
+            f"occluder that high)",
             f"  sky change, visibility reused      {paths['sky_change_s']:8.3f} s  {paths['sky_change_s'] / fb:.3f}  "
             f"({paths['sky_change_maps']} maps drawn)",
             f"  sky change, float summation        {paths['sky_change_float_s']:8.3f} s  {paths['sky_change_float_s'] / fb:.3f}",

@@ -95,8 +95,9 @@ class RenderStats:
     # (a sun change leaves the sky's sum as it was, a sky change the sun's; DESIGN.md §6).
     sky_reused: bool = False
     sun_reused: bool = False
-    # Receiver × sky element pairs whose shadow map was read, of all pairs of valid receivers and
-    # mapped elements: the others lie above the receiver's occluder ceiling (occluder_ceiling.glsl).
+    # Receiver × sky element pairs the visibility pass ran for (at most these read a shadow map),
+    # of all pairs of valid receivers and mapped elements: for the others the element lies above
+    # the receiver's occluder ceiling (occluder_ceiling.glsl).
     visibility_lookups: int = 0
     visibility_pairs: int = 0
     seconds: dict = field(default_factory=dict)
@@ -175,11 +176,14 @@ class _ReceiverQueue:
     Runs with the same arc share a segment of the queue: its receivers sorted by how many of those
     runs' thresholds their ceiling reaches, most first, and within that in texel order (neighbours
     stay together for the texture caches). Each run takes a prefix of its segment: ``runs[i]`` =
-    (segment offset, receivers).
+    (first record, receivers). Segments start on 256-byte boundaries, so that a run's records
+    can be bound as a window of the buffer (GL_SHADER_STORAGE_BUFFER_OFFSET_ALIGNMENT ≤ 256).
     """
 
-    SEGMENT_BYTES = 64 * MIB   # all segments together; runs beyond share the full circle's
+    SEGMENT_BYTES = 64 * MIB   # all arcs' segments together; runs beyond share the full circle's
     MAX_WEDGES = 64            # distinct arcs at most (occluder_ceiling.glsl's uniform array)
+    ALIGN = 32                 # records (8 bytes each) per 256 bytes
+    BLOCK_BYTES = SSBO_LIMIT_BYTES   # what one dispatch binds: a run's window, a slice of ceilings
 
     @classmethod
     def wedges(cls, arcs: list, receivers: int) -> tuple[list, list]:
@@ -189,16 +193,16 @@ class _ReceiverQueue:
         distinct = list(dict.fromkeys(a for a in arcs if a is not None))[:most]
         return distinct, [distinct.index(a) if a in distinct else len(distinct) for a in arcs]
 
-    def __init__(self, ctx: moderngl.Context, receivers: _Receivers, ceilings: np.ndarray, wedge: list,
+    def __init__(self, ctx: moderngl.Context, texel: np.ndarray, ceilings: np.ndarray, wedge: list,
                  thresholds: np.ndarray):
-        """``ceilings``: (arcs + 1, texels) from ``Renderer._occluder_ceilings`` (the last row the
-        full circle); ``wedge``: per run, its row (``wedges``); ``thresholds``: per run, the
-        float32 sine of its lowest element direction."""
-        texel = np.nonzero(receivers.host_position[..., 3].reshape(-1) > 0.5)[0]
+        """``texel``: the valid receivers' texel indices; ``ceilings``: (arcs + 1, receivers) their
+        ceilings (``Renderer._occluder_ceilings``, the last row the full circle); ``wedge``: per
+        run, its row (``wedges``); ``thresholds``: per run, the float32 sine of its lowest element
+        direction."""
         thresholds = np.asarray(thresholds, dtype=np.float32)
         self.runs, records, start = [None] * len(wedge), [], 0
         for w in sorted(set(wedge)):
-            ceiling = ceilings[w, texel] + np.float32(1e-6)          # margin for float32 rounding
+            ceiling = ceilings[w] + np.float32(1e-6)          # margin for float32 rounding
             mine = [i for i, x in enumerate(wedge) if x == w]
             levels = np.unique(thresholds[mine])
             reached = np.searchsorted(levels, ceiling, side="right")          # levels ≤ ceiling
@@ -207,14 +211,22 @@ class _ReceiverQueue:
             for i in mine:
                 rank = int(np.searchsorted(levels, thresholds[i], side="left"))
                 self.runs[i] = (start, int(np.count_nonzero(reached > rank)))
-            record = np.empty((len(order), 2), dtype=np.uint32)
-            record[:, 0] = texel[order]
-            record[:, 1] = ceiling[order].view(np.uint32)
+            padded = -(-len(order) // self.ALIGN) * self.ALIGN
+            record = np.zeros((padded, 2), dtype=np.uint32)
+            record[:len(order), 0] = texel[order]
+            record[:len(order), 1] = ceiling[order].view(np.uint32)
             records.append(record)
-            start += len(order)
+            start += padded
         self.receivers = len(texel)
-        data = np.concatenate(records) if records and start else np.zeros((1, 2), np.uint32)
+        data = np.concatenate(records) if records and start else np.zeros((self.ALIGN, 2), np.uint32)
         self.buffer = ctx.buffer(data)
+
+    def windows(self, run: int):
+        """(byte offset, records) windows of run ``run``'s receivers, each within one storage block."""
+        first, count = self.runs[run]
+        most = self.BLOCK_BYTES // 8 // self.ALIGN * self.ALIGN
+        for start in range(0, count, most):
+            yield 8 * (first + start), min(most, count - start)
 
     def release(self) -> None:
         self.buffer.release()
@@ -600,17 +612,22 @@ class Renderer:
         lowest = element_lowest(frames, spread)
         if not len(mapped):
             return
-        # Seen from where the lookups are: the normal offset, at the smallest texel.
-        offset = self.settings.normal_offset_texels * float(frames.texel_size(resolution, mapped).min())
+        # The lookups offset a receiver by half a texel of each map along its normal: the ceiling is
+        # taken from the smallest offset, the boxes grown by the spread up to the largest.
+        texel_size = frames.texel_size(resolution, mapped)
+        offset = self.settings.normal_offset_texels * float(texel_size.min())
+        grow = self.settings.normal_offset_texels * float(texel_size.max() - texel_size.min())
         runs = [mapped[c0 + s0:c0 + s1]
                 for c0 in range(0, len(mapped), per_chunk)
                 for b0 in range(0, min(per_chunk, len(mapped) - c0), tiles)
                 for s0, s1 in _word_runs(b0, min(b0 + tiles, len(mapped) - c0, per_chunk))]
-        # The blocker search's cones reach beyond their centres' azimuths: no arcs with it.
+        # The blocker search's cones reach beyond their centres' azimuths (and behind the
+        # receiver's plane): no arcs with it, and boxes behind the plane count.
+        valid = np.nonzero(receivers.host_position[..., 3].reshape(-1) > 0.5)[0].astype(np.uint32)
         arcs, wedge = _ReceiverQueue.wedges([None if search else azimuth_arc(frames.d[run]) for run in runs],
-                                            receivers.count)
-        queue = _ReceiverQueue(self.ctx, receivers, self._occluder_ceilings(receivers, offset, arcs), wedge,
-                               np.array([lowest[run].min() for run in runs]))
+                                            len(valid))
+        ceilings = self._occluder_ceilings(receivers, valid, offset, grow, arcs, keep_behind=search)
+        queue = _ReceiverQueue(self.ctx, valid, ceilings, wedge, np.array([lowest[run].min() for run in runs]))
         next_run = 0
         t_lo, t_hi = progress_span
         try:
@@ -645,20 +662,19 @@ class Renderer:
                         if search:
                             partial.bind_to_storage_buffer(2)
                             _set_uniforms(vis_prog, search_steps=SEARCH_STEPS, search_texels=SEARCH_TEXELS)
-                        queue.buffer.bind_to_storage_buffer(3)
                         atlas.use(location=0)
                         receivers.bind(vis_prog)
                         _set_uniforms(vis_prog, shadow_atlas=0, normal_offset_texels=self.settings.normal_offset_texels,
                                       depth_bias_texels=self.settings.depth_bias_texels)
                         for s0, s1 in _word_runs(b0, b0 + len(batch)):
-                            first, count = queue.runs[next_run]
-                            next_run += 1
-                            lookups[0] += count * (s1 - s0)
+                            lookups[0] += queue.runs[next_run][1] * (s1 - s0)
                             lookups[1] += queue.receivers * (s1 - s0)
-                            if count:
-                                _set_uniforms(vis_prog, queue_offset=first, queue_length=count, slot_count=s1 - s0,
-                                              first_slot=s0, first_frame=s0 - b0)
+                            for at, count in queue.windows(next_run):
+                                queue.buffer.bind_to_storage_buffer(3, offset=at, size=8 * count)
+                                _set_uniforms(vis_prog, queue_length=count, slot_count=s1 - s0, first_slot=s0,
+                                              first_frame=s0 - b0)
                                 self._dispatch_linear(vis_prog, count)
+                            next_run += 1
                         frame_buffer.release()
                         if progress is not None:
                             done = (c0 + b0 + len(batch)) / len(mapped)
@@ -669,6 +685,7 @@ class Renderer:
                         partial.release()
                     raise
                 yield _Chunk(elements, buffer, partial)
+            assert next_run == len(runs), "every run of elements was dispatched"
         finally:
             queue.release()   # also when the stream is closed part-way (GeneratorExit at the yield)
 
@@ -731,11 +748,16 @@ class Renderer:
         program.run(*_groups(size))
         self.ctx.memory_barrier(moderngl.SHADER_STORAGE_BARRIER_BIT | moderngl.BUFFER_UPDATE_BARRIER_BIT)
 
-    def _occluder_ceilings(self, receivers: _Receivers, offset: float, arcs: list) -> np.ndarray:
-        """(len(arcs) + 1, texels) float32 occluder ceilings of every receiver texel
-        (``occluder_ceiling.glsl``) within each arc [start, end] [rad] of azimuth, the last row over
-        the whole circle; the receivers seen from ``offset`` [m] along their normals."""
-        boxes = self._occluders[4]
+    def _occluder_ceilings(self, receivers: _Receivers, texel: np.ndarray, offset: float, grow: float, arcs: list,
+                           keep_behind: bool = False) -> np.ndarray:
+        """(len(arcs) + 1, len(texel)) float32 occluder ceilings (``occluder_ceiling.glsl``) of
+        the receivers at ``texel`` within each azimuth arc [start, end] [rad], the last row over the
+        whole circle: seen from ``offset`` [m] along their normals, with the occluders' boxes grown
+        by ``grow`` [m] (so they hold for any offset up to offset + grow); ``keep_behind``: boxes
+        behind a receiver's plane count too."""
+        if len(arcs) > _ReceiverQueue.MAX_WEDGES:
+            raise ValueError(f"at most {_ReceiverQueue.MAX_WEDGES} arcs, got {len(arcs)}")
+        boxes = self._occluders[4] + np.array([-grow, grow])[None, :, None]
         prog = self._program("occluder_ceiling.glsl")
         packed = np.zeros((2 * OCCLUDER_BOXES, 4), dtype="f4")
         packed[:2 * len(boxes), :3] = boxes.reshape(-1, 3)
@@ -750,30 +772,41 @@ class Renderer:
             reach[:len(a), :len(boxes), :2] = _footprint_reach(edges[:len(a)], boxes)
         if "wedge" in prog:
             prog["wedge"].write(edges.astype("f4").tobytes())
-        wedge_boxes = self.ctx.buffer(reach.tobytes())
-        wedge_boxes.bind_to_uniform_block(1)
         scale = float(max(np.abs(boxes).max(initial=0.0), np.abs(receivers.points).max(initial=0.0)))
         receivers.bind(prog)
-        _set_uniforms(prog, box_count=len(boxes), wedge_count=len(arcs), offset=offset,
+        _set_uniforms(prog, box_count=len(boxes), wedge_count=len(arcs), offset=offset, keep_behind=keep_behind,
                       slack=1e-4 + 4e-7 * scale)   # [m] the float32 rounding of the edge tests
-        out = self.ctx.buffer(reserve=4 * (len(arcs) + 1) * receivers.texels)
+        rows = len(arcs) + 1
+        out = np.empty((rows, len(texel)), dtype=np.float32)
+        step = max(1, _ReceiverQueue.BLOCK_BYTES // (4 * rows))   # receivers per dispatch: one storage block
+        wedge_boxes = self.ctx.buffer(reach.tobytes())
         try:
-            out.bind_to_storage_buffer(0)
-            self._dispatch_linear(prog, receivers.texels)
-            return np.frombuffer(out.read(), dtype=np.float32).reshape(len(arcs) + 1, receivers.texels)
+            wedge_boxes.bind_to_uniform_block(1)
+            for start in range(0, len(texel), step):
+                part = np.ascontiguousarray(texel[start:start + step], dtype=np.uint32)
+                texels, ceilings = self.ctx.buffer(part), self.ctx.buffer(reserve=4 * rows * len(part))
+                try:
+                    texels.bind_to_storage_buffer(2)
+                    ceilings.bind_to_storage_buffer(0)
+                    _set_uniforms(prog, count=len(part))
+                    self._dispatch_linear(prog, len(part))
+                    out[:, start:start + len(part)] = np.frombuffer(ceilings.read(), dtype=np.float32).reshape(rows, -1)
+                finally:
+                    texels.release()
+                    ceilings.release()
         finally:
-            out.release()
             wedge_boxes.release()
+        return out
 
     def occluder_ceilings(self, points: np.ndarray, normals: np.ndarray, arcs=None, offset: float = 0.0) -> np.ndarray:
         """Occluder ceilings (sine of the highest elevation at which an occluder may be seen) of
         probe receivers: (N,) over the whole circle, or (len(arcs), N) within each azimuth arc
-        [start, end] [rad] (atan2(x, y), less than half a turn). The visibility pass skips the
-        elements above them; this is how the tests check it."""
+        [start, end] [rad] (atan2(x, y), less than half a turn; at most 64). The visibility pass
+        skips the elements above them; this is how the tests check it."""
         receivers = self._probe_receivers(points, normals)
         self._occluder_vao(receivers.points)
-        rows = self._occluder_ceilings(receivers, offset, [] if arcs is None else [tuple(a) for a in arcs])
-        rows = rows[:, :receivers.count]
+        rows = self._occluder_ceilings(receivers, np.arange(receivers.count, dtype=np.uint32), offset, 0.0,
+                                       [] if arcs is None else [tuple(a) for a in arcs])
         return rows[-1] if arcs is None else rows[:-1]
 
     def _dispatch_linear(self, program, count: int) -> None:

@@ -207,7 +207,6 @@ def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.nda
     return np.array([[lo[g].min(0), hi[g].max(0)] for g in groups])
 
 
-
 def azimuth_arc(directions: np.ndarray) -> tuple[float, float] | None:
     """The shortest azimuth range [start, end] [rad] (``atan2(x, y)``, end ≥ start) that holds
     every direction's azimuth; None when it spans half a turn or more (no wedge to bound)."""

@@ -46,7 +46,7 @@ def test_render_png_and_settings_file_replay(tmp_path, gl_context):
 
 def test_render_reports_how_many_pairs_read_a_shadow_map(tmp_path, capsys, gl_context):
     """The courtyard's roofs and most of its ground see no occluder at most elements' heights: the
-    command says how many receiver × element pairs read a map, fewer than all."""
+    command says how many receiver × element pairs the visibility pass tested, fewer than all."""
     import re
 
     from app.settings import Settings

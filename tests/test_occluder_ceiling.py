@@ -198,3 +198,69 @@ def test_words_split_across_map_batches_give_the_same_bits(gl_context, mode):
     differ = images[0] != images[1]
     assert differ.sum() <= 8
     np.testing.assert_allclose(images[1][differ], images[0][differ], rtol=0.01)
+
+
+def test_each_run_takes_the_receivers_that_reach_its_threshold(gl_context):
+    """The queue's bookkeeping against a brute force: random float32 ceilings in three rows (two
+    arcs and the full circle), thresholds that tie with some ceilings (plus the 1e-6 margin)
+    exactly; each run's prefix of its segment is exactly the receivers whose ceiling + margin
+    reaches its threshold, segments start on 256-byte boundaries, and the records carry the
+    ceilings the shader compares."""
+    from render.renderer import _ReceiverQueue
+
+    rng = np.random.default_rng(5)
+    receivers = 1000
+    texel = np.sort(rng.choice(5000, size=receivers, replace=False)).astype(np.uint32)
+    ceilings = rng.random((3, receivers)).astype(np.float32)
+    wedge = [0, 0, 1, 2, 2, 2, 1]
+    thresholds = rng.random(len(wedge)).astype(np.float32)
+    thresholds[1] = ceilings[0, 17] + np.float32(1e-6)     # ties: the receiver is needed
+    thresholds[3] = ceilings[2, 99] + np.float32(1e-6)
+    queue = _ReceiverQueue(gl_context, texel, ceilings, wedge, thresholds)
+    try:
+        records = np.frombuffer(queue.buffer.read(), dtype=np.uint32).reshape(-1, 2)
+        for run, row in enumerate(wedge):
+            first, count = queue.runs[run]
+            assert first % _ReceiverQueue.ALIGN == 0
+            with_margin = ceilings[row] + np.float32(1e-6)
+            expected = set(texel[with_margin >= thresholds[run]].tolist())
+            assert set(records[first:first + count, 0].tolist()) == expected, f"run {run}"
+            where = np.searchsorted(texel, records[first:first + count, 0])
+            np.testing.assert_array_equal(records[first:first + count, 1].view(np.float32), with_margin[where])
+        assert 17 in np.nonzero(np.isin(texel, records[queue.runs[1][0]:sum(queue.runs[1]), 0]))[0]
+    finally:
+        queue.release()
+
+
+def test_arcs_share_segments_within_the_memory_cap():
+    from render.renderer import _ReceiverQueue
+
+    arcs = [(0.0, 0.5), None, (0.0, 0.5), (1.0, 1.4), None]
+    distinct, wedge = _ReceiverQueue.wedges(arcs, receivers=1000)
+    assert distinct == [(0.0, 0.5), (1.0, 1.4)] and wedge == [0, 2, 0, 1, 2]
+    # room for the full circle and one arc only: the other arc's runs share the full circle
+    distinct, wedge = _ReceiverQueue.wedges(arcs, receivers=_ReceiverQueue.SEGMENT_BYTES // 16)
+    assert distinct == [(0.0, 0.5)] and wedge == [0, 1, 0, 1, 1]
+
+
+def test_receivers_beyond_one_storage_block_are_sliced_with_the_same_bits(gl_context, monkeypatch):
+    """With storage blocks of 64 KiB for the queue, the ceilings are computed in slices of
+    receivers and each run's receivers are bound in windows of 8192 records: the image is the one
+    of 128 MiB blocks, bit for bit."""
+    from render.renderer import _ReceiverQueue
+    from render.scene import load_scene
+
+    scene = load_scene("sample_scenes/courtyard/scene.toml")
+    sky = uniform_sky(1000.0 / np.pi, 10.0)
+    settings = RenderSettings(mode="bits", shadow_resolution=256)
+    images = []
+    for limit in (128 << 20, 64 << 10):
+        monkeypatch.setattr(_ReceiverQueue, "BLOCK_BYTES", limit)
+        renderer = Renderer(gl_context, scene)
+        try:
+            res = renderer.render_image(scene.camera, 128, 128, sky, None, settings)
+            images.append(res.illuminance)
+        finally:
+            renderer.release()
+    assert int(res.mask.sum()) > 8192 * 1.2          # more receivers than one window holds
+    np.testing.assert_array_equal(images[0], images[1])

@@ -33,8 +33,8 @@ def run(args) -> int:
               f"({result.stats.seconds.get('total', 0):.2f} s)")
     stats = result.stats
     if stats.visibility_pairs:
-        print(f"visibility: {stats.visibility_lookups:,} of {stats.visibility_pairs:,} receiver × element pairs read a "
-              f"shadow map ({stats.visibility_lookups / stats.visibility_pairs:.0%}); the others see no occluder that high")
+        print(f"visibility: {stats.visibility_lookups:,} of {stats.visibility_pairs:,} receiver × element pairs tested "
+              f"({stats.visibility_lookups / stats.visibility_pairs:.0%}); the others see no occluder that high")
     print(f"wrote {args.out}")
     return 0
 

@@ -16,8 +16,9 @@ struct LightFrame {
 };
 layout(std140, binding = 0) uniform LightFrames { LightFrame frames[MAX_BATCH]; };
 layout(std430, binding = 1) buffer Visibility { uint visibility[]; };
-// A receiver's texel index and the sine of its occluder ceiling (render.shadow_maps.occluder_ceiling):
-// no occluder is seen above that elevation, so an element whose lowest direction lies above it is seen.
+// A receiver's texel index and the sine of its occluder ceiling (occluder_ceiling.glsl): no
+// occluder is seen above that elevation, so an element whose lowest direction lies above it is seen.
+// Bound to the run's receivers: a window of the request's queue (Renderer._visibility_chunks).
 struct Receiver { uint texel; float ceiling; };
 layout(std430, binding = 3) readonly buffer Queue { Receiver queue[]; };
 
@@ -25,8 +26,7 @@ uniform sampler2D receiver_position;   // xyz, w = 1 where a receiver exists
 uniform sampler2D receiver_normal;     // unit normal of the receiver
 uniform sampler2D shadow_atlas;        // depth in [0, 1]; 1 = nothing drawn
 uniform ivec2 receiver_size;
-uniform int queue_offset;              // the first receiver of this word's segment of the queue
-uniform int queue_length;              // receivers of the segment that need this word
+uniform int queue_length;              // receivers in the window (all need this run)
 uniform int slot_count;                // elements of this dispatch (≤ 32, within one word)
 uniform int first_slot;                // visibility slot (bit index) of its first element
 uniform int first_frame;               // the light frame of its first element
@@ -126,7 +126,7 @@ bool partly_seen(LightFrame f, Lookup l, bool centre_lit) {
 void main() {
     uint at_queue = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * gl_WorkGroupSize.x + gl_GlobalInvocationID.x;
     if (at_queue >= uint(queue_length)) return;
-    Receiver r = queue[uint(queue_offset) + at_queue];
+    Receiver r = queue[at_queue];
     int index = int(r.texel);
     ivec2 pix = ivec2(index % receiver_size.x, index / receiver_size.x);
     vec3 p = texelFetch(receiver_position, pix, 0).xyz;
