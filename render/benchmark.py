@@ -499,8 +499,7 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
                  "full_maps": b.stats.shadow_maps_drawn,
                  "full_lookup_share": b.stats.visibility_lookups / max(1, b.stats.visibility_pairs),
                  "baseline_s": bstats["seconds"], "baseline_passes": bstats["passes"],
-                 "baseline_mean_abs_diff_lux": base_err,
-                 "baseline_compared_with": "float frame"}
+                 "baseline_mean_abs_diff_lux": base_err}
         return paper, paths
     finally:
         renderer.release()
@@ -654,7 +653,7 @@ def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> st
             f"  straightforward loop (float, 1 depth + 1 blended pass per element) {paths['baseline_s']:.3f} s, "
             f"{paths['baseline_passes']} passes; "
             + (f"full float frame {paths['full_float_s']:.3f} s; " if np.isfinite(paths['full_float_s']) else "")
-            + f"mean |loop − {paths.get('baseline_compared_with', 'float frame')}| {paths['baseline_mean_abs_diff_lux']:.1f} lx"]
+            + f"mean |loop − float frame| {paths['baseline_mean_abs_diff_lux']:.1f} lx"]
     if radiance:
         m = radiance["match"]
         out += ["", f"Radiance side by side ({radiance['grid']}×{radiance['grid']} work-plane grid, courtyard, uniform sky, "

@@ -599,6 +599,8 @@ class Renderer:
         receivers keep the buffer's fill: all seen, none seen partly.
         ``lookups`` ([read, all] receiver × element pairs) is counted up as the chunks are made.
         """
+        if not len(mapped):
+            return
         lookups = [0, 0] if lookups is None else lookups
         texels = receivers.texels
         per_chunk = _chunk_size(texels)
@@ -610,8 +612,6 @@ class Renderer:
         window = PROBE_WINDOW_TEXELS + (int(np.ceil(SEARCH_TEXELS)) + 2 if search else 0)
         matrices = frames.matrices()
         lowest = element_lowest(frames, spread)
-        if not len(mapped):
-            return
         # The lookups offset a receiver by half a texel of each map along its normal: the ceiling is
         # taken from the smallest offset, the boxes grown by the spread up to the largest.
         texel_size = frames.texel_size(resolution, mapped)
