@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import time
+from contextlib import closing
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
@@ -166,6 +167,11 @@ class _Chunk:
     buffer: moderngl.Buffer | None
     partial: moderngl.Buffer | None = None   # bits of the elements a receiver may see partly (a search)
 
+    def release(self) -> None:
+        for buffer in (self.buffer, self.partial):
+            if buffer is not None:
+                buffer.release()
+
 
 class _ReceiverQueue:
     """The valid receivers of a request as the visibility shader's ``Queue`` (texel index,
@@ -248,9 +254,7 @@ class _Visibility:
 
     def release(self) -> None:
         for chunk in self.chunks:
-            for buffer in (chunk.buffer, chunk.partial):
-                if buffer is not None:
-                    buffer.release()
+            chunk.release()
         self.chunks = []
         if self.stream is not None:
             self.stream.close()
@@ -657,32 +661,33 @@ class Renderer:
                         packed = pack_frames(frames, batch, resolution, origins, None if spread is None else spread[batch],
                                              lowest[batch])
                         frame_buffer = self.ctx.buffer(packed + bytes(FRAME_BYTES * MAX_BATCH - len(packed)))
-                        frame_buffer.bind_to_uniform_block(0)
-                        buffer.bind_to_storage_buffer(1)
-                        if search:
-                            partial.bind_to_storage_buffer(2)
-                            _set_uniforms(vis_prog, search_steps=SEARCH_STEPS, search_texels=SEARCH_TEXELS)
-                        atlas.use(location=0)
-                        receivers.bind(vis_prog)
-                        _set_uniforms(vis_prog, shadow_atlas=0, normal_offset_texels=self.settings.normal_offset_texels,
-                                      depth_bias_texels=self.settings.depth_bias_texels)
-                        for s0, s1 in _word_runs(b0, b0 + len(batch)):
-                            lookups[0] += queue.runs[next_run][1] * (s1 - s0)
-                            lookups[1] += queue.receivers * (s1 - s0)
-                            for at, count in queue.windows(next_run):
-                                queue.buffer.bind_to_storage_buffer(3, offset=at, size=8 * count)
-                                _set_uniforms(vis_prog, queue_length=count, slot_count=s1 - s0, first_slot=s0,
-                                              first_frame=s0 - b0)
-                                self._dispatch_linear(vis_prog, count)
-                            next_run += 1
-                        frame_buffer.release()
+                        try:
+                            frame_buffer.bind_to_uniform_block(0)
+                            buffer.bind_to_storage_buffer(1)
+                            if search:
+                                partial.bind_to_storage_buffer(2)
+                                _set_uniforms(vis_prog, search_steps=SEARCH_STEPS, search_texels=SEARCH_TEXELS)
+                            atlas.use(location=0)
+                            receivers.bind(vis_prog)
+                            _set_uniforms(vis_prog, shadow_atlas=0,
+                                          normal_offset_texels=self.settings.normal_offset_texels,
+                                          depth_bias_texels=self.settings.depth_bias_texels)
+                            for s0, s1 in _word_runs(b0, b0 + len(batch)):
+                                lookups[0] += queue.runs[next_run][1] * (s1 - s0)
+                                lookups[1] += queue.receivers * (s1 - s0)
+                                for at, count in queue.windows(next_run):
+                                    queue.buffer.bind_to_storage_buffer(3, offset=at, size=8 * count)
+                                    _set_uniforms(vis_prog, queue_length=count, slot_count=s1 - s0, first_slot=s0,
+                                                  first_frame=s0 - b0)
+                                    self._dispatch_linear(vis_prog, count)
+                                next_run += 1
+                        finally:
+                            frame_buffer.release()
                         if progress is not None:
                             done = (c0 + b0 + len(batch)) / len(mapped)
                             progress(t_lo + (t_hi - t_lo) * done, f"shadow maps {c0 + b0 + len(batch)}/{len(mapped)}")
                 except BaseException:
-                    buffer.release()
-                    if partial is not None:
-                        partial.release()
+                    _Chunk(elements, buffer, partial).release()
                     raise
                 yield _Chunk(elements, buffer, partial)
             assert next_run == len(runs), "every run of elements was dispatched"
@@ -863,11 +868,16 @@ class Renderer:
         return buffer
 
     def _segments(self, vis: _Visibility):
-        """Yield (elements, visibility buffer or None, slotted) in the summation order."""
+        """Yield (elements, visibility buffer or None, slotted) in the summation order.
+
+        A streamed chunk is released once its segment is summed, or when the summation stops
+        while holding it (a cancel or an error: the caller closes this generator)."""
         for chunk in (vis.stream if vis.stream is not None else vis.chunks):
-            yield chunk.elements, chunk.buffer, True
-            if vis.stream is not None:  # streamed: one chunk in memory at a time
-                chunk.buffer.release()
+            try:
+                yield chunk.elements, chunk.buffer, True
+            finally:
+                if vis.stream is not None:  # streamed: one chunk in memory at a time
+                    chunk.release()
         for start in range(0, len(vis.always_visible), MAX_ELEMENTS):
             yield vis.always_visible[start:start + MAX_ELEMENTS], None, False
 
@@ -879,24 +889,27 @@ class Renderer:
         compensation.clear()
         dummy = self.ctx.buffer(reserve=4)
         prog = self._program("sum_float.glsl")
-        receivers.bind(prog)
-        for elements, buffer, slotted in self._segments(vis):
-            receivers.bind(prog)  # again after a streamed segment's own passes
-            table = self._element_table(vectors, elements, slotted)
-            words = self._word_table(vectors, elements)
-            (buffer or dummy).bind_to_storage_buffer(1)
-            out.bind_to_storage_buffer(2)
-            compensation.bind_to_storage_buffer(4)
-            prog["element_count"].value = len(elements)
-            prog["slotted"].value = bool(slotted)
-            self._dispatch(prog, receivers.size)
-            table.release()
-            words.release()
-        result = np.frombuffer(out.read(), dtype="f4").astype(np.float64)
-        out.release()
-        compensation.release()
-        dummy.release()
-        return result
+        try:
+            with closing(self._segments(vis)) as segments:
+                for elements, buffer, slotted in segments:
+                    receivers.bind(prog)  # again after a streamed segment's own passes
+                    table = self._element_table(vectors, elements, slotted)
+                    words = self._word_table(vectors, elements)
+                    try:
+                        (buffer or dummy).bind_to_storage_buffer(1)
+                        out.bind_to_storage_buffer(2)
+                        compensation.bind_to_storage_buffer(4)
+                        prog["element_count"].value = len(elements)
+                        prog["slotted"].value = bool(slotted)
+                        self._dispatch(prog, receivers.size)
+                    finally:
+                        table.release()
+                        words.release()
+            return np.frombuffer(out.read(), dtype="f4").astype(np.float64)
+        finally:
+            # Also on a cancel or an error in a streamed chunk: nothing of this sum stays allocated.
+            for buffer in (out, compensation, dummy):
+                buffer.release()
 
     def _sum_quantised(self, vis: _Visibility, vectors: np.ndarray, receivers: _Receivers, plan: SlicePlan,
                        stats: RenderStats, cancel) -> np.ndarray:
@@ -938,8 +951,9 @@ class Renderer:
 
         position = 0      # index of the segment's first element in the summation order
         next_group = 0
+        segments = self._segments(vis)
         try:
-            for elements, buffer, slotted in self._segments(vis):
+            for elements, buffer, slotted in segments:
                 # A streamed segment was just computed (shadow maps, compute pass): restore our state.
                 ctx.blend_func = moderngl.ONE, moderngl.ONE
                 ctx.blend_equation = moderngl.FUNC_ADD
@@ -1006,6 +1020,7 @@ class Renderer:
             return plan.scale * (totals.astype(np.float64) @ weights)
         finally:
             # Also on a cancel or an error: nothing of this summation stays allocated.
+            segments.close()
             ctx.disable(moderngl.BLEND)
             self._park()
             for obj in [empty_vao, acc_vao, eight_fbo, wide_fbo, dummy, *eight, *wide]:

@@ -321,23 +321,57 @@ def test_a_cancelled_rebuild_does_not_leave_released_visibility_behind(gl_contex
     np.testing.assert_array_equal(again.illuminance, first.illuminance)
 
 
-def test_cancel_releases_everything(gl_context, courtyard):
+def test_cancel_releases_everything(gl_context, courtyard, monkeypatch):
+    """A cancel at any point (while maps are drawn, or while a segment is summed) leaves no
+    visibility chunk allocated but the renderer's cache of complete bits: streamed chunks are
+    released with the summation, a cancelled rebuild's with the rebuild."""
+    import moderngl
+
+    import render.renderer as renderer_module
     from render.renderer import RenderCancelled
 
+    monkeypatch.setattr(renderer_module, "SSBO_LIMIT_BYTES", 4 * 40 * 32 * 2)   # chunks of 64 elements
+    made = []
+    chunks_of = Renderer._visibility_chunks
+
+    def recorded(self, *args, **kwargs):
+        for chunk in chunks_of(self, *args, **kwargs):
+            made.append(chunk)
+            yield chunk
+
+    monkeypatch.setattr(Renderer, "_visibility_chunks", recorded)
     scene, renderer = courtyard
-    renderer.invalidate_visibility()
     calls = []
 
-    def cancel():
-        calls.append(1)
-        return len(calls) > 2
+    def cancel_after(n):
+        def cancel():
+            calls.append(1)
+            return len(calls) > n
+        return cancel
 
-    for budget in (0, 768 << 20):  # streamed and cached
-        calls.clear()
-        with pytest.raises(RenderCancelled):
-            renderer.render_image(scene.camera, 40, 32, uniform_sky(L, 5.0), None,
-                                  RenderSettings(mode="bits", shadow_resolution=256, visibility_cache_bytes=budget),
-                                  cancel=cancel)
+    for mode in ("bits", "float"):
+        for budget in (0, 768 << 20):  # streamed and cached
+            settings = RenderSettings(mode=mode, shadow_resolution=256, visibility_cache_bytes=budget)
+            renderer.invalidate_visibility()
+            calls.clear()
+            renderer.render_image(scene.camera, 40, 32, uniform_sky(L, 5.0), None, settings,
+                                  cancel=cancel_after(10 ** 9))
+            checks = len(calls)
+            held = 0
+            for after in (checks // 4, checks // 2, 3 * checks // 4, checks - 1):
+                renderer.invalidate_visibility()
+                calls.clear()
+                made.clear()
+                with pytest.raises(RenderCancelled):
+                    renderer.render_image(scene.camera, 40, 32, uniform_sky(L, 5.0), None, settings,
+                                          cancel=cancel_after(after))
+                held += bool(made)
+                # Only complete bits stay, as the renderer's cache (a cancel in the summation keeps them).
+                cache = renderer._sky_visibility
+                cached = [id(c) for c in cache.chunks] if cache is not None and cache.key is not None else []
+                left = [c for c in made if not isinstance(c.buffer.mglo, moderngl.InvalidObject) and id(c) not in cached]
+                assert not left, f"{mode}, {budget} B cache, cancel #{after + 1} of {checks}: {len(left)} chunks leaked"
+            assert held >= 2, f"{mode}, {budget} B cache: the cancels came before any chunk was made"
     # The renderer still works afterwards.
     ok = renderer.render_image(scene.camera, 40, 32, uniform_sky(L, 15.0), None, RenderSettings(mode="float"))
     assert np.isfinite(ok.illuminance).all() and ok.illuminance.max() > 0
