@@ -273,7 +273,7 @@ def config_problem(config: BenchConfig) -> str | None:
             return f"unknown sample scene {name!r}; choose from {known}"
     for delta in config.deltas:
         if delta < MIN_SWEEP_DELTA:
-            return f"Δ = {delta:g}° is finer than the sweep's {MIN_SWEEP_DELTA:g}° ({round(90 / delta) * round(360 / delta)} elements)"
+            return f"Δ = {delta:g}° is finer than the sweep's {MIN_SWEEP_DELTA:g}° ({_elements(delta)} elements)"
         try:
             check_delta(delta)
         except ValueError as exc:
@@ -349,6 +349,39 @@ def reference_check(ctx, scene_name: str, delta: float, resolution: int) -> dict
             "max_rel_of_horizontal": float(diff.max() / HORIZONTAL_LUX)}
 
 
+class _SweepProgress:
+    """A line after every frame of the sweep: frames done, elapsed and time left, the time left
+    extrapolated from the work done so far, a frame's work counted as its number of elements
+    (its maps and its passes grow with them) and each scene's reference as its own."""
+
+    def __init__(self, config: BenchConfig, log: Log):
+        self.log = log
+        self.frames = len(config.scenes) * len(config.deltas) * len(config.modes) * len(config.shadow_resolutions) \
+            * config.repeats
+        self.reference_work = _elements(config.reference_delta)
+        per_scene = self.reference_work + sum(_elements(d) for d in config.deltas) * len(config.modes) \
+            * len(config.shadow_resolutions) * config.repeats
+        self.work = per_scene * len(config.scenes)
+        self.done_frames, self.done_work = 0, 0
+        self.start = time.perf_counter()
+
+    def reference_done(self) -> None:
+        self.done_work += self.reference_work
+
+    def frame_done(self, what: str, seconds: float, elements: int) -> None:
+        self.done_frames += 1
+        self.done_work += elements
+        elapsed = time.perf_counter() - self.start
+        left = elapsed / self.done_work * (self.work - self.done_work)
+        self.log(f"  [{self.done_frames}/{self.frames}] {what}: {seconds:.3f} s "
+                 f"(elapsed {elapsed / 60:.1f} min, ~{left / 60:.1f} min left)")
+
+
+def _elements(delta: float) -> int:
+    """Sky elements at Δθ = Δφ = delta [°]."""
+    return round(90 / delta) * round(360 / delta)
+
+
 def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[dict]]:
     """The Δ × mode × resolution sweep: rows of the table, and the reference checks.
 
@@ -359,9 +392,7 @@ def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[
     the time a frame in that mode costs, without drawing the same shadow maps once per mode.
     """
     rows, checks = [], []
-    total = len(config.scenes) * len(config.deltas) * len(config.modes) * len(config.shadow_resolutions)
-    done = 0
-    t_start = time.perf_counter()
+    progress = _SweepProgress(config, log)
     for name in config.scenes:
         scene = load_scene(SAMPLES / name / "scene.toml")
         renderer = Renderer(ctx, scene)
@@ -375,6 +406,7 @@ def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[
             reference = ref.illuminance[mask].astype(np.float64)
             peak = float(reference.max()) if reference.size else 0.0
             checks.append(reference_check(ctx, name, config.reference_delta, config.reference_resolution))
+            progress.reference_done()
             log(f"  {name}: reference float Δ={config.reference_delta:g}° {config.reference_resolution}² in "
                 f"{time.perf_counter() - t:.1f} s; vs CPU ray cast at the probes: max |Δ| "
                 f"{checks[-1]['max_abs_lux']:.1f} lx")
@@ -383,7 +415,7 @@ def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[
                 for res in config.shadow_resolutions:
                     times = {mode: [] for mode in config.modes}
                     results = {}
-                    for _ in range(config.repeats):
+                    for repeat in range(config.repeats):
                         renderer.invalidate_visibility()
                         visibility_s, maps = 0.0, 0
                         for mode, slices in sorted(config.modes, key=lambda m: m[0] != "float"):
@@ -399,6 +431,9 @@ def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[
                             else:
                                 times[(mode, slices)].append(visibility_s + own)
                             results[(mode, slices)] = (result, maps)
+                            progress.frame_done(f"{name} Δ={delta:g}° {_bits_label(mode, slices)} res {res}"
+                                                f"{f' (repeat {repeat + 1})' if config.repeats > 1 else ''}",
+                                                times[(mode, slices)][-1], len(sky.directions))
                     for mode, slices in config.modes:
                         (result, maps), frame_times = results[(mode, slices)], times[(mode, slices)]
                         values = result.illuminance[mask]
@@ -412,11 +447,8 @@ def sweep(ctx, config: BenchConfig, log: Log = print) -> tuple[list[dict], list[
                             "gpu_mib_est": gpu_bytes_estimate(len(sky.directions), config.size ** 2, mode, slices, res) / 2 ** 20,
                             "error_bound_lux": result.slice_plan.error_bound_lux if result.slice_plan else 0.0,
                             **err})
-                        done += 1
-                        elapsed = time.perf_counter() - t_start
-                        log(f"  [{done}/{total}] {name} Δ={delta:g}° {_bits_label(mode, slices)} res {res}: "
-                            f"{rows[-1]['time_s']:.3f} s, mean |err| {err['mean_abs_lux']:.1f} lx "
-                            f"(elapsed {elapsed:.0f} s, ~{elapsed / done * (total - done):.0f} s left)")
+                        log(f"    {name} Δ={delta:g}° {_bits_label(mode, slices)} res {res}: median "
+                            f"{rows[-1]['time_s']:.3f} s, mean |err| {err['mean_abs_lux']:.1f} lx")
         finally:
             renderer.release()
     return rows, checks
@@ -615,11 +647,11 @@ def estimate_full_seconds(ctx, config: BenchConfig) -> float:
 
     total = 0.0
     for delta in config.deltas:
-        k = round(90 / delta) * round(360 / delta)
+        k = _elements(delta)
         for res_px in config.shadow_resolutions:
             sums = sum(k * per_element[(mode, slices)] for mode, slices in config.modes)
             total += config.repeats * len(config.scenes) * (k * map_cost(res_px) + sums)
-    ref_k = round(90 / config.reference_delta) * round(360 / config.reference_delta)
+    ref_k = _elements(config.reference_delta)
     float_cost = per_element.get(("float", 4), min(per_element.values()) if per_element else 0.0)
     total += len(config.scenes) * ref_k * (map_cost(config.reference_resolution) + float_cost)
     return total

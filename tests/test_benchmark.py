@@ -87,3 +87,25 @@ def test_bench_refuses_bad_options_with_one_clear_line(tmp_path, options, messag
     assert proc.returncode == 2
     assert message in proc.stderr
     assert not out.exists()
+
+
+def test_sweep_reports_every_frame_with_the_time_left(gl_context):
+    """The sweep prints a line after every frame (repeats included): frames done of all, and a
+    time left that reaches 0 with the last frame; then one row per mode with its median."""
+    import re
+
+    config = bm.BenchConfig(size=32, deltas=(15.0, 10.0), modes=(("float", 4), ("bits", 4)),
+                            shadow_resolutions=(256,), scenes=("open_ground",), repeats=2,
+                            reference_delta=10.0, reference_resolution=256)
+    lines = []
+    rows, checks = bm.sweep(gl_context, config, log=lines.append)
+    frames = [re.match(r"  \[(\d+)/(\d+)\] .*: [0-9.]+ s \(elapsed [0-9.]+ min, ~([0-9.]+) min left\)$", line)
+              for line in lines]
+    frames = [m for m in frames if m]
+    assert [int(m.group(1)) for m in frames] == list(range(1, 9)) and {int(m.group(2)) for m in frames} == {8}
+    assert float(frames[-1].group(3)) == 0.0
+    assert sum("(repeat 2)" in line for line in lines) == 4
+    assert len(rows) == 4 and len(checks) == 1
+    assert [line.strip().split(":")[0] for line in lines if "median" in line] == [
+        "open_ground Δ=15° float res 256", "open_ground Δ=15° bits S=4 res 256",
+        "open_ground Δ=10° float res 256", "open_ground Δ=10° bits S=4 res 256"]
