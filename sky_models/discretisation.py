@@ -23,7 +23,7 @@ import numpy as np
 
 from sky_models.base import SkyModel
 from sky_models.errors import InputError
-from sky_models.quadrature import _directions as unit_directions, hemisphere_cosine_integral_adaptive
+from sky_models.quadrature import hemisphere_cosine_integral_adaptive, unit_directions
 from sky_models.sun import check_finite
 
 

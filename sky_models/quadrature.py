@@ -14,7 +14,9 @@ from typing import Callable
 import numpy as np
 
 
-def _directions(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+def unit_directions(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Unit vectors at zenith angle ``theta`` and azimuth ``phi`` [rad] (DESIGN.md §4: x east,
+    y north, z up; azimuth clockwise from north)."""
     s = np.sin(theta)
     return np.stack([s * np.sin(phi), s * np.cos(phi), np.cos(theta)], axis=-1)
 
@@ -89,7 +91,7 @@ def hemisphere_cosine_integral(g: Callable[[np.ndarray], np.ndarray],
     p2 = [(2 * math.pi - b, 2 * math.pi - a) for a, b in p1]
     p, wp = _panel_nodes(p1 + p2, n)
     tt, pp = np.meshgrid(th, p + phis, indexing="ij")
-    vals = g(_directions(tt.ravel(), pp.ravel())).reshape(tt.shape)
+    vals = g(unit_directions(tt.ravel(), pp.ravel())).reshape(tt.shape)
     return float(np.einsum("i,j,ij->", wt * np.sin(th) * np.cos(th), wp, vals))
 
 
@@ -116,7 +118,7 @@ def hemisphere_cosine_integral_adaptive(g: Callable[[np.ndarray], np.ndarray],
 
     def f(x):
         t = x[:, 0]
-        return g(_directions(t, x[:, 1] + phis)) * np.sin(t) * np.cos(t)
+        return g(unit_directions(t, x[:, 1] + phis)) * np.sin(t) * np.cos(t)
 
     total = 0.0
     edges = sorted({0.0, math.pi / 2, ths, *[t for t in theta_breaks if 0 < t < math.pi / 2]})
