@@ -884,7 +884,7 @@ def read_probe_table(scene: Scene, path) -> tuple[np.ndarray, np.ndarray, list[s
     """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_text(encoding="utf-8-sig")   # a leading BOM (Excel's "CSV UTF-8") is not part of the header
     except FileNotFoundError:
         raise SceneError(f"{p}: probe file not found") from None
     except (OSError, UnicodeDecodeError) as exc:

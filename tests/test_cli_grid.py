@@ -236,3 +236,47 @@ def test_df_refines_the_elements_a_sensor_sees_partly(gl_context, tmp_path, caps
     assert error["refined"].mean() < 0.8 * error["plain"].mean(), summary
     assert np.percentile(error["refined"], 90) < 0.8 * np.percentile(error["plain"], 90), summary
     assert error["refined"].max() < error["plain"].max(), summary
+
+
+def test_grid_refuses_an_unwritable_output_before_rendering(gl_context, tmp_path, capsys):
+    """A picture path taken by a folder: refused with one line before the render (no plan, no
+    progress), and nothing written."""
+    out = tmp_path / "g"
+    (out / "grid.png").mkdir(parents=True)
+    rc = main(["grid", f"{SAMPLES}/open_ground/scene.toml", "--plane", "1", "--spacing", "100", "--sky", "uniform",
+               "--luminance", "1000", *COARSE, "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 2
+    assert f"cannot write {out / 'grid.png'}: it is a directory" in captured.err
+    assert "Effect plan" not in captured.err
+    assert sorted(p.name for p in out.iterdir()) == ["grid.png"]
+
+
+def test_a_failed_grid_export_removes_the_files_it_wrote(gl_context, tmp_path, capsys, monkeypatch):
+    import render.analysis as analysis
+
+    def broken_picture(path, *args, **kwargs):
+        raise analysis.PictureError("no room for the picture")
+
+    monkeypatch.setattr(analysis, "render_picture", broken_picture)
+    out = tmp_path / "g"
+    rc = main(["df", f"{SAMPLES}/open_ground/scene.toml", "--plane", "1", "--spacing", "100", *COARSE,
+               "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 2
+    assert "skylight: error: no room for the picture (removed" in captured.err
+    assert list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("flags, parts", [(["--sun-illuminance", "70000"], "sky + sun"),
+                                          (["--sun-illuminance", "70000", "--no-sun"], "sky"),
+                                          ([], "sky")])
+def test_grid_statistics_name_what_was_summed(gl_context, tmp_path, capsys, flags, parts):
+    """Illuminance from the sky and the sun only when the sun pass ran (a CIE sky gives the sun
+    no direct normal illuminance of its own; without one the plan skips it)."""
+    rc = main(["grid", f"{SAMPLES}/open_ground/scene.toml", "--plane", "1", "--spacing", "100", "--sky", "cie",
+               "--cie-type", "12", "--sun-altitude", "40", "--sun-azimuth", "180", *flags, *COARSE, "--no-picture",
+               "--out", str(tmp_path / "o")])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert f"illuminance ({parts}) [lx]" in captured.out

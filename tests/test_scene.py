@@ -344,6 +344,16 @@ def test_probe_csv_in_scene_coordinates(tmp_path):
     assert pts.dtype == np.float64
 
 
+def test_probe_csv_saved_by_excel_with_a_byte_order_mark(tmp_path):
+    """Excel's "CSV UTF-8" starts with a BOM: it is not part of the first column's name."""
+    s = scene_from_arrays(BOX.vertices, BOX.faces)
+    p = tmp_path / "p.csv"
+    p.write_bytes("x,y,z,nx,ny,nz\r\n0.5,0.5,2,0,0,1\r\n".encode("utf-8-sig"))
+    pts, nrm = load_probe_points(s, p)
+    np.testing.assert_allclose(pts, [[0.5, 0.5, 2]])
+    np.testing.assert_allclose(nrm, [[0, 0, 1]])
+
+
 @pytest.mark.parametrize("text, match", [
     ("x,y,z,nx,ny\n0,0,0,0,0\n", r"p\.csv:1: header lacks column\(s\) nz"),
     ("x,y,z,nx,ny,nz\n0,0,0,0,0,1\n0,abc,0,0,0,1\n", r"p\.csv:3: column y is not a number"),

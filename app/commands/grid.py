@@ -199,6 +199,7 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     from render.analysis import (DF_NAME, DF_TITLE, ILLUMINANCE_TITLE, PictureError, compute_grid, format_statistics, grid_statistics,
                                  render_picture, surface_samples, write_grid_csv, write_grid_vtk, write_surface_vtk)
     from render.context import create_headless_context
+    from render.export import check_target
     from render.renderer import Renderer
     from render.scene import load_scene
 
@@ -231,6 +232,9 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     if daylight_factor and elements is None:
         raise InputError("the daylight factor needs a sky (not --sky none)")
     out = _out_dir(args.out)
+    targets = _targets(out, stem, surfaces=bool(args.surfaces), picture=not args.no_picture)
+    for path in targets:          # before rendering: a render is minutes at fine Δ
+        check_target(path)
     print(f"{stem}: {grid.describe()}", file=sys.stderr)
     ctx = create_headless_context()
     renderer = Renderer(ctx, scene, settings)
@@ -266,30 +270,41 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
         tables.append(grid_statistics(result.sky_illuminance, quantity="sky illuminance", unit="lx"))
         print(f"unobstructed horizontal illuminance of the discretised sky: {result.unobstructed_horizontal:.1f} lx")
     else:
-        tables.append(grid_statistics(result.illuminance, quantity="illuminance (sky + sun)", unit="lx",
+        parts = " + ".join(part for part, ran in (("sky", elements is not None), ("sun", result.plan.count("sun") > 0))
+                           if ran)
+        tables.append(grid_statistics(result.illuminance, quantity=f"illuminance ({parts})", unit="lx",
                                       target=args.target))
     print(format_statistics(*tables, title=f"{scene.name}: {grid.describe()}\nsky: {sky_label}"))
 
     if out is None:
         return 0
-    written = [write_grid_csv(out / f"{stem}.csv", scene, grid, arrays),
-               write_grid_vtk(out / f"{stem}.vtp", scene, grid, arrays)]
-    if corner is not None:
-        written.append(write_surface_vtk(out / "surfaces.vtp", scene, corner))
+    written = []
+    try:   # every file or none: a failure removes the ones this run wrote
+        written.append(write_grid_csv(targets[0], scene, grid, arrays))
+        written.append(write_grid_vtk(targets[1], scene, grid, arrays))
+        if corner is not None:
+            written.append(write_surface_vtk(out / "surfaces.vtp", scene, corner))
+        if not args.no_picture:
+            values, title = (result.daylight_factor, DF_TITLE) if daylight_factor else (result.illuminance, ILLUMINANCE_TITLE)
+            written.append(render_picture(targets[-1], scene, grid, values, title=title))
+    except (PictureError, InputError, OSError) as exc:
+        for path in written:
+            Path(path).unlink(missing_ok=True)
+        print(f"skylight: error: {exc}" + (f" (removed {', '.join(map(str, written))})" if written else ""),
+              file=sys.stderr)
+        return 2
     for path in written:
         print(f"wrote {path}")
-    if args.no_picture:
-        return 0
-    if daylight_factor:
-        values, title = result.daylight_factor, DF_TITLE
-    else:
-        values, title = result.illuminance, ILLUMINANCE_TITLE
-    try:
-        print(f"wrote {render_picture(out / f'{stem}.png', scene, grid, values, title=title)}")
-    except PictureError as exc:
-        print(f"skylight: error: {exc}", file=sys.stderr)
-        return 2
     return 0
+
+
+def _targets(out: Path | None, stem: str, surfaces: bool, picture: bool) -> list[Path]:
+    """The files ``grid``/``df`` will write into ``out``: the CSV, the VTK grid, then the surfaces'
+    VTK and the picture when asked for."""
+    if out is None:
+        return []
+    return [out / f"{stem}.csv", out / f"{stem}.vtp"] + ([out / "surfaces.vtp"] if surfaces else []) \
+        + ([out / f"{stem}.png"] if picture else [])
 
 
 def run(args) -> int:
