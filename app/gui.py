@@ -464,7 +464,7 @@ class GuiApp:
     def export_probes(self, path) -> bool:
         rows = np.array(self.window.probes_panel.rows, dtype=float).reshape(-1, 7)
         try:
-            write_csv(path, ["x", "y", "z", "nx", "ny", "nz", "illuminance"], rows, float_format="%.6f")
+            write_csv(path, ["x", "y", "z", "nx", "ny", "nz", "illuminance_lx"], rows, float_format="%.6f")
         except Exception as exc:  # noqa: BLE001
             self.window.show_error("Export failed", str(exc))
             return False

@@ -108,6 +108,14 @@ def _parse_range(text: str) -> list:
     return [lo, hi]
 
 
+def print_site_sun(settings: Settings, file=None) -> None:
+    """One line with the sun's position where it comes from a place and time (``--time``)."""
+    sun = settings.sun
+    if sun.source == "site" and sun.local_time and sun.latitude_deg is not None:
+        print(f"sun: altitude {sun.altitude_deg:.2f}°, azimuth {sun.azimuth_deg:.2f}° at {sun.local_time} "
+              f"(latitude {sun.latitude_deg:.4f}°, longitude {sun.longitude_deg:.4f}°; NREL SPA)", file=file)
+
+
 def settings_from_args(args: argparse.Namespace, scene=None) -> Settings:
     """Settings from ``--settings`` (or defaults) with every given flag applied.
 
@@ -118,6 +126,7 @@ def settings_from_args(args: argparse.Namespace, scene=None) -> Settings:
     settings = Settings.load(args.settings) if getattr(args, "settings", None) else Settings()
     apply_sky_arguments(args, settings, site)
     settings.fill_site(site)
+    settings.record_site_position()
     acc = settings.accuracy
     for flag, attr in (("mode", "mode"), ("slices", "slices"), ("bits", "bits"),
                        ("shadow_resolution", "shadow_resolution"), ("sun_resolution", "sun_resolution")):

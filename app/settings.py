@@ -45,7 +45,7 @@ class SkySettings:
 class SunSettings:
     enabled: bool = True                                # False: no direct-sun pass (the sky still uses its position)
     source: str = "angles"                              # "angles" or "site"
-    altitude_deg: float = 35.0                          # [°] above the horizon
+    altitude_deg: float = 35.0                          # [°] above the horizon (source "site": the position it gave)
     azimuth_deg: float = 180.0                          # [°] clockwise from north
     latitude_deg: float | None = None
     longitude_deg: float | None = None
@@ -209,6 +209,14 @@ class Settings:
         if sun.altitude_deg is None or sun.azimuth_deg is None:
             return None
         return SunPosition(float(sun.altitude_deg), float(sun.azimuth_deg))
+
+    def record_site_position(self) -> None:
+        """With the sun from site and time, store the position that gives in ``altitude_deg`` and
+        ``azimuth_deg`` (what a file's reader sees; loading recomputes it from the site)."""
+        sun = self.sun
+        if sun.source == "site" and sun.local_time and sun.latitude_deg is not None and sun.longitude_deg is not None:
+            position = self.sun_position()
+            sun.altitude_deg, sun.azimuth_deg = float(position.altitude_deg), float(position.azimuth_deg)
 
     def sky_model(self):
         """The sky model, or None for ``model = "none"`` (sun only)."""

@@ -93,12 +93,12 @@ def test_probe_csv_uniform_sky_and_sun_only(tmp_path, gl_context):
     assert main(["probe", OPEN, "--points", str(points), "--out", str(out), "--sky", "uniform",
                  "--luminance", "1000", "--no-sun", *FAST]) == 0
     rows = np.genfromtxt(out, delimiter=",", names=True)
-    np.testing.assert_allclose(rows["illuminance"], [np.pi * 1000, np.pi * 1000 / 2], rtol=5e-3)
+    np.testing.assert_allclose(rows["illuminance_lx"], [np.pi * 1000, np.pi * 1000 / 2], rtol=5e-3)
     # The sun alone: E = E_dn · max(0, n·s) on open ground (Lambert's cosine law).
     assert main(["probe", OPEN, "--points", str(points), "--out", str(out), "--sky", "none",
                  "--sun-altitude", "30", "--sun-azimuth", "90", "--sun-illuminance", "80000"]) == 0
     rows = np.genfromtxt(out, delimiter=",", names=True)
-    np.testing.assert_allclose(rows["illuminance"], [80000 * 0.5, 80000 * np.cos(np.radians(30))], rtol=1e-4)
+    np.testing.assert_allclose(rows["illuminance_lx"], [80000 * 0.5, 80000 * np.cos(np.radians(30))], rtol=1e-4)
 
 
 @pytest.mark.parametrize("body, where", [
@@ -157,7 +157,7 @@ def test_shared_model_flags_apply_to_each_model(tmp_path, gl_context):
     assert main(["probe", OPEN, "--points", str(points), "--out", str(out), "--sky", "cie", "--cie-type", "12",
                  "--diffuse-illuminance", "20000", "--sun-altitude", "30", "--sun-azimuth", "180", "--no-sun",
                  *FAST]) == 0
-    value = np.genfromtxt(out, delimiter=",", names=True)["illuminance"]
+    value = np.genfromtxt(out, delimiter=",", names=True)["illuminance_lx"]
     assert value == pytest.approx(20000.0, rel=5e-3)  # open ground receives the whole diffuse level
 
 
@@ -172,6 +172,16 @@ def test_render_time_with_explicit_site_and_with_the_scene_site(tmp_path, capsys
                  "--sun-illuminance", "80000", *small]) == 0
     _, _, settings = read_exr(out)
     assert settings["sun"]["source"] == "site" and settings["sun"]["elevation_m"] == 0.0
+    # The file records the position the place and time gave (pvlib's SPA, called here directly), and says it.
+    import pandas as pd
+    import pvlib
+
+    spa = pvlib.solarposition.get_solarposition(pd.DatetimeIndex([pd.Timestamp("2024-06-21T13:00+02:00")]),
+                                                55.68, 12.57, altitude=0.0, method="nrel_numpy")
+    assert settings["sun"]["altitude_deg"] == pytest.approx(90.0 - float(spa["apparent_zenith"].iloc[0]), abs=0.05)
+    assert settings["sun"]["azimuth_deg"] == pytest.approx(float(spa["azimuth"].iloc[0]), abs=0.05)
+    assert f"sun: altitude {settings['sun']['altitude_deg']:.2f}°, azimuth {settings['sun']['azimuth_deg']:.2f}° " \
+           "at 2024-06-21T13:00+02:00" in capsys.readouterr().out
     # EXR mask channel: 1 where geometry was hit, 0 for the background
     mask = read_exr_channels(out)["mask"]
     assert mask.shape == (24, 32) and set(np.unique(mask)) <= {0.0, 1.0} and mask.any() and not mask.all()
@@ -220,9 +230,9 @@ def test_probe_keeps_extra_columns_and_refuses_extra_values(tmp_path, capsys, gl
     assert main(["probe", OPEN, "--points", str(points), "--out", str(out), "--sky", "uniform",
                  "--luminance", "1000", *FAST]) == 0
     rows = list(csv.DictReader(out.open()))
-    assert list(rows[0]) == ["label", "x", "y", "z", "nx", "ny", "nz", "illuminance"]
+    assert list(rows[0]) == ["label", "x", "y", "z", "nx", "ny", "nz", "illuminance_lx"]
     assert [r["label"] for r in rows] == ["centre", "wall"] and rows[1]["nx"] == "1"
-    np.testing.assert_allclose([float(r["illuminance"]) for r in rows], [np.pi * 1000, np.pi * 500], rtol=5e-3)
+    np.testing.assert_allclose([float(r["illuminance_lx"]) for r in rows], [np.pi * 1000, np.pi * 500], rtol=5e-3)
     err = capsys.readouterr().err
     assert "sun: no direct sun requested" in err and "give --sun-illuminance" not in err
     points.write_text("x,y,z,nx,ny,nz\n0,0,0.01,0,0,1,7\n")

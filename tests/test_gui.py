@@ -194,7 +194,7 @@ def test_probe_click_matches_skylight_probe(make_gui, qtbot, gl_context, tmp_pat
     csv = tmp_path / "probes.csv"
     assert gui.export_probes(csv)
     table = np.genfromtxt(csv, delimiter=",", names=True)
-    assert float(table["illuminance"]) == pytest.approx(value, rel=1e-5)
+    assert float(table["illuminance_lx"]) == pytest.approx(value, rel=1e-5)
 
 
 def test_accuracy_panel_sets_the_probe_clicks_refinement_levels(make_gui, qtbot):
