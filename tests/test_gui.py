@@ -6,6 +6,7 @@ widget state alone. Images are small (160×120, Δ = 15°, 256² shadow maps) to
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 
@@ -99,6 +100,20 @@ def test_window_shows_the_courtyard_in_false_colour(make_gui, qtbot):
     p = gui.viewport.pixel_to_widget(cols[k], rows[k]) * gui.viewport.devicePixelRatioF()
     c = frame.pixelColor(p)
     assert np.allclose([c.red(), c.green(), c.blue()], image[rows[k], cols[k]], atol=40)
+    # The image's edges show its own edge rows and columns (not blended with the opposite edge).
+    x0, y0, w, h = gui.viewport.image_rect()
+    ratio = gui.viewport.devicePixelRatioF()
+    ih, iw = image.shape[:2]
+    edges = [(math.ceil(y0 * ratio), 0), (math.floor((y0 + h) * ratio) - 1, ih - 1)]
+    checked = 0
+    for col in range(0, iw, 7):
+        for y, row in edges:
+            if np.abs(image[0, col].astype(int) - image[ih - 1, col].astype(int)).max() < 80:
+                continue        # both edges alike here: a blend would not show
+            c = frame.pixelColor(int((x0 + (col + 0.5) * w / iw) * ratio), y)
+            assert np.allclose([c.red(), c.green(), c.blue()], image[row, col], atol=40), (col, y, row)
+            checked += 1
+    assert checked >= 10
 
 
 def test_sky_parameter_scales_illuminance(make_gui, qtbot):

@@ -143,6 +143,8 @@ class Viewport(QOpenGLWidget):
             h, w = self.image.shape[:2]
             self._texture = self.ctx.texture((w, h), 3, self.image.tobytes(), alignment=1)
             self._texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            # Clamped: with the default repeat, the edge rows would blend with the opposite edge.
+            self._texture.repeat_x = self._texture.repeat_y = False
             self.doneCurrent()
         self.update()
 
