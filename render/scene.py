@@ -327,6 +327,14 @@ def _read_trimesh(path: Path):
     """Read glTF/GLB/STL/PLY through trimesh: vertices, faces, per-face group names."""
     import trimesh
 
+    if path.suffix.lower() == ".gltf":
+        # trimesh reads a glTF whose JSON does not parse as a file name ("FileNotFoundError: …").
+        import json
+
+        try:
+            json.loads(path.read_text(encoding="utf-8"))
+        except (ValueError, OSError) as exc:
+            raise SceneError(f"{path}: cannot read mesh file (not valid glTF JSON: {exc})") from exc
     try:
         loaded = trimesh.load(str(path), force="scene", process=False)
     except Exception as exc:  # trimesh raises many types for a bad file

@@ -249,6 +249,12 @@ def test_missing_unreadable_and_unsupported_files(tmp_path):
     p.write_bytes(b"\x00\x01garbage" * 10)
     with pytest.raises(SceneError, match=r"junk\.glb: cannot read mesh file"):
         load_scene(p)
+    # a glTF cut short (a failed download): its JSON is named, not a missing file
+    whole = _gltf(tmp_path / "whole.gltf", [("body", BOX.vertices, BOX.faces)])
+    cut = tmp_path / "cut.gltf"
+    cut.write_text(whole.read_text()[:60])
+    with pytest.raises(SceneError, match=r"cut\.gltf: cannot read mesh file \(not valid glTF JSON: .*line 1"):
+        load_scene(cut)
     with pytest.raises(SceneError, match=r"x\.fbx: unsupported mesh format"):
         load_scene(write(tmp_path, "x.fbx", "x"), up="z")
     with pytest.raises(SceneError, match="scene file not found"):

@@ -46,8 +46,9 @@ DEFAULT_PLANE_M = 0.85
 
 def add_scene_arguments(parser) -> None:
     parser.add_argument("scene", metavar="SCENE", help="scene.toml, a folder holding one, or a bare mesh (OBJ, glTF/GLB, STL, PLY)")
-    parser.add_argument("--up", choices=("z", "y"), help="up axis of a bare mesh")
-    parser.add_argument("--units", choices=("m", "cm", "mm", "ft", "in"), help="units of a bare mesh")
+    parser.add_argument("--up", choices=("z", "y"), help="up axis of a bare mesh (given with a scene.toml: overrides its mesh.up)")
+    parser.add_argument("--units", choices=("m", "cm", "mm", "ft", "in"),
+                        help="units of a bare mesh (given with a scene.toml: overrides its mesh.units)")
     parser.add_argument("--settings", metavar="FILE",
                         help="JSON settings file (as saved by the GUI): its sky, sun and accuracy; flags override it")
 
