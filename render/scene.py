@@ -683,6 +683,8 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
     suffix = p.suffix.lower()
     notes: list[str] = []
     if not p.exists():  # a missing file is reported as such, before any complaint about --up
+        if not suffix:
+            raise SceneError(f"{where}: no such scene folder or file")
         raise SceneError(f"{where}: mesh file not found")
     if up is None:
         if suffix in (".gltf", ".glb"):

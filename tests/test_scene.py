@@ -245,6 +245,8 @@ def test_scene_error_is_input_error():
 def test_missing_unreadable_and_unsupported_files(tmp_path):
     with pytest.raises(SceneError, match=r"nope\.obj: mesh file not found"):
         load_scene(tmp_path / "nope.obj", up="z")
+    with pytest.raises(SceneError, match=r"no_such_scene: no such scene folder or file"):
+        load_scene(tmp_path / "no_such_scene")
     p = tmp_path / "junk.glb"
     p.write_bytes(b"\x00\x01garbage" * 10)
     with pytest.raises(SceneError, match=r"junk\.glb: cannot read mesh file"):
