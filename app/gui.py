@@ -369,6 +369,7 @@ class GuiApp:
             return None
         except Exception as exc:  # noqa: BLE001 - shown in the UI, the app keeps running
             w.show_error("Render failed", str(exc), modal=not coarse)
+            w.accuracy_panel.show_plan_error(str(exc))
             return None
         finally:
             self.viewport.doneCurrent()

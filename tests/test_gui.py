@@ -23,6 +23,7 @@ pytest.importorskip("PySide6")
 pytest.importorskip("sky_models.registry")  # the sky-model registry (issue 2) drives the Sky panel
 
 from PySide6.QtCore import QSettings, Qt  # noqa: E402
+from PySide6.QtWidgets import QMessageBox  # noqa: E402
 
 from ui.viewport import release_current_egl, set_default_gl_format  # noqa: E402
 
@@ -281,10 +282,22 @@ def test_errors_are_shown_and_the_app_keeps_running(make_gui, qtbot, tmp_path):
     gui = make_gui()
     assert not gui.open_scene(tmp_path / "nope.toml")
     assert "Cannot open scene" in gui.window.last_error
-    gui.window.accuracy_panel.bits.setValue(15)               # 15 bits do not split into 4 slices
-    qtbot.waitUntil(lambda: "Render failed" in gui.window.last_error and not gui.timer.isActive(), timeout=TIMEOUT_MS)
-    gui.window.accuracy_panel.bits.setValue(16)
+    panel = gui.window.accuracy_panel
+    assert (panel.slices.maximum(), panel.bits.minimum(), panel.bits.maximum()) == (8, 2, 24)  # validate_bits' limits
+    for bits in (15, 13):                                      # neither splits into 4 slices
+        errors = gui.window.error_count
+        panel.bits.setValue(bits)
+        qtbot.waitUntil(lambda: gui.window.error_count > errors and not gui.timer.isActive() and not gui.busy,
+                        timeout=TIMEOUT_MS)
+        assert "Render failed" in gui.window.last_error
+        # the Accuracy panel says why, in place of the previous plan
+        assert f"{bits} bits do not split into 4 equal slices" in panel.plan_label.text()
+    # one message box, with the latest error (a run of failures does not pile them up)
+    boxes = [b for b in gui.window.findChildren(QMessageBox) if b.isVisible()]
+    assert len(boxes) == 1 and "13 bits" in boxes[0].text()
+    panel.bits.setValue(16)
     assert lit(settle(qtbot, gui)).size
+    assert "error bound" in panel.plan_label.text()
 
 
 def test_cancel_stops_a_render(make_gui, qtbot):

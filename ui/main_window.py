@@ -83,6 +83,7 @@ class MainWindow(QMainWindow):
         self._build_menus()
         self.last_error = ""
         self.error_count = 0
+        self._error_box: QMessageBox | None = None
 
     def _action(self, menu, text: str, shortcut=None) -> QAction:
         action = QAction(text, self)
@@ -124,10 +125,16 @@ class MainWindow(QMainWindow):
         self.error_count += 1
         self.message.setText(f"⚠ {self.last_error}")
         if modal:
-            box = QMessageBox(QMessageBox.Icon.Warning, title, text, QMessageBox.StandardButton.Ok, self)
-            box.setModal(False)
+            # One box, showing the latest error: a run of failed renders does not pile up boxes.
+            box = self._error_box
+            if box is None:
+                box = QMessageBox(QMessageBox.Icon.Warning, title, text, QMessageBox.StandardButton.Ok, self)
+                box.setModal(False)
+                self._error_box = box
+            box.setWindowTitle(title)
+            box.setText(text)
             box.show()
-            self._error_box = box
+            box.raise_()
 
     def set_busy(self, busy: bool) -> None:
         self.progress.setVisible(busy)

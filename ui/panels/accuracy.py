@@ -34,9 +34,9 @@ class AccuracyPanel(QWidget):
             self.mode.setItemData(self.mode.count() - 1, MODE_TIPS[m], 3)  # Qt.ToolTipRole
         self.mode.setToolTip("Accumulation mode (DESIGN.md §3)")
         form.addRow("Mode", self.mode)
-        self.slices = QSpinBox(); self.slices.setRange(1, 16)
+        self.slices = QSpinBox(); self.slices.setRange(1, 8)      # render.accumulation.validate_bits
         self.slices.setToolTip("Bit-decomposition slices S (bits mode)")
-        self.bits = QSpinBox(); self.bits.setRange(8, 32)
+        self.bits = QSpinBox(); self.bits.setRange(2, 24)
         self.bits.setToolTip("Fixed-point bits B (bits mode)")
         self.shadow = QComboBox()
         for r in (128, 256, 512, 1024, 2048):
@@ -139,6 +139,10 @@ class AccuracyPanel(QWidget):
         if bound is not None:  # the summary states the bound; say what it leaves out
             parts.append("the bound excludes the sky discretisation error (compare with a finer Δ)")
         self.plan_label.setText("; ".join(parts))
+
+    def show_plan_error(self, text: str) -> None:
+        """Why these settings cannot be rendered, in place of the last plan."""
+        self.plan_label.setText(f"⚠ {text}")
 
     def show_time(self, seconds: float, coarse: bool = False) -> None:
         self.time_label.setText(f"{seconds:.2f} s" + (" (coarse preview)" if coarse else ""))
