@@ -19,7 +19,9 @@ class ParameterSpec:
     """One model parameter: what the GUI shows and the CLI accepts.
 
     ``default`` None means optional (not set unless given); ``choices`` lists the allowed values
-    of a discrete parameter.
+    of a discrete parameter. ``example``: where a model needs inputs it has no default for
+    (measured irradiances), a value the app's editors start from when the model is chosen; the
+    command line never fills it in.
     """
 
     name: str
@@ -32,6 +34,7 @@ class ParameterSpec:
     cli_flag: str
     choices: tuple | None = None
     integer: bool = False
+    example: float | None = None
 
 
 @dataclass(frozen=True)
@@ -119,10 +122,11 @@ SKY_MODELS: dict[str, ModelSpec] = {
                      "direct normal irradiance (or ε, Δ), photometric through the Perez 1990 "
                      "luminous efficacies; the sun gets the direct efficacy × DNI."),
         parameters=(
+            # Examples: a clear sky (ε ≈ 5.2 with the sun at 35°: Perez 1990's bin 4.5–6.2).
             ParameterSpec("dhi", "Diffuse horizontal irradiance", "W/m²", 0.0, 1000.0, None,
-                          "Diffuse horizontal irradiance D_h.", "--dhi"),
+                          "Diffuse horizontal irradiance D_h.", "--dhi", example=100.0),
             ParameterSpec("dni", "Direct normal irradiance", "W/m²", 0.0, 1400.0, None,
-                          "Direct normal irradiance I.", "--dni"),
+                          "Direct normal irradiance I.", "--dni", example=800.0),
             ParameterSpec("epsilon", "Sky clearness ε", "", 1.0, 50.0, None,
                           "Perez sky clearness (instead of dhi/dni).", "--epsilon"),
             ParameterSpec("delta", "Sky brightness Δ", "", 0.0, 2.0, None,

@@ -450,7 +450,9 @@ def test_sky_panel_follows_the_registry_schemas(qtbot):
             editor = panel.editors[p.name]
             assert editor.toolTip() == p.description
             assert editor.maximum() == pytest.approx(p.maximum)
-            if p.default is None:                              # optional: lowest value reads "not set"
+            if p.default is None and p.example is not None:   # an input the model needs: its example
+                assert s.sky.parameters[p.name] == p.example and editor.value() == pytest.approx(p.example)
+            elif p.default is None:                            # optional: lowest value reads "not set"
                 assert editor.specialValueText() == "not set" and p.name not in s.sky.parameters
             elif spec.twin(p.name) is None:
                 assert editor.minimum() == pytest.approx(p.minimum)
@@ -480,6 +482,16 @@ def test_sky_level_is_set_by_zenith_luminance_or_diffuse_illuminance(qtbot, mode
     assert s.sky_model().parameters["diffuse_illuminance"] == 8000.0
     panel.sync()  # rebuilt from the settings: the same
     assert panel.editors["zenith_luminance"].text() == NOT_SET
+
+
+def test_choosing_perez_renders_from_its_example_irradiances(make_gui, qtbot):
+    """The Perez sky needs measured D_h and I: chosen from the list, it starts from a clear-sky
+    example (not a failed render), with the sun's illuminance from the model."""
+    gui = make_gui()
+    gui.window.sky_panel.set_model("perez")
+    result = settle(qtbot, gui)
+    assert gui.settings.sky.parameters["dhi"] == 100.0 and gui.settings.sky.parameters["dni"] == 800.0
+    assert lit(result).size and result.sun_illuminance[result.mask].max() > 0
 
 
 def test_sun_panel_takes_the_scene_site_and_shows_the_model_dni(make_gui, qtbot):

@@ -101,8 +101,11 @@ class SkyPanel(QWidget):
         key = self.model_box.currentData()
         spec = self.models.get(key)
         self.settings.sky.model = key
-        # a new model starts from its own defaults (a shared name can mean something else in it)
-        self.settings.sky.parameters = {p.name: p.default for p in spec.parameters if p.default is not None} \
+        # a new model starts from its own defaults (a shared name can mean something else in it),
+        # and from the registry's examples where it has none for an input it needs (Perez: D_h, I)
+        self.settings.sky.parameters = {p.name: p.default if p.default is not None else p.example
+                                        for p in spec.parameters
+                                        if p.default is not None or getattr(p, "example", None) is not None} \
             if spec else {}
         self._build_editors()
         self.changed(False)
