@@ -127,6 +127,7 @@ class GuiApp:
         v.camera_changed.connect(lambda: self._camera_moved(True))
         v.camera_settled.connect(lambda: self._camera_moved(False))
         v.probe_clicked.connect(self.probe_pixel)
+        v.probe_missed.connect(self.probe_missed)
         v.home_requested.connect(self.home_view)
         v.fit_requested.connect(self.fit_view)
         v.files_dropped.connect(lambda paths: self.open_scene(paths[0]))
@@ -428,7 +429,7 @@ class GuiApp:
         if result is None or self.scene is None:
             return None
         if not result.mask[row, col]:
-            self.window.probe_label.setText("No surface under the cursor")
+            self.probe_missed()
             return None
         point = result.positions[row, col].astype(np.float64)
         normal = result.normals[row, col].astype(np.float64)
@@ -442,6 +443,7 @@ class GuiApp:
             probe = self.probe_renderer.render_probes(point[None], normal[None], inputs.elements, inputs.sun,
                                                       self.settings.render_settings(), refined=refined)
         except Exception as exc:  # noqa: BLE001
+            self.last_probe = None
             self.window.show_error("Probe failed", str(exc), modal=False)
             return None
         finally:
@@ -455,8 +457,14 @@ class GuiApp:
             f"{normal[2]:.2f}): E = {value:.1f} lx")
         return value
 
+    def probe_missed(self) -> None:
+        """A click on no surface: say so, and leave nothing to pin (the previous probe is not it)."""
+        self.last_probe = None
+        self.window.probe_label.setText("No surface under the cursor")
+
     def pin_last_probe(self) -> None:
         if self.last_probe is None:
+            self.window.show_message("Nothing to pin: click a surface first")
             return
         point, normal, value = self.last_probe
         shown = self.scene.points_from_local(point[None])[0]

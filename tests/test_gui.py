@@ -22,7 +22,7 @@ import pytest  # noqa: E402
 pytest.importorskip("PySide6")
 pytest.importorskip("sky_models.registry")  # the sky-model registry (issue 2) drives the Sky panel
 
-from PySide6.QtCore import QSettings, Qt  # noqa: E402
+from PySide6.QtCore import QPoint, QSettings, Qt  # noqa: E402
 from PySide6.QtWidgets import QMessageBox  # noqa: E402
 
 from ui.viewport import release_current_egl, set_default_gl_format  # noqa: E402
@@ -211,6 +211,18 @@ def test_probe_click_matches_skylight_probe(make_gui, qtbot, gl_context, tmp_pat
     assert gui.export_probes(csv)
     table = np.genfromtxt(csv, delimiter=",", names=True)
     assert float(table["illuminance_lx"]) == pytest.approx(value, rel=1e-5)
+    # a click on the background, then one beside the image (the legend): no surface, nothing to pin
+    empty = np.argwhere(~result.mask)
+    assert len(empty)
+    x0, y0, w, h = gui.viewport.image_rect()
+    for pos in (gui.viewport.pixel_to_widget(int(empty[0][1]), int(empty[0][0])),
+                QPoint(int(x0 + w) - 2, int(y0 + h / 2))):
+        gui.last_probe = (point, normal, value)
+        qtbot.mouseClick(gui.viewport, Qt.MouseButton.LeftButton, pos=pos)
+        qtbot.waitUntil(lambda: gui.last_probe is None, timeout=TIMEOUT_MS)
+        assert gui.window.probe_label.text() == "No surface under the cursor"
+        gui.pin_last_probe()
+        assert len(gui.window.probes_panel.rows) == 1
 
 
 def test_accuracy_panel_sets_the_probe_clicks_refinement_levels(make_gui, qtbot):

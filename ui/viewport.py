@@ -96,6 +96,7 @@ class Viewport(QOpenGLWidget):
     camera_changed = Signal()              # while moving (coarse)
     camera_settled = Signal()              # after a move (refine)
     probe_clicked = Signal(int, int)       # pixel (column, row) in the render image, row 0 at the top
+    probe_missed = Signal()                # a click outside the render image (the legend, the margins)
     home_requested = Signal()
     fit_requested = Signal()
     files_dropped = Signal(list)
@@ -238,6 +239,8 @@ class Viewport(QOpenGLWidget):
             pixel = self.widget_to_pixel(event.position().x(), event.position().y())
             if pixel is not None:
                 self.probe_clicked.emit(*pixel)
+            else:
+                self.probe_missed.emit()
         self._press = None
 
     def wheelEvent(self, event) -> None:
