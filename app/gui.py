@@ -472,6 +472,9 @@ class GuiApp:
 
     def export_probes(self, path) -> bool:
         rows = np.array(self.window.probes_panel.rows, dtype=float).reshape(-1, 7)
+        if not len(rows):
+            self.window.show_error("Export failed", "no probes pinned: click a surface, then Pin", modal=False)
+            return False
         try:
             write_csv(path, ["x", "y", "z", "nx", "ny", "nz", "illuminance_lx"], rows, float_format="%.6f")
         except Exception as exc:  # noqa: BLE001

@@ -161,12 +161,18 @@ class Settings:
 
     # ------------------------------------------------------------ validation
     def validate(self) -> None:
-        from sky_models.registry import SKY_MODELS
+        from sky_models.registry import SKY_MODELS, validate_parameters
 
         if self.sky.model != "none" and self.sky.model not in SKY_MODELS:
             raise InputError(f"unknown sky model {self.sky.model!r}; choose one of {', '.join(SKY_MODELS)} or none")
         if not isinstance(self.sky.parameters, dict):
             raise InputError("sky parameters must be an object of name: value")
+        if self.sky.model != "none":
+            validate_parameters(SKY_MODELS[self.sky.model], self.sky.parameters)   # e.g. a CIE type of 99
+        if self.sun.local_time:
+            from sky_models.sun import parse_time
+
+            parse_time(self.sun.local_time)
         acc = self.accuracy
         for name in ("dtheta_deg", "dphi_deg"):
             value = getattr(acc, name)

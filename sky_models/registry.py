@@ -167,7 +167,9 @@ SKY_MODELS: dict[str, ModelSpec] = {
 }
 
 
-def _validate(spec: ModelSpec, params: dict) -> dict:
+def validate_parameters(spec: ModelSpec, params: dict) -> dict:
+    """The parameters checked against the model's schema (names, finite, choices, ranges), as
+    ``create_sky_model`` takes them; a clear ``InputError`` otherwise."""
     known = {p.name: p for p in spec.parameters}
     out = {}
     for key, value in params.items():
@@ -218,7 +220,7 @@ def create_sky_model(name: str, sun: SunPosition | None = None,
     if name not in SKY_MODELS:
         raise InputError(f"unknown sky model {name!r}; choose one of {', '.join(SKY_MODELS)}")
     spec = SKY_MODELS[name]
-    p = _validate(spec, params)
+    p = validate_parameters(spec, params)
     if sun is not None and not isinstance(sun, SunPosition):
         raise InputError(f"sun must be a SunPosition, got {type(sun).__name__}")
     ev = None

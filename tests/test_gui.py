@@ -310,6 +310,9 @@ def test_errors_are_shown_and_the_app_keeps_running(make_gui, qtbot, tmp_path):
     panel.bits.setValue(16)
     assert lit(settle(qtbot, gui)).size
     assert "error bound" in panel.plan_label.text()
+    # no probes pinned: nothing written, and the reason
+    assert not gui.export_probes(tmp_path / "none.csv")
+    assert "no probes pinned" in gui.window.last_error and not (tmp_path / "none.csv").exists()
 
 
 def test_cancel_stops_a_render(make_gui, qtbot):

@@ -72,3 +72,23 @@ def test_refine_levels_are_saved_checked_and_default_for_old_files(tmp_path):
         path.write_text(json.dumps(data))
         with pytest.raises(InputError, match="refine_levels must be an integer from 0 to 3"):
             Settings.load(path)
+
+
+def test_a_file_with_a_bad_sky_parameter_or_time_is_refused_on_load(tmp_path):
+    """Refused when read (the app's panels would show another value, and the render fail later)."""
+    import json
+
+    import pytest
+
+    from app.settings import Settings
+    from sky_models.errors import InputError
+
+    path = tmp_path / "s.json"
+    for change, message in ((lambda d: d["sky"]["parameters"].update(cie_type=99), r"cie_type must be one of 1\.\.15"),
+                            (lambda d: d["sky"]["parameters"].update(diffuse_illuminance=-5.0), r"outside the valid range"),
+                            (lambda d: d["sun"].update(local_time="not a time"), r"not a time")):
+        data = Settings().to_dict()
+        change(data)
+        path.write_text(json.dumps(data))
+        with pytest.raises(InputError, match=message):
+            Settings.load(path)
