@@ -16,10 +16,10 @@ from PySide6.QtWidgets import QApplication, QFileDialog
 
 from app.pipeline import build_inputs, export_image, view_images
 from app.settings import CameraSettings, Settings
-from render.analysis import (DF_NAME, DF_SHORT, PictureError, compute_grid, grid_statistics, render_picture,
+from render.analysis import (DF_NAME, DF_SHORT, compute_grid, grid_statistics, render_picture,
                              write_grid_csv, write_grid_vtk)
 from render.camera import nearest_distance, view_projection
-from render.export import write_csv
+from render.export import ExportError, check_target, write_csv
 from render.false_colour import COLORMAPS, false_colour, resolve_range
 from render.renderer import Renderer, RenderCancelled
 from render.scene import Camera, load_scene
@@ -583,17 +583,29 @@ class GuiApp:
             w.show_error("Export failed", "no grid computed")
             return False
         out = Path(folder)
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-            arrays = state.arrays()
-            written = [write_grid_csv(out / f"{state.stem}.csv", self.scene, state.grid, arrays),
-                       write_grid_vtk(out / f"{state.stem}.vtp", self.scene, state.grid, arrays)]
-            title = f"{DF_SHORT} [%]" if state.daylight_factor else "illuminance [lx]"
-            written.append(render_picture(out / f"{state.stem}.png", self.scene, state.grid, state.values, title=title))
-        except PictureError as exc:
-            w.show_error("Picture failed (CSV and VTK written)", str(exc))
+        targets = [out / f"{state.stem}.{ext}" for ext in ("csv", "vtp", "png")]
+        try:   # as `skylight grid --out`: every file checked first, all of them or none written
+            if out.exists() and not out.is_dir():
+                raise ExportError(f"cannot write into {out}: it is a file, not a folder")
+            try:
+                out.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise ExportError(f"cannot create the folder {out} ({exc.strerror or exc})") from None
+            for path in targets:
+                check_target(path)
+        except ExportError as exc:
+            w.show_error("Export failed", str(exc))
             return False
-        except Exception as exc:  # noqa: BLE001
+        written = []
+        try:
+            arrays = state.arrays()
+            written.append(write_grid_csv(targets[0], self.scene, state.grid, arrays))
+            written.append(write_grid_vtk(targets[1], self.scene, state.grid, arrays))
+            title = f"{DF_SHORT} [%]" if state.daylight_factor else "illuminance [lx]"
+            written.append(render_picture(targets[2], self.scene, state.grid, state.values, title=title))
+        except Exception as exc:  # noqa: BLE001 - shown in the UI; nothing half-written stays
+            for path in written:
+                Path(path).unlink(missing_ok=True)
             w.show_error("Export failed", str(exc))
             return False
         w.show_message(f"Wrote {', '.join(Path(p).name for p in written)} to {out}")

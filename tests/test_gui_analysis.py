@@ -173,10 +173,15 @@ def test_export_writes_the_files_of_skylight_df(make_gui, qtbot, tmp_path):
     np.testing.assert_allclose([[float(r[k]) for k in "xyz"] for r in cli_rows],
                                [[float(r[k]) for k in "xyz"] for r in rows], atol=1e-6)
     np.testing.assert_allclose([float(r["df_sky_component_pct"]) for r in cli_rows], df, rtol=0.01)
-    # a bad folder is reported, the window lives on
+    # a bad folder is reported in words (not an errno), the window lives on
     (tmp_path / "file").write_text("x")
     assert not gui.export_grid(tmp_path / "file")
-    assert "Export failed" in gui.window.last_error
+    assert f"Export failed: cannot write into {tmp_path / 'file'}: it is a file, not a folder" == gui.window.last_error
+    # a picture path taken by a folder: refused before anything is written
+    taken = tmp_path / "taken"
+    (taken / "df.png").mkdir(parents=True)
+    assert not gui.export_grid(taken)
+    assert "it is a directory" in gui.window.last_error and sorted(p.name for p in taken.iterdir()) == ["df.png"]
 
 
 def test_a_sensor_nearer_than_any_geometry_is_still_in_view(make_gui):

@@ -71,7 +71,8 @@ class MainWindow(QMainWindow):
         self.probe_label = QLabel("")
         self.progress = QProgressBar()
         self.progress.setRange(0, 1000)
-        self.progress.setMaximumWidth(180)
+        self.progress.setMinimumWidth(260)      # its text: "shadow maps 2816/8100", "edge refinement: …"
+        self.progress.setMaximumWidth(420)
         self.progress.setVisible(False)
         self.cancel_button = QPushButton("Cancel")
         self.cancel_button.setVisible(False)

@@ -134,7 +134,7 @@ class AccuracyPanel(QWidget):
         if summary:
             parts.append(str(summary))
         if passes is not None:
-            parts.append(f"{passes} passes")
+            parts.append(f"{passes} pass" + ("" if passes == 1 else "es"))
         bound = getattr(plan, "error_bound_lux", None)
         if bound is not None:  # the summary states the bound; say what it leaves out
             parts.append("the bound excludes the sky discretisation error (compare with a finer Δ)")
