@@ -294,6 +294,8 @@ class GuiApp:
             return
         if section == "sky":
             self.window.sun_panel.refresh_dni()
+        if section in ("sky", "sun", "accuracy", "settings") and self.grid_state is not None:
+            self.window.analysis_panel.mark_stale()   # its values are the old inputs'
         if live:
             self.request_render(coarse=section == "camera")
         self.timer.start()
@@ -540,7 +542,9 @@ class GuiApp:
                 stats = grid_statistics(values, quantity=DF_NAME, unit="%", target=p["target"])
             else:
                 values = result.illuminance
-                stats = grid_statistics(values, quantity="illuminance (sky + sun)", unit="lx", target=p["target"])
+                parts = " + ".join(part for part, ran in (("sky", inputs.elements is not None),
+                                                          ("sun", result.plan.count("sun") > 0)) if ran)
+                stats = grid_statistics(values, quantity=f"illuminance ({parts})", unit="lx", target=p["target"])
         except RenderCancelled:
             w.show_message("Grid cancelled")
             return None

@@ -195,3 +195,19 @@ def test_a_sensor_nearer_than_any_geometry_is_still_in_view(make_gui):
     cols, rows, inside = gui.project_points(np.array([[0.0, 1.0, 1.45], [0.0, -1.0, 1.0]]), gui.settings, 160, 120)
     assert inside.tolist() == [True, False]          # ahead of the eye: in view; behind it: not
     assert 0 <= cols[0] < 160 and 0 <= rows[0] < 120
+
+
+def test_a_grid_goes_out_of_date_when_its_inputs_change(make_gui, qtbot):
+    """After a sky, sun or accuracy edit the read-out says its values are the old inputs' and
+    offers no export; a camera move does not (the grid does not depend on it); computing again
+    clears the mark. The illuminance grid says what it summed: the sky alone when no sun ran."""
+    gui = make_gui()
+    panel = gui.window.analysis_panel
+    assert not compute(qtbot, gui, quantity="illuminance", spacing=5.0), gui.window.last_error
+    assert panel.export.isEnabled() and "illuminance (sky) [lx]" in panel.statistics.text()
+    gui.fit_view()
+    assert panel.export.isEnabled() and not panel.statistics.text().startswith("⚠")
+    gui.window.sky_panel.set_model("uniform")
+    assert panel.statistics.text().startswith("⚠ out of date") and not panel.export.isEnabled()
+    assert not compute(qtbot, gui, quantity="illuminance", spacing=5.0), gui.window.last_error
+    assert panel.export.isEnabled() and not panel.statistics.text().startswith("⚠")

@@ -12,6 +12,7 @@ from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayo
                                QSizePolicy, QWidget)
 
 #: (key, label, unit, default target) of each quantity.
+STALE = "⚠ out of date: the sky, sun or accuracy changed since (Compute grid again)"
 QUANTITIES = (("illuminance", "Illuminance [lx]", "lx", 300.0),
               ("daylight_factor", "Daylight factor (sky component) [%]", "%", 2.0))
 
@@ -114,6 +115,14 @@ class AnalysisPanel(QWidget):
         width = max((len(label) for label, _ in rows), default=0)
         self.statistics.setText("\n".join([title, *(f"{label:<{width}}  {value}" for label, value in rows)]))
         self.export.setEnabled(True)
+
+    def mark_stale(self) -> None:
+        """The sky, sun or accuracy changed since the grid was computed: say so, and export nothing
+        that no longer matches the settings shown."""
+        text = self.statistics.text()
+        if not text.startswith(STALE):
+            self.statistics.setText(f"{STALE}\n{text}")
+        self.export.setEnabled(False)
 
     def show_error(self, text: str) -> None:
         self.statistics.setToolTip("")
