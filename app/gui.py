@@ -415,6 +415,8 @@ class GuiApp:
         except Exception as exc:  # noqa: BLE001
             self.window.show_error("Display failed", str(exc), modal=False)
             return
+        if self.window.message.text().startswith("⚠ Display failed"):
+            self.window.show_message("Display updated")   # the range is valid again
         self.viewport.set_image(display, result.illuminance.shape[1])
 
     def ensure_fine(self):

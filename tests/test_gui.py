@@ -315,6 +315,17 @@ def test_errors_are_shown_and_the_app_keeps_running(make_gui, qtbot, tmp_path):
     assert "no probes pinned" in gui.window.last_error and not (tmp_path / "none.csv").exists()
 
 
+def test_an_impossible_display_range_is_reported_until_it_is_mended(make_gui, qtbot):
+    gui = make_gui()
+    panel = gui.window.display_panel
+    panel.auto.setChecked(False)
+    panel.hi.setValue(1000.0)
+    panel.lo.setValue(5000.0)                                 # min above max
+    assert gui.window.message.text().startswith("⚠ Display failed") and "lux_range" in gui.window.message.text()
+    panel.auto.setChecked(True)
+    assert gui.window.message.text() == "Display updated"
+
+
 def test_cancel_stops_a_render(make_gui, qtbot):
     gui = make_gui()
     progress = gui._progress
