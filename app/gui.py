@@ -19,7 +19,7 @@ from app.settings import CameraSettings, Settings
 from render.analysis import (DF_NAME, DF_SHORT, compute_grid, grid_statistics, render_picture,
                              write_grid_csv, write_grid_vtk)
 from render.camera import nearest_distance, view_projection
-from render.export import ExportError, check_target, write_csv
+from render.export import ExportError, check_target, prepare_folder, write_csv
 from render.false_colour import COLORMAPS, false_colour, resolve_range
 from render.renderer import Renderer, RenderCancelled
 from render.scene import Camera, load_scene
@@ -591,12 +591,7 @@ class GuiApp:
         out = Path(folder)
         targets = [out / f"{state.stem}.{ext}" for ext in ("csv", "vtp", "png")]
         try:   # as `skylight grid --out`: every file checked first, all of them or none written
-            if out.exists() and not out.is_dir():
-                raise ExportError(f"cannot write into {out}: it is a file, not a folder")
-            try:
-                out.mkdir(parents=True, exist_ok=True)
-            except OSError as exc:
-                raise ExportError(f"cannot create the folder {out} ({exc.strerror or exc})") from None
+            prepare_folder(out)
             for path in targets:
                 check_target(path)
         except ExportError as exc:

@@ -61,6 +61,20 @@ def _file_mode(path: Path) -> int:
     return 0o644
 
 
+def prepare_folder(path, label: str | None = None) -> Path:
+    """The output folder ``path``, created if missing; ``ExportError`` (named ``label``, default the
+    path) when a file is in its place or it cannot be created."""
+    out = Path(path)
+    label = label or str(out)
+    if out.exists() and not out.is_dir():
+        raise ExportError(f"{label}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ExportError(f"{label}: cannot create the folder ({exc.strerror or exc})") from None
+    return out
+
+
 def check_target(path: Path) -> None:
     """Refuse a path that cannot be written (clear message, nothing left behind): a missing or
     unwritable directory, a directory in its place, or a filesystem that takes no files there

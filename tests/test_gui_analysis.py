@@ -176,7 +176,7 @@ def test_export_writes_the_files_of_skylight_df(make_gui, qtbot, tmp_path):
     # a bad folder is reported in words (not an errno), the window lives on
     (tmp_path / "file").write_text("x")
     assert not gui.export_grid(tmp_path / "file")
-    assert f"Export failed: cannot write into {tmp_path / 'file'}: it is a file, not a folder" == gui.window.last_error
+    assert f"Export failed: {tmp_path / 'file'}: exists and is not a folder" == gui.window.last_error
     # a picture path taken by a folder: refused before anything is written
     taken = tmp_path / "taken"
     (taken / "df.png").mkdir(parents=True)

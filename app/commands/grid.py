@@ -116,16 +116,9 @@ def make_grid(args, scene):
 
 
 def _out_dir(path) -> Path | None:
-    if path is None:
-        return None
-    out = Path(path)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out}: exists and is not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out {out}: cannot create the folder ({exc.strerror or exc})") from None
-    return out
+    from render.export import prepare_folder
+
+    return None if path is None else prepare_folder(path, f"--out {path}")
 
 
 def render_settings_from_args(args):
