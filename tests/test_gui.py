@@ -431,6 +431,7 @@ def test_sun_from_site_and_time_stays_in_sync(make_gui, qtbot):
 
 
 def test_local_time_keeps_its_utc_offset(qtbot):
+    from sky_models.sun import parse_time, sun_position_from_site
     from ui.panels.sun import SunPanel
 
     s = Settings()
@@ -439,9 +440,18 @@ def test_local_time_keeps_its_utc_offset(qtbot):
     edits = []
     panel = SunPanel(s, edits.append)
     qtbot.addWidget(panel)
-    assert panel.when.dateTime().time().hour() == 8
+    assert panel.when.dateTime().time().hour() == 8 and panel.utc_offset.value() == -5.0
     panel.latitude.setValue(41.0)
     assert s.sun.local_time == "2026-03-01T08:30:00-05:00" and edits == [False]
+    # another place's offset: the clock time stays, the instant moves (Sydney at noon, +10 h in June)
+    s.sun.local_time = "2026-06-21T12:00:00+01:00"
+    panel.sync()
+    panel.latitude.setValue(-33.87)
+    panel.longitude.setValue(151.21)
+    panel.utc_offset.setValue(10.0)
+    assert s.sun.local_time == "2026-06-21T12:00:00+10:00"
+    position = sun_position_from_site(-33.87, 151.21, 0.0, parse_time(s.sun.local_time))
+    assert 32.0 < position.altitude_deg < 33.5               # winter noon: 90° − 33.9° − 23.4°
 
 
 def test_sun_slider_drag_previews_with_reused_visibility(make_gui, qtbot):

@@ -18,9 +18,10 @@ def _to_qt(text: str) -> QDateTime:
     return QDateTime.fromString(text, Qt.DateFormat.ISODate).toOffsetFromUtc(offset)
 
 
-def _from_qt(value: QDateTime) -> str:
-    """QDateTime -> ISO 8601 with its UTC offset, e.g. 2026-06-21T12:00:00+01:00."""
-    offset = value.offsetFromUtc()
+def _from_qt(value: QDateTime, offset_s: int | None = None) -> str:
+    """QDateTime's wall-clock time -> ISO 8601 with a UTC offset (its own, or ``offset_s``), e.g.
+    2026-06-21T12:00:00+01:00."""
+    offset = value.offsetFromUtc() if offset_s is None else int(offset_s)
     sign = "+" if offset >= 0 else "-"
     hours, minutes = divmod(abs(offset) // 60, 60)
     return value.toString("yyyy-MM-ddTHH:mm:ss") + f"{sign}{hours:02d}:{minutes:02d}"
@@ -50,8 +51,11 @@ class SunPanel(QWidget):
         self.longitude = QDoubleSpinBox(); self.longitude.setRange(-180, 180); self.longitude.setDecimals(4)
         self.longitude.setToolTip("Site longitude, east positive [°]")
         self.when = QDateTimeEdit(); self.when.setCalendarPopup(True)
-        self.when.setDisplayFormat("yyyy-MM-dd HH:mm t")
-        self.when.setToolTip("Local date and time (with its UTC offset)")
+        self.when.setDisplayFormat("yyyy-MM-dd HH:mm")
+        self.when.setToolTip("Local date and time (clock time at the UTC offset below)")
+        self.utc_offset = QDoubleSpinBox(); self.utc_offset.setRange(-12.0, 14.0); self.utc_offset.setDecimals(2)
+        self.utc_offset.setSingleStep(0.5); self.utc_offset.setSuffix(" h"); self.utc_offset.setKeyboardTracking(False)
+        self.utc_offset.setToolTip("The local time's offset from UTC [h], e.g. +10 for Sydney in June, −4 for New York")
         self.elevation = QDoubleSpinBox(); self.elevation.setRange(-500.0, 9000.0); self.elevation.setDecimals(1)
         self.elevation.setSuffix(" m")
         self.elevation.setToolTip("Site elevation above sea level [m]")
@@ -61,6 +65,7 @@ class SunPanel(QWidget):
         form.addRow("Longitude [°]", self.longitude)
         form.addRow("Elevation [m]", self.elevation)
         form.addRow("Local time", self.when)
+        form.addRow("UTC offset [h]", self.utc_offset)
         self.dni_auto = QCheckBox("DNI from the sky model")
         self.dni_auto.setToolTip("Take the direct normal illuminance from the sky model (CIE, Perez), not the value below")
         self.dni = QDoubleSpinBox(); self.dni.setRange(0.0, 150000.0); self.dni.setDecimals(0)
@@ -79,7 +84,7 @@ class SunPanel(QWidget):
         self.altitude.settled.connect(lambda _v: self._angles(False))
         self.azimuth.moving.connect(lambda _v: self._angles(True))
         self.azimuth.settled.connect(lambda _v: self._angles(False))
-        for w in (self.latitude, self.longitude, self.elevation):
+        for w in (self.latitude, self.longitude, self.elevation, self.utc_offset):
             w.valueChanged.connect(self._edited)
         self.when.dateTimeChanged.connect(self._edited)
         self.dni_auto.toggled.connect(self._edited)
@@ -87,7 +92,7 @@ class SunPanel(QWidget):
 
     def _widgets(self):
         return (self.enabled, self.source, self.latitude, self.longitude, self.elevation, self.when,
-                self.dni_auto, self.dni)
+                self.utc_offset, self.dni_auto, self.dni)
 
     def sync(self) -> None:
         s = self.settings.sun
@@ -106,6 +111,7 @@ class SunPanel(QWidget):
             when = _to_qt(DEFAULT_TIME)
         self.when.setTimeZone(QTimeZone(when.offsetFromUtc()))   # edit in the site's own UTC offset
         self.when.setDateTime(when)
+        self.utc_offset.setValue(when.offsetFromUtc() / 3600.0)
         self.dni_auto.setChecked(s.direct_normal_illuminance is None)
         self.dni.setValue(s.direct_normal_illuminance or 0.0)
         for w in self._widgets():
@@ -115,7 +121,7 @@ class SunPanel(QWidget):
 
     def _update_enabled(self) -> None:
         site = self.source.currentData() == "site"
-        for w in (self.latitude, self.longitude, self.elevation, self.when):
+        for w in (self.latitude, self.longitude, self.elevation, self.when, self.utc_offset):
             w.setEnabled(site)
         for w in (self.altitude, self.azimuth):
             w.setEnabled(not site)
@@ -183,7 +189,8 @@ class SunPanel(QWidget):
             s.latitude_deg = self.latitude.value()
             s.longitude_deg = self.longitude.value()
             s.elevation_m = self.elevation.value()
-            s.local_time = _from_qt(self.when.dateTime())
+            # the clock time shown, at the offset given (a new offset keeps the clock time)
+            s.local_time = _from_qt(self.when.dateTime(), round(self.utc_offset.value() * 4) * 900)
         s.direct_normal_illuminance = None if self.dni_auto.isChecked() else float(self.dni.value())
         self._update_enabled()
         self._update_site_angles()
