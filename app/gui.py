@@ -16,7 +16,7 @@ from PySide6.QtWidgets import QApplication, QFileDialog
 
 from app.pipeline import build_inputs, export_image, view_images
 from app.settings import CameraSettings, Settings
-from render.analysis import (DF_NAME, DF_SHORT, compute_grid, grid_statistics, render_picture,
+from render.analysis import (DF_NAME, DF_SHORT, compute_grid, grid_statistics, illuminance_quantity, render_picture,
                              write_grid_csv, write_grid_vtk)
 from render.camera import nearest_distance, view_projection
 from render.export import ExportError, check_target, prepare_folder, write_csv
@@ -100,6 +100,7 @@ class GuiApp:
         self.last_result = None              # the last fine RenderResult (the settings' accuracy)
         self.last_coarse = False
         self.last_probe = None               # (point_local, normal, E)
+        self._display_failed = False         # the status bar shows a display error
         self.last_probe_plan = None          # its effect plan (edge refinement included)
         self.grid_state: GridState | None = None   # the Analysis panel's last grid
         self.grid_pixels = None              # (cols, rows) of the grid dots drawn on the shown image
@@ -414,8 +415,10 @@ class GuiApp:
             display = self._draw_grid(display, result, settings, display_settings)
         except Exception as exc:  # noqa: BLE001
             self.window.show_error("Display failed", str(exc), modal=False)
+            self._display_failed = True
             return
-        if self.window.message.text().startswith("⚠ Display failed"):
+        if self._display_failed:
+            self._display_failed = False
             self.window.show_message("Display updated")   # the range is valid again
         self.viewport.set_image(display, result.illuminance.shape[1])
 
@@ -544,9 +547,8 @@ class GuiApp:
                 stats = grid_statistics(values, quantity=DF_NAME, unit="%", target=p["target"])
             else:
                 values = result.illuminance
-                parts = " + ".join(part for part, ran in (("sky", inputs.elements is not None),
-                                                          ("sun", result.plan.count("sun") > 0)) if ran)
-                stats = grid_statistics(values, quantity=f"illuminance ({parts})", unit="lx", target=p["target"])
+                stats = grid_statistics(values, quantity=illuminance_quantity(result.plan, inputs.elements is not None),
+                                        unit="lx", target=p["target"])
         except RenderCancelled:
             w.show_message("Grid cancelled")
             return None

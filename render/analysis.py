@@ -117,6 +117,13 @@ class GridStatistics:
         return rows
 
 
+def illuminance_quantity(plan, with_sky: bool) -> str:
+    """The statistics' name for an illuminance grid: what it summed, as the plan ran it
+    ("illuminance (sky + sun)", or the sky or the sun alone)."""
+    parts = [part for part, ran in (("sky", with_sky), ("sun", plan.count("sun") > 0)) if ran]
+    return f"illuminance ({' + '.join(parts)})"
+
+
 def grid_statistics(values, *, quantity: str = "illuminance", unit: str = "lx",
                     target: float | None = None) -> GridStatistics:
     """Mean, minimum, median, maximum, uniformity (min/mean) and share at or above ``target``.

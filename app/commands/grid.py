@@ -191,7 +191,8 @@ def settings_inputs_from_args(args, scene, *, with_sun: bool = True):
 def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = True) -> int:
     """Shared body of ``grid`` and ``df``: render the grid, print the table, write the files."""
     from render.analysis import (DF_NAME, DF_TITLE, ILLUMINANCE_TITLE, PictureError, compute_grid, format_statistics, grid_statistics,
-                                 render_picture, surface_samples, write_grid_csv, write_grid_vtk, write_surface_vtk)
+                                 illuminance_quantity, render_picture, surface_samples, write_grid_csv, write_grid_vtk,
+                                 write_surface_vtk)
     from render.context import create_headless_context
     from render.export import check_target
     from render.renderer import Renderer
@@ -264,10 +265,8 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
         tables.append(grid_statistics(result.sky_illuminance, quantity="sky illuminance", unit="lx"))
         print(f"unobstructed horizontal illuminance of the discretised sky: {result.unobstructed_horizontal:.1f} lx")
     else:
-        parts = " + ".join(part for part, ran in (("sky", elements is not None), ("sun", result.plan.count("sun") > 0))
-                           if ran)
-        tables.append(grid_statistics(result.illuminance, quantity=f"illuminance ({parts})", unit="lx",
-                                      target=args.target))
+        tables.append(grid_statistics(result.illuminance, quantity=illuminance_quantity(result.plan, elements is not None),
+                                      unit="lx", target=args.target))
     print(format_statistics(*tables, title=f"{scene.name}: {grid.describe()}\nsky: {sky_label}"))
 
     if out is None:
