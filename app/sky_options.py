@@ -49,7 +49,10 @@ def add_sky_arguments(parser: argparse.ArgumentParser, *, require_sky: bool = Tr
     for flag, uses in flags.items():
         p = uses[0][1]
         unit = f" [{p.unit}]" if p.unit else ""
-        text = "; ".join(f"{spec.name}: {q.description}" for spec, q in uses)
+        by_text: dict[str, list[str]] = {}   # models that share a parameter's wording are named together
+        for spec, q in uses:
+            by_text.setdefault(q.description.rstrip("."), []).append(spec.name)
+        text = "; ".join(f"{', '.join(names)}: {words}" for words, names in by_text.items())
         rng = ""
         if p.choices is None and p.minimum is not None and p.maximum is not None:
             rng = f" (range {p.minimum:g}..{p.maximum:g})"

@@ -438,6 +438,10 @@ LEGEND_MIN_FONT = 12
 _LEGEND_TITLE = "Illuminance [lx]"
 
 
+#: From the bar's right edge to a label's left [px]: a 4-px tick, then a gap that keeps it off the text.
+LEGEND_TEXT_OFFSET = 9
+
+
 def _legend_font_size(height: int) -> int:
     """max(12, height / 30) px, or smaller where the legend is too short for four text lines."""
     size = max(LEGEND_MIN_FONT, int(round(height * LEGEND_FONT_PER_HEIGHT)))
@@ -452,7 +456,7 @@ def legend_width(height: int) -> int:
     draw = ImageDraw.Draw(Image.new("RGB", (1, 1)))
     font = _font(size)
     title = draw.textlength(_LEGEND_TITLE, font=font)
-    label = 6 + max(8, size) + 6 + draw.textlength("> 99.9k", font=font)  # bar, gap, widest end label
+    label = 6 + max(8, size) + LEGEND_TEXT_OFFSET + draw.textlength("> 99.9k", font=font)  # bar, tick, widest end label
     return int(math.ceil(max(title, label) + 8))
 
 
@@ -566,7 +570,7 @@ def legend_image(settings: FalseColourSettings, height: int, width: int | None =
         draw.line([(bar_x1 + 1, y), (bar_x1 + 4, y)], fill=fg)
         bbox = draw.textbbox((0, 0), text, font=font)
         ty = int(np.clip(y - (bbox[1] + bbox[3]) / 2, 0, max(0, height - bbox[3])))
-        draw.text((bar_x1 + 6, ty), text, fill=fg, font=font)
+        draw.text((bar_x1 + LEGEND_TEXT_OFFSET, ty), text, fill=fg, font=font)
 
     # the two ends, always labelled; nice ticks between them where they do not overlap
     gap = size + 2

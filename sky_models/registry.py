@@ -70,7 +70,7 @@ class ModelSpec:
 #: illuminance, one or the other.
 _CIE_LEVEL = (
     ParameterSpec("zenith_luminance", "Zenith luminance", "cd/m²", 0.0, 1e6, None,
-                  "Zenith luminance L_z (instead of diffuse_illuminance).",
+                  "Zenith luminance L_z (instead of the diffuse horizontal illuminance).",
                   "--zenith-luminance"),
     ParameterSpec("diffuse_illuminance", "Diffuse horizontal illuminance", "lx", 0.0,
                   2e5, 10000.0,
@@ -105,7 +105,7 @@ SKY_MODELS: dict[str, ModelSpec] = {
         exclusive=(_CIE_LEVEL_PAIR,),
     ),
     "cie-overcast": ModelSpec(
-        name="cie-overcast", label="CIE standard overcast sky (Moon & Spencer)",
+        name="cie-overcast", label="CIE overcast sky (Moon & Spencer)",
         description=("The traditional CIE overcast sky L = L_z (1 + 2 cos Z)/3, kept by ISO 15469 beside "
                      "the 15 types as a separate formula; the sky of the daylight factor (Radiance's "
                      "gensky -c). E_h = 7π/9 · L_z."),

@@ -392,6 +392,23 @@ def test_legend_labels_both_ends_of_the_range():
     assert np.any(np.abs(rows - lo_rows.max()) <= 3)
 
 
+@pytest.mark.parametrize("height", [240, 480, 900])
+def test_legend_ticks_stand_apart_from_their_labels(height):
+    # every tick row: the 4-px tick, then at least 3 background columns before any text pixel
+    s = FalseColourSettings("viridis", lux_range=(0.0, 10000.0))
+    img = legend_image(s, height, clip=(True, False))
+    background = np.all(img == np.array(s.background, np.uint8), axis=2)
+    bar = np.flatnonzero(~background[height // 2])
+    bar_right = bar[bar < 40].max()                      # the bar's last coloured column
+    bar_rows = np.flatnonzero(~background[:, bar_right - 1])
+    tick = ~background[:, bar_right + 1] & ~background[:, bar_right + 4]
+    tick_rows = [r for r in np.flatnonzero(tick) if bar_rows.min() <= r <= bar_rows.max()]   # not the title
+    assert len(tick_rows) >= 4                           # the two ends and nice values between
+    for row in tick_rows:
+        text = np.flatnonzero(~background[row, bar_right + 5:])
+        assert text.size and text.min() >= 3, (row, text[:3])
+
+
 def test_legend_marks_clipped_ends():
     E = ramp_x(np.linspace(-100.0, 2000.0, 60), rows=4)
     mask = np.ones(E.shape, bool)

@@ -207,6 +207,10 @@ def test_probe_click_matches_skylight_probe(make_gui, qtbot, gl_context, tmp_pat
     assert value == pytest.approx(reference, rel=1e-4)                 # refined as `skylight probe`
     gui.pin_last_probe()
     assert len(gui.window.probes_panel.rows) == 1
+    table_widget = gui.window.probes_panel.table
+    # the value comes first, in lux, so a narrow dock shows it without scrolling
+    assert table_widget.horizontalHeaderItem(0).text() == "E [lx]"
+    assert table_widget.item(0, 0).text() == f"{value:.1f}"
     csv = tmp_path / "probes.csv"
     assert gui.export_probes(csv)
     table = np.genfromtxt(csv, delimiter=",", names=True)

@@ -3,11 +3,12 @@ from __future__ import annotations
 
 from PySide6.QtWidgets import QGridLayout, QPushButton, QTableWidget, QTableWidgetItem, QVBoxLayout, QWidget
 
-COLUMNS = ("x [m]", "y [m]", "z [m]", "nx", "ny", "nz", "E [lx]")
+# The value first: the coordinates need a sideways scroll in a narrow dock, the illuminance must not.
+COLUMNS = ("E [lx]", "x [m]", "y [m]", "z [m]", "normal")
 
 
 class ProbesPanel(QWidget):
-    """Rows of (x, y, z, nx, ny, nz, E); ``export`` and ``clear`` are callbacks of the app."""
+    """Rows of (x, y, z, nx, ny, nz, E), shown value first; ``export`` and ``clear`` are callbacks of the app."""
 
     def __init__(self, export, parent=None):
         super().__init__(parent)
@@ -31,8 +32,11 @@ class ProbesPanel(QWidget):
         self.rows.append(tuple(float(v) for v in row))
         r = self.table.rowCount()
         self.table.insertRow(r)
-        for c, v in enumerate(self.rows[-1]):
-            self.table.setItem(r, c, QTableWidgetItem(f"{v:.3f}" if c < 6 else f"{v:.1f}"))
+        x, y, z, nx, ny, nz, value = self.rows[-1]
+        cells = (f"{value:.1f}", f"{x:.3f}", f"{y:.3f}", f"{z:.3f}", f"({nx:.2f}, {ny:.2f}, {nz:.2f})")
+        for c, text in enumerate(cells):
+            self.table.setItem(r, c, QTableWidgetItem(text))
+        self.table.resizeColumnsToContents()
 
     def clear_rows(self) -> None:
         self.rows.clear()

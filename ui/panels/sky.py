@@ -32,7 +32,9 @@ class SkyPanel(QWidget):
             self.model_box.addItem(getattr(spec, "label", None) or getattr(spec, "name", None) or key, key)
         self.model_box.addItem("None (sun only)", "none")
         self.model_box.setToolTip("Sky luminance distribution")
-        self.form.addRow("Model", self.model_box)
+        # The models' names are long: the box gets the panel's whole width, under its label.
+        self.form.addRow(QLabel("Model"))
+        self.form.addRow(self.model_box)
         self.description = QLabel()
         self.description.setWordWrap(True)
         self.form.addRow(self.description)
