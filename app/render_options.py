@@ -81,7 +81,7 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
 def add_accuracy_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("accuracy")
     group.add_argument("--mode", choices=MODES, help="accumulation mode (default bits)")
-    group.add_argument("--slices", type=int, help="bit-decomposition slices S (default 4)")
+    group.add_argument("--slices", type=int, help="bit-decomposition slices S (default 8: the same result as the paper's 4, in fewer passes)")
     group.add_argument("--bits", type=int, help="fixed-point bits B (default 16)")
     group.add_argument("--shadow-resolution", type=int,
                        help="shadow-map resolution per sky element [texels] (default 1024; requests of up to 64 probe "

@@ -60,7 +60,9 @@ class AccuracySettings:
     dphi_deg: float = 5.0
     subsamples: int = 4
     mode: str = "bits"
-    slices: int = 4
+    # 8 slices of 2 bits: the same s·Σq_k as the paper's 4 of 4 bits (the result does not depend on S),
+    # in fewer passes (85 elements per group, 4 groups per pass, against 17 and 8).
+    slices: int = 8
     bits: int = 16
     shadow_resolution: int = 1024
     sun_resolution: int = 2048

@@ -493,6 +493,16 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         t = time.perf_counter()
         renderer.render_image(scene.camera, size, size, brighter, None, RenderSettings(mode="float", shadow_resolution=512))
         t_sky_float = time.perf_counter() - t
+        # The app's default bits arithmetic (8 slices of 2 bits: the same result in fewer passes),
+        # its own full frame (visibility redrawn) and its sky change.
+        default_bits = RenderSettings(shadow_resolution=512)
+        renderer.invalidate_visibility()
+        t = time.perf_counter()
+        default_full = renderer.render_image(scene.camera, size, size, sky, None, default_bits)
+        t_full_default = time.perf_counter() - t
+        t = time.perf_counter()
+        renderer.render_image(scene.camera, size, size, brighter, None, default_bits)
+        t_sky_default = time.perf_counter() - t
         fsettings = RenderSettings(mode="float", shadow_resolution=512)
         # Sun changes on the bits frame's settings: the sky's sum is kept, only the sun is redone.
         renderer.render_image(scene.camera, size, size, brighter, Sun(SunPosition(40.0, 180.0), 60000.0), bits)  # sun map once
@@ -524,6 +534,8 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
             f"straightforward loop {bstats['seconds']:.2f} s")
         paths = {"scene": scene_name, "size": size, "full_bits_s": t_full, "full_float_s": t_full_float,
                  "sky_change_s": t_sky, "sky_change_float_s": t_sky_float, "sun_change_s": t_sun,
+                 "default_slices": default_bits.slices, "full_default_s": t_full_default,
+                 "sky_change_default_s": t_sky_default, "default_passes": default_full.stats.element_passes,
                  "sun_move_s": t_sun_move, "sun_move_maps": sun_move.stats.shadow_maps_drawn,
                  "sun_change_sky_reused": bool(sun_change.stats.sky_reused and sun_move.stats.sky_reused),
                  "preview_s": t_preview, "sky_change_reused": bool(sky_change.stats.visibility_reused),
@@ -604,12 +616,15 @@ def speed_goals(rows: list[dict], paper: dict, paths: dict, radiance: dict | Non
     def goal(name, measured, target, unit="×"):
         met = measured >= target
         goals.append({"goal": name, "measured": measured, "target": target, "met": met,
-                      "note": "met" if met else f"missed by {target / measured:.2f}× (measured {measured:.2f}{unit}, goal ≥ {target:g}{unit})"})
+                      "note": "met" if met else f"missed by {target / measured:.2f}{unit}"})
 
     full = min(paths["full_bits_s"], paths["full_float_s"]) if np.isfinite(paths["full_float_s"]) else paths["full_bits_s"]
     goal(f"5° frame at {paths['size']}² vs straightforward loop", paths["baseline_s"] / full, 4.0)
     goal("sky change with visibility reused vs full frame", paths["full_bits_s"] / paths["sky_change_s"], 20.0)
     goal("sky change (float summation) with visibility reused vs full frame", paths["full_bits_s"] / paths["sky_change_float_s"], 20.0)
+    if "sky_change_default_s" in paths:
+        goal(f"sky change with visibility reused vs full frame, app default (bits S={paths['default_slices']})",
+             paths["full_default_s"] / paths["sky_change_default_s"], 20.0)
     goal("sun brightness change (sky sum kept) vs full frame", paths["full_bits_s"] / paths["sun_change_s"], 20.0)
     goal("sun move (sky sum kept, one new sun map) vs full frame", paths["full_bits_s"] / paths["sun_move_s"], 20.0)
     goal("bits vs accum (paper 22.7×)", paper["speed_ratio"], 10.0)
@@ -677,6 +692,10 @@ def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> st
             f"  sky change, visibility reused      {paths['sky_change_s']:8.3f} s  {paths['sky_change_s'] / fb:.3f}  "
             f"({paths['sky_change_maps']} maps drawn)",
             f"  sky change, float summation        {paths['sky_change_float_s']:8.3f} s  {paths['sky_change_float_s'] / fb:.3f}",
+            *([f"  the app's default, bits S={paths['default_slices']} (the same result, {paths['default_passes']} passes): "
+               f"full render {paths['full_default_s']:.3f} s, sky change {paths['sky_change_default_s']:.3f} s  "
+               f"{paths['sky_change_default_s'] / paths['full_default_s']:.3f} of its full render"]
+              if "sky_change_default_s" in paths else []),
             f"  sun brightness change, sky sum kept {paths['sun_change_s']:8.3f} s  {paths['sun_change_s'] / fb:.3f}  "
             f"({paths['sun_change_maps']} maps drawn)",
             f"  sun move (40° → 45°), sky sum kept {paths['sun_move_s']:8.3f} s  {paths['sun_move_s'] / fb:.3f}  "

@@ -56,7 +56,7 @@ class RenderSettings:
     """How the sum is formed (DESIGN.md §3) and the shadow-map parameters."""
 
     mode: str = "bits"
-    slices: int = 4
+    slices: int = 8     # the same s·Σq_k as the paper's 4 slices, in fewer passes (DESIGN.md §3)
     bits: int = 16
     shadow_resolution: int = 1024
     sun_resolution: int = 2048

@@ -62,8 +62,12 @@ def test_straightforward_loop_matches_the_cpu_ray_cast_in_the_courtyard(gl_conte
 def test_speed_goals_say_by_how_much_a_goal_is_missed():
     paper = {"speed_ratio": 12.0}
     paths = {"size": 512, "full_bits_s": 8.0, "full_float_s": float("nan"), "baseline_s": 4.0,
-             "sky_change_s": 0.8, "sky_change_float_s": 0.2, "sun_change_s": 0.1, "sun_move_s": 0.5}
+             "sky_change_s": 0.8, "sky_change_float_s": 0.2, "sun_change_s": 0.1, "sun_move_s": 0.5,
+             "default_slices": 8, "full_default_s": 6.0, "sky_change_default_s": 0.4}
     goals = {g["goal"]: g for g in bm.speed_goals([], paper, paths, {"speed_ratio": 1.5})}
+    # the app's default arithmetic against its own full frame
+    default = goals["sky change with visibility reused vs full frame, app default (bits S=8)"]
+    assert default["measured"] == pytest.approx(15.0) and "missed by 1.33×" in default["note"]
     loop = goals["5° frame at 512² vs straightforward loop"]
     assert loop["measured"] == pytest.approx(0.5) and not loop["met"] and "missed by 8.00×" in loop["note"]
     assert goals["sky change with visibility reused vs full frame"]["measured"] == pytest.approx(10.0)

@@ -300,6 +300,7 @@ def test_errors_are_shown_and_the_app_keeps_running(make_gui, qtbot, tmp_path):
     assert "Cannot open scene" in gui.window.last_error
     panel = gui.window.accuracy_panel
     assert (panel.slices.maximum(), panel.bits.minimum(), panel.bits.maximum()) == (8, 2, 24)  # validate_bits' limits
+    panel.slices.setValue(4)
     for bits in (15, 13):                                      # neither splits into 4 slices
         errors = gui.window.error_count
         panel.bits.setValue(bits)
