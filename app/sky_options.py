@@ -75,7 +75,8 @@ def add_sky_arguments(parser: argparse.ArgumentParser, *, require_sky: bool = Tr
     s.add_argument("--time", default=None, metavar="ISO8601",
                    help="local time with offset, e.g. 2024-06-21T12:00+02:00"
                         + ("; without --latitude/--longitude the sun is placed from the scene's [site] "
-                           "(latitude, longitude, elevation)" if scene_site else ""))
+                           "(latitude, longitude, elevation), and a time without an offset is the clock "
+                           "time of its time zone (summer time included)" if scene_site else ""))
     s.add_argument("--sun-illuminance", type=float, default=None, metavar="LUX",
                    help="direct normal illuminance of the sun (overrides the model's)")
     d = parser.add_argument_group("discretisation")
@@ -99,9 +100,12 @@ def site_from_args(args, site=None):
         return None
     elevation = getattr(args, "elevation", None)
     if lat is None and lon is None and time is not None and site is not None:
+        from sky_models.sun import in_time_zone
+
         lat, lon = site.latitude_deg, site.longitude_deg
         if elevation is None:
             elevation = site.elevation_m
+        time = in_time_zone(time, site.timezone)   # a clock time without an offset: the site's zone
     if lat is None or lon is None or time is None:
         hint = "" if site is None else " (or --time alone, for the scene's [site])"
         raise InputError(f"give all of --latitude, --longitude and --time{hint}")

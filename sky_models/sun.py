@@ -181,6 +181,28 @@ def sun_position_from_site(
     return SunPosition(altitude_deg=90.0 - zen, azimuth_deg=az)
 
 
+def in_time_zone(text: str, zone: str) -> str:
+    """``text`` (ISO 8601) as a time with an offset: a time without one is the local clock time in
+    ``zone`` (an IANA name, e.g. "Europe/Copenhagen": summer time applies), the offset written out.
+
+    A time that already has an offset is returned as given. A clock time the zone skips (the hour
+    clocks go forward) is refused; in the repeated hour (clocks go back) the first is taken.
+    """
+    from datetime import timezone
+    from zoneinfo import ZoneInfo
+
+    try:
+        t = datetime.fromisoformat(str(text).strip().replace("Z", "+00:00"))
+    except ValueError:
+        raise InputError(f"time {text!r} is not ISO 8601 (e.g. 2024-06-21T12:00 or 2024-06-21T12:00+02:00)") from None
+    if t.tzinfo is not None:
+        return str(text).strip()
+    local = t.replace(tzinfo=ZoneInfo(zone))
+    if local.astimezone(timezone.utc).astimezone(ZoneInfo(zone)).replace(tzinfo=None) != t:
+        raise InputError(f"time {text!r} does not exist in {zone} (the clocks skip it); give an offset")
+    return local.isoformat()
+
+
 def parse_time(text: str) -> datetime:
     """Parse an ISO 8601 time with an offset (``2024-06-21T12:00+02:00``); naive times refused."""
     try:

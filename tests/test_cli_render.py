@@ -161,6 +161,27 @@ def test_shared_model_flags_apply_to_each_model(tmp_path, gl_context):
     assert value == pytest.approx(20000.0, rel=5e-3)  # open ground receives the whole diffuse level
 
 
+def test_a_time_without_offset_is_the_clock_time_of_the_scene_sites_zone(tmp_path, capsys):
+    """The house's [site] is Copenhagen (Europe/Copenhagen): 13:00 in June is 13:00+02:00 (summer
+    time), in January 13:00+01:00; with a place of one's own the offset must be given."""
+    small = ["--width", "32", "--height", "24", "--sky", "cie", "--cie-type", "12", "--sun-illuminance", "80000", *FAST]
+    suns = {}
+    for text in ("2024-06-21T13:00", "2024-06-21T13:00+02:00", "2024-01-15T13:00", "2024-01-15T13:00+01:00"):
+        out = tmp_path / f"{len(suns)}.exr"
+        assert main(["render", "sample_scenes/house", "--out", str(out), "--time", text, *small]) == 0
+        sun = read_exr(out)[2]["sun"]
+        suns[text] = (sun["local_time"], sun["altitude_deg"], sun["azimuth_deg"])
+    assert suns["2024-06-21T13:00"][1:] == suns["2024-06-21T13:00+02:00"][1:]
+    assert suns["2024-06-21T13:00"][0] == "2024-06-21T13:00:00+02:00"      # the export says which offset
+    assert suns["2024-01-15T13:00"][1:] == suns["2024-01-15T13:00+01:00"][1:]
+    assert suns["2024-06-21T13:00"][1] > suns["2024-01-15T13:00"][1] + 40   # midsummer against January
+    capsys.readouterr()
+    assert main(["render", "sample_scenes/house", "--out", str(tmp_path / "y.exr"), "--latitude", "55.68",
+                 "--longitude", "12.57", "--time", "2024-06-21T13:00", *small]) == 2
+    assert "has no time-zone offset" in capsys.readouterr().err
+    assert not (tmp_path / "y.exr").exists()
+
+
 def test_render_time_with_explicit_site_and_with_the_scene_site(tmp_path, capsys, gl_context):
     """--elevation unset no longer reaches the sun as None; --time alone uses the scene's [site]."""
     from render.export import read_exr_channels

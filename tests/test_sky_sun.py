@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from sky_models.errors import InputError
-from sky_models.sun import Sun, SunPosition, parse_time, sun_position_from_site
+from sky_models.sun import Sun, SunPosition, in_time_zone, parse_time, sun_position_from_site
 
 
 def test_nrel_spa_worked_example():
@@ -38,6 +38,23 @@ def test_naive_time_refused():
     with pytest.raises(InputError, match="ISO 8601"):
         parse_time("yesterday")
     assert parse_time("2003-10-17T12:30:30-07:00").utcoffset() == timedelta(hours=-7)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("2024-06-21T13:00", "2024-06-21T13:00:00+02:00"),        # Copenhagen in summer: CEST
+    ("2024-01-15T13:00", "2024-01-15T13:00:00+01:00"),        # and in winter: CET
+    ("2024-10-27T02:30", "2024-10-27T02:30:00+02:00"),        # the repeated hour: the first (CEST)
+    ("2024-06-21T13:00-05:00", "2024-06-21T13:00-05:00"),     # an offset given stands
+])
+def test_a_clock_time_takes_the_offset_of_its_time_zone(text, expected):
+    assert in_time_zone(text, "Europe/Copenhagen") == expected
+
+
+def test_a_clock_time_the_zone_skips_is_refused():
+    with pytest.raises(InputError, match="does not exist in Europe/Copenhagen"):
+        in_time_zone("2024-03-31T02:30", "Europe/Copenhagen")    # clocks go 02:00 → 03:00
+    with pytest.raises(InputError, match="ISO 8601"):
+        in_time_zone("noon", "Europe/Copenhagen")
 
 
 @pytest.mark.parametrize("lat,lon,elev", [(float("nan"), 0, 0), (0, float("inf"), 0), (91, 0, 0),
