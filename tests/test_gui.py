@@ -22,7 +22,7 @@ import pytest  # noqa: E402
 pytest.importorskip("PySide6")
 pytest.importorskip("sky_models.registry")  # the sky-model registry (issue 2) drives the Sky panel
 
-from PySide6.QtCore import QPoint, QSettings, Qt  # noqa: E402
+from PySide6.QtCore import QPoint, QSettings, Qt, QTime  # noqa: E402
 from PySide6.QtWidgets import QMessageBox  # noqa: E402
 
 from ui.viewport import release_current_egl, set_default_gl_format  # noqa: E402
@@ -457,6 +457,11 @@ def test_local_time_keeps_its_utc_offset(qtbot):
     assert s.sun.local_time == "2026-06-21T12:00:00+10:00"
     position = sun_position_from_site(-33.87, 151.21, 0.0, parse_time(s.sun.local_time))
     assert 32.0 < position.altitude_deg < 33.5               # winter noon: 90° − 33.9° − 23.4°
+    # at midnight the sun is far below the horizon: the angle controls show where, not a clamp
+    panel.when.setTime(QTime(0, 0))
+    night = sun_position_from_site(-33.87, 151.21, 0.0, parse_time(s.sun.local_time))
+    assert s.sun.local_time == "2026-06-21T00:00:00+10:00" and night.altitude_deg < -60.0
+    assert panel.altitude.value() == pytest.approx(night.altitude_deg, abs=0.1)
 
 
 def test_sun_slider_drag_previews_with_reused_visibility(make_gui, qtbot):

@@ -40,7 +40,7 @@ class SunPanel(QWidget):
         self.source.addItem("Altitude / azimuth", "angles")
         self.source.addItem("Site and local time", "site")
         form.addRow("Position from", self.source)
-        self.altitude = SliderSpin(-10.0, 90.0, 35.0, 0.5, 1, " °")
+        self.altitude = SliderSpin(-90.0, 90.0, 35.0, 0.5, 1, " °")   # below 0: no sun (night, in site mode)
         self.altitude.setToolTip("Sun altitude above the horizon [°]")
         form.addRow("Altitude [°]", self.altitude)
         self.azimuth = SliderSpin(0.0, 360.0, 180.0, 1.0, 1, " °")
@@ -167,7 +167,7 @@ class SunPanel(QWidget):
         except Exception as exc:  # noqa: BLE001 - shown to the user
             self.info.setText(f"Sun position: {exc}")
             return
-        self.altitude.set_value(max(-10.0, pos.altitude_deg))
+        self.altitude.set_value(pos.altitude_deg)
         self.azimuth.set_value(pos.azimuth_deg)
         self.info.setText(f"Sun at altitude {pos.altitude_deg:.2f}°, azimuth {pos.azimuth_deg:.2f}°")
 
