@@ -320,6 +320,7 @@ class Renderer:
         self._nearest: tuple | None = None
         self.last_max_texel_size = 0.0   # [m] largest shadow-map texel of the last visibility pass
         self._parking = None
+        self._windowed = None            # shadow_depth.glsl's windowed programs (False: unsupported)
 
     # ---------------------------------------------------------------- resources
     def _program(self, name: str, **defines):
@@ -357,8 +358,7 @@ class Renderer:
         if self._receivers is not None:
             self._receivers.release()
         if self._occluders is not None:
-            self._occluders[1].release()
-            self._occluders[2].release()
+            self._release_occluders()
         if self._atlas is not None:
             self._atlas[2].release()
             self._atlas[1].release()
@@ -367,6 +367,7 @@ class Renderer:
         for prog in self._programs.values():
             prog.release()
         self._programs.clear()
+        self._windowed = None
         self._sky_visibility = self._sun_visibility = self._receivers = None
         self._sky_sum = self._sun_sum = None
         self._occluders = self._atlas = None
@@ -475,17 +476,35 @@ class Renderer:
         key = _digest(mask)
         if self._occluders is None or self._occluders[0] != key:
             if self._occluders is not None:
-                self._occluders[2].release()
-                self._occluders[1].release()
+                self._release_occluders()
             solid = scene.face_closed if scene.face_closed is not None else np.zeros(len(scene.faces), bool)
             order = np.concatenate([np.nonzero(mask & solid)[0], np.nonzero(mask & ~solid)[0]])
             self._solid_vertices = 3 * int((mask & solid).sum())
             tri = self._triangles[order].reshape(-1, 3).astype("f4")
             buffer = self.ctx.buffer(tri.tobytes() if len(tri) else np.zeros(9, "f4").tobytes())
             vao = self.ctx.vertex_array(self._program("shadow_depth.glsl"), [(buffer, "3f", "in_position")])
+            windowed = self._windowed_programs()
+            windowed_vao = None if windowed is None else \
+                self.ctx.vertex_array(windowed[1], [(buffer, "3f", "in_position")])
             occluders = self._triangles[mask]
-            self._occluders = (key, buffer, vao, occluders.reshape(-1, 3), occluder_boxes(occluders))
+            self._occluders = (key, buffer, vao, occluders.reshape(-1, 3), occluder_boxes(occluders), windowed_vao)
         return self._occluders[2], self._occluders[3]
+
+    def _release_occluders(self) -> None:
+        for obj in (self._occluders[5], self._occluders[2], self._occluders[1]):
+            if obj is not None:
+                obj.release()
+
+    def _windowed_programs(self):
+        """(clear, draw) programs of shadow_depth.glsl's windowed variant, or None where the GL
+        has no storage blocks in vertex shaders (GL 4.3 allows none): then a draw per window."""
+        if self._windowed is None:
+            try:
+                self._windowed = (self._program("shadow_depth.glsl", WINDOWED=1, CLEAR_WINDOWS=1),
+                                  self._program("shadow_depth.glsl", WINDOWED=1))
+            except Exception:  # noqa: BLE001 - moderngl raises a plain Error for a failed compile or link
+                self._windowed = False
+        return self._windowed or None
 
     def _render_occluders(self, vao, instances: int) -> None:
         """Draw the occluders into the bound atlas: of a solid only the faces looking towards the
@@ -728,6 +747,8 @@ class Renderer:
                 fbo.clear(depth=1.0)
                 prog["first_tile"].value = 0
                 self._render_occluders(vao, n)
+            elif self._occluders[5] is not None:
+                self._draw_windows(windows, width, height)
             else:
                 for i in range(n):
                     prog["first_tile"].value = i
@@ -741,6 +762,36 @@ class Renderer:
                 ctx.disable_direct(GL_CLIP_DISTANCE0 + plane)
             ctx.disable(moderngl.DEPTH_TEST)
             light_buffer.release()
+            tile_buffer.release()
+
+    def _draw_windows(self, windows: list, width: int, height: int) -> None:
+        """Every window of the batch in two instanced draws: its depth cleared (the far-plane
+        rectangle, depth test "always"), then the occluders clipped to it. The same depths as a
+        scissored clear and draw per window, for two draw calls instead of two per window."""
+        ctx = self.ctx
+        rects = np.array([r for per in windows for r in per], dtype=np.float64).reshape(-1, 4)
+        if not len(rects):
+            return
+        tile = np.repeat(np.arange(len(windows), dtype=np.int32), [len(per) for per in windows])
+        ndc = np.empty((len(rects), 4), dtype="f4")      # x0, y0, x1, y1 in atlas NDC
+        ndc[:, 0] = rects[:, 0] / width * 2.0 - 1.0
+        ndc[:, 1] = rects[:, 1] / height * 2.0 - 1.0
+        ndc[:, 2] = (rects[:, 0] + rects[:, 2]) / width * 2.0 - 1.0
+        ndc[:, 3] = (rects[:, 1] + rects[:, 3]) / height * 2.0 - 1.0
+        rect_buffer, tile_buffer = ctx.buffer(ndc.tobytes()), ctx.buffer(tile.tobytes())
+        clear_prog, _ = self._windowed_programs()
+        clear_vao = ctx.vertex_array(clear_prog, [])
+        try:
+            rect_buffer.bind_to_storage_buffer(2)
+            tile_buffer.bind_to_storage_buffer(3)
+            ctx.depth_func = "1"                          # always: the rectangles' depth is written
+            clear_vao.render(moderngl.TRIANGLES, vertices=6, instances=len(rects))
+            ctx.depth_func = "<"
+            self._render_occluders(self._occluders[5], len(rects))
+        finally:
+            ctx.depth_func = "<"
+            clear_vao.release()
+            rect_buffer.release()
             tile_buffer.release()
 
     # ---------------------------------------------------------------- summation

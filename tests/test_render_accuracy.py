@@ -106,8 +106,11 @@ def test_sparse_probe_windows_equal_full_maps(gl_context):
     values = {}
     for label, settings in (("full", RenderSettings(mode="float", sparse_probe_limit=0)),
                             ("windows", RenderSettings(mode="float", probe_shadow_resolution=1024)),
+                            ("windows, a draw each", RenderSettings(mode="float", probe_shadow_resolution=1024)),
                             ("fine", RenderSettings(mode="float"))):
         renderer = Renderer(gl_context, scene, settings)
+        if label == "windows, a draw each":
+            renderer._windowed = False      # as on a GL without storage blocks in vertex shaders
         try:
             result = renderer.render_probes(points, normals, sky, None, settings)
         finally:
@@ -116,6 +119,7 @@ def test_sparse_probe_windows_equal_full_maps(gl_context):
         if label == "fine":
             assert "rasterised only around" in result.plan.format()
     np.testing.assert_array_equal(values["windows"], values["full"])
+    np.testing.assert_array_equal(values["windows, a draw each"], values["full"])
     cpu = cpu_sky_illuminance(scene, points, normals, sky.directions, sky.irradiance_vectors)
     assert np.abs(values["fine"] - cpu).max() <= np.abs(values["full"] - cpu).max() + 1e-6
     np.testing.assert_allclose(values["fine"], cpu, atol=0.002 * np.pi * L)
@@ -199,9 +203,12 @@ def test_windows_of_the_refined_pairs_equal_whole_tiles(gl_context, monkeypatch,
 
     monkeypatch.setattr(renderer_module, "partial_view_elements", random_marks)
     values = {}
-    for label, limit in (("windows", float("inf")), ("tiles", 0.0)):
+    for label, limit, instanced in (("windows", float("inf"), True), ("windows, a draw each", float("inf"), False),
+                                    ("tiles", 0.0, False)):
         monkeypatch.setattr(renderer_module, "window_limit", lambda triangles, resolution, limit=limit: limit)
         renderer = Renderer(gl_context, scene)
+        if not instanced:
+            renderer._windowed = False      # as on a GL without storage blocks in vertex shaders
         try:
             result = renderer.render_probes(points, normals, coarse, None, RenderSettings(
                 mode="float", shadow_resolution=512, probe_shadow_resolution=512), refined=fine)
@@ -209,7 +216,15 @@ def test_windows_of_the_refined_pairs_equal_whole_tiles(gl_context, monkeypatch,
             renderer.release()
         values[label] = result.illuminance
         assert "edge refinement" in result.plan.format()
-    np.testing.assert_array_equal(values["windows"], values["tiles"])
+    # A scissored draw per window keeps the tile's triangles: exactly the whole tiles' depths.
+    np.testing.assert_array_equal(values["windows, a draw each"], values["tiles"])
+    # All windows in one draw clip the triangles to each window: the same surfaces, their depths
+    # rounded from other vertices. A receiver whose lookup ties with a surface to the last bit may
+    # then see one child element differently, never more (a stale texel would cost far more).
+    differs = values["windows"] != values["tiles"]
+    assert differs.mean() <= 0.03, np.flatnonzero(differs)
+    largest_child = float(np.linalg.norm(fine.irradiance_vectors, axis=1).max())
+    assert np.abs(values["windows"] - values["tiles"]).max() <= largest_child
 
 
 def test_refinement_is_left_out_when_the_visibility_is_not_kept(courtyard):
