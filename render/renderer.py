@@ -1716,7 +1716,9 @@ def window_limit(triangles: int, resolution: int) -> float:
     """Rectangles per map above which one whole-tile draw is cheaper than a draw per rectangle.
 
     Each draw processes every occluder triangle whatever its scissor; the whole tile costs one
-    draw plus its fill. (The result is the same either way: every texel's depth is the same.)
+    draw plus its fill. (The result is the same either way, up to depths rounded from clipped
+    vertices.) Measured for a draw per window; the instanced windows (``_draw_windows``) cost less
+    per window, so this limit switches to whole tiles early: not recalibrated yet.
     """
     draw = DRAW_SECONDS + DRAW_SECONDS_PER_TRIANGLE * triangles
     return 1.0 + FILL_SECONDS_PER_TEXEL * resolution ** 2 / draw
