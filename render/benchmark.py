@@ -32,6 +32,7 @@ from render.cpu_reference import cpu_sky_illuminance
 from render.renderer import Renderer, RenderSettings
 from render.scene import load_probe_points, load_scene
 from render.shadow_maps import fit_light_frames, occluder_face_mask
+from sky_models.discretisation import element_geometry
 from sky_models.sun import Sun, SunPosition
 
 PAPER_ACCUM_S = 343.0
@@ -46,23 +47,13 @@ Log = Callable[[str], None]
 
 # ------------------------------------------------------------------------------------------ sky
 def uniform_sky(luminance: float, dtheta_deg: float, dphi_deg: float | None = None):
-    """Uniform sky elements in closed form: directions and V_k = L ∫_k ω dΩ [lx].
-
-    Element θ∈[a,b], φ∈[c,d] (φ clockwise from north): ∫ω dΩ =
-    ((∫sin²θ)(cos c − cos d), (∫sin²θ)(sin d − sin c), (sin²b − sin²a)/2 · (d − c)).
-    """
+    """Uniform sky elements in closed form: the app's visibility directions and V_k = L ∫_k ω dΩ
+    [lx] (``sky_models.discretisation.element_geometry``), without evaluating a sky model."""
     dphi_deg = dphi_deg or dtheta_deg
     check_delta(dtheta_deg)
     check_delta(dphi_deg, 360.0)
-    th = np.radians(np.arange(round(90.0 / dtheta_deg)) * dtheta_deg)
-    ph = np.radians(np.arange(round(360.0 / dphi_deg)) * dphi_deg)
-    a, c = (x.ravel() for x in np.meshgrid(th, ph, indexing="ij"))
-    b, d = a + np.radians(dtheta_deg), c + np.radians(dphi_deg)
-    sin2 = (b / 2 - np.sin(2 * b) / 4) - (a / 2 - np.sin(2 * a) / 4)
-    w = np.stack([sin2 * (np.cos(c) - np.cos(d)), sin2 * (np.sin(d) - np.sin(c)),
-                  (np.sin(b) ** 2 - np.sin(a) ** 2) / 2 * (d - c)], axis=1)
-    return SimpleNamespace(directions=w / np.linalg.norm(w, axis=1, keepdims=True),
-                           irradiance_vectors=luminance * w)
+    _, _, _, vectors, directions = element_geometry(dtheta_deg, dphi_deg)
+    return SimpleNamespace(directions=directions, irradiance_vectors=luminance * vectors)
 
 
 def check_delta(delta_deg: float, span: float = 90.0) -> None:

@@ -1,6 +1,6 @@
 """An independent CPU reference of sky and sun illuminance by ray casting (no GL).
 
-For a receiver at P with unit normal n and sky elements k with unit mean direction ω_k and
+For a receiver at P with unit normal n and sky elements k with unit direction ω_k and
 irradiance vector V_k = L_k · ∫_element ω dΩ [lx]:
 
 .. math::
@@ -107,7 +107,7 @@ def cpu_sky_illuminance(scene, points, normals, element_directions, element_irra
     normals : array_like (N, 3)
         Receiver unit normals [-].
     element_directions : array_like (K, 3)
-        Unit mean direction of each sky element [-] (upper hemisphere).
+        Unit direction of each sky element's visibility [-] (upper hemisphere).
     element_irradiance_vectors : array_like (K, 3)
         V_k = L_k · ∫_element ω dΩ of each element [lx].
     offset : float

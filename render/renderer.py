@@ -1199,7 +1199,7 @@ class Renderer:
         Where a probe's view of an element may be partial — its visibility, or whether it lies in
         front of the receiver, differs from one of its four neighbours', or a blocker search in the
         element's map (``visibility.glsl``) finds a surface across part of its cone where the centre
-        is open, or an opening where it is blocked: a thin slot or fin between element centres —
+        is open, or an opening where it is blocked: a thin slot or fin between the elements' samples —
         that element's term is
         replaced by the sum of its four children's, each with its own shadow map rasterised only
         around the probes that refine its parent (an edge refinement: binary visibility per

@@ -58,7 +58,8 @@ class SkyElements:
     phi_bounds : ndarray (N, 2)
         Azimuth bounds, clockwise from north [rad].
     directions : ndarray (N, 3)
-        Unit mean direction V_k / |V_k| (aims the element's shadow map).
+        Unit direction the element's shadow map looks along: a stratified sample inside the
+        element (``stratified_offsets``), not its centre.
     solid_angles : ndarray (N,)
         Exact ΔΩ_k = Δφ (cos θ_lo − cos θ_hi) [sr].
     vector_solid_angles : ndarray (N, 3)
@@ -135,7 +136,7 @@ class SkyElements:
 
 
 def element_geometry(dtheta_deg: float, dphi_deg: float):
-    """Bounds, exact solid angles, vector solid angles and mean directions of the elements.
+    """Bounds, exact solid angles, vector solid angles and visibility directions of the elements.
 
     Returns
     -------
@@ -156,8 +157,39 @@ def element_geometry(dtheta_deg: float, dphi_deg: float):
     dp = p1 - p0
     solid = dp * (np.cos(t0) - np.cos(t1))
     vec = _vector_solid_angles(t0, t1, p0, p1)
-    dirs = vec / np.linalg.norm(vec, axis=-1, keepdims=True)
+    u_theta, u_phi = stratified_offsets(nt, npf)
+    dirs = unit_directions(t0 + u_theta * (t1 - t0), p0 + u_phi * dp)
     return (np.stack([t0, t1], -1), np.stack([p0, p1], -1), solid, vec, dirs)
+
+
+#: Additive recurrences of the stratified visibility samples: the golden ratio's conjugate and
+#: the inverse of the plastic number (Roberts' R2 sequence), irrational and far from each other.
+_GOLDEN = 0.6180339887498949
+_PLASTIC = 0.7548776662466927
+
+
+def stratified_offsets(rings: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where in each element its visibility is sampled: fractions (u_θ, u_φ) in (0, 1), ring-major.
+
+    A shadow map sees its element from one direction, so an occluder's edge inside an element
+    counts it wholly seen or wholly hidden. Sampling every element at its centre lines those
+    choices up: a vertical edge (a window jamb, a building's corner) is a line of constant
+    azimuth, and every element of its column makes the same choice, so the column's error adds
+    up to a whole fraction of an element along the edge (about 1–3 % of the sky seen through a
+    window at Δ/4 = 0.5°). Jittered sampling (Cook, "Stochastic sampling in computer graphics",
+    ACM TOG 5(1), 1986) breaks the alignment; the offsets here are a deterministic Kronecker
+    sequence, each axis stepping by the golden ratio along the other axis's index, so the azimuth
+    offsets down any column and the zenith-angle offsets along any ring are evenly spread
+    (Weyl's equidistribution; a ring is also a line of constant altitude, e.g. a long parapet
+    seen end-on). The result is the same for every run; the irradiance vector of each element
+    is unchanged (its exact ∫ L ω dΩ), only the direction its shadow map looks along moves.
+    """
+    ring, step = np.meshgrid(np.arange(rings), np.arange(steps), indexing="ij")
+    ring, step = ring.ravel().astype(np.float64), step.ravel().astype(np.float64)
+    u_theta = np.mod(0.5 + _GOLDEN * step + _PLASTIC * ring, 1.0)
+    u_phi = np.mod(0.5 + _GOLDEN * ring + _PLASTIC * step, 1.0)
+    # keep clear of the element's edges (a sample on a bound would sit on the horizon)
+    return 0.02 + 0.96 * u_theta, 0.02 + 0.96 * u_phi
 
 
 def _vector_solid_angles(t0, t1, p0, p1) -> np.ndarray:

@@ -477,21 +477,29 @@ def _open_ground_with_beam(beam: bool = True):
     return scene_from_arrays(vertices, faces, name="beam")
 
 
+@pytest.mark.parametrize("sampling", ["centres", "stratified"])
 @pytest.mark.parametrize("case", ["hole", "beam"])
-def test_blocker_search_finds_apertures_and_obstacles_between_element_centres(gl_context, monkeypatch, case):
-    """A 0.15 m roof hole 30° from the zenith seen through 5° elements lies between ring centres
-    (27.5°, 32.5°): every element's centre and its neighbours' read hidden, so the state test
-    refines nothing and the probe reads 0 lx. A 0.1 m beam seen 23–27° from the zenith is missed
-    the same way on open ground. The blocker search in each element's map (at Δ and at Δ/2) finds
-    both: two levels of refinement (1.25°: binary children across a 1.6° hole) come within 40 % of
-    what the hole lets in (the beam takes away) by a 0.25° CPU ray cast; with the search's cone set
-    to zero, refinement leaves most of it missed."""
+def test_blocker_search_finds_apertures_and_obstacles_between_element_centres(gl_context, monkeypatch, case, sampling):
+    """Any one direction per element leaves gaps between the elements' samples; the case is built
+    in the gaps of centre sampling. A 0.15 m roof hole 30° from the zenith seen through 5° elements
+    lies between ring centres (27.5°, 32.5°): every element's centre and its neighbours' read
+    hidden, so the state test refines nothing and the probe reads 0 lx. A 0.1 m beam seen 23–27°
+    from the zenith is missed the same way on open ground. The blocker search in each element's
+    map (at Δ and at Δ/2) finds both: two levels of refinement (1.25°: binary children across a
+    1.6° hole) come within 40 % of what the hole lets in (the beam takes away) by a 0.25° CPU ray
+    cast; with the search's cone set to zero, refinement leaves most of it missed. With the app's
+    stratified samples the search's result is as good."""
     import render.renderer as renderer_module
+    import sky_models.discretisation as discretisation
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 
+    reference_sky = discretise_sky(create_sky_model("uniform", luminance=L), 0.25, 0.25)
+    if sampling == "centres":
+        monkeypatch.setattr(discretisation, "stratified_offsets",
+                            lambda rings, steps: (np.full(rings * steps, 0.5), np.full(rings * steps, 0.5)))
+
     model = create_sky_model("uniform", luminance=L)
-    reference_sky = discretise_sky(model, 0.25, 0.25)
     # the probe under test, and four more spread over the site: the maps span them all (a lone
     # probe's maps are a few centimetres wide, and its search as short)
     z = 0.8 if case == "hole" else 0.01
@@ -522,9 +530,10 @@ def test_blocker_search_finds_apertures_and_obstacles_between_element_centres(gl
         finally:
             renderer.release()
     plain, searched, unsearched = values["plain", "searched"], values["searched"], values["unsearched"]
-    assert abs(plain - without) < 0.1 * effect, (plain, reference, without)        # the centres miss it
-    assert abs(unsearched - without) < 0.5 * effect, (unsearched, reference, without)
-    assert abs(searched - reference) < 0.4 * effect, (searched, reference, plain)
+    if sampling == "centres":
+        assert abs(plain - without) < 0.1 * effect, (plain, reference, without)        # the centres miss it
+        assert abs(unsearched - without) < 0.5 * effect, (unsearched, reference, without)
+    assert abs(searched - reference) < 0.4 * effect, (searched, reference, plain, unsearched)
 
 
 def test_angular_radius_reaches_every_point_of_an_element():
@@ -544,3 +553,88 @@ def test_angular_radius_reaches_every_point_of_an_element():
         sampled = np.arccos(np.clip(omega @ sky.directions[k], -1.0, 1.0)).max()
         assert sampled == pytest.approx(radius[k], abs=1e-9)
         assert 0.0 < radius[k] < np.radians(15.0)
+
+
+# A room lit through one window: 6 m × 4 m × 3 m inside, walls 0.25 m thick, the window 2 m wide
+# from 0.9 m to 2.1 m in the south wall (y = −2 m inside, −2.25 m outside).
+ROOM_HALF, ROOM_HEIGHT, WALL = (3.0, 2.0), 3.0, 0.25
+WINDOW_HALF_WIDTH, SILL, HEAD = 1.0, 0.9, 2.1
+
+
+def _room_with_window():
+    from render.scene import scene_from_arrays
+    from tests.test_hard_cases import _box, _merge
+
+    (hx, hy), h, t, w = ROOM_HALF, ROOM_HEIGHT, WALL, WINDOW_HALF_WIDTH
+    parts = [_box((-hx - t, -hy - t, -t), (hx + t, hy + t, 0.0)), _box((-hx - t, -hy - t, h), (hx + t, hy + t, h + t)),
+             _box((-hx - t, hy, 0.0), (hx + t, hy + t, h)),
+             _box((-hx - t, -hy, 0.0), (-hx, hy, h)), _box((hx, -hy, 0.0), (hx + t, hy, h)),
+             _box((-hx - t, -hy - t, 0.0), (-w, -hy, h)), _box((w, -hy - t, 0.0), (hx + t, -hy, h)),
+             _box((-w, -hy - t, 0.0), (w, -hy, SILL)), _box((-w, -hy - t, HEAD), (w, -hy, h))]
+    vertices, faces = _merge(parts)
+    return scene_from_arrays(vertices, faces, name="room with a window")
+
+
+def _polygon_view(point: np.ndarray, polygon: np.ndarray) -> float:
+    """∫ cosθ dΩ [sr] of a planar polygon above a horizontal receiver at ``point``: Lambert's
+    contour integral, ½ Σ_edges (angle subtended by the edge) × (unit normal of its plane through
+    the point)·z (Lambert, Photometria, 1760; Baum, Rushmeier & Winget, SIGGRAPH '89, eq. 3)."""
+    v = polygon - point
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    total = 0.0
+    for a, b in zip(v, np.roll(v, -1, axis=0)):
+        c = np.cross(a, b)
+        total += np.arccos(np.clip(a @ b, -1.0, 1.0)) * c[2] / np.linalg.norm(c)
+    return abs(total) / 2.0
+
+
+def _window_view(point: np.ndarray) -> float:
+    """∫ cosθ dΩ [sr] of the sky a horizontal receiver below the sill sees through the window.
+
+    The wall is a tunnel: what is seen is the inner opening cut by the outer one projected from
+    the point onto the inner plane, the intersection of two axis-aligned rectangles.
+    """
+    inner, outer = -ROOM_HALF[1], -ROOM_HALF[1] - WALL
+    k = (inner - point[1]) / (outer - point[1])            # outer plane → inner plane, seen from the point
+    x0 = max(-WINDOW_HALF_WIDTH, point[0] + (-WINDOW_HALF_WIDTH - point[0]) * k)
+    x1 = min(WINDOW_HALF_WIDTH, point[0] + (WINDOW_HALF_WIDTH - point[0]) * k)
+    z0, z1 = max(SILL, point[2] + (SILL - point[2]) * k), min(HEAD, point[2] + (HEAD - point[2]) * k)
+    if x1 <= x0 or z1 <= z0:
+        return 0.0
+    return _polygon_view(point, np.array([[x0, inner, z0], [x1, inner, z0], [x1, inner, z1], [x0, inner, z1]]))
+
+
+def test_polygon_view_is_the_rectangle_view_of_the_courtyard_form():
+    from render.radiance_compare import rectangle_view
+
+    point = np.array([1.0, 2.0, 0.0])
+    square = np.array([[-10.0, -10.0, 3.0], [10.0, -10.0, 3.0], [10.0, 10.0, 3.0], [-10.0, 10.0, 3.0]])
+    assert _polygon_view(point, square) == pytest.approx(rectangle_view(point[None, :2], 10.0, 10.0, 3.0)[0], rel=1e-12)
+
+
+def test_a_window_lit_room_matches_the_closed_form_at_its_hardest_points(gl_context):
+    """Work-plane probes (0.8 m) in a room lit by one window in a thick wall, uniform sky, at the
+    analysis default (Δ = 2°, two refinement levels): within 0.4 % on average and 1 % at worst of
+    the closed-form view through the window (measured: 0.2 %, 0.6 %). The probes near the window
+    wall and the side walls see the sky as a narrow sliver between the window's jambs, lines of
+    constant azimuth: sampling every element at its centre put all of a column on the same side of
+    a jamb (mean 0.6 %, worst 1.2 % on these probes); the stratified samples spread those choices."""
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    xs, ys = (-2.75, -2.25, -1.5, -0.75, 0.0, 2.25, 2.75), (-1.75, -1.4, -1.0, 0.0, 1.0)
+    points = np.array([[x, y, 0.8] for y in ys for x in xs])
+    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    expected = L * np.array([_window_view(p) for p in points])
+    model = create_sky_model("uniform", luminance=L)
+    coarse, finer = discretise_sky(model, 2.0, 2.0), [discretise_sky(model, 1.0, 1.0), discretise_sky(model, 0.5, 0.5)]
+    renderer = Renderer(gl_context, _room_with_window())
+    try:
+        values = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=finer).illuminance
+    finally:
+        renderer.release()
+    lit = expected > 50.0                                  # ≥ 0.5 % of the open sky's 10 000 lx
+    assert lit.sum() >= 25
+    relative = np.abs(values[lit] / expected[lit] - 1.0)
+    assert relative.mean() < 0.004 and relative.max() < 0.01, (relative.mean(), relative.max())
+    assert np.all(values[~lit] < 60.0)
