@@ -16,6 +16,7 @@ with V_k = L_k ∫_k ω dΩ the irradiance vector of sky element k. A render run
 """
 from __future__ import annotations
 
+import math
 import hashlib
 import time
 from contextlib import closing
@@ -191,12 +192,26 @@ class _ReceiverQueue:
     ALIGN = 32                 # records (8 bytes each) per 256 bytes
     BLOCK_BYTES = SSBO_LIMIT_BYTES   # what one dispatch binds: a run's window, a slice of ceilings
 
+    #: Grids [°] the arcs are widened to, finest first, until few enough are distinct: runs of
+    #: elements sampled at different azimuths within their elements (stratified samples) then
+    #: share the arc of their elements' column.
+    ARC_STEPS_DEG = (1.0, 2.5, 5.0, 10.0, 22.5, 45.0)
+
     @classmethod
     def wedges(cls, arcs: list, receivers: int) -> tuple[list, list]:
         """The distinct arcs that get a segment of their own (as many as memory allows) and, per
-        run, its segment: an index into them, or len(them) for the full circle."""
+        run, its segment: an index into them, or len(them) for the full circle. Where more arcs
+        are distinct than get a segment, each is widened to the finest grid of ARC_STEPS_DEG at
+        which they fit (a wider arc only raises its receivers' ceilings: never a wrong bit)."""
         most = min(cls.MAX_WEDGES, max(0, cls.SEGMENT_BYTES // max(1, 8 * receivers) - 1))
-        distinct = list(dict.fromkeys(a for a in arcs if a is not None))[:most]
+        for step in (None, *cls.ARC_STEPS_DEG):
+            tried = arcs if step is None else [widened_arc(a, math.radians(step)) for a in arcs]
+            distinct = list(dict.fromkeys(a for a in tried if a is not None))
+            if len(distinct) <= most:
+                arcs = tried
+                break
+        else:   # none fits: the first arcs as given get segments, the others the full circle
+            distinct = list(dict.fromkeys(a for a in arcs if a is not None))[:most]
         return distinct, [distinct.index(a) if a in distinct else len(distinct) for a in arcs]
 
     def __init__(self, ctx: moderngl.Context, texel: np.ndarray, ceilings: np.ndarray, wedge: list,
@@ -1649,6 +1664,15 @@ PROBE_WINDOW_TEXELS = 4   # half-size of the rasterised window around a sparse p
 #: taps per receiver and element, over a radius of at most SEARCH_TEXELS texels.
 SEARCH_STEPS = 4
 SEARCH_TEXELS = 16.0
+
+
+def widened_arc(arc: tuple[float, float] | None, step: float) -> tuple[float, float] | None:
+    """``arc`` [rad] (``azimuth_arc``) with its ends moved out to multiples of ``step`` [rad]; None
+    (the full circle) for None or where it then spans half a turn or more."""
+    if arc is None:
+        return None
+    start, end = math.floor(arc[0] / step) * step, math.ceil(arc[1] / step) * step
+    return None if end - start >= math.pi - 1e-3 else (start, end)
 
 
 def element_spread(sky_elements) -> np.ndarray | None:

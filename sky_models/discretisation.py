@@ -162,10 +162,8 @@ def element_geometry(dtheta_deg: float, dphi_deg: float):
     return (np.stack([t0, t1], -1), np.stack([p0, p1], -1), solid, vec, dirs)
 
 
-#: Additive recurrences of the stratified visibility samples: the golden ratio's conjugate and
-#: the inverse of the plastic number (Roberts' R2 sequence), irrational and far from each other.
+#: Additive recurrence of the stratified visibility samples: the golden ratio's conjugate.
 _GOLDEN = 0.6180339887498949
-_PLASTIC = 0.7548776662466927
 
 
 def stratified_offsets(rings: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
@@ -177,19 +175,18 @@ def stratified_offsets(rings: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     azimuth, and every element of its column makes the same choice, so the column's error adds
     up to a whole fraction of an element along the edge (about 1–3 % of the sky seen through a
     window at Δ/4 = 0.5°). Jittered sampling (Cook, "Stochastic sampling in computer graphics",
-    ACM TOG 5(1), 1986) breaks the alignment; the offsets here are a deterministic Kronecker
-    sequence, each axis stepping by the golden ratio along the other axis's index, so the azimuth
-    offsets down any column and the zenith-angle offsets along any ring are evenly spread
-    (Weyl's equidistribution; a ring is also a line of constant altitude, e.g. a long parapet
-    seen end-on). The result is the same for every run; the irradiance vector of each element
-    is unchanged (its exact ∫ L ω dΩ), only the direction its shadow map looks along moves.
+    ACM TOG 5(1), 1986) breaks the alignment; here the azimuth offset steps by the golden ratio
+    from ring to ring (a Kronecker sequence, evenly spread down any column by Weyl's
+    equidistribution), the same in every run. The zenith angle stays at the ring's middle: a
+    line of constant altitude is a circle around the receiver's vertical, rare in buildings, and
+    a ring's elements at one altitude let the occluder ceiling skip them together
+    (``occluder_ceiling.glsl``; jittered altitudes cost 65 % more lookups). The irradiance vector
+    of each element is unchanged (its exact ∫ L ω dΩ): only the direction its map looks along moves.
     """
     ring, step = np.meshgrid(np.arange(rings), np.arange(steps), indexing="ij")
-    ring, step = ring.ravel().astype(np.float64), step.ravel().astype(np.float64)
-    u_theta = np.mod(0.5 + _GOLDEN * step + _PLASTIC * ring, 1.0)
-    u_phi = np.mod(0.5 + _GOLDEN * ring + _PLASTIC * step, 1.0)
-    # keep clear of the element's edges (a sample on a bound would sit on the horizon)
-    return 0.02 + 0.96 * u_theta, 0.02 + 0.96 * u_phi
+    u_phi = np.mod(0.5 + _GOLDEN * ring.ravel() + _GOLDEN ** 2 * step.ravel(), 1.0)
+    # keep clear of the element's edges (a sample on a bound would be its neighbour's too)
+    return np.full(rings * steps, 0.5), 0.02 + 0.96 * u_phi
 
 
 def _vector_solid_angles(t0, t1, p0, p1) -> np.ndarray:

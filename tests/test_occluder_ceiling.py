@@ -264,3 +264,27 @@ def test_receivers_beyond_one_storage_block_are_sliced_with_the_same_bits(gl_con
             renderer.release()
     assert int(res.mask.sum()) > 8192 * 1.2          # more receivers than one window holds
     np.testing.assert_array_equal(images[0], images[1])
+
+
+def test_arcs_sampled_inside_their_columns_are_widened_to_shared_ones():
+    """Runs of the same columns sampled at different azimuths (stratified samples) have arcs that
+    all differ; where they outnumber the segments, each is widened out to a grid, where they
+    coincide again, and still holds every azimuth it held."""
+    from render.renderer import _ReceiverQueue
+
+    rng = np.random.default_rng(3)
+    step = np.radians(5.0)
+    arcs = []
+    for ring in range(18):                          # 16-element runs of 5° columns, jittered inside
+        for first in (0, 16, 32, 48):
+            jitter = rng.uniform(0.05, 0.95, 16)
+            phi = (first + np.arange(16) + jitter) * step
+            arcs.append((float(phi.min()), float(phi.max())))
+    assert len(set(arcs)) == len(arcs) > _ReceiverQueue.MAX_WEDGES
+    for receivers, most in ((1000, _ReceiverQueue.MAX_WEDGES), (_ReceiverQueue.SEGMENT_BYTES // 88, 10)):
+        distinct, wedge = _ReceiverQueue.wedges(arcs, receivers=receivers)
+        assert len(distinct) <= most
+        for arc, w in zip(arcs, wedge):
+            assert w < len(distinct)                # none falls back to the full circle
+            assert distinct[w][0] <= arc[0] and arc[1] <= distinct[w][1]
+    assert len(distinct) == 4                       # at 5°: each run's columns exactly

@@ -160,7 +160,9 @@ def _courtyard_sensors():
 def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, monkeypatch, probes, levels):
     """With every element marked, the refined probes equal a render at Δ/2 (two levels: Δ/4): the
     children, their maps (rasterised only around the probes that need them) and the correction
-    are right whatever the edge test picks, for a few probes and for more than the sparse limit."""
+    are right whatever the edge test picks, for a few probes and for more than the sparse limit.
+    The windows are drawn one by one: all in one instanced draw they round a few depths otherwise
+    (``test_windows_of_the_refined_pairs_equal_whole_tiles`` bounds that)."""
     import render.renderer as renderer_module
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
@@ -171,6 +173,7 @@ def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, mo
     coarse = discretise_sky(model, 10.0, 10.0)
     finer = [discretise_sky(model, 10.0 / 2 ** level, 10.0 / 2 ** level) for level in range(1, levels + 1)]
     renderer = Renderer(gl_context, scene)
+    renderer._windowed = False
     try:
         monkeypatch.setattr(renderer_module, "partial_view_elements", lambda state, dilation=1: np.ones_like(state))
         refined = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=finer)

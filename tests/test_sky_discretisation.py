@@ -98,23 +98,18 @@ def test_elements_near_the_sun_get_more_subsamples():
 
 
 @pytest.mark.parametrize("dtheta,dphi", [(15.0, 15.0), (5.0, 5.0), (2.0, 2.0), (1.0, 1.0), (5.0, 2.5)])
-def test_visibility_samples_lie_inside_their_elements_and_spread_down_columns_and_rings(dtheta, dphi):
-    """Each element's shadow-map direction is inside the element, off its bounds; down every
-    column (a line of constant azimuth, e.g. a window jamb) the azimuth offsets, and along every
-    ring the zenith-angle offsets, leave no gap wider than 2/n of the element (n samples; a
-    constant offset, as centre sampling has, leaves half the element)."""
+def test_visibility_samples_lie_inside_their_elements_and_spread_down_columns(dtheta, dphi):
+    """Each element's shadow-map direction is inside the element, off its bounds, at its ring's
+    middle zenith angle; down every column (a line of constant azimuth, e.g. a window jamb) the
+    azimuth offsets leave no gap wider than 2/n of the element (n rings; a constant offset, as
+    centre sampling has, leaves half the element)."""
     tb, pb, _, _, dirs = element_geometry(dtheta, dphi)
     theta = np.arccos(np.clip(dirs[:, 2], -1.0, 1.0))
     phi = np.arctan2(dirs[:, 0], dirs[:, 1]) % (2 * math.pi)
-    margin = 0.01 * math.radians(min(dtheta, dphi))
-    assert np.all((theta > tb[:, 0] + margin) & (theta < tb[:, 1] - margin))
+    np.testing.assert_allclose(theta, tb.mean(axis=1), atol=1e-12)
+    margin = 0.01 * math.radians(dphi)
     assert np.all((phi > pb[:, 0] + margin) & (phi < pb[:, 1] - margin))
     rings, steps = int(round(90 / dtheta)), int(round(360 / dphi))
-    u_theta = ((theta - tb[:, 0]) / (tb[:, 1] - tb[:, 0])).reshape(rings, steps)
     u_phi = ((phi - pb[:, 0]) / (pb[:, 1] - pb[:, 0])).reshape(rings, steps)
-
-    def widest_gap(u):      # between neighbours, and from the 2 % margins kept off the bounds
-        return np.max(np.diff(np.concatenate([[0.02], np.sort(u), [0.98]])))
-
-    assert max(widest_gap(u_phi[:, c]) for c in range(steps)) < 2.0 / rings
-    assert max(widest_gap(u_theta[r]) for r in range(rings)) < 2.0 / steps
+    for column in u_phi.T:  # gaps between neighbours, and from the 2 % margins kept off the bounds
+        assert np.max(np.diff(np.concatenate([[0.02], np.sort(column), [0.98]]))) < 2.0 / rings
