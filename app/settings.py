@@ -24,12 +24,14 @@ REFINE_OFF = "off (--no-refine, or refine_levels 0 in the settings)"   # the pla
 
 
 def halved_skies(model, dtheta_deg: float, dphi_deg: float, subsamples: int, levels: int):
-    """The skies at Δ/2, Δ/4, … (``levels`` of them), or None: the edge refinement's children."""
+    """The skies at Δ/2, Δ/4, … (``levels`` of them), or None: the edge refinement's children,
+    sampled at a stratified zenith angle as well as azimuth (``stratified_offsets``)."""
     from sky_models.discretisation import discretise_sky
 
     if model is None or levels <= 0:
         return None
-    return [discretise_sky(model, dtheta_deg / 2 ** level, dphi_deg / 2 ** level, subsamples=subsamples)
+    return [discretise_sky(model, dtheta_deg / 2 ** level, dphi_deg / 2 ** level, subsamples=subsamples,
+                           stratify_zenith=True)
             for level in range(1, levels + 1)]
 
 SETTINGS_VERSION = 1

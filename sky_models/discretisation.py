@@ -135,8 +135,9 @@ class SkyElements:
         return np.maximum(0.0, n @ self.irradiance_vectors.T).sum(axis=-1)
 
 
-def element_geometry(dtheta_deg: float, dphi_deg: float):
-    """Bounds, exact solid angles, vector solid angles and visibility directions of the elements.
+def element_geometry(dtheta_deg: float, dphi_deg: float, stratify_zenith: bool = False):
+    """Bounds, exact solid angles, vector solid angles and visibility directions of the elements
+    (``stratified_offsets``).
 
     Returns
     -------
@@ -157,16 +158,18 @@ def element_geometry(dtheta_deg: float, dphi_deg: float):
     dp = p1 - p0
     solid = dp * (np.cos(t0) - np.cos(t1))
     vec = _vector_solid_angles(t0, t1, p0, p1)
-    u_theta, u_phi = stratified_offsets(nt, npf)
+    u_theta, u_phi = stratified_offsets(nt, npf, stratify_zenith)
     dirs = unit_directions(t0 + u_theta * (t1 - t0), p0 + u_phi * dp)
     return (np.stack([t0, t1], -1), np.stack([p0, p1], -1), solid, vec, dirs)
 
 
-#: Additive recurrence of the stratified visibility samples: the golden ratio's conjugate.
+#: Additive recurrences of the stratified visibility samples: the golden ratio's conjugate and
+#: the plastic number's inverse (Roberts' R2 sequence), irrational and far from each other.
 _GOLDEN = 0.6180339887498949
+_PLASTIC = 0.7548776662466927
 
 
-def stratified_offsets(rings: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
+def stratified_offsets(rings: int, steps: int, stratify_zenith: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Where in each element its visibility is sampled: fractions (u_θ, u_φ) in (0, 1), ring-major.
 
     A shadow map sees its element from one direction, so an occluder's edge inside an element
@@ -177,16 +180,25 @@ def stratified_offsets(rings: int, steps: int) -> tuple[np.ndarray, np.ndarray]:
     window at Δ/4 = 0.5°). Jittered sampling (Cook, "Stochastic sampling in computer graphics",
     ACM TOG 5(1), 1986) breaks the alignment; here the azimuth offset steps by the golden ratio
     from ring to ring (a Kronecker sequence, evenly spread down any column by Weyl's
-    equidistribution), the same in every run. The zenith angle stays at the ring's middle: a
-    line of constant altitude is a circle around the receiver's vertical, rare in buildings, and
-    a ring's elements at one altitude let the occluder ceiling skip them together
-    (``occluder_ceiling.glsl``; jittered altitudes cost 65 % more lookups). The irradiance vector
-    of each element is unchanged (its exact ∫ L ω dΩ): only the direction its map looks along moves.
+    equidistribution), the same in every run.
+
+    The zenith angle stays at the ring's middle unless ``stratify_zenith``: a ring's elements at
+    one altitude let the occluder ceiling skip them together (``occluder_ceiling.glsl``;
+    jittered altitudes cost a frame 65 % more lookups). The edge refinement's children stratify
+    it too (``app.settings.halved_skies``), at no measurable cost there: a horizontal edge seen
+    nearly face-on just above the receiver (a window's head from the room's back wall, the sky a
+    1.35° sliver at the horizon) is a line of nearly constant altitude, and ring-middle samples
+    at Δ/4 = 0.5° put that sliver 11 % high. Its offset steps by the golden ratio along the ring
+    and by the plastic number's inverse from ring to ring (Roberts' R2 pair). The irradiance
+    vector of each element is unchanged (its exact ∫ L ω dΩ): only the direction its map looks
+    along moves.
     """
     ring, step = np.meshgrid(np.arange(rings), np.arange(steps), indexing="ij")
-    u_phi = np.mod(0.5 + _GOLDEN * ring.ravel() + _GOLDEN ** 2 * step.ravel(), 1.0)
+    ring, step = ring.ravel(), step.ravel()
+    u_phi = np.mod(0.5 + _GOLDEN * ring + _GOLDEN ** 2 * step, 1.0)
+    u_theta = np.mod(0.5 + _GOLDEN * step + _PLASTIC * ring, 1.0) if stratify_zenith else np.full(rings * steps, 0.5)
     # keep clear of the element's edges (a sample on a bound would be its neighbour's too)
-    return np.full(rings * steps, 0.5), 0.02 + 0.96 * u_phi
+    return (0.02 + 0.96 * u_theta if stratify_zenith else u_theta), 0.02 + 0.96 * u_phi
 
 
 def _vector_solid_angles(t0, t1, p0, p1) -> np.ndarray:
@@ -224,7 +236,7 @@ def _element_integrals(model: SkyModel, tb: np.ndarray, pb: np.ndarray, s: int):
 
 
 def discretise_sky(model: SkyModel, dtheta_deg: float, dphi_deg: float,
-                   subsamples: int = 4) -> SkyElements:
+                   subsamples: int = 4, stratify_zenith: bool = False) -> SkyElements:
     """Cut the sky into Δθ × Δφ elements and average the model's luminance over each.
 
     The mean luminance of an element is the plain average over an s × s sub-grid uniform in
@@ -239,6 +251,9 @@ def discretise_sky(model: SkyModel, dtheta_deg: float, dphi_deg: float,
         Element size [°]; Δθ must divide 90° and Δφ 360°.
     subsamples : int
         Sub-samples per axis, >= 1.
+    stratify_zenith : bool
+        Sample each element's visibility at a stratified zenith angle too, not only a stratified
+        azimuth (``stratified_offsets``): for the edge refinement's children.
 
     Returns
     -------
@@ -250,7 +265,7 @@ def discretise_sky(model: SkyModel, dtheta_deg: float, dphi_deg: float,
         raise InputError(f"subsamples must be an integer >= 1, got {subsamples!r}") from None
     if s != subsamples or s < 1 or s > 256:
         raise InputError(f"subsamples must be an integer 1..256, got {subsamples!r}")
-    tb, pb, solid, vec, dirs = element_geometry(dtheta_deg, dphi_deg)
+    tb, pb, solid, vec, dirs = element_geometry(dtheta_deg, dphi_deg, stratify_zenith)
     counts = np.full(len(solid), s)
     sun = model.sun
     if sun is not None and getattr(model, "requires_sun", False):

@@ -500,7 +500,7 @@ def test_blocker_search_finds_apertures_and_obstacles_between_element_centres(gl
     reference_sky = discretise_sky(create_sky_model("uniform", luminance=L), 0.25, 0.25)
     if sampling == "centres":
         monkeypatch.setattr(discretisation, "stratified_offsets",
-                            lambda rings, steps: (np.full(rings * steps, 0.5), np.full(rings * steps, 0.5)))
+                            lambda rings, steps, stratify_zenith=False: (np.full(rings * steps, 0.5), np.full(rings * steps, 0.5)))
 
     model = create_sky_model("uniform", luminance=L)
     # the probe under test, and four more spread over the site: the maps span them all (a lone
@@ -578,21 +578,22 @@ def _room_with_window():
     return scene_from_arrays(vertices, faces, name="room with a window")
 
 
-def _polygon_view(point: np.ndarray, polygon: np.ndarray) -> float:
-    """∫ cosθ dΩ [sr] of a planar polygon above a horizontal receiver at ``point``: Lambert's
-    contour integral, ½ Σ_edges (angle subtended by the edge) × (unit normal of its plane through
-    the point)·z (Lambert, Photometria, 1760; Baum, Rushmeier & Winget, SIGGRAPH '89, eq. 3)."""
+def _polygon_view(point: np.ndarray, polygon: np.ndarray, normal=(0.0, 0.0, 1.0)) -> float:
+    """∫ cosθ dΩ [sr] of a planar polygon in front of a receiver at ``point`` with ``normal``:
+    Lambert's contour integral, ½ Σ_edges (angle subtended by the edge) × (unit normal of its plane
+    through the point)·n (Lambert, Photometria, 1760; Baum, Rushmeier & Winget, SIGGRAPH '89, eq. 3)."""
     v = polygon - point
     v /= np.linalg.norm(v, axis=1, keepdims=True)
     total = 0.0
     for a, b in zip(v, np.roll(v, -1, axis=0)):
         c = np.cross(a, b)
-        total += np.arccos(np.clip(a @ b, -1.0, 1.0)) * c[2] / np.linalg.norm(c)
+        total += np.arccos(np.clip(a @ b, -1.0, 1.0)) * (c @ np.asarray(normal)) / np.linalg.norm(c)
     return abs(total) / 2.0
 
 
-def _window_view(point: np.ndarray) -> float:
-    """∫ cosθ dΩ [sr] of the sky a horizontal receiver below the sill sees through the window.
+def _window_view(point: np.ndarray, normal=(0.0, 0.0, 1.0)) -> float:
+    """∫ cosθ dΩ [sr] of the sky a receiver facing the window sees through it (the sky is the
+    upper hemisphere: the opening above the receiver's height).
 
     The wall is a tunnel: what is seen is the inner opening cut by the outer one projected from
     the point onto the inner plane, the intersection of two axis-aligned rectangles.
@@ -601,10 +602,11 @@ def _window_view(point: np.ndarray) -> float:
     k = (inner - point[1]) / (outer - point[1])            # outer plane → inner plane, seen from the point
     x0 = max(-WINDOW_HALF_WIDTH, point[0] + (-WINDOW_HALF_WIDTH - point[0]) * k)
     x1 = min(WINDOW_HALF_WIDTH, point[0] + (WINDOW_HALF_WIDTH - point[0]) * k)
-    z0, z1 = max(SILL, point[2] + (SILL - point[2]) * k), min(HEAD, point[2] + (HEAD - point[2]) * k)
+    z0 = max(SILL, point[2] + (SILL - point[2]) * k, point[2])
+    z1 = min(HEAD, point[2] + (HEAD - point[2]) * k)
     if x1 <= x0 or z1 <= z0:
         return 0.0
-    return _polygon_view(point, np.array([[x0, inner, z0], [x1, inner, z0], [x1, inner, z1], [x0, inner, z1]]))
+    return _polygon_view(point, np.array([[x0, inner, z0], [x1, inner, z0], [x1, inner, z1], [x0, inner, z1]]), normal)
 
 
 def test_polygon_view_is_the_rectangle_view_of_the_courtyard_form():
@@ -617,27 +619,36 @@ def test_polygon_view_is_the_rectangle_view_of_the_courtyard_form():
 
 def test_a_window_lit_room_matches_the_closed_form_at_its_hardest_points(gl_context):
     """Work-plane probes (0.8 m) in a room lit by one window in a thick wall, uniform sky, at the
-    analysis default (Δ = 2°, two refinement levels): within 0.4 % on average and 1 % at worst of
-    the closed-form view through the window (measured: 0.2 %, 0.6 %). The probes near the window
-    wall and the side walls see the sky as a narrow sliver between the window's jambs, lines of
-    constant azimuth: sampling every element at its centre put all of a column on the same side of
-    a jamb (mean 0.6 %, worst 1.2 % on these probes); the stratified samples spread those choices."""
+    analysis default (Δ = 2°, two refinement levels, the children as the app makes them): within
+    0.4 % on average and 1 % at worst of the closed-form view through the window (measured:
+    0.2 %, 0.6 %). The probes near the window wall and the side walls see the sky as a narrow
+    sliver between the window's jambs, lines of constant azimuth: sampling every element at its
+    centre put all of a column on the same side of a jamb (mean 0.6 %, worst 1.2 % on these
+    probes). Probes on the back wall just below the window's head, facing it, see the sky as a
+    1–2° sliver at the horizon, under a nearly constant-altitude edge: within 3 % (children at
+    their rings' middle zenith angle put it 11 % high)."""
+    from app.settings import halved_skies
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 
     xs, ys = (-2.75, -2.25, -1.5, -0.75, 0.0, 2.25, 2.75), (-1.75, -1.4, -1.0, 0.0, 1.0)
-    points = np.array([[x, y, 0.8] for y in ys for x in xs])
-    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
-    expected = L * np.array([_window_view(p) for p in points])
+    back_wall = np.array([[0.0, ROOM_HALF[1] - 0.01, 2.0], [0.6, ROOM_HALF[1] - 0.01, 1.98]])
+    points = np.vstack([[[x, y, 0.8] for y in ys for x in xs], back_wall])
+    normals = np.vstack([np.tile([0.0, 0.0, 1.0], (len(points) - len(back_wall), 1)),
+                         np.tile([0.0, -1.0, 0.0], (len(back_wall), 1))])
+    expected = L * np.array([_window_view(p, n) for p, n in zip(points, normals)])
     model = create_sky_model("uniform", luminance=L)
-    coarse, finer = discretise_sky(model, 2.0, 2.0), [discretise_sky(model, 1.0, 1.0), discretise_sky(model, 0.5, 0.5)]
+    coarse, finer = discretise_sky(model, 2.0, 2.0), halved_skies(model, 2.0, 2.0, 4, 2)
     renderer = Renderer(gl_context, _room_with_window())
     try:
         values = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=finer).illuminance
     finally:
         renderer.release()
-    lit = expected > 50.0                                  # ≥ 0.5 % of the open sky's 10 000 lx
+    plane = slice(0, len(points) - len(back_wall))
+    lit = expected[plane] > 50.0                           # ≥ 0.5 % of the open sky's 10 000 lx
     assert lit.sum() >= 25
-    relative = np.abs(values[lit] / expected[lit] - 1.0)
+    relative = np.abs(values[plane][lit] / expected[plane][lit] - 1.0)
     assert relative.mean() < 0.004 and relative.max() < 0.01, (relative.mean(), relative.max())
-    assert np.all(values[~lit] < 60.0)
+    assert np.all(values[plane][~lit] < 60.0)
+    assert np.all(expected[-len(back_wall):] > 10.0)
+    np.testing.assert_allclose(values[-len(back_wall):], expected[-len(back_wall):], rtol=0.03)

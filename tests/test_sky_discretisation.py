@@ -113,3 +113,20 @@ def test_visibility_samples_lie_inside_their_elements_and_spread_down_columns(dt
     u_phi = ((phi - pb[:, 0]) / (pb[:, 1] - pb[:, 0])).reshape(rings, steps)
     for column in u_phi.T:  # gaps between neighbours, and from the 2 % margins kept off the bounds
         assert np.max(np.diff(np.concatenate([[0.02], np.sort(column), [0.98]]))) < 2.0 / rings
+
+
+@pytest.mark.parametrize("dtheta,dphi", [(5.0, 5.0), (1.0, 1.0), (0.5, 0.5), (2.5, 1.25)])
+def test_children_samples_spread_along_rings_too(dtheta, dphi):
+    """With ``stratify_zenith`` (the refinement's children) the zenith offsets along every ring
+    leave no gap wider than 2/n of the element, and every sample stays inside its element; the
+    azimuth offsets are the same as without it."""
+    tb, pb, _, _, dirs = element_geometry(dtheta, dphi, stratify_zenith=True)
+    _, _, _, _, plain = element_geometry(dtheta, dphi)
+    theta = np.arccos(np.clip(dirs[:, 2], -1.0, 1.0))
+    margin = 0.01 * math.radians(dtheta)
+    assert np.all((theta > tb[:, 0] + margin) & (theta < tb[:, 1] - margin))
+    np.testing.assert_allclose(np.arctan2(dirs[:, 0], dirs[:, 1]), np.arctan2(plain[:, 0], plain[:, 1]), atol=1e-12)
+    rings, steps = int(round(90 / dtheta)), int(round(360 / dphi))
+    u_theta = ((theta - tb[:, 0]) / (tb[:, 1] - tb[:, 0])).reshape(rings, steps)
+    for ring in u_theta:
+        assert np.max(np.diff(np.concatenate([[0.02], np.sort(ring), [0.98]]))) < 2.0 / steps
