@@ -155,8 +155,9 @@ def run_rtrace(triangles: np.ndarray, points: np.ndarray, normals: np.ndarray, s
     run, the lower error of the two); ``repeatable`` asks for the correlated ``-u-`` instead, the
     same answer on every run, for tests near their tolerance (``-u+`` moved 3854–3882 lx at one
     court point over four runs). ``-u+`` seeds from the clock's second: two runs started within
-    one second give the same numbers, so the noise estimate rotates the scene instead. ``rotation_deg`` turns the scene and the points about the
-    vertical (not the sky): only for azimuth-invariant skies, to sample another pattern.
+    one second give the same numbers, so the noise estimate rotates the scene instead.
+    ``rotation_deg`` turns the scene and the points about the vertical (not the sky): only for
+    azimuth-invariant skies, to sample another pattern.
     """
     env = radiance_env()
     rot = _rotation(rotation_deg)

@@ -16,8 +16,8 @@ with V_k = L_k ∫_k ω dΩ the irradiance vector of sky element k. A render run
 """
 from __future__ import annotations
 
-import math
 import hashlib
+import math
 import time
 from contextlib import closing
 from dataclasses import dataclass, field, replace

@@ -1,9 +1,10 @@
 """Orthographic shadow maps, one per sky element, fitted to what can occlude the receivers.
 
 Each sky element k is a directional light along its direction d_k (Takada, Dobashi, Yamamoto,
-§3.1; a stratified sample inside the element, ``sky_models.discretisation.stratified_offsets``). Its map covers the intersection of two regions in the light's image plane: the
-projection of the occluder geometry and the projection of the receivers (plus a margin), so a
-large ground plane never dilutes the resolution spent on a thin wall. Faces that cannot occlude
+§3.1; a stratified sample inside the element, ``sky_models.discretisation.stratified_offsets``).
+Its map covers the intersection of two regions in the light's image plane: the projection of
+the occluder geometry and the projection of the receivers (plus a margin), so a large ground
+plane never dilutes the resolution spent on a thin wall. Faces that cannot occlude
 any receiver (an upward-facing plane with every receiver on or above it: the ground) are not
 drawn at all, which also keeps open ground free of shadow acne.
 """

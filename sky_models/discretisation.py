@@ -195,10 +195,11 @@ def stratified_offsets(rings: int, steps: int, stratify_zenith: bool = False) ->
     """
     ring, step = np.meshgrid(np.arange(rings), np.arange(steps), indexing="ij")
     ring, step = ring.ravel(), step.ravel()
-    u_phi = np.mod(0.5 + _GOLDEN * ring + _GOLDEN ** 2 * step, 1.0)
-    u_theta = np.mod(0.5 + _GOLDEN * step + _PLASTIC * ring, 1.0) if stratify_zenith else np.full(rings * steps, 0.5)
-    # keep clear of the element's edges (a sample on a bound would be its neighbour's too)
-    return (0.02 + 0.96 * u_theta if stratify_zenith else u_theta), 0.02 + 0.96 * u_phi
+    # 2 % off the element's edges (a sample on a bound would be its neighbour's too)
+    u_phi = 0.02 + 0.96 * np.mod(0.5 + _GOLDEN * ring + _GOLDEN ** 2 * step, 1.0)
+    if not stratify_zenith:
+        return np.full(rings * steps, 0.5), u_phi
+    return 0.02 + 0.96 * np.mod(0.5 + _GOLDEN * step + _PLASTIC * ring, 1.0), u_phi
 
 
 def _vector_solid_angles(t0, t1, p0, p1) -> np.ndarray:
