@@ -182,8 +182,8 @@ class _ReceiverQueue:
     receivers whose ceiling over the run's azimuths (``occluder_ceiling.glsl``) is at least L.
     Runs with the same arc share a segment of the queue: its receivers sorted by how many of those
     runs' thresholds their ceiling reaches, most first, and within that in texel order (neighbours
-    stay together for the texture caches). Each run takes a prefix of its segment: ``runs[i]`` =
-    (first record, receivers). Segments start on 256-byte boundaries, so that a run's records
+    stay together for the texture caches); receivers that reach none are left out. Each run takes a
+    prefix of its segment: ``runs[i]`` = (first record, receivers). Segments start on 256-byte boundaries, so that a run's records
     can be bound as a window of the buffer (GL_SHADER_STORAGE_BUFFER_OFFSET_ALIGNMENT ≤ 256).
     """
 
@@ -221,21 +221,25 @@ class _ReceiverQueue:
         run, its row (``wedges``); ``thresholds``: per run, the float32 sine of its lowest element
         direction."""
         thresholds = np.asarray(thresholds, dtype=np.float32)
+        wedge = np.asarray(wedge, dtype=np.int64)
         self.runs, records, start = [None] * len(wedge), [], 0
-        for w in sorted(set(wedge)):
-            ceiling = ceilings[w] + np.float32(1e-6)          # margin for float32 rounding
-            mine = [i for i, x in enumerate(wedge) if x == w]
+        for w in np.unique(wedge):
+            mine = np.nonzero(wedge == w)[0]
             levels = np.unique(thresholds[mine])
-            reached = np.searchsorted(levels, ceiling, side="right")          # levels ≤ ceiling
-            order = np.argsort((len(levels) - reached).astype(np.uint16), kind="stable")   # a radix sort
-            reached = reached[order]
-            for i in mine:
-                rank = int(np.searchsorted(levels, thresholds[i], side="left"))
-                self.runs[i] = (start, int(np.count_nonzero(reached > rank)))
+            # Levels ≤ ceiling + a margin for float32 rounding; a receiver that reaches none is
+            # needed by no run of the segment and is left out of it.
+            reached = np.searchsorted(levels, ceilings[w] + np.float32(1e-6), side="right").astype(np.uint16)
+            needed = np.flatnonzero(reached)
+            order = needed[np.argsort(len(levels) - reached[needed], kind="stable")]   # a radix sort
+            # receivers reaching more than r levels, for r = 0 .. len(levels)
+            beyond = len(needed) - np.cumsum(np.bincount(reached[needed], minlength=len(levels) + 1))
+            ranks = np.searchsorted(levels, thresholds[mine], side="left")
+            for i, rank in zip(mine.tolist(), ranks.tolist()):
+                self.runs[i] = (start, int(beyond[rank]))
             padded = -(-len(order) // self.ALIGN) * self.ALIGN
             record = np.zeros((padded, 2), dtype=np.uint32)
             record[:len(order), 0] = texel[order]
-            record[:len(order), 1] = ceiling[order].view(np.uint32)
+            record[:len(order), 1] = (ceilings[w][order] + np.float32(1e-6)).view(np.uint32)
             records.append(record)
             start += padded
         self.receivers = len(texel)
