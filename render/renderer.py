@@ -192,20 +192,32 @@ class _ReceiverQueue:
     ALIGN = 32                 # records (8 bytes each) per 256 bytes
     BLOCK_BYTES = SSBO_LIMIT_BYTES   # what one dispatch binds: a run's window, a slice of ceilings
 
-    #: Grids [°] the arcs are widened to, finest first, until few enough are distinct: runs of
-    #: elements sampled at different azimuths within their elements (stratified samples) then
-    #: share the arc of their elements' column.
+    #: Grids [°] the arcs are widened to: runs of elements sampled at different azimuths within
+    #: their elements (stratified samples) then share the arc of their elements' columns.
     ARC_STEPS_DEG = (1.0, 2.5, 5.0, 10.0, 22.5, 45.0)
+    #: Arcs are widened to the coarsest grid that makes them at most this much wider in all.
+    ARC_GROWTH_MOST = 1.15
 
     @classmethod
     def wedges(cls, arcs: list, receivers: int) -> tuple[list, list]:
         """The distinct arcs that get a segment of their own (as many as memory allows) and, per
-        run, its segment: an index into them, or len(them) for the full circle. Where more arcs
-        are distinct than get a segment, each is widened to the finest grid of ARC_STEPS_DEG at
-        which they fit (a wider arc only raises its receivers' ceilings: never a wrong bit)."""
+        run, its segment: an index into them, or len(them) for the full circle.
+
+        Each distinct arc costs every receiver a pass over the occluder boxes
+        (``occluder_ceiling.glsl``), so the arcs are widened to the coarsest grid of
+        ARC_STEPS_DEG that leaves them at most ARC_GROWTH_MOST times as wide in all (the arcs of
+        runs of the same columns then coincide: at Δφ = 5°, 13 arcs instead of 41), and further
+        where still more are distinct than get a segment. A wider arc only raises its receivers'
+        ceilings: more lookups, never a wrong bit."""
         most = min(cls.MAX_WEDGES, max(0, cls.SEGMENT_BYTES // max(1, 8 * receivers) - 1))
-        for step in (None, *cls.ARC_STEPS_DEG):
-            tried = arcs if step is None else [widened_arc(a, math.radians(step)) for a in arcs]
+
+        def width(of):   # of the arcs given (not the full circle), a full circle where widened to one
+            return sum(2.0 * math.pi if a is None else a[1] - a[0] for a, given in zip(of, arcs) if given is not None)
+
+        grids = [[widened_arc(a, math.radians(step)) for a in arcs] for step in cls.ARC_STEPS_DEG]
+        coarsest = max((i for i, g in enumerate(grids) if width(g) <= cls.ARC_GROWTH_MOST * width(arcs)), default=None)
+        options = [arcs, *grids] if coarsest is None else grids[coarsest:]
+        for tried in options:
             distinct = list(dict.fromkeys(a for a in tried if a is not None))
             if len(distinct) <= most:
                 arcs = tried

@@ -168,20 +168,54 @@ def pack_frames(frames: LightFrames, indices: np.ndarray, resolution: int, tile_
 
 
 OCCLUDER_BOXES = 16   # boxes of the visibility shader's occluder-ceiling test
+#: The occluder boxes are built from pieces of the triangles no longer than this share of the
+#: scene's extent (while there are fewer than BOX_PIECES_MOST pieces).
+BOX_PIECE_SHARE = 1.0 / 16.0
+BOX_PIECES_MOST = 1 << 16
+#: A box is cut where that leaves the least total volume if that saves at least a tenth of it,
+#: else halved along its longest side.
+SPLIT_GAIN_LEAST = 0.9
+
+
+def triangle_pieces(triangles: np.ndarray, longest: float, most: int = BOX_PIECES_MOST) -> np.ndarray:
+    """(M, 3, 3) pieces that tile ``triangles``: each cut at the midpoint of its longest edge
+    until no edge is longer than ``longest`` [m], or until another round would make more than
+    ``most`` pieces (then the pieces of the last round are returned)."""
+    tri = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
+    while len(tri):
+        edges = np.linalg.norm(np.roll(tri, -1, axis=1) - tri, axis=2)   # edge i: vertex i to i + 1
+        first = np.argmax(edges, axis=1)
+        cut = edges[np.arange(len(tri)), first] > longest
+        if not cut.any() or len(tri) + np.count_nonzero(cut) > most:
+            break
+        # Rotate each cut triangle so that its longest edge runs from vertex 0 to vertex 1.
+        order = (first[cut, None] + np.arange(3)[None, :]) % 3
+        t = np.take_along_axis(tri[cut], order[:, :, None], axis=1)
+        middle = (t[:, 0] + t[:, 1]) / 2.0
+        halves = np.concatenate([np.stack([t[:, 0], middle, t[:, 2]], axis=1),
+                                 np.stack([middle, t[:, 1], t[:, 2]], axis=1)])
+        tri = np.concatenate([tri[~cut], halves])
+    return tri
 
 
 def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.ndarray:
     """(B ≤ count, 2, 3) axis-aligned boxes (lower, upper corner) that together hold the triangles.
 
     Top-down, like a bounding-volume hierarchy: the box of largest volume is split, along the
-    axis and at the triangle (ordered by centre) that leave the least total volume, until there
-    are ``count`` boxes. The ground, flat and wide, so comes apart from the buildings on it.
-    ``occluder_ceiling.glsl`` bounds from them the highest elevation at which a receiver can see
-    an occluder; the elements above it need no shadow-map lookup.
+    axis and at the piece (ordered by centre) that leave the least total volume, until there
+    are ``count`` boxes. The pieces are the triangles cut down to a sixteenth of the scene's
+    extent (``triangle_pieces``): a block's 40 m wall is two triangles, and a box that must hold
+    whole triangles cannot part a ring of blocks round a court (every cut keeps some wall that
+    spans it), so one box would hold the court and every receiver in it would look up every
+    element. The ground, flat and wide, comes apart from the buildings on it.
+    ``occluder_ceiling.glsl`` bounds from the boxes the highest elevation at which a receiver can
+    see an occluder; the elements above it need no shadow-map lookup.
     """
     tri = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
     if len(tri) == 0:
         return np.zeros((0, 2, 3))
+    extent = float(np.max(tri.reshape(-1, 3).max(0) - tri.reshape(-1, 3).min(0)))
+    tri = triangle_pieces(tri, extent * BOX_PIECE_SHARE)
     lo, hi = tri.min(axis=1), tri.max(axis=1)
     centre = (lo + hi) / 2
     pad = 1e-3 * float(np.max(hi.max(0) - lo.min(0))) + 1e-9   # flat boxes still have a size
@@ -204,6 +238,12 @@ def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.nda
             cut = int(np.argmin(total))
             if best is None or total[cut] < best[0]:
                 best = (total[cut], order[:cut + 1], order[cut + 1:])
+        if best[0] > SPLIT_GAIN_LEAST * volumes[largest]:
+            # No cut saves volume (a ring of blocks: each half still spans the whole box); halve
+            # the pieces along the box's longest side instead, so that the next cuts can.
+            axis = int(np.argmax(hi[group].max(0) - lo[group].min(0)))
+            order = group[np.argsort(centre[group, axis], kind="stable")]
+            best = (None, order[:len(order) // 2], order[len(order) // 2:])
         groups[largest:largest + 1] = [best[1], best[2]]
     return np.array([[lo[g].min(0), hi[g].max(0)] for g in groups])
 

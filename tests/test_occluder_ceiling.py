@@ -39,18 +39,49 @@ def _surface_samples(vertices, faces, count, rng):
     return points, cross[pick] / area[pick, None]
 
 
+def _inside_some_box(points, boxes):
+    return np.any(np.all((points[:, None, :] >= boxes[None, :, 0] - 1e-9)
+                         & (points[:, None, :] <= boxes[None, :, 1] + 1e-9), axis=2), axis=1)
+
+
+def _points_on(tri, rng, count):
+    """The vertices, edge midpoints and ``count`` random points of every triangle."""
+    a, b = rng.random((2, len(tri), count, 1))
+    flip = (a + b) > 1
+    a, b = np.where(flip, 1 - a, a), np.where(flip, 1 - b, b)
+    inner = tri[:, None, 0] + a * (tri[:, None, 1] - tri[:, None, 0]) + b * (tri[:, None, 2] - tri[:, None, 0])
+    middles = (tri + np.roll(tri, -1, axis=1)) / 2
+    return np.concatenate([tri, middles, inner], axis=1)          # (triangles, points, 3)
+
+
 def test_boxes_hold_every_triangle_and_part_the_ground_from_the_buildings():
+    rng = np.random.default_rng(2)
     vertices, faces = _town()
     tri = vertices[faces]
     boxes = occluder_boxes(tri, count=8)
     assert 1 < len(boxes) <= 8
-    inside = np.all((tri[:, None, :, :] >= boxes[None, :, None, 0] - 1e-12)
-                    & (tri[:, None, :, :] <= boxes[None, :, None, 1] + 1e-12), axis=(2, 3))   # (triangle, box)
-    assert inside.any(axis=1).all()
-    ground_boxes = inside[:2].all(axis=0)
-    # The 120 m ground is not lumped with a block: some box holding it is flat (top at 0 m).
-    assert np.any(ground_boxes & (boxes[:, 1, 2] <= 1e-9))
+    points = _points_on(tri, rng, 400)
+    assert _inside_some_box(points.reshape(-1, 3), boxes).all()
+    # The 120 m ground is not lumped with a block: flat boxes (top at 0 m) hold all of it.
+    flat = boxes[boxes[:, 1, 2] <= 1e-9]
+    assert _inside_some_box(points[:2].reshape(-1, 3), flat).all()
     assert occluder_boxes(np.zeros((0, 3, 3))).shape == (0, 2, 3)
+
+
+def test_boxes_part_a_ring_of_blocks_round_a_court():
+    """Four 10 m blocks round a 20 m court, each face two triangles spanning a whole side (as the
+    courtyard sample is built): every box that holds whole triangles spans the court, but the
+    boxes of the triangles' pieces leave it empty, so a point in the court sees no box above
+    it, and they hold every point of every triangle."""
+    rng = np.random.default_rng(4)
+    vertices, faces = _merge([_box((-20, 10, 0), (20, 20, 10)), _box((-20, -20, 0), (20, -10, 10)),
+                              _box((-20, -10, 0), (-10, 10, 10)), _box((10, -10, 0), (20, 10, 10))])
+    tri = vertices[faces]
+    boxes = occluder_boxes(tri)
+    assert len(boxes) == 16
+    assert _inside_some_box(_points_on(tri, rng, 200).reshape(-1, 3), boxes).all()
+    court = np.stack(np.meshgrid(np.linspace(-9.5, 9.5, 39), np.linspace(-9.5, 9.5, 39), [0.0, 5.0]), -1).reshape(-1, 3)
+    assert not _inside_some_box(court, boxes).any()
 
 
 def _ceilings(gl_context, vertices, faces, points, normals, arcs=None, offset=0.0):
@@ -237,7 +268,10 @@ def test_arcs_share_segments_within_the_memory_cap():
 
     arcs = [(0.0, 0.5), None, (0.0, 0.5), (1.0, 1.4), None]
     distinct, wedge = _ReceiverQueue.wedges(arcs, receivers=1000)
-    assert distinct == [(0.0, 0.5), (1.0, 1.4)] and wedge == [0, 2, 0, 1, 2]
+    # widened to the coarsest grid that leaves them at most 15 % wider in all: 5° (1.571 rad of
+    # 1.4, 12 % more; 10° would be 25 % more), the full-circle runs left as they are
+    assert np.degrees(distinct).tolist() == [pytest.approx([0.0, 30.0]), pytest.approx([55.0, 85.0])]
+    assert wedge == [0, 2, 0, 1, 2]
     # room for the full circle and one arc only: the other arc's runs share the full circle
     distinct, wedge = _ReceiverQueue.wedges(arcs, receivers=_ReceiverQueue.SEGMENT_BYTES // 16)
     assert distinct == [(0.0, 0.5)] and wedge == [0, 1, 0, 1, 1]
