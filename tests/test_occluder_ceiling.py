@@ -12,7 +12,7 @@ import pytest
 from render.cpu_reference import visible
 from render.renderer import Renderer, RenderSettings
 from render.scene import scene_from_arrays
-from render.shadow_maps import azimuth_arc, occluder_boxes
+from render.shadow_maps import azimuth_arc, occluder_boxes, triangle_pieces
 from tests.sky_fixtures import uniform_sky
 from tests.test_hard_cases import _box, _merge
 
@@ -66,6 +66,27 @@ def test_boxes_hold_every_triangle_and_part_the_ground_from_the_buildings():
     flat = boxes[boxes[:, 1, 2] <= 1e-9]
     assert _inside_some_box(points[:2].reshape(-1, 3), flat).all()
     assert occluder_boxes(np.zeros((0, 3, 3))).shape == (0, 2, 3)
+
+
+def test_triangle_pieces_tile_their_triangles():
+    """Pieces of a 40 m and a 3 m triangle cut down to 2.5 m edges: the areas add up to the
+    triangles' (to rounding), every edge is at most 2.5 m, every piece lies in its triangle's
+    plane; the small one is left whole where it is short enough, and a cap on the count stops
+    the cutting with the last round's pieces."""
+    tri = np.array([[[0, 0, 0], [40, 0, 0], [0, 0, 10]], [[0, 5, 0], [3, 5, 0], [0, 5, 1]]], float)
+
+    def area(t):
+        return 0.5 * np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)
+
+    pieces = triangle_pieces(tri, 2.5)
+    assert area(pieces).sum() == pytest.approx(area(tri).sum(), rel=1e-12)
+    assert np.linalg.norm(np.roll(pieces, -1, axis=1) - pieces, axis=2).max() <= 2.5
+    on_first = np.isclose(pieces[..., 1], 0.0).all(axis=1)
+    assert np.isclose(pieces[~on_first][..., 1], 5.0).all()
+    assert area(pieces[on_first]).sum() == pytest.approx(200.0, rel=1e-12)
+    assert np.array_equal(triangle_pieces(tri[1:], 5.0), tri[1:])
+    capped = triangle_pieces(tri, 2.5, most=50)
+    assert len(capped) <= 50 and area(capped).sum() == pytest.approx(area(tri).sum(), rel=1e-12)
 
 
 def test_boxes_part_a_ring_of_blocks_round_a_court():
