@@ -133,7 +133,8 @@ def plan_accumulation(mode: str, max_contributions: np.ndarray, total_bits: int 
         # Compensated (Kahan) float32 summation: |error| ≤ (2u + O(n·u²))·Σ|terms| with u = 2⁻²⁴
         # (Higham, Accuracy and Stability of Numerical Algorithms, 2nd ed., §4.3), plus the float32
         # rounding of each term's vector and of its dot product with n (≤ 4u·|vector|). The terms
-        # are f_k, or a word's n·ΣV_k and its hidden −n·V_k (sum_float.glsl): Σ|terms| ≤ 2·Σ|V_k|.
+        # are f_k, or a word's n·ΣV_k (for a table normal its Σ max(0, n·V_k), formed in float64 and
+        # rounded once) and its hidden −max(0, n·V_k) (sum_float.glsl): Σ|terms| ≤ 2·Σ|V_k|.
         u = 2.0 ** -24
         return SlicePlan("float", 32, 1, 32, 0.0, ((0, n),), 0, 0, (12.0 + 2.0 * n * u) * u * float(bound.sum()), 0)
     if mode == "naive8":

@@ -134,6 +134,7 @@ class _Receivers:
     host_normal: np.ndarray    # (H,W,4)
     sparse: bool = False       # a few probes: maps are rasterised only around them
     _classes: tuple | None = None
+    _class_texture: moderngl.Texture | None = None
 
     def normal_classes(self) -> tuple[np.ndarray, moderngl.Buffer]:
         """The ``TABLE_NORMALS`` commonest receiver normals (float32, bit for bit) and, per texel,
@@ -142,6 +143,15 @@ class _Receivers:
             normals, classes = normal_classes(self.host_position, self.host_normal)
             self._classes = normals, self.position.ctx.buffer(classes.tobytes())
         return self._classes
+
+    def class_texture(self) -> moderngl.Texture:
+        """The texels' normal classes (``normal_classes``) as an int32 texture: on llvmpipe a
+        texel fetch costs less than a storage-buffer read at a per-pixel index."""
+        if self._class_texture is None:
+            texture = self.position.ctx.texture(self.size, 1, self.normal_classes()[1].read(), dtype="i4")
+            texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._class_texture = texture
+        return self._class_texture
 
     @property
     def texels(self) -> int:
@@ -158,6 +168,8 @@ class _Receivers:
         self.normal.release()
         if self._classes is not None:
             self._classes[1].release()
+        if self._class_texture is not None:
+            self._class_texture.release()
 
 
 @dataclass
@@ -361,6 +373,8 @@ class Renderer:
                 defines = {"MAX_BATCH": MAX_BATCH, **defines}
             if name in ("sum_float.glsl", "element_pass.glsl"):
                 defines = {"MAX_ELEMENTS": MAX_ELEMENTS, **defines}
+            if name == "sum_float.glsl":
+                defines = {"TABLE_NORMALS": TABLE_NORMALS, **defines}
             if name == "occluder_ceiling.glsl":
                 defines = {"MAX_OCCLUDER_BOXES": OCCLUDER_BOXES, "MAX_WEDGES": _ReceiverQueue.MAX_WEDGES, **defines}
             if name in ("visibility.glsl", "sum_float.glsl", "occluder_ceiling.glsl"):
@@ -971,22 +985,30 @@ class Renderer:
         compensation.clear()
         dummy = self.ctx.buffer(reserve=4)
         prog = self._program("sum_float.glsl")
+        table_normals, class_texture = receivers.normal_classes()[0], receivers.class_texture()
         try:
             with closing(self._segments(vis)) as segments:
                 for elements, buffer, slotted in segments:
                     receivers.bind(prog)  # again after a streamed segment's own passes
                     table = self._element_table(vectors, elements, slotted)
                     words = self._word_table(vectors, elements)
+                    sums = class_word_sums(vectors, elements, table_normals)
+                    packed = np.zeros(MAX_ELEMENTS // 32 * TABLE_NORMALS, dtype="f4")
+                    packed[:sums.size] = sums.ravel()
+                    class_sums = self.ctx.buffer(packed.tobytes())
                     try:
                         (buffer or dummy).bind_to_storage_buffer(1)
                         out.bind_to_storage_buffer(2)
                         compensation.bind_to_storage_buffer(4)
-                        prog["element_count"].value = len(elements)
-                        prog["slotted"].value = bool(slotted)
+                        class_sums.bind_to_uniform_block(2)
+                        class_texture.use(location=3)
+                        _set_uniforms(prog, element_count=len(elements), slotted=bool(slotted), word_count=sums.shape[1],
+                                      receiver_class=3)
                         self._dispatch(prog, receivers.size)
                     finally:
                         table.release()
                         words.release()
+                        class_sums.release()
             return np.frombuffer(out.read(), dtype="f4").astype(np.float64)
         finally:
             # Also on a cancel or an error in a streamed chunk: nothing of this sum stays allocated.
@@ -1946,6 +1968,16 @@ def normal_classes(host_position: np.ndarray, host_normal: np.ndarray,
     rank[kept] = np.arange(len(kept), dtype=np.int32)
     classes[hit] = np.repeat(rank[inverse], runs)
     return normals[hit][starts[first[kept]]], classes
+
+
+def class_word_sums(vectors: np.ndarray, elements: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """(M, W) Σ max(0, n_m·V_k) over each word of 32 of ``elements`` for each table normal n_m:
+    float64 sums of the float32 vectors and normals the shaders see (sum_float.glsl)."""
+    words = -(-len(elements) // 32)
+    v = np.zeros((words * 32, 3))
+    v[:len(elements)] = np.asarray(vectors, dtype=np.float32)[elements]
+    n = np.asarray(normals, dtype=np.float32).astype(np.float64).reshape(-1, 3)
+    return np.maximum(0.0, n @ v.T).reshape(len(n), words, 32).sum(axis=2)
 
 
 def _distinct_normals(normals: np.ndarray) -> np.ndarray:

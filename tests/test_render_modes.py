@@ -550,3 +550,37 @@ def test_float_bound_holds_over_many_segments(gl_context, monkeypatch):
         assert np.max(np.abs(result.sky_illuminance - exact)) <= result.slice_plan.error_bound_lux
     finally:
         renderer.release()
+
+
+def test_float_with_table_and_loop_normals_is_within_its_bound_and_reads_the_table(gl_context, monkeypatch):
+    """The same probes in `float`: 64 normals in the table take each word's Σ max(0, n·V_k) from
+    it (a wall's words that straddle its plane included), the rest loop; all are the sum of the
+    GPU's own f_k within the float bound. With 1000 lx added to every tabulated word sum, exactly
+    the tabulated probes rise, by 1000 lx per word they took from the table (≥ one)."""
+    import render.renderer as renderer_module
+    from render.renderer import normal_classes
+
+    scene = load_scene("sample_scenes/courtyard/scene.toml")
+    points, normals = _mixed_normal_probes(scene)
+    sky = _gradient_sky(5.0)
+    settings = RenderSettings(mode="float", shadow_resolution=256)
+    renderer = Renderer(gl_context, scene)
+    try:
+        result = renderer.render_probes(points, normals, sky, None, settings)
+        _, contributions = renderer.element_contributions()
+        receivers = renderer._receivers
+        _, classes = normal_classes(receivers.host_position, receivers.host_normal)
+        real = renderer_module.class_word_sums
+        monkeypatch.setattr(renderer_module, "class_word_sums", lambda *a: real(*a) + 1000.0)
+        renderer.invalidate_visibility()
+        raised = renderer.render_probes(points, normals, sky, None, settings)
+    finally:
+        renderer.release()
+    exact = contributions.astype(np.float64).sum(axis=0)[:len(points)]
+    assert np.max(np.abs(result.sky_illuminance - exact)) <= result.slice_plan.error_bound_lux
+    tabulated = classes[:len(points)] >= 0
+    assert 100 <= tabulated.sum() < len(points)
+    shift = raised.sky_illuminance - result.sky_illuminance
+    np.testing.assert_allclose(shift[~tabulated], 0.0, atol=1e-3)
+    words = shift[tabulated] / 1000.0
+    assert np.all(words >= 1.0 - 1e-4) and np.allclose(words, np.round(words), atol=1e-3)

@@ -4,7 +4,10 @@
 // Word shortcut (exact up to rounding): when every V_k of a word lies in front of the receiver
 // (a lower bound of n . V_k / |V_k| from the box around the word's unit directions is >= 0), then
 // max(0, n . V_k) = n . V_k, so a fully visible word adds n . (sum of its V_k) in one term, and a
-// mostly visible word adds that term and subtracts its few hidden elements. Zero words are skipped.
+// mostly visible word adds that term and subtracts its few hidden elements. A receiver whose
+// normal is one of the table normals (normal_class >= 0) takes the word's sum of max(0, n . V_k)
+// from class_word_sum instead, in front or not (a wall's words that straddle its plane: no loop
+// over their visible elements). Zero words are skipped.
 #if defined COMPUTE_SHADER
 layout(local_size_x = 8, local_size_y = 8) in;
 // Margin on the facing test for the float32 arithmetic of the bound.
@@ -22,6 +25,11 @@ layout(std430, binding = 1) readonly buffer Visibility { uint visibility[]; };
 layout(std430, binding = 2) buffer Illuminance { float illuminance[]; };
 // The Kahan compensation, carried from one segment's pass to the next.
 layout(std430, binding = 4) buffer Compensation { float carried[]; };
+// Per (table normal m, word w) at m * word_count + w, four to a vec4: the sum of max(0, n_m . V_k)
+// over the word.
+layout(std140, binding = 2) uniform ClassWordSums { vec4 class_word_sum[MAX_ELEMENTS / 32 * TABLE_NORMALS / 4]; };
+uniform isampler2D receiver_class;   // per receiver, its table normal's index (-1: none)
+uniform int word_count;        // words of this segment
 
 uniform sampler2D receiver_position;
 uniform sampler2D receiver_normal;
@@ -47,6 +55,7 @@ void main() {
     int count = receiver_size.x * receiver_size.y;
     if (texelFetch(receiver_position, pix, 0).w < 0.5) return;
     vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
+    int normal_row = texelFetch(receiver_class, pix, 0).r;
     total = illuminance[index];
     compensation = carried[index];
     for (int k0 = 0; k0 < element_count; k0 += 32) {
@@ -56,11 +65,14 @@ void main() {
         uint bits = slotted ? (visibility[word * count + index] & all_bits) : all_bits;
         if (bits == 0u) continue;
         vec3 a = n * word_low[word].xyz, b = n * word_high[word].xyz;
-        if (dot(min(a, b), vec3(1.0)) >= MIN_FACING) {
+        bool tabled = normal_row >= 0;
+        if (tabled || dot(min(a, b), vec3(1.0)) >= MIN_FACING) {
             int hidden = size - bitCount(bits);
             if (2 * hidden < size) {
-                add(dot(n, word_sum[word].xyz));
-                for (uint h = all_bits & ~bits; h != 0u; h &= h - 1u) add(-dot(n, elements[k0 + findLSB(h)].xyz));
+                int at = normal_row * word_count + word;
+                add(tabled ? class_word_sum[at >> 2][at & 3] : dot(n, word_sum[word].xyz));
+                for (uint h = all_bits & ~bits; h != 0u; h &= h - 1u)
+                    add(-max(0.0, dot(n, elements[k0 + findLSB(h)].xyz)));
                 continue;
             }
         }
