@@ -41,6 +41,7 @@ MAX_TEXTURE = 16384
 LOCAL_SIZE = 8
 MAX_BATCH = 128                       # shadow maps per atlas (light frames in one uniform block)
 MAX_ELEMENTS = 4096                   # elements per summation segment (one 64 KiB uniform block)
+SLICE_TABLE_UNIT = 12                 # texture units of element_pass.glsl's slice table and classes (after the 8-bit sources)
 TABLE_NORMALS = 64                    # receiver normals whose `bits` slices are tabulated (element_pass.glsl)
 GL_CLIP_DISTANCE0 = 0x3000
 
@@ -1039,7 +1040,8 @@ class Renderer:
         dummy = ctx.buffer(reserve=16)
         receivers.bind(prog)
         prog["inv_scale"].value = plan.inv_scale
-        table_normals, classes = receivers.normal_classes() if mode == "bits" else (None, None)
+        table_normals, classes = (receivers.normal_classes()[0], receivers.class_texture()) if mode == "bits" else (None, None)
+        no_table = ctx.texture((1, 1), 4, bytes(16), dtype="u4")
         units = [3 + i for i in range(len(eight))]
         accumulate["sources"].value = units if len(units) > 1 else units[0]  # a 1-array is a plain uniform
         ctx.blend_func = moderngl.ONE, moderngl.ONE
@@ -1080,10 +1082,11 @@ class Renderer:
                             mine.append((start - position, stop - start))
                             next_group += 1
                         slices = self._slice_table(table_normals, len(elements), mine, plan)
-                        (slices or dummy).bind_to_storage_buffer(2)
-                        classes.bind_to_storage_buffer(3)
-                        prog["slotted"].value = bool(slotted)
-                        prog["table_elements"].value = len(elements)
+                        # Units above the accumulation's sources (3 …): both samplers on units of their own.
+                        (slices or no_table).use(location=SLICE_TABLE_UNIT)
+                        classes.use(location=SLICE_TABLE_UNIT + 1)
+                        _set_uniforms(prog, slotted=bool(slotted), slice_table=SLICE_TABLE_UNIT,
+                                      receiver_class=SLICE_TABLE_UNIT + 1)
                         for i in range(0, len(mine), per_pass):
                             if cancel is not None and cancel():
                                 raise RenderCancelled()
@@ -1127,12 +1130,12 @@ class Renderer:
             segments.close()
             ctx.disable(moderngl.BLEND)
             self._park()
-            for obj in [empty_vao, acc_vao, eight_fbo, wide_fbo, dummy, *eight, *wide]:
+            for obj in [empty_vao, acc_vao, eight_fbo, wide_fbo, dummy, no_table, *eight, *wide]:
                 obj.release()
 
-    def _slice_table(self, table_normals: np.ndarray, count: int, groups, plan: SlicePlan) -> moderngl.Buffer | None:
+    def _slice_table(self, table_normals: np.ndarray, count: int, groups, plan: SlicePlan) -> moderngl.Texture | None:
         """``slice_table`` of element_pass.glsl for a segment of ``count`` elements (its uniform
-        block bound), or None without table normals.
+        block bound): a (count, table normals) RGBA32UI texture, or None without table normals.
 
         q_k(n_m) is drawn by the pass itself (OUTPUT_MODE 4: the slice loop's own arithmetic), then
         sliced, summed within each of ``groups`` ((first, count), segment-local) and packed a slice
@@ -1171,7 +1174,9 @@ class Renderer:
         bytes_ = np.zeros((rows, count, 2, 8), dtype=np.int64)
         bytes_[:, :, 0, :plan.slices], bytes_[:, :, 1, :plan.slices] = sums, digits
         table = (bytes_.reshape(rows, count, 4, 4) << (8 * np.arange(4))).sum(axis=3).astype(np.uint32)
-        return ctx.buffer(table.tobytes())
+        texture = ctx.texture((count, rows), 4, table.tobytes(), dtype="u4")
+        texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        return texture
 
     def element_contributions(self, vis_elements: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Per-element float32 f_k of the last render's sky, as the GPU computes them.

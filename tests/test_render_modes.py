@@ -513,7 +513,7 @@ def test_tabulated_normals_are_summed_from_the_table(gl_context, monkeypatch):
     def zeroed_table(self, table_normals, count, groups, plan):
         table = real_table(self, table_normals, count, groups, plan)
         if table is not None:
-            table.write(bytes(table.size))
+            table.write(bytes(16 * table.width * table.height))   # RGBA32UI texels
         return table
 
     monkeypatch.setattr(Renderer, "_slice_table", zeroed_table)

@@ -9,7 +9,7 @@
 //      each group's slices summed over its elements [group_first[g], + group_count[g]) (the planner
 //      proved every channel sum <= 255, so the 8-bit target holds it exactly). Words of hidden
 //      elements are skipped whole. A receiver whose normal is one of the table's normals
-//      (normal_class >= 0) reads its q_k's slices from slice_table instead of forming them: per
+//      (receiver_class >= 0) reads its q_k's slices from slice_table instead of forming them: per
 //      run of a group's elements within one visibility word, the group's running slice sums give
 //      the run's total, then the fewer of its visible or hidden elements are added or taken off
 //      one by one. The slices are packed one per byte: every partial sum is a subset of the group,
@@ -34,11 +34,11 @@ uniform float inv_scale;      // 1 / s [1/lx]
 uniform int group_first[GROUPS_PER_PASS];   // the groups of this pass, within this segment
 uniform int group_count[GROUPS_PER_PASS];   // 0: no group (its targets get zeros)
 uniform bool slotted;                       // false: every element of the segment is visible
-uniform int table_elements;                 // elements per table row (this segment's)
-// Per (table normal m, element k) at m * table_elements + k: the packed slices of q_k summed from
-// its group's first element up to k (xy: slices 0-3, 4-7), and those of q_k alone (zw).
-layout(std430, binding = 2) readonly buffer SliceTable { uvec4 slice_table[]; };
-layout(std430, binding = 3) readonly buffer NormalClass { int normal_class[]; };  // per receiver, -1: none
+// Texel (element k, table normal m): the packed slices of q_k summed from its group's first
+// element up to k (xy: slices 0-3, 4-7), and those of q_k alone (zw). Textures, not storage
+// buffers: on llvmpipe a texel fetch at a per-pixel index costs less than a buffer read.
+uniform usampler2D slice_table;
+uniform isampler2D receiver_class;          // per receiver, its table normal's index (-1: none)
 layout(location = 0) out vec4 slice_sums[GROUPS_PER_PASS * SLICE_TARGETS];
 #elif OUTPUT_MODE == 4
 uniform vec4 table_normal[TABLE_NORMALS];
@@ -67,17 +67,17 @@ uint quantise(float f) {
 }
 
 #if OUTPUT_MODE == 3
-// Packed slice sums of the group's elements [lo, hi) (the group starts at first).
-uvec2 run_sum(int row, int first, int lo, int hi) {
-    uvec2 top = slice_table[row + hi - 1].xy;
-    return lo == first ? top : top - slice_table[row + lo - 1].xy;
+// Packed slice sums of the group's elements [lo, hi) (the group starts at first), for table normal m.
+uvec2 run_sum(int m, int first, int lo, int hi) {
+    uvec2 top = texelFetch(slice_table, ivec2(hi - 1, m), 0).xy;
+    return lo == first ? top : top - texelFetch(slice_table, ivec2(lo - 1, m), 0).xy;
 }
 
 // Packed slice sums of the visible elements of the group [first, first + count).
-uvec2 table_group_sum(int row, int first, int count, int index, int receivers) {
+uvec2 table_group_sum(int m, int first, int count, int index, int receivers) {
     int stop = first + count;
     if (count <= 0) return uvec2(0u);
-    if (!slotted) return run_sum(row, first, first, stop);
+    if (!slotted) return run_sum(m, first, first, stop);
     uvec2 sums = uvec2(0u);
     for (int word = first >> 5; word <= (stop - 1) >> 5; ++word) {
         int lo = max(first, word << 5);
@@ -90,9 +90,9 @@ uvec2 table_group_sum(int row, int first, int count, int index, int receivers) {
         // both arms of a branch run: two loops would cost both).
         bool add = bitCount(seen) <= bitCount(hidden);
         uint walk = add ? seen : hidden;
-        if (!add) sums += run_sum(row, first, lo, hi);
+        if (!add) sums += run_sum(m, first, lo, hi);
         for (; walk != 0u; walk &= walk - 1u) {
-            uvec2 term = slice_table[row + (word << 5) + findLSB(walk)].zw;
+            uvec2 term = texelFetch(slice_table, ivec2((word << 5) + findLSB(walk), m), 0).zw;
             sums = add ? sums + term : sums - term;
         }
     }
@@ -120,11 +120,11 @@ void main() {
     vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
     int index = pix.y * receiver_size.x + pix.x;
     int count = receiver_size.x * receiver_size.y;
-    int normal_row = p.w > 0.5 ? normal_class[index] : -1;
+    int normal_row = p.w > 0.5 ? texelFetch(receiver_class, pix, 0).r : -1;
     if (normal_row >= 0) {
         uvec4 bytes = uvec4(0u, 8u, 16u, 24u);
         for (int g = 0; g < GROUPS_PER_PASS; ++g) {
-            uvec2 sums = table_group_sum(normal_row * table_elements, group_first[g], group_count[g], index, count);
+            uvec2 sums = table_group_sum(normal_row, group_first[g], group_count[g], index, count);
             slice_sums[g * SLICE_TARGETS] = vec4((uvec4(sums.x) >> bytes) & 255u) / 255.0;
 #if SLICE_TARGETS > 1
             slice_sums[g * SLICE_TARGETS + 1] = vec4((uvec4(sums.y) >> bytes) & 255u) / 255.0;
