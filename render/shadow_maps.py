@@ -219,13 +219,15 @@ def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.nda
     lo, hi = tri.min(axis=1), tri.max(axis=1)
     centre = (lo + hi) / 2
     pad = 1e-3 * float(np.max(hi.max(0) - lo.min(0))) + 1e-9   # flat boxes still have a size
-    groups = [np.arange(len(tri))]
-
     def volume(extent_lo, extent_hi):
         return np.prod(extent_hi - extent_lo + pad, axis=-1)
 
+    def group_volume(g):   # -1: a single piece, not to be split
+        return float(volume(lo[g].min(0), hi[g].max(0))) if len(g) > 1 else -1.0
+
+    groups = [np.arange(len(tri))]
+    volumes = [group_volume(groups[0])]
     while len(groups) < count:
-        volumes = [volume(lo[g].min(0), hi[g].max(0)) if len(g) > 1 else -1.0 for g in groups]
         largest = int(np.argmax(volumes))
         if volumes[largest] < 0:
             break   # every box holds one triangle
@@ -245,6 +247,7 @@ def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.nda
             order = group[np.argsort(centre[group, axis], kind="stable")]
             best = (None, order[:len(order) // 2], order[len(order) // 2:])
         groups[largest:largest + 1] = [best[1], best[2]]
+        volumes[largest:largest + 1] = [group_volume(best[1]), group_volume(best[2])]
     return np.array([[lo[g].min(0), hi[g].max(0)] for g in groups])
 
 
