@@ -135,24 +135,18 @@ class _Receivers:
     host_normal: np.ndarray    # (H,W,4)
     sparse: bool = False       # a few probes: maps are rasterised only around them
     _classes: tuple | None = None
-    _class_texture: moderngl.Texture | None = None
 
-    def normal_classes(self) -> tuple[np.ndarray, moderngl.Buffer]:
+    def normal_classes(self) -> tuple[np.ndarray, moderngl.Texture]:
         """The ``TABLE_NORMALS`` commonest receiver normals (float32, bit for bit) and, per texel,
-        the index of its normal among them (−1: another normal, or no receiver) in an int32 SSBO."""
+        the index of its normal among them (−1: another normal, or no receiver) in an int32
+        texture (on llvmpipe a texel fetch costs less than a storage-buffer read at a per-pixel
+        index)."""
         if self._classes is None:
             normals, classes = normal_classes(self.host_position, self.host_normal)
-            self._classes = normals, self.position.ctx.buffer(classes.tobytes())
-        return self._classes
-
-    def class_texture(self) -> moderngl.Texture:
-        """The texels' normal classes (``normal_classes``) as an int32 texture: on llvmpipe a
-        texel fetch costs less than a storage-buffer read at a per-pixel index."""
-        if self._class_texture is None:
-            texture = self.position.ctx.texture(self.size, 1, self.normal_classes()[1].read(), dtype="i4")
+            texture = self.position.ctx.texture(self.size, 1, classes.tobytes(), dtype="i4")
             texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            self._class_texture = texture
-        return self._class_texture
+            self._classes = normals, texture
+        return self._classes
 
     @property
     def texels(self) -> int:
@@ -169,8 +163,6 @@ class _Receivers:
         self.normal.release()
         if self._classes is not None:
             self._classes[1].release()
-        if self._class_texture is not None:
-            self._class_texture.release()
 
 
 @dataclass
@@ -195,9 +187,10 @@ class _ReceiverQueue:
     receivers whose ceiling over the run's azimuths (``occluder_ceiling.glsl``) is at least L.
     Runs with the same arc share a segment of the queue: its receivers sorted by how many of those
     runs' thresholds their ceiling reaches, most first, and within that in texel order (neighbours
-    stay together for the texture caches); receivers that reach none are left out. Each run takes a
-    prefix of its segment: ``runs[i]`` = (first record, receivers). Segments start on 256-byte boundaries, so that a run's records
-    can be bound as a window of the buffer (GL_SHADER_STORAGE_BUFFER_OFFSET_ALIGNMENT ≤ 256).
+    stay together for the texture caches); receivers that reach none are left out. Each run takes
+    a prefix of its segment: ``runs[i]`` = (first record, receivers). Segments start on 256-byte
+    boundaries, so that a run's records can be bound as a window of the buffer
+    (GL_SHADER_STORAGE_BUFFER_OFFSET_ALIGNMENT ≤ 256).
     """
 
     SEGMENT_BYTES = 64 * MIB   # all arcs' segments together; runs beyond share the full circle's
@@ -986,7 +979,7 @@ class Renderer:
         compensation.clear()
         dummy = self.ctx.buffer(reserve=4)
         prog = self._program("sum_float.glsl")
-        table_normals, class_texture = receivers.normal_classes()[0], receivers.class_texture()
+        table_normals, class_texture = receivers.normal_classes()
         try:
             with closing(self._segments(vis)) as segments:
                 for elements, buffer, slotted in segments:
@@ -1040,7 +1033,7 @@ class Renderer:
         dummy = ctx.buffer(reserve=16)
         receivers.bind(prog)
         prog["inv_scale"].value = plan.inv_scale
-        table_normals, classes = (receivers.normal_classes()[0], receivers.class_texture()) if mode == "bits" else (None, None)
+        table_normals, classes = receivers.normal_classes() if mode == "bits" else (None, None)
         no_table = ctx.texture((1, 1), 4, bytes(16), dtype="u4")
         units = [3 + i for i in range(len(eight))]
         accumulate["sources"].value = units if len(units) > 1 else units[0]  # a 1-array is a plain uniform
