@@ -246,7 +246,8 @@ class _ReceiverQueue:
             levels = np.unique(thresholds[mine])
             # Levels ≤ ceiling + a margin for float32 rounding; a receiver that reaches none is
             # needed by no run of the segment and is left out of it.
-            reached = np.searchsorted(levels, ceilings[w] + np.float32(1e-6), side="right").astype(np.uint16)
+            ceiling = ceilings[w] + np.float32(1e-6)
+            reached = np.searchsorted(levels, ceiling, side="right").astype(np.uint16)
             needed = np.flatnonzero(reached)
             order = needed[np.argsort(len(levels) - reached[needed], kind="stable")]   # a radix sort
             # receivers reaching more than r levels, for r = 0 .. len(levels)
@@ -257,7 +258,7 @@ class _ReceiverQueue:
             padded = -(-len(order) // self.ALIGN) * self.ALIGN
             record = np.zeros((padded, 2), dtype=np.uint32)
             record[:len(order), 0] = texel[order]
-            record[:len(order), 1] = (ceilings[w][order] + np.float32(1e-6)).view(np.uint32)
+            record[:len(order), 1] = ceiling[order].view(np.uint32)
             records.append(record)
             start += padded
         self.receivers = len(texel)

@@ -5,7 +5,7 @@
 // (a lower bound of n . V_k / |V_k| from the box around the word's unit directions is >= 0), then
 // max(0, n . V_k) = n . V_k, so a fully visible word adds n . (sum of its V_k) in one term, and a
 // mostly visible word adds that term and subtracts its few hidden elements. A receiver whose
-// normal is one of the table normals (normal_class >= 0) takes the word's sum of max(0, n . V_k)
+// normal is one of the table normals (receiver_class >= 0) takes the word's sum of max(0, n . V_k)
 // from class_word_sum instead, in front or not (a wall's words that straddle its plane: no loop
 // over their visible elements). Zero words are skipped.
 #if defined COMPUTE_SHADER
