@@ -455,28 +455,34 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
     sky = uniform_sky(LUMINANCE, 5.0)
     bits = RenderSettings(mode="bits", bits=16, slices=4, shadow_resolution=512)
     try:
-        out = {}
-        for mode in ("accum", "bits"):
+        # bits, accum, bits: the bits time is the mean of the frames just before and just after
+        # accum's, so that a drift of the machine's speed during the run (here up to ±20 % within
+        # minutes) moves both sides of the ratio alike.
+        runs = []
+        for mode in ("bits", "accum", "bits"):
             res, times = _timed_frames(renderer, scene.camera, size, sky, RenderSettings(mode=mode, bits=16, slices=4,
                                                                                          shadow_resolution=512), 1)
-            out[mode] = (res, times[0])
+            runs.append((mode, res, times[0]))
             log(f"  paper row: {mode} {times[0]:.2f} s ({res.stats.element_passes} passes, "
                 f"{res.stats.accumulations} accumulations; summation {res.stats.seconds.get('summation', 0):.2f} s)")
-        a, b = out["accum"][0], out["bits"][0]
+        a, a_s = runs[1][1], runs[1][2]
+        b = runs[2][1]
+        bits_runs = [runs[0][2], runs[2][2]]
+        bits_s = float(np.mean(bits_runs))
         mask = a.mask
         peak = float(a.illuminance[mask].max())
         diff255 = float(np.abs(to_255(a.illuminance[mask], peak) - to_255(b.illuminance[mask], peak)).mean())
         sum_a = a.stats.seconds.get("summation", 0.0)
-        sum_b = b.stats.seconds.get("summation", 0.0)
-        paper = {"scene": scene_name, "size": size, "accum_s": out["accum"][1], "bits_s": out["bits"][1],
-                 "speed_ratio": out["accum"][1] / out["bits"][1],
+        sum_b = float(np.mean([r.stats.seconds.get("summation", 0.0) for _, r, _ in (runs[0], runs[2])]))
+        paper = {"scene": scene_name, "size": size, "accum_s": a_s, "bits_s": bits_s, "bits_runs_s": bits_runs,
+                 "speed_ratio": a_s / bits_s,
                  "summation_ratio": sum_a / sum_b if sum_b > 0 else float("nan"),
                  "accum_accumulations": a.stats.accumulations, "bits_accumulations": b.stats.accumulations,
                  "mean_diff_255": diff255, "paper_ratio": PAPER_ACCUM_S / PAPER_BITS_S,
                  "paper_mean_diff_255": PAPER_MEAN_DIFF_255}
 
-        # update paths: the bits frame above is the full render (its visibility is cached now)
-        t_full = out["bits"][1]
+        # update paths: the bits frames above are the full render (the last one's visibility is cached now)
+        t_full = bits_s
         brighter = SimpleNamespace(directions=sky.directions, irradiance_vectors=sky.irradiance_vectors * 1.7)
         t = time.perf_counter()
         sky_change = renderer.render_image(scene.camera, size, size, brighter, None, bits)
@@ -508,22 +514,24 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         renderer.render_image(scene.camera, size // 4, size // 4, uniform_sky(LUMINANCE, 15.0), None,
                               RenderSettings(mode="float", shadow_resolution=256))
         t_preview = time.perf_counter() - t
-        # A full float frame (visibility redrawn): the straightforward loop's own kind of frame.
-        renderer.invalidate_visibility()
-        t = time.perf_counter()
-        ffull = renderer.render_image(scene.camera, size, size, sky, None, fsettings)
-        t_full_float = time.perf_counter() - t
+        # A full float frame (visibility redrawn), the straightforward loop's own kind of frame, just
+        # before and just after the loop (their mean is the frame's time, as for bits above).
+        ffull, float_before = _timed_frames(renderer, scene.camera, size, sky, fsettings, 1)
         loop = StraightforwardLoop(ctx, scene)
         try:
             base, bstats = loop.render(ffull.positions, ffull.normals, ffull.mask, sky, 512)
         finally:
             loop.release()
+        _, float_after = _timed_frames(renderer, scene.camera, size, sky, fsettings, 1)
+        float_runs = float_before + float_after
+        t_full_float = float(np.mean(float_runs))
         m = ffull.mask
         base_err = float(np.abs(base[m] - ffull.illuminance[m]).mean())
         log(f"  update paths at {size}²: full {t_full:.2f} s, sky change {t_sky:.3f} s "
             f"(reused: {sky_change.stats.visibility_reused}), sun change {t_sun:.3f} s, preview {t_preview:.3f} s, "
             f"straightforward loop {bstats['seconds']:.2f} s")
         paths = {"scene": scene_name, "size": size, "full_bits_s": t_full, "full_float_s": t_full_float,
+                 "full_bits_runs_s": bits_runs, "full_float_runs_s": float_runs,
                  "sky_change_s": t_sky, "sky_change_float_s": t_sky_float, "sun_change_s": t_sun,
                  "default_slices": default_bits.slices, "full_default_s": t_full_default,
                  "sky_change_default_s": t_sky_default, "default_passes": default_full.stats.element_passes,
@@ -663,6 +671,14 @@ def estimate_full_seconds(ctx, config: BenchConfig) -> float:
     return total
 
 
+def _bracket(runs, around: str, lead: str) -> str:
+    """How a bracketed time was formed, after ``lead`` (nothing for a single run, as in reports
+    written before the brackets)."""
+    if not runs or len(runs) < 2:
+        return ""
+    return f"{lead}mean of {runs[0]:.2f} s just before {around} and {runs[1]:.2f} s just after"
+
+
 def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> str:
     out = [f"machine: {label}", "", format_table(rows), ""]
     out.append("reference (float at the finest Δ, high shadow-map resolution) against the CPU ray cast at the probes:")
@@ -671,7 +687,7 @@ def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> st
                    f"({c['max_rel_of_horizontal']:.2%} of the unobstructed horizontal {HORIZONTAL_LUX:g} lx)")
     out += ["", f"paper's experiment ({paper['scene']}, Δθ = Δφ = 5°, {paper['size']}², 16 bits in 4 slices):",
             f"  accum {paper['accum_s']:.2f} s ({paper['accum_accumulations']} accumulations), bits {paper['bits_s']:.2f} s "
-            f"({paper['bits_accumulations']} accumulations): speed ratio {paper['speed_ratio']:.2f}× "
+            f"({paper['bits_accumulations']} accumulations{_bracket(paper.get('bits_runs_s'), 'accum', '; ')}): speed ratio {paper['speed_ratio']:.2f}× "
             f"(summation alone {paper['summation_ratio']:.2f}×); paper {PAPER_ACCUM_S:g} s / {PAPER_BITS_S:g} s = "
             f"{paper['paper_ratio']:.1f}× on a GeForce3",
             f"  mean difference bits vs accum: {paper['mean_diff_255']:.2f} of 255 (paper: {PAPER_MEAN_DIFF_255})"]
@@ -694,7 +710,8 @@ def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> st
             f"  coarse preview (15°, {paths['size'] // 4}², float) {paths['preview_s']:8.3f} s  {paths['preview_s'] / fb:.3f}",
             f"  straightforward loop (float, 1 depth + 1 blended pass per element) {paths['baseline_s']:.3f} s, "
             f"{paths['baseline_passes']} passes; "
-            + (f"full float frame {paths['full_float_s']:.3f} s; " if np.isfinite(paths['full_float_s']) else "")
+            + (f"full float frame {paths['full_float_s']:.3f} s{_bracket(paths.get('full_float_runs_s'), 'the loop', ', ')}; "
+               if np.isfinite(paths['full_float_s']) else "")
             + f"mean |loop − float frame| {paths['baseline_mean_abs_diff_lux']:.1f} lx"]
     if radiance:
         m = radiance["match"]
