@@ -25,6 +25,7 @@ from typing import Callable
 
 import moderngl
 import numpy as np
+import trimesh
 
 from render.accumulation import MODES, SlicePlan, plan_accumulation, validate_bits
 from render.camera import gl_matrix_bytes, nearest_distance, view_projection
@@ -134,6 +135,8 @@ class _Receivers:
     host_position: np.ndarray  # (H,W,4)
     host_normal: np.ndarray    # (H,W,4)
     sparse: bool = False       # a few probes: maps are rasterised only around them
+    clearance: bool = False    # probes: normal.w is each one's distance to the nearest face [m], up to clearance_cap
+    clearance_cap: float = 0.0  # [m] (0: not known yet; all 0: the full normal offset)
     _classes: tuple | None = None
 
     def normal_classes(self) -> tuple[np.ndarray, moderngl.Texture]:
@@ -336,6 +339,7 @@ class Renderer:
         self._programs: dict = {}
         tri = scene.vertices[scene.faces]                                  # (F,3,3) local metres
         self._triangles = tri
+        self._proximity_mesh = None      # the scene as a trimesh, for the probes' clearance
         normals = np.repeat(scene.face_normals, 3, axis=0)
         albedo = np.repeat(np.asarray(scene.face_albedo, dtype=np.float64), 3)[:, None]
         data = np.hstack([tri.reshape(-1, 3), normals, albedo]).astype("f4")
@@ -366,6 +370,9 @@ class Renderer:
         if key not in self._programs:
             if name in ("visibility.glsl", "shadow_depth.glsl"):
                 defines = {"MAX_BATCH": MAX_BATCH, **defines}
+            if name == "visibility.glsl":
+                defines = {"OFFSET_FULL_TEXELS": f"{OFFSET_FULL_TEXELS:.1f}",
+                           "OFFSET_NONE_TEXELS": f"{OFFSET_NONE_TEXELS:.1f}", **defines}
             if name in ("sum_float.glsl", "element_pass.glsl"):
                 defines = {"MAX_ELEMENTS": MAX_ELEMENTS, **defines}
             if name == "sum_float.glsl":
@@ -505,7 +512,20 @@ class Renderer:
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
         return self._set_receivers(_Receivers(position, normal, (width, height), key, points, normals, n,
                                               pos.reshape(height, width, 4), nrm.reshape(height, width, 4),
-                                              sparse=n <= self.settings.sparse_probe_limit))
+                                              sparse=n <= self.settings.sparse_probe_limit, clearance=True))
+
+    def _set_clearance(self, receivers: _Receivers, cap: float) -> None:
+        """Write each probe's clearance, up to ``cap`` [m], into its normal's w (visibility.glsl):
+        a map whose texels are at least cap / OFFSET_NONE_TEXELS cannot tell a larger one apart."""
+        if not receivers.clearance or cap <= receivers.clearance_cap:
+            return
+        if self._proximity_mesh is None:
+            self._proximity_mesh = trimesh.Trimesh(vertices=np.asarray(self.scene.vertices, dtype=np.float64),
+                                                   faces=np.asarray(self.scene.faces), process=False)
+        host = receivers.host_normal.reshape(-1, 4)
+        host[:receivers.count, 3] = clearance_within(self._proximity_mesh, receivers.points, cap)
+        receivers.normal.write(receivers.host_normal.astype("f4").tobytes())
+        receivers.clearance_cap = cap
 
     # ---------------------------------------------------------------- visibility
     def _occluder_vao(self, receiver_points: np.ndarray):
@@ -680,6 +700,9 @@ class Renderer:
         texel_size = frames.texel_size(resolution, mapped)
         offset = self.settings.normal_offset_texels * float(texel_size.min())
         grow = self.settings.normal_offset_texels * float(texel_size.max() - texel_size.min())
+        if receivers.clearance:   # a probe clear of every surface has no offset (visibility.glsl)
+            offset, grow = 0.0, self.settings.normal_offset_texels * float(texel_size.max())
+            self._set_clearance(receivers, OFFSET_NONE_TEXELS * float(texel_size.max()))
         runs = [mapped[c0 + s0:c0 + s1]
                 for c0 in range(0, len(mapped), per_chunk)
                 for b0 in range(0, min(per_chunk, len(mapped) - c0), tiles)
@@ -730,7 +753,8 @@ class Renderer:
                             receivers.bind(vis_prog)
                             _set_uniforms(vis_prog, shadow_atlas=0,
                                           normal_offset_texels=self.settings.normal_offset_texels,
-                                          depth_bias_texels=self.settings.depth_bias_texels)
+                                          depth_bias_texels=self.settings.depth_bias_texels,
+                                          probe_clearance=receivers.clearance)
                             for s0, s1 in _word_runs(b0, b0 + len(batch)):
                                 lookups[0] += queue.runs[next_run][1] * (s1 - s0)
                                 lookups[1] += queue.receivers * (s1 - s0)
@@ -1697,10 +1721,38 @@ class Renderer:
 
 PROBE_WINDOW_TEXELS = 4   # half-size of the rasterised window around a sparse probe [texels]
 
+#: The normal offset of a probe (``visibility.glsl``) is kept in full while its clearance (distance
+#: to the nearest face) is at most OFFSET_FULL_TEXELS texels of a map, and shrinks linearly to none
+#: at OFFSET_NONE_TEXELS. The offset keeps a receiver's own surface from shadowing it through the
+#: map's sampling (a texel's depth is its centre's, up to 0.71 texel aside); a surface farther than
+#: that cannot, and the offset would only move the probe towards what stands above it (−5.6 % for a
+#: probe 9 cm below a 2 cm louvre with texels up to 6 mm).
+OFFSET_FULL_TEXELS = 1.0
+OFFSET_NONE_TEXELS = 2.0
+
 #: The blocker search for partly seen elements (``visibility.glsl``): at most (2·SEARCH_STEPS + 1)²
 #: taps per receiver and element, over a radius of at most SEARCH_TEXELS texels.
 SEARCH_STEPS = 4
 SEARCH_TEXELS = 16.0
+
+
+def clearance_within(mesh: trimesh.Trimesh, points: np.ndarray, cap: float) -> np.ndarray:
+    """Distance [m] from each point to the nearest face of ``mesh``, or ``cap`` where none lies
+    within ``cap``: the faces whose bounds meet a point's box of half-side ``cap`` (rtree), then
+    trimesh's closest points on them. 0 where only faces it cannot measure (degenerate, NaN) are
+    near: the full normal offset, as on a surface."""
+    points = np.asarray(points, dtype=np.float64)
+    out = np.full(len(points), float(cap))
+    if not len(points) or cap <= 0.0:
+        return out
+    faces, counts = mesh.triangles_tree.intersection_v(points - cap, points + cap)
+    if not len(faces):
+        return out
+    owner = np.repeat(np.arange(len(points)), counts.astype(np.int64))
+    closest = trimesh.triangles.closest_point(mesh.triangles[faces.astype(np.int64)], points[owner])
+    distance = np.linalg.norm(closest - points[owner], axis=1)
+    np.minimum.at(out, owner, np.where(np.isfinite(distance), distance, 0.0))
+    return out
 
 
 def widened_arc(arc: tuple[float, float] | None, step: float) -> tuple[float, float] | None:

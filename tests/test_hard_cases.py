@@ -213,6 +213,49 @@ def test_thin_fin(gl_context):
     assert gpu[0] < 0.8 * np.pi * L   # the fin does block
 
 
+def test_probes_between_thin_louvres_keep_their_place_among_distant_probes(gl_context):
+    """Probes 9–15 cm from the 2 cm louvres in front of a facade, asked together with two probes
+    90 m apart: the maps' texels are then 1.5 cm (512² probe maps), and a normal offset of half a
+    texel would lift a probe towards the louvre above it (−7.7 % below the CPU ray cast). Probes
+    clear of every surface take no offset: within 3 % of the ray cast with the same elements, and of
+    the same probes asked alone."""
+    gv = np.array([[-60, -60, 0], [60, -60, 0], [60, 60, 0], [-60, 60, 0]], float)
+    parts = [(gv, np.array([[0, 1, 2], [0, 2, 3]])), _box((0.0, 0.0, 0.0), (5.0, 0.2, 6.0))]
+    parts += [_box((0.0, -0.3, 0.3 * k), (5.0, 0.0, 0.3 * k + 0.02)) for k in range(1, 20)]
+    v, f = _merge(parts)
+    scene = scene_from_arrays(v, f, name="louvres")
+    world = np.array([[2.5, -0.2, 2.01], [2.5, -0.2, 2.01], [2.5, -0.1, 1.95], [45.0, -45.0, 0.5], [-45.0, -40.0, 0.5]])
+    nrm = np.array([UP, [0.0, -1.0, 0.0], UP, UP, UP])
+    pts = scene.points_to_local(world)
+    sky = uniform_sky(L, 2.0)
+    settings = RenderSettings(mode="float", shadow_resolution=512, probe_shadow_resolution=512)
+    r = Renderer(gl_context, scene)
+    try:
+        together = r.render_probes(pts, nrm, sky, None, settings).illuminance[:3]
+        assert r.last_max_texel_size > 0.01
+        alone = r.render_probes(pts[:3], nrm[:3], sky, None, settings).illuminance
+    finally:
+        r.release()
+    cpu = cpu_sky_illuminance(scene, pts[:3], nrm[:3], sky.directions, sky.irradiance_vectors)
+    assert np.all(np.abs(_finite(together) - cpu) <= 0.03 * cpu), (together, cpu)
+    assert np.all(np.abs(together - alone) <= 0.03 * cpu), (together, alone)
+
+
+def test_clearance_is_the_distance_to_the_nearest_face_up_to_its_cap():
+    """A unit cube: distances to its faces, edges and corners in closed form, capped."""
+    import trimesh
+
+    from render.renderer import clearance_within
+
+    v, f = _box((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
+    cube = trimesh.Trimesh(v, f, process=False)
+    points = np.array([[0.5, 0.5, 1.02], [1.03, 1.04, 0.5], [1.03, 1.04, 1.12], [0.5, 0.5, 0.95], [0.5, 0.5, 1.5],
+                       [0.5, 0.5, 1.0]])
+    expected = [0.02, 0.05, 0.13, 0.05, 0.2, 0.0]
+    assert clearance_within(cube, points, 0.2) == pytest.approx(expected, abs=1e-12)
+    assert clearance_within(cube, points, 0.04) == pytest.approx(np.minimum(expected, 0.04), abs=1e-12)
+
+
 # ---------------------------------------------------------------- scale and georeferenced offsets
 @pytest.mark.parametrize("a, offset", [(0.125, None), (1250.0, None), (10.0, (3.0e6, 7.0e6, 0.0)),
                                        (10.0, (9.5e6, 1.2e6, 0.0))])

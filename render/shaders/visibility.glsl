@@ -32,6 +32,17 @@ uniform int first_slot;                // visibility slot (bit index) of its fir
 uniform int first_frame;               // the light frame of its first element
 uniform float normal_offset_texels;
 uniform float depth_bias_texels;
+// Probes: receiver_normal.w is the receiver's clearance [m], its distance to the nearest face (up
+// to two texels of the coarsest map: beyond, all the same here). Otherwise (camera views) every
+// receiver lies on a surface.
+uniform bool probe_clearance;
+
+// The share of the normal offset a receiver at this clearance needs in a map of this texel size
+// [m]: all of it on (or within a texel of) a surface, none from two texels away
+// (Renderer's OFFSET_FULL_TEXELS, OFFSET_NONE_TEXELS).
+float offset_share(float clearance, float texel) {
+    return clamp((OFFSET_NONE_TEXELS - clearance / texel) / (OFFSET_NONE_TEXELS - OFFSET_FULL_TEXELS), 0.0, 1.0);
+}
 
 // Where a receiver reads an element's map: its texel (in the tile) and depth.
 struct Lookup {
@@ -41,10 +52,10 @@ struct Lookup {
     float stored;          // depth in [0, 1] at the texel; 1 = nothing drawn (or outside the map)
 };
 
-Lookup look_up(LightFrame f, vec3 p, vec3 n) {
+Lookup look_up(LightFrame f, vec3 p, vec3 n, float clearance) {
     vec3 d = f.d_near.xyz;
     // Normal offset (and, in depth_bias, a slope-scaled depth bias) in units of this map's texel size.
-    vec3 q = p + n * (normal_offset_texels * f.inv_extent.w);
+    vec3 q = p + n * (normal_offset_texels * f.inv_extent.w * offset_share(clearance, f.inv_extent.w));
     vec2 uv = vec2((dot(q, f.u_u0.xyz) - f.u_u0.w) * f.inv_extent.x,
                    (dot(q, f.v_v0.xyz) - f.v_v0.w) * f.inv_extent.y);
     Lookup l;
@@ -130,7 +141,9 @@ void main() {
     int index = int(r.texel);
     ivec2 pix = ivec2(index % receiver_size.x, index / receiver_size.x);
     vec3 p = texelFetch(receiver_position, pix, 0).xyz;
-    vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
+    vec4 normal_clearance = texelFetch(receiver_normal, pix, 0);
+    vec3 n = normal_clearance.xyz;
+    float clearance = probe_clearance ? normal_clearance.w : 0.0;
     uint bits = 0u;
     uint partly = 0u;
     for (int i = 0; i < slot_count; ++i) {
@@ -141,7 +154,7 @@ void main() {
         if (dot(n, f.d_near.xyz) <= 0.0 || f.lowest.x > r.ceiling) {
             bits |= bit;
         } else {
-            Lookup l = look_up(f, p, n);
+            Lookup l = look_up(f, p, n, clearance);
             bool centre_lit = lit(f, l);
             if (centre_lit) bits |= bit;
 #if defined PARTIAL_SEARCH
