@@ -126,6 +126,8 @@ def settings_from_args(args: argparse.Namespace, scene=None) -> Settings:
     site = getattr(scene, "site", None)
     settings = Settings.load(args.settings) if getattr(args, "settings", None) else Settings()
     apply_sky_arguments(args, settings, site)
+    if not getattr(args, "settings", None):
+        check_sun_position_given(args, settings)
     settings.fill_site(site)
     settings.record_site_position()
     acc = settings.accuracy
@@ -147,6 +149,31 @@ def settings_from_args(args: argparse.Namespace, scene=None) -> Settings:
         disp.log = True
     settings.validate()
     return settings
+
+
+def check_sun_position_given(args: argparse.Namespace, settings: Settings) -> None:
+    """Refuse a sky or a direct sun that depends on the sun's position when the command line gives
+    none (and no settings file does): the defaults' 35° / 180° would decide the result unseen."""
+    from sky_models.cie_general_sky import SUN_INDEPENDENT_TYPES
+    from sky_models.registry import SKY_MODELS
+
+    if settings.sun.source == "site" or any(getattr(args, flag, None) is not None
+                                            for flag in ("sun_altitude", "sun_azimuth", "time", "weather")):
+        return
+    model = settings.sky.model
+    spec = SKY_MODELS.get(model)
+    needs = None
+    if model == "cie":
+        sky_type = int(settings.sky.parameters.get("cie_type", spec.parameter("cie_type").default))
+        if sky_type not in SUN_INDEPENDENT_TYPES:
+            needs = f"CIE sky type {sky_type} (only types 1, 3, 5 do not depend on the sun)"
+    elif spec is not None and spec.requires_sun:
+        needs = f"the {spec.label}"
+    if needs is None and settings.sun.enabled and settings.sun.direct_normal_illuminance is not None:
+        needs = "a direct sun (--sun-illuminance)"
+    if needs is not None:
+        raise InputError(f"{needs} needs a sun position: give --sun-altitude and --sun-azimuth, or --time "
+                         "(at the scene's [site], or with --latitude and --longitude)")
 
 
 def sun_requested_from_args(args) -> bool | None:

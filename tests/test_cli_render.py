@@ -131,6 +131,26 @@ def test_render_refuses_unknown_sky_and_bad_delta(capsys):
     assert "90" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("command, sky, needs", [
+    (["render", OPEN, "--out", "x.png"], ["--sky", "cie", "--cie-type", "12", "--diffuse-illuminance", "10000"],
+     "CIE sky type 12"),
+    (["probe", OPEN, "--points", "p.csv"], ["--sky", "cie", "--cie-type", "12", "--diffuse-illuminance", "10000"],
+     "CIE sky type 12"),
+    (["plan", OPEN], ["--sky", "preetham", "--turbidity", "3"], "Preetham"),
+    (["plan", OPEN], ["--sky", "cie", "--cie-type", "1", "--diffuse-illuminance", "10000", "--sun-illuminance", "80000"],
+     "a direct sun"),
+])
+def test_a_sky_or_sun_without_a_sun_position_is_refused(command, sky, needs, capsys):
+    """No silent default sun (35°, 180°): a sky that depends on the sun's position, or a direct sun,
+    needs --sun-altitude/--sun-azimuth or --time (or a settings file), as ``skylight sky`` does."""
+    assert main([*command, *sky, *FAST]) == 2
+    err = capsys.readouterr().err
+    assert needs in err and "needs a sun position" in err and "--sun-altitude" in err
+    # with a position, the same sky plans
+    assert main(["plan", OPEN, *sky, "--sun-altitude", "40", "--sun-azimuth", "180", *FAST]) == 0
+    capsys.readouterr()
+
+
 def test_an_unknown_option_is_one_line_naming_the_command(capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["render", OPEN, "--out", "x.png", "--no-such-option"])
