@@ -371,8 +371,8 @@ class Renderer:
             if name in ("visibility.glsl", "shadow_depth.glsl"):
                 defines = {"MAX_BATCH": MAX_BATCH, **defines}
             if name == "visibility.glsl":
-                defines = {"OFFSET_FULL_TEXELS": f"{OFFSET_FULL_TEXELS:.1f}",
-                           "OFFSET_NONE_TEXELS": f"{OFFSET_NONE_TEXELS:.1f}", **defines}
+                defines = {"OFFSET_FULL_TEXELS": repr(float(OFFSET_FULL_TEXELS)),
+                           "OFFSET_NONE_TEXELS": repr(float(OFFSET_NONE_TEXELS)), **defines}
             if name in ("sum_float.glsl", "element_pass.glsl"):
                 defines = {"MAX_ELEMENTS": MAX_ELEMENTS, **defines}
             if name == "sum_float.glsl":
@@ -700,9 +700,13 @@ class Renderer:
         texel_size = frames.texel_size(resolution, mapped)
         offset = self.settings.normal_offset_texels * float(texel_size.min())
         grow = self.settings.normal_offset_texels * float(texel_size.max() - texel_size.min())
-        if receivers.clearance:   # a probe clear of every surface has no offset (visibility.glsl)
-            offset, grow = 0.0, self.settings.normal_offset_texels * float(texel_size.max())
+        clear_beyond = None
+        if receivers.clearance:
+            # A probe farther than a texel of the finest map from every surface may have less than
+            # its full offset, down to none (visibility.glsl): its ceiling is taken from the probe
+            # itself with the boxes grown to the largest offset; the others keep offset and grow.
             self._set_clearance(receivers, OFFSET_NONE_TEXELS * float(texel_size.max()))
+            clear_beyond = OFFSET_FULL_TEXELS * float(texel_size.min()) * (1.0 - 1e-6)   # rounding: clear
         runs = [mapped[c0 + s0:c0 + s1]
                 for c0 in range(0, len(mapped), per_chunk)
                 for b0 in range(0, min(per_chunk, len(mapped) - c0), tiles)
@@ -712,7 +716,8 @@ class Renderer:
         valid = np.nonzero(receivers.host_position[..., 3].reshape(-1) > 0.5)[0].astype(np.uint32)
         arcs, wedge = _ReceiverQueue.wedges([None if search else azimuth_arc(frames.d[run]) for run in runs],
                                             len(valid))
-        ceilings = self._occluder_ceilings(receivers, valid, offset, grow, arcs, keep_behind=search)
+        ceilings = self._occluder_ceilings(receivers, valid, offset, grow, arcs, keep_behind=search,
+                                           clear_beyond=clear_beyond)
         queue = _ReceiverQueue(self.ctx, valid, ceilings, wedge, np.array([lowest[run].min() for run in runs]))
         next_run = 0
         t_lo, t_hi = progress_span
@@ -869,18 +874,23 @@ class Renderer:
         self.ctx.memory_barrier(moderngl.SHADER_STORAGE_BARRIER_BIT | moderngl.BUFFER_UPDATE_BARRIER_BIT)
 
     def _occluder_ceilings(self, receivers: _Receivers, texel: np.ndarray, offset: float, grow: float, arcs: list,
-                           keep_behind: bool = False) -> np.ndarray:
+                           keep_behind: bool = False, clear_beyond: float | None = None) -> np.ndarray:
         """(len(arcs) + 1, len(texel)) float32 occluder ceilings (``occluder_ceiling.glsl``) of
         the receivers at ``texel`` within each azimuth arc [start, end] [rad], the last row over the
-        whole circle: seen from ``offset`` [m] along their normals, with the occluders' boxes grown
-        by ``grow`` [m] (so they hold for any offset up to offset + grow); ``keep_behind``: boxes
-        behind a receiver's plane count too."""
+        whole circle: for any normal offset from ``offset`` to ``offset + grow`` [m] (each box is
+        grown towards −n by ``grow``: seen from the smallest offset, it then holds what the larger
+        ones can see); ``keep_behind``: boxes behind a receiver's plane count too.
+        ``clear_beyond`` [m]: probes whose clearance (``_set_clearance``) exceeds it, for any
+        offset from none to ``offset + grow``."""
         if len(arcs) > _ReceiverQueue.MAX_WEDGES:
             raise ValueError(f"at most {_ReceiverQueue.MAX_WEDGES} arcs, got {len(arcs)}")
-        boxes = self._occluders[4] + np.array([-grow, grow])[None, :, None]
+        # The shader grows each box towards −n by the receiver's spread of offsets; the wedges'
+        # footprint reach is taken from the boxes grown by the largest spread every way.
+        most = grow + (offset if clear_beyond is not None else 0.0)
+        boxes = self._occluders[4] + np.array([-most, most])[None, :, None]
         prog = self._program("occluder_ceiling.glsl")
         packed = np.zeros((2 * OCCLUDER_BOXES, 4), dtype="f4")
-        packed[:2 * len(boxes), :3] = boxes.reshape(-1, 3)
+        packed[:2 * len(boxes), :3] = self._occluders[4].reshape(-1, 3)
         prog["box"].write(packed.tobytes())
         edges = np.zeros((_ReceiverQueue.MAX_WEDGES, 4))
         reach = np.zeros((_ReceiverQueue.MAX_WEDGES, OCCLUDER_BOXES, 4), dtype="f4")
@@ -895,7 +905,8 @@ class Renderer:
         scale = float(max(np.abs(boxes).max(initial=0.0), np.abs(receivers.points).max(initial=0.0)))
         receivers.bind(prog)
         _set_uniforms(prog, box_count=len(boxes), wedge_count=len(arcs), offset=offset, keep_behind=keep_behind,
-                      slack=1e-4 + 4e-7 * scale)   # [m] the float32 rounding of the edge tests
+                      slack=1e-4 + 4e-7 * scale,   # [m] the float32 rounding of the edge tests
+                      probe_clearance=clear_beyond is not None, clear_beyond=clear_beyond or 0.0, grow=grow)
         rows = len(arcs) + 1
         out = np.empty((rows, len(texel)), dtype=np.float32)
         step = max(1, _ReceiverQueue.BLOCK_BYTES // (4 * rows))   # receivers per dispatch: one storage block
@@ -918,15 +929,21 @@ class Renderer:
             wedge_boxes.release()
         return out
 
-    def occluder_ceilings(self, points: np.ndarray, normals: np.ndarray, arcs=None, offset: float = 0.0) -> np.ndarray:
+    def occluder_ceilings(self, points: np.ndarray, normals: np.ndarray, arcs=None, offset: float = 0.0,
+                          clear_beyond: float | None = None) -> np.ndarray:
         """Occluder ceilings (sine of the highest elevation at which an occluder may be seen) of
         probe receivers: (N,) over the whole circle, or (len(arcs), N) within each azimuth arc
         [start, end] [rad] (atan2(x, y), less than half a turn; at most 64). The visibility pass
-        skips the elements above them; this is how the tests check it."""
+        skips the elements above them; this is how the tests check it. Seen from ``offset`` [m]
+        along the normals; with ``clear_beyond`` [m], the probes farther than that from every
+        face are seen from themselves with the boxes grown by ``offset`` instead (as the
+        visibility pass does for probes whose offset may shrink)."""
         receivers = self._probe_receivers(points, normals)
         self._occluder_vao(receivers.points)
+        if clear_beyond is not None:
+            self._set_clearance(receivers, 2.0 * clear_beyond)
         rows = self._occluder_ceilings(receivers, np.arange(receivers.count, dtype=np.uint32), offset, 0.0,
-                                       [] if arcs is None else [tuple(a) for a in arcs])
+                                       [] if arcs is None else [tuple(a) for a in arcs], clear_beyond=clear_beyond)
         return rows[-1] if arcs is None else rows[:-1]
 
     def _dispatch_linear(self, program, count: int) -> None:

@@ -105,10 +105,11 @@ def test_boxes_part_a_ring_of_blocks_round_a_court():
     assert not _inside_some_box(court, boxes).any()
 
 
-def _ceilings(gl_context, vertices, faces, points, normals, arcs=None, offset=0.0):
+def _ceilings(gl_context, vertices, faces, points, normals, arcs=None, offset=0.0, clear_beyond=None):
     renderer = Renderer(gl_context, scene_from_arrays(vertices, faces, name="ceiling"))
     try:
-        return renderer.occluder_ceilings(np.asarray(points, float), np.asarray(normals, float), arcs, offset)
+        return renderer.occluder_ceilings(np.asarray(points, float), np.asarray(normals, float), arcs, offset,
+                                          clear_beyond)
     finally:
         renderer.release()
 
@@ -225,6 +226,60 @@ def test_roofs_above_every_occluder_read_no_map_and_get_the_open_sky(courtyard):
     stats = res.stats
     assert stats.visibility_pairs == int(res.mask.sum()) * res.stats.shadow_maps_drawn
     assert 0 < stats.visibility_lookups < 0.5 * stats.visibility_pairs
+
+
+def test_probes_clear_of_surfaces_are_seen_from_themselves_and_stay_below_their_ceiling(gl_context):
+    """Probes in the air near the town's faces and on them, their ceilings taken as the visibility
+    pass takes those of probes whose normal offset may shrink to none (clear of every face by more
+    than 2 cm): from the probe itself, or from its offset where it lies on a face. Every direction
+    above a probe's ceiling escapes from both points (CPU ray cast)."""
+    rng = np.random.default_rng(5)
+    vertices, faces = _town()
+    scene = scene_from_arrays(vertices, faces, name="town")
+    on_faces, on_normals = _surface_samples(scene.vertices, scene.faces, 300, rng)
+    # in the air, 3 cm to 1 m off the faces, facing anywhere
+    air = on_faces[150:] + on_normals[150:] * rng.uniform(0.03, 1.0, (150, 1))
+    air_normals = rng.normal(size=(150, 3))
+    air_normals /= np.linalg.norm(air_normals, axis=1, keepdims=True)
+    points, normals = np.vstack([on_faces[:150], air]), np.vstack([on_normals[:150], air_normals])
+    offset = 0.3   # a coarse map's half texel
+    ceiling = _ceilings(gl_context, vertices, faces, points, normals, offset=offset, clear_beyond=0.02)
+    assert np.mean(ceiling < 0.9) > 0.3
+    rays = 48
+    index = np.repeat(np.nonzero(ceiling < 1.0)[0], rays)
+    low = ceiling[index].astype(np.float64)
+    z = low + (1.0 - low) * (1.0 - rng.random(len(index)))
+    phi = 2 * np.pi * rng.random(len(index))
+    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    d = np.stack([r * np.sin(phi), r * np.cos(phi), z], axis=1)
+    front = np.einsum("ij,ij->i", d, normals[index]) > 1e-6
+    assert front.sum() > 5000
+    # the clear probes (trimesh's distance to the faces) may look up from any offset, none included
+    import trimesh
+
+    _, clearance, _ = trimesh.proximity.closest_point(trimesh.Trimesh(vertices, faces, process=False), points)
+    clear = clearance[index] > 0.02 * (1 + 1e-6)
+    assert clear[front].sum() > 2000 and (~clear[front]).sum() > 2000
+    for lift, rays_from in ((offset, front), (0.0, front & clear)):
+        origin = points[index] + lift * normals[index]
+        escaped = visible(scene, origin[rays_from], d[rays_from])
+        assert escaped.all(), f"{np.count_nonzero(~escaped)} rays above the ceiling hit an occluder (lift {lift} m)"
+
+
+def test_probes_on_roofs_above_every_occluder_look_nothing_up(courtyard):
+    """Probes on the courtyard's roofs (10 m, nothing higher) lie on the top of their own occluder
+    box: they keep their normal offset there, so no element needs their lookup, and each gets
+    the open sky."""
+    scene, renderer = courtyard
+    sky = uniform_sky(1000.0 / np.pi, 5.0)
+    image = renderer.render_image(scene.camera, 64, 64, sky, None, RenderSettings(mode="float", shadow_resolution=256))
+    roof = image.mask & (image.positions[..., 2] > 10.0 - 1e-3) & (image.normals[..., 2] > 0.999)
+    points = image.positions[roof][:8]
+    assert len(points) == 8
+    normals = np.tile([0.0, 0.0, 1.0], (8, 1))
+    result = renderer.render_probes(points, normals, sky, None, RenderSettings(mode="float"))
+    assert result.stats.visibility_lookups == 0
+    np.testing.assert_allclose(result.illuminance, float(np.sum(sky.irradiance_vectors[:, 2])), rtol=1e-5)
 
 
 @pytest.mark.parametrize("mode", ["float", "bits"])

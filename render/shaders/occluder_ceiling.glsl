@@ -3,8 +3,10 @@
 // whole circle of azimuths (row wedge_count) and within each azimuth wedge (rows 0 ..
 // wedge_count - 1). A sky direction above it meets no occluder, so needs no shadow-map lookup.
 //
-// The boxes come grown by the spread of the lookups' normal offsets, so the ceiling holds from
-// any of them. A box that does not rise above the receiver, or lies wholly behind the
+// The lookups see the receiver from p + n·s for normal offsets s in [offset, offset + grow]
+// (probes clear of every surface: [0, offset + grow]): seen from the smallest, each box is
+// grown towards −n by the spread (its bounds then hold the box seen from any of them: a
+// receiver on a roof stays above its own box). A box that does not rise above the receiver, or lies wholly behind the
 // receiver's plane, is never met by a ray leaving the receiver upwards through its front (with
 // keep_behind, for cones that reach behind it, only the first counts); any other box is seen at
 // most at atan(rise / horizontal distance to its footprint) (90° from inside its footprint). A
@@ -28,6 +30,11 @@ uniform int wedge_count;
 // cross2(end, c) over the box's footprint corners c (x, y).
 layout(std140, binding = 1) uniform WedgeBoxes { vec4 wedge_box[MAX_WEDGES * MAX_OCCLUDER_BOXES]; };
 uniform float offset;        // the receiver is seen from its (smallest) normal offset [m]
+uniform float grow;          // [m] the spread of the offsets above the smallest
+// Probes: receiver_normal.w is the probe's clearance [m]. One clear of every surface by more than
+// clear_beyond may have less than its full offset, down to none (visibility.glsl).
+uniform bool probe_clearance;
+uniform float clear_beyond;  // [m]
 uniform float slack;         // [m] rounding allowance of the edge tests
 layout(std430, binding = 0) writeonly buffer Ceilings { float ceilings[]; };   // row-major: row × count
 
@@ -40,13 +47,17 @@ void main() {
     int index = int(texel_of[at]);
     ivec2 pix = ivec2(index % receiver_size.x, index / receiver_size.x);
     vec4 p = texelFetch(receiver_position, pix, 0);
-    vec3 n = texelFetch(receiver_normal, pix, 0).xyz;
-    vec3 q = p.xyz + n * offset;
+    vec4 normal_clearance = texelFetch(receiver_normal, pix, 0);
+    vec3 n = normal_clearance.xyz;
+    bool clear = probe_clearance && normal_clearance.w > clear_beyond;
+    vec3 q = p.xyz + n * (clear ? 0.0 : offset);
+    float spread = clear ? offset + grow : grow;
+    vec3 below = max(n, vec3(0.0)) * spread, above = max(-n, vec3(0.0)) * spread;
     float sine[MAX_OCCLUDER_BOXES];
     float whole = 0.0;
     for (int b = 0; b < box_count; ++b) {
-        vec3 lo = box[2 * b].xyz;
-        vec3 hi = box[2 * b + 1].xyz;
+        vec3 lo = box[2 * b].xyz - below;
+        vec3 hi = box[2 * b + 1].xyz + above;
         float rise = hi.z - q.z;
         vec3 ahead = mix(lo, hi, greaterThan(n, vec3(0.0)));   // the corner farthest in front of the plane
         vec2 gap = max(max(lo.xy - q.xy, q.xy - hi.xy), vec2(0.0));
