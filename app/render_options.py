@@ -169,7 +169,8 @@ def check_sun_position_given(args: argparse.Namespace, settings: Settings) -> No
             needs = f"CIE sky type {sky_type} (only types 1, 3, 5 do not depend on the sun)"
     elif spec is not None and spec.requires_sun:
         needs = f"the {spec.label}"
-    if needs is None and settings.sun.enabled and settings.sun.direct_normal_illuminance is not None:
+    if needs is None and settings.sun.enabled and not getattr(args, "no_sun", False) \
+            and settings.sun.direct_normal_illuminance is not None:
         needs = "a direct sun (--sun-illuminance)"
     if needs is not None:
         raise InputError(f"{needs} needs a sun position: give --sun-altitude and --sun-azimuth, or --time "

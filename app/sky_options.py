@@ -132,8 +132,9 @@ def sun_from_args(args, site=None) -> SunPosition | None:
     return None
 
 
-def sky_from_args(args):
-    """The sky model the arguments describe, or None for ``--sky none``."""
+def sky_from_args(args, site=None):
+    """The sky model the arguments describe, or None for ``--sky none``; ``site`` (a scene's
+    ``Site``, optional) is the place for --time alone."""
     name = args.sky
     if name is None:
         raise InputError("give a sky model with --sky (" + ", ".join([*SKY_MODELS, "none"]) + ")")
@@ -150,7 +151,7 @@ def sky_from_args(args):
         for p in other.parameters:
             if _dest(p.cli_flag) not in given and getattr(args, _dest(p.cli_flag), None) is not None:
                 raise InputError(f"{p.cli_flag} does not apply to --sky {name}")
-    sun = sun_from_args(args)
+    sun = sun_from_args(args, site)
     weather = getattr(args, "weather", None)
     if weather is not None:
         if name != "perez":

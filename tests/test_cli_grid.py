@@ -134,6 +134,21 @@ def test_grid_needs_a_sky_or_a_settings_file(tmp_path, capsys):
     assert rc == 2 and "--settings FILE" in capsys.readouterr().err
 
 
+def test_grid_sun_needs_a_position_and_time_alone_uses_the_scene_site(gl_context, tmp_path, capsys):
+    """A --sun-illuminance without a position is refused (it was dropped unsaid); --time alone
+    takes the place from the scene's [site] (the house's, Copenhagen), as render and probe do."""
+    common = ["grid", f"{SAMPLES}/house", "--plane", "0.8", "--spacing", "3", *COARSE, "--no-refine", "--no-picture"]
+    assert main([*common, "--sky", "cie", "--cie-type", "1", "--diffuse-illuminance", "10000",
+                 "--sun-illuminance", "80000", "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert "--sun-illuminance" in err and "needs a sun position" in err
+    assert not (tmp_path / "a").exists()
+    assert main([*common, "--sky", "cie", "--cie-type", "12", "--diffuse-illuminance", "10000",
+                 "--time", "2026-06-21T12:00", "--out", str(tmp_path / "b")]) == 0
+    capsys.readouterr()
+    assert len(_read_csv(tmp_path / "b" / "grid.csv")) > 0
+
+
 def test_df_in_the_house_keeps_only_the_room(gl_context, tmp_path, capsys):
     out = tmp_path / "h"
     rc = main(["df", f"{SAMPLES}/house/scene.toml", "--plane", "0.8", "--spacing", "0.5", *COARSE,

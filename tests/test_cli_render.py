@@ -151,6 +151,16 @@ def test_a_sky_or_sun_without_a_sun_position_is_refused(command, sky, needs, cap
     capsys.readouterr()
 
 
+def test_no_sun_lifts_the_need_for_a_sun_position_only_where_the_sky_does_not_depend_on_it(capsys):
+    """--no-sun drops the direct sun, so its --sun-illuminance needs no position; a sky that depends
+    on the sun's position still does."""
+    sky = ["--sky", "cie", "--diffuse-illuminance", "10000", "--sun-illuminance", "80000", "--no-sun", *FAST]
+    assert main(["plan", OPEN, "--cie-type", "1", *sky]) == 0
+    capsys.readouterr()
+    assert main(["plan", OPEN, "--cie-type", "12", *sky]) == 2
+    assert "CIE sky type 12" in capsys.readouterr().err
+
+
 def test_an_unknown_option_is_one_line_naming_the_command(capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["render", OPEN, "--out", "x.png", "--no-such-option"])

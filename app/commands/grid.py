@@ -134,10 +134,11 @@ def render_settings_from_args(args):
     return settings
 
 
-def sky_inputs_from_args(args, *, with_sun: bool = True):
+def sky_inputs_from_args(args, *, with_sun: bool = True, site=None):
     """(sky model, sky elements, their Δ/2 children or None, sun, label) from the sky, sun and
     discretisation flags; the children are the skies at Δ/2, Δ/4, … of the edge refinement
-    (``--refine-levels``, none with ``--no-refine``)."""
+    (``--refine-levels``, none with ``--no-refine``). ``site`` (the scene's ``Site``) is the
+    place for --time alone."""
     from app.settings import REFINE_LEVELS, halved_skies
     from app.sky_options import discretisation_from_args, sky_from_args, sun_from_args
     from sky_models.discretisation import discretise_sky
@@ -147,7 +148,7 @@ def sky_inputs_from_args(args, *, with_sun: bool = True):
         raise InputError("give a sky model with --sky (or a settings file with --settings FILE)")
     if getattr(args, "elevation", None) is None:
         args.elevation = 0.0
-    model = sky_from_args(args)
+    model = sky_from_args(args, site)
     opts = discretisation_from_args(args)
     elements = discretise_sky(model, opts.dtheta_deg, opts.dphi_deg, subsamples=opts.subsamples) if model else None
     levels = getattr(args, "refine_levels", None)
@@ -157,7 +158,10 @@ def sky_inputs_from_args(args, *, with_sun: bool = True):
     if with_sun and not getattr(args, "no_sun", False):
         sun = model.sun if model is not None else None
         if sun is None:
-            position = sun_from_args(args)
+            position = sun_from_args(args, site)
+            if position is None and args.sun_illuminance is not None:
+                raise InputError("a direct sun (--sun-illuminance) needs a sun position: give --sun-altitude and "
+                                 "--sun-azimuth, or --time (at the scene's [site], or with --latitude and --longitude)")
             sun = Sun(position, args.sun_illuminance) if position is not None else None
     params = getattr(model, "parameters", None) or {}
     described = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}" for k, v in params.items())
@@ -223,7 +227,8 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
         settings, elements, refined, sun, sky_label = settings_inputs_from_args(args, scene, with_sun=with_sun)
     else:
         settings = render_settings_from_args(args)
-        _, elements, refined, sun, sky_label = sky_inputs_from_args(args, with_sun=with_sun)
+        _, elements, refined, sun, sky_label = sky_inputs_from_args(args, with_sun=with_sun,
+                                                                    site=getattr(scene, "site", None))
     if daylight_factor and elements is None:
         raise InputError("the daylight factor needs a sky (not --sky none)")
     out = _out_dir(args.out)
