@@ -458,6 +458,10 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         # bits, accum, bits: the bits time is the mean of the frames just before and just after
         # accum's, so that a drift of the machine's speed during the run (here up to ±20 % within
         # minutes) moves both sides of the ratio alike.
+        # Untimed frames first (float, then bits): the renderer's first compiles its programs and
+        # builds its receivers, which would weigh on one timed frame alone.
+        for warm in (RenderSettings(mode="float", shadow_resolution=512), bits):
+            _timed_frames(renderer, scene.camera, size, sky, warm, 1)
         runs = []
         for mode in ("bits", "accum", "bits"):
             res, times = _timed_frames(renderer, scene.camera, size, sky, RenderSettings(mode=mode, bits=16, slices=4,
@@ -509,11 +513,6 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         t = time.perf_counter()
         sun_move = renderer.render_image(scene.camera, size, size, brighter, Sun(SunPosition(45.0, 180.0), 30000.0), bits)
         t_sun_move = time.perf_counter() - t
-        renderer.invalidate_visibility()
-        t = time.perf_counter()
-        renderer.render_image(scene.camera, size // 4, size // 4, uniform_sky(LUMINANCE, 15.0), None,
-                              RenderSettings(mode="float", shadow_resolution=256))
-        t_preview = time.perf_counter() - t
         # A full float frame (visibility redrawn), the straightforward loop's own kind of frame, just
         # before and just after the loop (their mean is the frame's time, as for bits above).
         ffull, float_before = _timed_frames(renderer, scene.camera, size, sky, fsettings, 1)
@@ -525,6 +524,13 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         _, float_after = _timed_frames(renderer, scene.camera, size, sky, fsettings, 1)
         float_runs = float_before + float_after
         t_full_float = float(np.mean(float_runs))
+        # The coarse preview last: its 256² maps and 128² receivers would make the next 512²
+        # frame rebuild its atlas and receivers.
+        renderer.invalidate_visibility()
+        t = time.perf_counter()
+        renderer.render_image(scene.camera, size // 4, size // 4, uniform_sky(LUMINANCE, 15.0), None,
+                              RenderSettings(mode="float", shadow_resolution=256))
+        t_preview = time.perf_counter() - t
         m = ffull.mask
         base_err = float(np.abs(base[m] - ffull.illuminance[m]).mean())
         log(f"  update paths at {size}²: full {t_full:.2f} s, sky change {t_sky:.3f} s "
