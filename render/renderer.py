@@ -1466,7 +1466,7 @@ class Renderer:
                 # Keep the pairs whose element could be most wrong: where the state changes first (the
                 # grown ring after), each by its bound |children − element| ≤ n·V_k.
                 weight = np.einsum("pj,pj->p", normals[pair_probe], parent_v[pair_element])
-                keep = np.sort(np.lexsort((-weight, ~pair_core))[:REFINE_PAIR_LIMIT])
+                keep = likeliest_pairs(weight, pair_core, REFINE_PAIR_LIMIT)
                 limited.append(f"level {level + 1}: the {REFINE_PAIR_LIMIT} of {len(pair_probe)} pairs likeliest to "
                                "change (" + ("where the state changes, then the grown ring; " if level == 0 else "")
                                + "larger terms first)")
@@ -1870,6 +1870,13 @@ REFINE_LEVEL_DILATION = 0
 #: at 2° has 81 000: ≈ 7 s on llvmpipe). Beyond it (large outdoor grids, whose every sensor sees
 #: a long skyline) the pairs likeliest to change are refined and the plan says so.
 REFINE_PAIR_LIMIT = 150_000
+
+
+def likeliest_pairs(weight: np.ndarray, core: np.ndarray, limit: int) -> np.ndarray:
+    """Indices (sorted) of the ``limit`` pairs an edge refinement keeps past its pair limit: those
+    where the state changes (``core``) first, then the grown ring, each by its bound
+    |children − element| ≤ ``weight`` = n·V_k, larger first."""
+    return np.sort(np.lexsort((-weight, ~core))[:limit])
 
 
 def partial_view_elements(state: np.ndarray, dilation: int = EDGE_DILATION) -> np.ndarray:
