@@ -359,7 +359,8 @@ def test_refinement_over_the_pair_limit_refines_the_largest_terms(gl_context, mo
     # a quarter of the pairs, the likeliest to change first, remove a good part of the error
     # (measured: 31 % of what all the pairs remove while probes had a normal offset, 22 % since;
     # three random quarters, through renderer.likeliest_pairs, removed 15, 25 and 21 %, and the
-    # smallest terms first 43 %: the ranking is no better than chance here)
+    # smallest terms first 43 %: the ranking is no better than chance here; on the house's 1 m work
+    # plane grid, 56 sensors, it removes 59 %, random quarters 0 and 39 %, the smallest first 0 %)
     assert error["plain"] - error["limited"] > 0.15 * (error["plain"] - error["full"]), error
 
 
