@@ -101,7 +101,8 @@ def run(args) -> int:
 
             radiance = compare(ctx, bm.LUMINANCE, deltas=(15.0, 10.0, 5.0) if config.quick else (15.0, 10.0, 5.0, 2.5, 1.0),
                                ambient_divisions=(256, 1024) if config.quick else (256, 1024, 4096),
-                               modes=("float",) if config.quick else ("float", "bits"), log=_log)
+                               modes=("float",) if config.quick else ("float", "bits"),
+                               resolutions=(256, 512) if config.quick else (256, 512, 1024), log=_log)
         except RuntimeError as exc:
             _log(f"  skipped: {exc}")
     goals = bm.speed_goals(rows, paper, paths, radiance)
