@@ -154,6 +154,7 @@ def settings_from_args(args: argparse.Namespace, scene=None) -> Settings:
 def check_sun_position_given(args: argparse.Namespace, settings: Settings) -> None:
     """Refuse a sky or a direct sun that depends on the sun's position when the command line gives
     none (and no settings file does): the defaults' 35° / 180° would decide the result unseen."""
+    from app.sky_options import SUN_POSITION_NEEDED
     from sky_models.cie_general_sky import SUN_INDEPENDENT_TYPES
     from sky_models.registry import SKY_MODELS
 
@@ -173,8 +174,7 @@ def check_sun_position_given(args: argparse.Namespace, settings: Settings) -> No
             and settings.sun.direct_normal_illuminance is not None:
         needs = "a direct sun (--sun-illuminance)"
     if needs is not None:
-        raise InputError(f"{needs} needs a sun position: give --sun-altitude and --sun-azimuth, or --time "
-                         "(at the scene's [site], or with --latitude and --longitude)")
+        raise InputError(f"{needs} {SUN_POSITION_NEEDED}")
 
 
 def sun_requested_from_args(args) -> bool | None:

@@ -112,6 +112,11 @@ def site_from_args(args, site=None):
     return float(lat), float(lon), 0.0 if elevation is None else float(elevation), time
 
 
+#: What an error says where a sky or a direct sun needs the sun's position and none is given.
+SUN_POSITION_NEEDED = ("needs a sun position: give --sun-altitude and --sun-azimuth, or --time (at the scene's "
+                       "[site], or with --latitude and --longitude)")
+
+
 def sun_from_args(args, site=None) -> SunPosition | None:
     """The sun position from --sun-altitude/--sun-azimuth or --latitude/--longitude/--time.
 

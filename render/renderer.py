@@ -524,7 +524,7 @@ class Renderer:
                                                    faces=np.asarray(self.scene.faces), process=False)
         host = receivers.host_normal.reshape(-1, 4)
         host[:receivers.count, 3] = clearance_within(self._proximity_mesh, receivers.points, cap)
-        receivers.normal.write(receivers.host_normal.astype("f4").tobytes())
+        receivers.normal.write(receivers.host_normal.tobytes())   # float32 already
         receivers.clearance_cap = cap
 
     # ---------------------------------------------------------------- visibility

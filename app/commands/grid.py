@@ -140,7 +140,7 @@ def sky_inputs_from_args(args, *, with_sun: bool = True, site=None):
     (``--refine-levels``, none with ``--no-refine``). ``site`` (the scene's ``Site``) is the
     place for --time alone."""
     from app.settings import REFINE_LEVELS, halved_skies
-    from app.sky_options import discretisation_from_args, sky_from_args, sun_from_args
+    from app.sky_options import SUN_POSITION_NEEDED, discretisation_from_args, sky_from_args, sun_from_args
     from sky_models.discretisation import discretise_sky
     from sky_models.sun import Sun
 
@@ -160,8 +160,7 @@ def sky_inputs_from_args(args, *, with_sun: bool = True, site=None):
         if sun is None:
             position = sun_from_args(args, site)
             if position is None and args.sun_illuminance is not None:
-                raise InputError("a direct sun (--sun-illuminance) needs a sun position: give --sun-altitude and "
-                                 "--sun-azimuth, or --time (at the scene's [site], or with --latitude and --longitude)")
+                raise InputError(f"a direct sun (--sun-illuminance) {SUN_POSITION_NEEDED}")
             sun = Sun(position, args.sun_illuminance) if position is not None else None
     params = getattr(model, "parameters", None) or {}
     described = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}" for k, v in params.items())
