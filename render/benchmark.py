@@ -627,6 +627,9 @@ def speed_goals(rows: list[dict], paper: dict, paths: dict, radiance: dict | Non
     goal(f"5° frame at {paths['size']}² vs straightforward loop", paths["baseline_s"] / full, 4.0)
     goal("sky change with visibility reused vs full frame", paths["full_bits_s"] / paths["sky_change_s"], 20.0)
     goal("sky change (float summation) with visibility reused vs full frame", paths["full_bits_s"] / paths["sky_change_float_s"], 20.0)
+    if np.isfinite(paths["full_float_s"]):
+        goal("sky change (float summation) with visibility reused vs full float frame",
+             paths["full_float_s"] / paths["sky_change_float_s"], 20.0)
     if "sky_change_default_s" in paths:
         goal(f"sky change with visibility reused vs full frame, app default (bits S={paths['default_slices']})",
              paths["full_default_s"] / paths["sky_change_default_s"], 20.0)
@@ -704,7 +707,9 @@ def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> st
             f"occluder that high)",
             f"  sky change, visibility reused      {paths['sky_change_s']:8.3f} s  {paths['sky_change_s'] / fb:.3f}  "
             f"({paths['sky_change_maps']} maps drawn)",
-            f"  sky change, float summation        {paths['sky_change_float_s']:8.3f} s  {paths['sky_change_float_s'] / fb:.3f}",
+            f"  sky change, float summation        {paths['sky_change_float_s']:8.3f} s  {paths['sky_change_float_s'] / fb:.3f}"
+            + (f"  ({paths['sky_change_float_s'] / paths['full_float_s']:.3f} of the full float frame below)"
+               if np.isfinite(paths['full_float_s']) else ""),
             *([f"  the app's default, bits S={paths['default_slices']} (the same result, {paths['default_passes']} passes): "
                f"full render {paths['full_default_s']:.3f} s, sky change {paths['sky_change_default_s']:.3f} s  "
                f"{paths['sky_change_default_s'] / paths['full_default_s']:.3f} of its full render"]

@@ -175,9 +175,12 @@ class _Chunk:
     elements: np.ndarray
     buffer: moderngl.Buffer | None
     partial: moderngl.Buffer | None = None   # bits of the elements a receiver may see partly (a search)
+    # Per receiver, a bit per word of ``buffer`` that is not all seen (visibility.glsl's
+    # hidden_words): the float summation of a table normal reads only those words.
+    hidden_words: moderngl.Buffer | None = None
 
     def release(self) -> None:
-        for buffer in (self.buffer, self.partial):
+        for buffer in (self.buffer, self.partial, self.hidden_words):
             if buffer is not None:
                 buffer.release()
 
@@ -730,6 +733,8 @@ class Renderer:
                 partial = self.ctx.buffer(reserve=4 * words * texels) if search else None
                 if partial is not None:
                     partial.clear()
+                hidden_words = self.ctx.buffer(reserve=4 * _flag_words(words) * texels)
+                hidden_words.clear()
                 try:
                     for b0 in range(0, len(elements), tiles):
                         if cancel is not None and cancel():
@@ -751,6 +756,7 @@ class Renderer:
                         try:
                             frame_buffer.bind_to_uniform_block(0)
                             buffer.bind_to_storage_buffer(1)
+                            hidden_words.bind_to_storage_buffer(4)
                             if search:
                                 partial.bind_to_storage_buffer(2)
                                 _set_uniforms(vis_prog, search_steps=SEARCH_STEPS, search_texels=SEARCH_TEXELS)
@@ -775,9 +781,9 @@ class Renderer:
                             done = (c0 + b0 + len(batch)) / len(mapped)
                             progress(t_lo + (t_hi - t_lo) * done, f"shadow maps {c0 + b0 + len(batch)}/{len(mapped)}")
                 except BaseException:
-                    _Chunk(elements, buffer, partial).release()
+                    _Chunk(elements, buffer, partial, hidden_words).release()
                     raise
-                yield _Chunk(elements, buffer, partial)
+                yield _Chunk(elements, buffer, partial, hidden_words)
             assert next_run == len(runs), "every run of elements was dispatched"
         finally:
             queue.release()   # also when the stream is closed part-way (GeneratorExit at the yield)
@@ -1000,18 +1006,19 @@ class Renderer:
         return buffer
 
     def _segments(self, vis: _Visibility):
-        """Yield (elements, visibility buffer or None, slotted) in the summation order.
+        """Yield (elements, visibility buffer or None, slotted, hidden-word flags or None) in the
+        summation order.
 
         A streamed chunk is released once its segment is summed, or when the summation stops
         while holding it (a cancel or an error: the caller closes this generator)."""
         for chunk in (vis.stream if vis.stream is not None else vis.chunks):
             try:
-                yield chunk.elements, chunk.buffer, True
+                yield chunk.elements, chunk.buffer, True, chunk.hidden_words
             finally:
                 if vis.stream is not None:  # streamed: one chunk in memory at a time
                     chunk.release()
         for start in range(0, len(vis.always_visible), MAX_ELEMENTS):
-            yield vis.always_visible[start:start + MAX_ELEMENTS], None, False
+            yield vis.always_visible[start:start + MAX_ELEMENTS], None, False, None
 
     def _sum_float(self, vis: _Visibility, vectors: np.ndarray, receivers: _Receivers) -> np.ndarray:
         texels = receivers.texels
@@ -1024,7 +1031,7 @@ class Renderer:
         table_normals, class_texture = receivers.normal_classes()
         try:
             with closing(self._segments(vis)) as segments:
-                for elements, buffer, slotted in segments:
+                for elements, buffer, slotted, hidden_words in segments:
                     receivers.bind(prog)  # again after a streamed segment's own passes
                     table = self._element_table(vectors, elements, slotted)
                     words = self._word_table(vectors, elements)
@@ -1032,8 +1039,12 @@ class Renderer:
                     packed = np.zeros(MAX_ELEMENTS // 32 * TABLE_NORMALS, dtype="f4")
                     packed[:sums.size] = sums.ravel()
                     class_sums = self.ctx.buffer(packed.tobytes())
+                    totals = np.zeros(TABLE_NORMALS, dtype="f4")
+                    totals[:len(sums)] = sums.sum(axis=1)
+                    prog["class_total"].write(totals.tobytes())
                     try:
                         (buffer or dummy).bind_to_storage_buffer(1)
+                        (hidden_words or dummy).bind_to_storage_buffer(5)   # every slotted segment has flags
                         out.bind_to_storage_buffer(2)
                         compensation.bind_to_storage_buffer(4)
                         class_sums.bind_to_uniform_block(2)
@@ -1094,7 +1105,7 @@ class Renderer:
         next_group = 0
         segments = self._segments(vis)
         try:
-            for elements, buffer, slotted in segments:
+            for elements, buffer, slotted, hidden_words in segments:
                 # A streamed segment was just computed (shadow maps, compute pass): restore our state.
                 ctx.blend_func = moderngl.ONE, moderngl.ONE
                 ctx.blend_equation = moderngl.FUNC_ADD
@@ -1103,6 +1114,7 @@ class Renderer:
                 slices = None
                 try:
                     (buffer or dummy).bind_to_storage_buffer(1)
+                    (hidden_words or dummy).bind_to_storage_buffer(5)   # every slotted segment has flags
                     if mode == "bits":
                         # The planner ended every group at this segment's end: its groups, per_pass at a
                         # time, each summed into its own 8-bit targets (written, not blended), then one
@@ -1232,7 +1244,7 @@ class Renderer:
         dummy = ctx.buffer(reserve=4)
         receivers.bind(prog)
         ids, images = [], []
-        for elements, buffer, slotted in self._segments(vis):
+        for elements, buffer, slotted, _ in self._segments(vis):
             table = self._element_table(vectors, elements, slotted)
             (buffer or dummy).bind_to_storage_buffer(1)
             for i, k in enumerate(elements):
@@ -1934,8 +1946,16 @@ def nested_children(coarse, fine) -> np.ndarray:
 
 
 def _visibility_bytes(texels: int, elements: int, search: bool) -> int:
-    """Bytes of the visibility bits of ``elements`` at ``texels`` receivers (twice with the search's bits)."""
-    return 4 * texels * -(-elements // 32) * (2 if search else 1)
+    """Bytes of the visibility bits of ``elements`` at ``texels`` receivers (twice with the search's
+    bits), with each chunk's hidden-word flags."""
+    chunk = _chunk_size(texels)
+    words = [-(-min(chunk, elements - i) // 32) for i in range(0, elements, chunk)]
+    return 4 * texels * sum(w * (2 if search else 1) + _flag_words(w) for w in words)
+
+
+def _flag_words(words: int) -> int:
+    """32-bit words of hidden-word flags per receiver for ``words`` words of visibility bits."""
+    return -(-words // 32)
 
 
 def _footprint_reach(edges: np.ndarray, boxes: np.ndarray) -> np.ndarray:

@@ -75,6 +75,11 @@ def test_speed_goals_say_by_how_much_a_goal_is_missed():
     assert goals["sun move (sky sum kept, one new sun map) vs full frame"]["measured"] == pytest.approx(16.0)
     assert goals["bits vs accum (paper 22.7×)"]["met"]
     assert "missed by 2.00×" in goals["64×64 grid vs Radiance at equal or lower error"]["note"]
+    # the float summation against its own kind of full frame, where one was timed
+    own = "sky change (float summation) with visibility reused vs full float frame"
+    assert own not in goals
+    timed = {g["goal"]: g for g in bm.speed_goals([], paper, {**paths, "full_float_s": 3.0}, None)}
+    assert timed[own]["measured"] == pytest.approx(15.0) and "missed by 1.33×" in timed[own]["note"]
 
 
 @pytest.mark.parametrize("options, message", [

@@ -57,6 +57,34 @@ def test_float_mode_is_the_sum_of_the_gpus_own_contributions_within_its_bound(co
     assert np.count_nonzero(exact[result.mask] < 0.5 * exact.max()) > 100  # shadowed receivers too
 
 
+def test_hidden_word_flags_mark_exactly_the_words_with_a_hidden_element(courtyard):
+    """The summations read only the flagged words of a receiver with a table normal (sum_float.glsl,
+    element_pass.glsl), so a word left unflagged would count its hidden elements as seen: at 2.5°
+    (a chunk of 128 words and one of 34, so flags in four entries and in two) every receiver's flag
+    of word w is set exactly when word w holds a bit not set."""
+    scene, renderer = courtyard
+    renderer.render_image(scene.camera, 64, 48, _gradient_sky(2.5), None, RenderSettings(mode="float", shadow_resolution=256))
+    texels = 64 * 48
+    chunks = renderer._sky_visibility.chunks
+    assert [len(c.elements) for c in chunks] == [4096, 1088]
+    flagged_words = 0
+    for chunk in chunks:
+        words = -(-len(chunk.elements) // 32)
+        bits = np.frombuffer(chunk.buffer.read(), dtype=np.uint32).reshape(words, texels)
+        flags = np.frombuffer(chunk.hidden_words.read(), dtype=np.uint32).reshape(-(-words // 32), texels)
+        size = np.minimum(32, len(chunk.elements) - 32 * np.arange(words))
+        all_bits = np.where(size == 32, 0xFFFFFFFF, (1 << size) - 1).astype(np.uint32)
+        has_hidden = (bits & all_bits[:, None]) != all_bits[:, None]
+        w = np.arange(words)
+        flag = (flags[w // 32] >> (w % 32).astype(np.uint32)[:, None]) & 1
+        np.testing.assert_array_equal(flag.astype(bool), has_hidden)
+        unused = np.arange(flags.shape[0] * 32) >= words      # bits of no word stay clear
+        assert not np.any((flags[:, None, :] >> np.arange(32, dtype=np.uint32)[None, :, None]) & 1
+                          & unused.reshape(-1, 32)[:, :, None])
+        flagged_words += int(has_hidden.sum())
+    assert 0.02 * texels * 162 < flagged_words < 0.5 * texels * 162     # shadows there, most words seen
+
+
 def test_word_boxes_keep_every_vector_in_front():
     """A receiver that passes a word's box test has n·V_k ≥ 0 for every element of the word; the
     test is exact for axis-aligned normals (floors, roofs, walls facing N/E/S/W)."""

@@ -9,11 +9,13 @@
 //      each group's slices summed over its elements [group_first[g], + group_count[g]) (the planner
 //      proved every channel sum <= 255, so the 8-bit target holds it exactly). Words of hidden
 //      elements are skipped whole. A receiver whose normal is one of the table's normals
-//      (receiver_class >= 0) reads its q_k's slices from slice_table instead of forming them: per
-//      run of a group's elements within one visibility word, the group's running slice sums give
-//      the run's total, then the fewer of its visible or hidden elements are added or taken off
-//      one by one. The slices are packed one per byte: every partial sum is a subset of the group,
-//      <= 255 per channel, so bytes never carry or borrow. The same integers, fewer operations.
+//      (receiver_class >= 0) reads its q_k's slices from slice_table instead of forming them: it
+//      starts from the whole group's slice sums (the table's running sums) and reads only the
+//      visibility words that the visibility pass flagged as holding an element not seen
+//      (visibility.glsl's hidden_words); from each such word's run of the group's elements it
+//      takes off the fewer of its hidden elements, or the run's sum with its seen ones added back.
+//      The slices are packed one per byte: every partial sum is a subset of the group, <= 255 per
+//      channel, so bytes never carry or borrow. The same integers, fewer operations.
 //   4: q_k for element x and table normal y into a uint target (the table's source, same f_k)
 #if defined VERTEX_SHADER
 void main() {
@@ -25,6 +27,10 @@ void main() {
 // V_k.xyz = irradiance vector [lx]; w = visibility slot (bit index), -1 = always visible.
 layout(std140, binding = 0) uniform Elements { vec4 elements[MAX_ELEMENTS]; };
 layout(std430, binding = 1) readonly buffer Visibility { uint visibility[]; };
+#if OUTPUT_MODE == 3
+// Per receiver and 32 words, a bit per word with a hidden element (at (w >> 5) * receivers + texel).
+layout(std430, binding = 5) readonly buffer HiddenWords { uint hidden_words[]; };
+#endif
 
 uniform sampler2D receiver_position;
 uniform sampler2D receiver_normal;
@@ -77,23 +83,29 @@ uvec2 run_sum(int m, int first, int lo, int hi) {
 uvec2 table_group_sum(int m, int first, int count, int index, int receivers) {
     int stop = first + count;
     if (count <= 0) return uvec2(0u);
-    if (!slotted) return run_sum(m, first, first, stop);
-    uvec2 sums = uvec2(0u);
-    for (int word = first >> 5; word <= (stop - 1) >> 5; ++word) {
-        int lo = max(first, word << 5);
-        int hi = min(stop, (word << 5) + 32);
-        uint range = hi - lo == 32 ? 0xFFFFFFFFu : ((1u << uint(hi - lo)) - 1u) << uint(lo & 31);
-        uint seen = visibility[word * receivers + index] & range;
-        if (seen == 0u) continue;
-        uint hidden = range ^ seen;
-        // One loop over the fewer of the visible and the hidden elements (on a SIMD rasteriser
-        // both arms of a branch run: two loops would cost both).
-        bool add = bitCount(seen) <= bitCount(hidden);
-        uint walk = add ? seen : hidden;
-        if (!add) sums += run_sum(m, first, lo, hi);
-        for (; walk != 0u; walk &= walk - 1u) {
-            uvec2 term = texelFetch(slice_table, ivec2((word << 5) + findLSB(walk), m), 0).zw;
-            sums = add ? sums + term : sums - term;
+    uvec2 sums = run_sum(m, first, first, stop);
+    if (!slotted) return sums;
+    int first_word = first >> 5, last_word = (stop - 1) >> 5;
+    for (int f = first_word >> 5; f <= last_word >> 5; ++f) {
+        // This entry's flags of the group's words only.
+        int lo_bit = max(first_word - (f << 5), 0), hi_bit = min(last_word - (f << 5), 31);
+        uint in_group = (hi_bit == 31 ? 0xFFFFFFFFu : ((1u << uint(hi_bit + 1)) - 1u)) & ~((1u << uint(lo_bit)) - 1u);
+        for (uint flags = hidden_words[f * receivers + index] & in_group; flags != 0u; flags &= flags - 1u) {
+            int word = (f << 5) + findLSB(flags);
+            int lo = max(first, word << 5);
+            int hi = min(stop, (word << 5) + 32);
+            uint range = hi - lo == 32 ? 0xFFFFFFFFu : ((1u << uint(hi - lo)) - 1u) << uint(lo & 31);
+            uint seen = visibility[word * receivers + index] & range;
+            uint hidden = range ^ seen;
+            // One loop over the fewer of the hidden and the seen elements (on a SIMD rasteriser
+            // both arms of a branch run: two loops would cost both).
+            bool take_hidden = bitCount(hidden) <= bitCount(seen);
+            uint walk = take_hidden ? hidden : seen;
+            if (!take_hidden) sums -= run_sum(m, first, lo, hi);
+            for (; walk != 0u; walk &= walk - 1u) {
+                uvec2 term = texelFetch(slice_table, ivec2((word << 5) + findLSB(walk), m), 0).zw;
+                sums = take_hidden ? sums - term : sums + term;
+            }
         }
     }
     return sums;

@@ -16,6 +16,9 @@ struct LightFrame {
 };
 layout(std140, binding = 0) uniform LightFrames { LightFrame frames[MAX_BATCH]; };
 layout(std430, binding = 1) buffer Visibility { uint visibility[]; };
+// Per receiver, a bit per word that holds an element not seen (word w: bit w & 31 of the receiver's
+// (w >> 5)-th entry, at (w >> 5) * receivers + texel): the summations read only those words.
+layout(std430, binding = 4) buffer HiddenWords { uint hidden_words[]; };
 // A receiver's texel index and the sine of its occluder ceiling (occluder_ceiling.glsl): no
 // occluder is seen above that elevation, so an element whose lowest direction lies above it is seen.
 // Bound to the run's receivers: a window of the request's queue (Renderer._visibility_chunks).
@@ -166,6 +169,11 @@ void main() {
     uint mine = (slot_count == 32 ? ~0u : (1u << uint(slot_count)) - 1u) << uint(first_slot & 31);
     int at = (first_slot >> 5) * receiver_size.x * receiver_size.y + index;
     visibility[at] = (visibility[at] & ~mine) | bits;
+    if (bits != mine) {
+        int word = first_slot >> 5;
+        int flag_at = (word >> 5) * receiver_size.x * receiver_size.y + index;
+        hidden_words[flag_at] |= 1u << uint(word & 31);
+    }
 #if defined PARTIAL_SEARCH
     partial[at] = (partial[at] & ~mine) | partly;
 #endif
