@@ -2,7 +2,8 @@
 // bit per element (with PARTIAL_SEARCH, also whether a receiver may see the element only partly:
 // partly_seen). Each invocation handles one receiver of the queue and every element of the word.
 // Receivers left out of the queue keep the bits the buffer was filled with: all seen (their
-// occluder ceiling lies below every element of the word), none seen partly.
+// occluder ceiling lies below every element of the word), none seen partly, the word not flagged
+// in hidden_words.
 #if defined COMPUTE_SHADER
 layout(local_size_x = 64) in;
 
