@@ -7,11 +7,12 @@ objects. ``--sky none`` means no sky (sun only): ``sky_from_args`` returns None 
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import dataclass
 
 from sky_models.errors import InputError
 from sky_models.registry import SKY_MODELS, create_sky_model
-from sky_models.sun import SunPosition, parse_time, sun_position_from_site
+from sky_models.sun import SunPosition, parse_time, sun_position_from_site, utc_offset_note
 
 
 #: Δθ [°], Δφ [°], sub-samples per axis
@@ -133,7 +134,12 @@ def sun_from_args(args, site=None) -> SunPosition | None:
         return SunPosition(args.sun_altitude, args.sun_azimuth)
     if by_site:
         lat, lon, elevation, time = site_from_args(args, site)
-        return sun_position_from_site(lat, lon, elevation, parse_time(time))
+        when = parse_time(time)
+        note = utc_offset_note(lon, when.utcoffset().total_seconds() / 3600.0)
+        if note and not getattr(args, "_utc_offset_noted", False):   # once, though asked twice (grid)
+            args._utc_offset_noted = True
+            print(f"note: --time {time}: {note}", file=sys.stderr)
+        return sun_position_from_site(lat, lon, elevation, when)
     return None
 
 

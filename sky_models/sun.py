@@ -181,6 +181,24 @@ def sun_position_from_site(
     return SunPosition(altitude_deg=90.0 - zen, azimuth_deg=az)
 
 
+def utc_offset_note(longitude_deg: float, offset_hours: float, tolerance_hours: float = 3.0) -> str | None:
+    """A note when a local time's UTC offset lies far from the site's mean solar time, else None.
+
+    Mean solar time runs longitude / 15° hours ahead of UTC (the equation of time moves the sun by
+    at most ±16 min about it); civil time zones, summer time included, keep within about 3 h of
+    it (Kashgar, 76° E on UTC+8: 2.9 h). A larger gap is most likely an offset left at another
+    place's value, which moves the sun by as many hours. Compared modulo a day (UTC+14 at 157° W).
+    """
+    lon = check_finite("longitude", longitude_deg, "°")
+    offset = check_finite("UTC offset", offset_hours, "h")
+    solar = lon / 15.0
+    gap = (offset - solar + 12.0) % 24.0 - 12.0
+    if abs(gap) <= tolerance_hours:
+        return None
+    return (f"UTC offset {offset:+.2f} h is {abs(gap):.1f} h from mean solar time at longitude {lon:.2f}° "
+            f"({solar:+.1f} h): check the offset")
+
+
 def in_time_zone(text: str, zone: str) -> str:
     """``text`` (ISO 8601) as a time with an offset: a time without one is the local clock time in
     ``zone`` (an IANA name, e.g. "Europe/Copenhagen": summer time applies), the offset written out.

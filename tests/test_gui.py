@@ -453,10 +453,13 @@ def test_local_time_keeps_its_utc_offset(qtbot):
     panel.sync()
     panel.latitude.setValue(-33.87)
     panel.longitude.setValue(151.21)
+    # Sydney's longitude at the old +1 h: 9.1 h from its mean solar time (+10.08 h), said under the angles
+    assert "UTC offset +1.00 h is 9.1 h from mean solar time at longitude 151.21° (+10.1 h)" in panel.info.text()
     panel.utc_offset.setValue(10.0)
     assert s.sun.local_time == "2026-06-21T12:00:00+10:00"
     position = sun_position_from_site(-33.87, 151.21, 0.0, parse_time(s.sun.local_time))
     assert 32.0 < position.altitude_deg < 33.5               # winter noon: 90° − 33.9° − 23.4°
+    assert "check the offset" not in panel.info.text()
     # at midnight the sun is far below the horizon: the angle controls show where, not a clamp
     panel.when.setTime(QTime(0, 0))
     night = sun_position_from_site(-33.87, 151.21, 0.0, parse_time(s.sun.local_time))

@@ -71,6 +71,16 @@ def test_perez_from_site_and_time(capsys):
                         "--horizontal"], capsys)
     assert rc == 0, err
     assert "'day_of_year': 173" in out
+    assert "check the offset" not in err
+
+
+def test_a_utc_offset_far_from_the_sites_solar_time_is_noted_once(capsys):
+    """Berlin at Sydney's +10 h: 9.1 h from its mean solar time (10 − 13.4/15), said once on stderr."""
+    rc, out, err = run(["--sky", "perez", "--dhi", "120", "--dni", "700", "--latitude", "52.5",
+                        "--longitude", "13.4", "--time", "2024-06-21T20:00+10:00",
+                        "--horizontal"], capsys)
+    assert rc == 0, err
+    assert err.count("note: --time 2024-06-21T20:00+10:00: UTC offset +10.00 h is 9.1 h from mean solar time") == 1
 
 
 @pytest.mark.parametrize("argv,msg", [

@@ -89,3 +89,21 @@ def test_bad_positions_and_sun():
         Sun(SunPosition(10, 10), float("nan"))
     s = Sun(SunPosition(10, 10), None)
     assert s.angular_diameter_deg == 0.533 and s.direct_normal_illuminance is None
+
+
+@pytest.mark.parametrize("longitude, offset, gap", [
+    (151.21, 10.0, None),    # Sydney, winter
+    (151.21, 1.0, "9.1"),    # Sydney at London's summer offset: 1 − 151.21/15 = −9.08 h
+    (-3.7, 2.0, None),       # Madrid in summer: 2.25 h ahead of the sun, a real zone
+    (75.99, 8.0, None),      # Kashgar on Beijing time: 2.93 h, the largest gap of a real zone here
+    (-157.4, 14.0, None),    # Kiritimati, UTC+14 at 157° W: 0.5 h modulo a day
+    (-74.0, 5.0, "9.9"),     # New York with the sign flipped: 5 + 74/15 = 9.93 h
+])
+def test_utc_offset_note_flags_offsets_far_from_mean_solar_time(longitude, offset, gap):
+    from sky_models.sun import utc_offset_note
+
+    note = utc_offset_note(longitude, offset)
+    if gap is None:
+        assert note is None
+    else:
+        assert f"is {gap} h from mean solar time" in note and "check the offset" in note

@@ -4,7 +4,7 @@ from __future__ import annotations
 from PySide6.QtCore import QDateTime, Qt, QTimeZone
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDateTimeEdit, QDoubleSpinBox, QFormLayout, QLabel, QWidget)
 
-from sky_models.sun import parse_time, sun_position_from_site
+from sky_models.sun import parse_time, sun_position_from_site, utc_offset_note
 from ui.panels.common import SliderSpin
 
 
@@ -169,7 +169,9 @@ class SunPanel(QWidget):
             return
         self.altitude.set_value(pos.altitude_deg)
         self.azimuth.set_value(pos.azimuth_deg)
-        self.info.setText(f"Sun at altitude {pos.altitude_deg:.2f}°, azimuth {pos.azimuth_deg:.2f}°")
+        text = f"Sun at altitude {pos.altitude_deg:.2f}°, azimuth {pos.azimuth_deg:.2f}°"
+        note = utc_offset_note(s.longitude_deg, parse_time(s.local_time).utcoffset().total_seconds() / 3600.0)
+        self.info.setText(text if note is None else f"{text}\n{note}")
 
     def set_angles(self, altitude: float, azimuth: float) -> None:
         self.altitude.set_value(altitude)
