@@ -109,8 +109,17 @@ def _parse_range(text: str) -> list:
     return [lo, hi]
 
 
-def print_site_sun(settings: Settings, file=None) -> None:
-    """One line with the sun's position where it comes from a place and time (``--time``)."""
+def print_sky_and_sun(settings: Settings, file=None) -> None:
+    """The sky's model, parameters and derived values (``describe_sky``), and one line with the
+    sun's position where it comes from a place and time (``--time``)."""
+    from app.sky_options import describe_sky, note_default_day_of_year
+
+    model = settings.sky_model()
+    if model is not None:
+        print("\n".join(describe_sky(model)), file=file)
+        if settings.sky.model == "perez" and "day_of_year" not in settings.sky.parameters \
+                and settings.sun.source != "site":
+            note_default_day_of_year(file=sys.stderr)
     sun = settings.sun
     if sun.source == "site" and sun.local_time and sun.latitude_deg is not None:
         print(f"sun: altitude {sun.altitude_deg:.2f}°, azimuth {sun.azimuth_deg:.2f}° at {sun.local_time} "

@@ -184,7 +184,35 @@ def sky_from_args(args, site=None):
         raise InputError("--date and --hour need --weather")
     if name == "perez" and "day_of_year" not in params and args.time is not None:
         params["day_of_year"] = parse_time(args.time).timetuple().tm_yday
-    return create_sky_model(name, sun, args.sun_illuminance, **params)
+    model = create_sky_model(name, sun, args.sun_illuminance, **params)
+    if name == "perez" and "day_of_year" not in params:
+        note_default_day_of_year()
+    return model
+
+
+def describe_sky(model) -> list[str]:
+    """The sky's lines for a log: its model and parameters, and what the model derived from them
+    (a Perez sky's ε, Δ, efficacies and diffuse illuminance; a CIE sky's levels)."""
+    spec = SKY_MODELS.get(model.name)
+    units = {q.name: q.unit for q in spec.parameters} if spec is not None else {}
+    given = ", ".join((f"{k} {v:g}" if isinstance(v, (int, float)) else f"{k} {v}")
+                      + (f" {units[k]}" if units.get(k) else "") for k, v in model.parameters.items())
+    lines = [f"sky: {model.name} ({given})"]
+    derived = getattr(model, "derived", None)
+    if derived:
+        units = getattr(model, "derived_units", {})
+        lines.append("derived: " + ", ".join(
+            (f"{k} {v:.6g}" if isinstance(v, float) else f"{k} {v}") + (f" {units[k]}" if k in units else "")
+            for k, v in derived.items() if k != "coefficients"))
+    return lines
+
+
+def note_default_day_of_year(file=None) -> None:
+    """One line where a Perez sky takes its default day of year (no --day-of-year, --time or weather)."""
+    day = SKY_MODELS["perez"].parameter("day_of_year").default
+    print(f"note: --sky perez without --day-of-year (or --time): day {day:g} (21 June) is taken for the "
+          "extraterrestrial irradiance in the sky brightness Δ, which shifts the sky's level by about 1 % "
+          "over the year", file=file or sys.stderr)
 
 
 @dataclass(frozen=True)

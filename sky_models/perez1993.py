@@ -311,6 +311,10 @@ class PerezAllWeatherSky(SkyModel):
         params = {k: float(v) for k, v in given.items() if v is not None}
         super().__init__(sun, params)
 
+    #: Units of ``derived``'s quantities (the others are pure numbers).
+    derived_units = {"dhi": "W/m²", "dni": "W/m²", "precipitable_water": "cm", "diffuse_efficacy": "lm/W",
+                     "direct_efficacy": "lm/W", "diffuse_illuminance": "lx"}
+
     @property
     def derived(self) -> dict:
         """Quantities computed from the inputs: ε, Δ, bin, DHI, DNI [W/m²], W [cm], efficacies

@@ -122,6 +122,18 @@ def test_plan_prints_passes_and_skips(capsys, gl_context):
                  "--sun-altitude", "40", "--sun-azimuth", "200", "--sun-illuminance", "70000", *FAST]) == 0
     out = capsys.readouterr().out
     assert "sky elements some occluder can block" in out and "direct sun" in out
+    # a Perez sky by angles alone takes 21 June for its extraterrestrial irradiance, and says so
+    perez = ["plan", OPEN, "--sky", "perez", "--dhi", "120", "--dni", "700", "--sun-altitude", "40",
+             "--sun-azimuth", "200", *FAST]
+    assert main(perez) == 0
+    out, err = capsys.readouterr()
+    assert err.count("without --day-of-year (or --time): day 172") == 1
+    # what the model made of its inputs, with units: ε = ((820/120) + κZ³)/(1 + κZ³) = 4.448 (Perez 1990
+    # eq. 1, κ = 1.041, Z = 50° = 0.873 rad)
+    assert "sky: perez (dhi 120 W/m², dni 700 W/m², day_of_year 172)" in out
+    assert "derived: epsilon 4.4" in out and " lm/W" in out and "diffuse_illuminance 1" in out
+    assert main([*perez, "--day-of-year", "355"]) == 0
+    assert "day-of-year" not in capsys.readouterr().err
 
 
 def test_render_refuses_unknown_sky_and_bad_delta(capsys):

@@ -70,8 +70,17 @@ def test_perez_from_site_and_time(capsys):
                         "--longitude", "13.4", "--time", "2024-06-21T13:00+02:00",
                         "--horizontal"], capsys)
     assert rc == 0, err
-    assert "'day_of_year': 173" in out
+    assert "sky: perez (dhi 120 W/m², dni 700 W/m², day_of_year 173)" in out
     assert "check the offset" not in err
+
+
+@pytest.mark.parametrize("day, noted", [([], True), (["--day-of-year", "1"], False)])
+def test_perez_without_a_date_says_which_day_it_takes(day, noted, capsys):
+    rc, out, err = run(["--sky", "perez", "--dhi", "120", "--dni", "700", "--sun-altitude", "40",
+                        "--sun-azimuth", "180", *day, "--horizontal"], capsys)
+    assert rc == 0, err
+    assert err.count("without --day-of-year (or --time): day 172 (21 June) is taken") == (1 if noted else 0)
+    assert ("day_of_year 172)" in out) == noted
 
 
 def test_a_utc_offset_far_from_the_sites_solar_time_is_noted_once(capsys):
@@ -161,6 +170,6 @@ def test_cie_default_type_is_overcast_and_needs_no_sun(capsys):
     assert SKY_MODELS["cie"].parameter("cie_type").default == 1
     rc, out, err = run(["--sky", "cie", "--horizontal"], capsys)
     assert rc == 0 and err == ""
-    assert "'cie_type': 1" in out and "sun:" not in out
+    assert "sky: cie (cie_type 1," in out and "sun:" not in out
     q = float(next(l for l in out.splitlines() if l.startswith("quadrature")).split()[1])
     assert q == pytest.approx(10000.0, rel=1e-3)

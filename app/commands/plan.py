@@ -21,7 +21,7 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     from app.pipeline import build_inputs, explain_plan, headless_renderer
-    from app.render_options import print_accuracy_notes, sun_requested_from_args
+    from app.render_options import print_accuracy_notes, print_sky_and_sun, sun_requested_from_args
     from render.scene import load_probe_points
 
     if args.points:  # the plan of `skylight probe`: its discretisation
@@ -32,6 +32,7 @@ def run(args) -> int:
         raise InputError("--refine-levels and --no-refine plan a probe request: give --points FILE.csv")
     scene = load_scene_from_args(args)
     settings = settings_from_args(args, scene)
+    print_sky_and_sun(settings)
     with headless_renderer(settings, scene) as renderer:
         inputs = build_inputs(settings, scene, sun_requested_from_args(args))
         if args.points:

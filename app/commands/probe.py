@@ -49,7 +49,7 @@ def run(args) -> int:
     import csv
 
     from app.pipeline import check_output_path
-    from app.render_options import print_accuracy_notes, print_site_sun, sun_requested_from_args
+    from app.render_options import print_accuracy_notes, print_sky_and_sun, sun_requested_from_args
     from render.export import write_csv
     from render.scene import read_probe_table
 
@@ -59,7 +59,7 @@ def run(args) -> int:
         check_output_path(args.out, formats=None)  # before rendering
     scene = load_scene_from_args(args)
     settings = settings_from_args(args, scene)
-    print_site_sun(settings, file=sys.stderr)
+    print_sky_and_sun(settings, file=sys.stderr)
     points, normals, header, table = read_probe_table(scene, args.points)
     result = probe_values(settings, scene, points, normals, progress=ProgressLine("probe"),
                           sun_requested=sun_requested_from_args(args), refine_levels=args.refine_levels)

@@ -17,12 +17,12 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     from app.pipeline import check_output_path, export_image, render_scene_image
-    from app.render_options import print_accuracy_notes, print_site_sun, sun_requested_from_args
+    from app.render_options import print_accuracy_notes, print_sky_and_sun, sun_requested_from_args
 
     check_output_path(args.out)  # before anything is loaded or rendered
     scene = load_scene_from_args(args)
     settings = settings_from_args(args, scene)
-    print_site_sun(settings)
+    print_sky_and_sun(settings)
     result = render_scene_image(settings, scene, progress=ProgressLine("render"),
                                 sun_requested=sun_requested_from_args(args))
     print(result.plan.format())

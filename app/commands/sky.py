@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.sky_options import add_sky_arguments, discretisation_from_args, sky_from_args
+from app.sky_options import add_sky_arguments, describe_sky, discretisation_from_args, sky_from_args
 from sky_models.errors import InputError
 
 
@@ -82,12 +82,7 @@ def run(args) -> int:
     q = horizontal_illuminance_quadrature(model)
     elements = discretise_sky(model, opts.dtheta_deg, opts.dphi_deg, opts.subsamples)
     e = elements.horizontal_illuminance()
-    print(f"sky: {model.name} {model.parameters}")
-    derived = getattr(model, "derived", None)
-    if derived:
-        print("derived: " + ", ".join(
-            f"{k} {v:.6g}" if isinstance(v, float) else f"{k} {v}" for k, v in derived.items()
-            if k != "coefficients"))
+    print("\n".join(describe_sky(model)))
     if model.sun is not None:
         p = model.sun.position
         ev = model.sun.direct_normal_illuminance
