@@ -54,9 +54,13 @@ def add_sky_arguments(parser: argparse.ArgumentParser, *, require_sky: bool = Tr
         for spec, q in uses:
             by_text.setdefault(q.description.rstrip("."), []).append(spec.name)
         text = "; ".join(f"{', '.join(names)}: {words}" for words, names in by_text.items())
-        rng = ""
+        limits = []
         if p.choices is None and p.minimum is not None and p.maximum is not None:
-            rng = f" (range {p.minimum:g}..{p.maximum:g})"
+            limits.append(f"range {p.minimum:g}..{p.maximum:g}")
+        defaults = {q.default for _, q in uses}
+        if len(defaults) == 1 and p.default is not None:   # one default for every model that takes it
+            limits.append(f"default {p.default:g}")
+        rng = f" ({', '.join(limits)})" if limits else ""
         g.add_argument(flag, dest=_dest(flag), default=None, type=int if p.integer else float,
                        metavar="N" if p.integer else _METAVARS.get(p.unit, "X"),
                        help=f"{text}{unit}{rng}")

@@ -132,8 +132,8 @@ SKY_MODELS: dict[str, ModelSpec] = {
             ParameterSpec("delta", "Sky brightness Δ", "", 0.0, 2.0, None,
                           "Perez sky brightness (instead of dhi/dni).", "--delta"),
             ParameterSpec("day_of_year", "Day of year", "", 1, 366, 172,
-                          "For the extraterrestrial irradiance in Δ (default 172, 21 June, or --time's "
-                          "date).", "--day-of-year",
+                          "For the extraterrestrial irradiance in Δ (--time's date when given; 172 = "
+                          "21 June).", "--day-of-year",
                           integer=False),
             ParameterSpec("precipitable_water", "Precipitable water", "cm", 0.0, 10.0, None,
                           "Atmospheric precipitable water W (default 2 cm).",
