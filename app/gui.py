@@ -25,12 +25,15 @@ from render.renderer import Renderer, RenderCancelled
 from render.scene import Camera, load_scene
 from render.sensor_grid import drop_outdoor, work_plane_grid
 from sky_models.errors import InputError
+from sky_models.registry import create_sky_model
 from ui.main_window import MainWindow
 from ui.viewport import OrbitCamera, set_default_gl_format
 
 SAMPLES_DIR = Path(__file__).resolve().parent.parent / "sample_scenes"
 DEFAULT_SCENE = SAMPLES_DIR / "courtyard"
 COARSE_DELTA_DEG = 15.0
+#: [lx] Level of the daylight factor's CIE overcast sky (the factor is a ratio: any level gives it).
+DF_SKY_LUX = 10000.0
 COARSE_SHADOW = 256
 DEBOUNCE_MS = 300
 MAX_RECENT = 8
@@ -45,6 +48,9 @@ class GridState:
     values: np.ndarray          # (N,) the quantity's values, in ``statistics.unit``
     statistics: object          # render.analysis.GridStatistics
     stem: str                   # file stem: "df" or "grid", as ``skylight df/grid --out DIR``
+    # DF: the unobstructed horizontal sky illuminance [lx] of the view's sky when it was computed
+    # (None: no sky in the view), to show the DF on the image's lux scale.
+    view_unobstructed: float | None = None
 
     @property
     def grid(self):
@@ -58,8 +64,14 @@ class GridState:
         return arrays
 
     def overlay_lux(self) -> np.ndarray:
-        """Per-sensor illuminance [lx] for the dots (the image's legend is in lx): total, or sky for DF."""
-        return self.result.sky_illuminance if self.daylight_factor else self.result.illuminance
+        """Per-sensor illuminance [lx] for the dots (the image's legend is in lx): the total; for the DF
+        (under its own overcast sky) DF × the view sky's unobstructed horizontal illuminance, else
+        the overcast sky's illuminance."""
+        if not self.daylight_factor:
+            return self.result.illuminance
+        if self.view_unobstructed is None:
+            return self.result.sky_illuminance
+        return np.asarray(self.result.daylight_factor, dtype=np.float64) / 100.0 * self.view_unobstructed
 
 
 def sky_model_specs() -> dict:
@@ -374,6 +386,8 @@ class GuiApp:
         except Exception as exc:  # noqa: BLE001 - shown in the UI, the app keeps running
             w.show_error("Render failed", str(exc), modal=not coarse)
             w.accuracy_panel.show_plan_error(str(exc))
+            if getattr(self, "_shown", None) is not None:
+                self.viewport.set_stale(f"the render failed ({exc})")
             return None
         finally:
             self.viewport.doneCurrent()
@@ -382,6 +396,7 @@ class GuiApp:
         self.render_count += 1
         self.last_coarse = coarse
         self._shown = (result, settings)
+        self.viewport.set_stale(None)
         if not coarse:
             self.last_result = result
             self.rendered_generation = generation
@@ -503,8 +518,9 @@ class GuiApp:
         daylight factor without its outdoor sensors, ``drop_outdoor``, as ``skylight df``); it is
         computed by ``render.analysis.compute_grid`` on the probe renderer with the viewport's
         context current (as a probe click), under the current settings' sky and accuracy, with the
-        edge refinement of ``skylight grid``. The daylight factor (sky component) runs no sun pass,
-        as ``skylight df``.
+        edge refinement of ``skylight grid``. The daylight factor (sky component) runs no sun pass
+        and is always taken under the CIE standard overcast sky (``skylight df``'s default), at the
+        settings' Δθ × Δφ, whatever sky the view shows.
         """
         w, panel = self.window, self.window.analysis_panel
         if self.scene is None:
@@ -527,18 +543,20 @@ class GuiApp:
                 if note:
                     w.show_message(note)
             inputs = build_inputs(self.settings, self.scene)
-            if df and inputs.elements is None:
-                raise InputError("the daylight factor needs a sky (not 'none')")
+            model, elements = inputs.model, inputs.elements
+            if df:  # the daylight factor's own sky, whatever the view's: the CIE standard overcast sky
+                model = create_sky_model("cie-overcast", diffuse_illuminance=DF_SKY_LUX)
+                elements = self.settings.sky_elements(model)
             sun = None if df else inputs.sun
-            if inputs.elements is None and (sun is None or not sun.direct_normal_illuminance):
+            if elements is None and (sun is None or not sun.direct_normal_illuminance):
                 raise InputError("nothing to compute: no sky and no sun with a direct normal illuminance")
             rs = self.settings.render_settings()
             w.show_message(f"Computing grid: {grid.describe()}…")
             self.viewport.make_current()
             if self.probe_renderer is None:
                 self.probe_renderer = Renderer(self.viewport.ctx, self.scene, rs)
-            refined = self.settings.refined_sky_elements(inputs.model) if inputs.elements is not None else None
-            result = compute_grid(self.probe_renderer, grid, inputs.elements, sun, rs, progress=self._progress,
+            refined = self.settings.refined_sky_elements(model) if elements is not None else None
+            result = compute_grid(self.probe_renderer, grid, elements, sun, rs, progress=self._progress,
                                   cancel=lambda: self.cancel_requested, refined=refined)
             if df:
                 if result.daylight_factor is None:
@@ -547,7 +565,7 @@ class GuiApp:
                 stats = grid_statistics(values, quantity=DF_NAME, unit="%", target=p["target"])
             else:
                 values = result.illuminance
-                stats = grid_statistics(values, quantity=illuminance_quantity(result.plan, inputs.elements is not None),
+                stats = grid_statistics(values, quantity=illuminance_quantity(result.plan, elements is not None),
                                         unit="lx", target=p["target"])
         except RenderCancelled:
             w.show_message("Grid cancelled")
@@ -561,9 +579,14 @@ class GuiApp:
             self.viewport.doneCurrent()
             self.busy = False
             w.set_busy(False)
-        self.grid_state = GridState(result, df, np.asarray(values, dtype=np.float64), stats, "df" if df else "grid")
+        view_unobstructed = None
+        if df and inputs.elements is not None:
+            view_unobstructed = float(inputs.elements.horizontal_illuminance())
+        self.grid_state = GridState(result, df, np.asarray(values, dtype=np.float64), stats, "df" if df else "grid",
+                                    view_unobstructed)
         rows = stats.rows()
         if df:
+            rows.append(("sky", "CIE standard overcast (the daylight factor's; not the view's)"))
             rows.append(("unobstructed horizontal", f"{result.unobstructed_horizontal:.1f} lx"))
         panel.show_statistics(f"{stats.quantity} [{stats.unit}]", rows, grid.describe())
         w.show_message(f"Grid computed: {len(grid)} sensors, mean {stats.mean:.2f} {stats.unit}")
@@ -648,8 +671,9 @@ class GuiApp:
     def _draw_grid(self, display: np.ndarray, result, settings: Settings, display_settings: Settings) -> np.ndarray:
         """The display image with the grid's sensors as dots, coloured by the Display settings' map and range.
 
-        The dots use the image's legend [lx] (the sensors' illuminance; sky illuminance for the
-        daylight factor); a sensor behind the surface seen at its pixel is not drawn.
+        The dots use the image's legend [lx] (the sensors' illuminance; for the daylight factor, DF ×
+        the view sky's unobstructed horizontal illuminance); a sensor behind the surface seen at
+        its pixel is not drawn.
         """
         state = self.grid_state
         self.grid_pixels = None

@@ -97,36 +97,40 @@ def _settings_file(path, model, parameters, **sun):
     return path
 
 
-def test_df_settings_file_uniform_sky_on_open_ground(gl_context, tmp_path, capsys):
+def test_df_takes_the_overcast_sky_not_the_settings_files(gl_context, tmp_path, capsys):
+    """A settings file's sky is the GUI view's: df takes the CIE overcast sky (as the GUI's Analysis
+    panel does), the file's accuracy, and says so."""
     settings = _settings_file(tmp_path / "uniform.json", "uniform", {"luminance": 1000.0})
     out = tmp_path / "o"
     rc = main(["df", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50", *COARSE,
                "--settings", str(settings), "--no-picture", "--out", str(out)])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
-    assert "sky: uniform (" in captured.out and "Δθ 15°" in captured.out  # the file's sky, the flags' Δ
+    assert "sky: cie-overcast (" in captured.out and "Δθ 15°" in captured.out  # the overcast sky, the flags' Δ
+    assert "takes the CIE standard overcast sky, not the settings file's 'uniform' sky" in captured.err
     np.testing.assert_allclose([float(r["df_sky_component_pct"]) for r in _read_csv(out / "df.csv")], 100.0,
                                rtol=5e-3)
     sky_e = [float(r["illuminance_lx"]) for r in _read_csv(out / "df.csv")]
-    np.testing.assert_allclose(sky_e, np.pi * 1000.0, rtol=5e-3)  # the file's luminance, not a CIE sky
+    assert not np.allclose(sky_e, np.pi * 1000.0, rtol=5e-2)  # not the file's uniform 1000 cd/m²
 
 
-def test_df_settings_file_equals_the_equivalent_flags(gl_context, tmp_path, capsys):
+def test_df_under_another_sky_needs_sky_flags(gl_context, tmp_path, capsys):
     settings = _settings_file(tmp_path / "cie12.json", "cie", {"cie_type": 12, "diffuse_illuminance": 10000.0},
                               source="angles", altitude_deg=40.0, azimuth_deg=135.0)
     common = ["df", f"{SAMPLES}/courtyard/scene.toml", "--plane", "0.8", "--spacing", "5", *COARSE, "--no-picture"]
+    cie12 = ["--sky", "cie", "--cie-type", "12", "--diffuse-illuminance", "10000", "--sun-altitude", "40",
+             "--sun-azimuth", "135"]
     assert main([*common, "--settings", str(settings), "--out", str(tmp_path / "file")]) == 0
-    assert main([*common, "--sky", "cie", "--cie-type", "12", "--diffuse-illuminance", "10000",
-                 "--sun-altitude", "40", "--sun-azimuth", "135", "--out", str(tmp_path / "flags")]) == 0
-    capsys.readouterr()
-    by_file = [float(r["df_sky_component_pct"]) for r in _read_csv(tmp_path / "file" / "df.csv")]
-    by_flags = [float(r["df_sky_component_pct"]) for r in _read_csv(tmp_path / "flags" / "df.csv")]
-    assert len(by_file) == 16
-    np.testing.assert_allclose(by_file, by_flags, rtol=1e-6)
-    # and the file's CIE 12 sky is not the default overcast sky
     assert main([*common, "--out", str(tmp_path / "overcast")]) == 0
-    overcast = [float(r["df_sky_component_pct"]) for r in _read_csv(tmp_path / "overcast" / "df.csv")]
-    assert not np.allclose(by_file, overcast, rtol=1e-2)
+    assert main([*common, *cie12, "--out", str(tmp_path / "flags")]) == 0
+    assert main([*common, "--settings", str(settings), *cie12, "--out", str(tmp_path / "file_flags")]) == 0
+    capsys.readouterr()
+    df = {name: [float(r["df_sky_component_pct"]) for r in _read_csv(tmp_path / name / "df.csv")]
+          for name in ("file", "overcast", "flags", "file_flags")}
+    assert len(df["file"]) == 16
+    np.testing.assert_allclose(df["file"], df["overcast"], rtol=1e-6)      # the file's sky is not taken
+    np.testing.assert_allclose(df["file_flags"], df["flags"], rtol=1e-6)   # the flags' sky is
+    assert not np.allclose(df["flags"], df["overcast"], rtol=1e-2)         # and it is another sky
 
 
 def test_grid_needs_a_sky_or_a_settings_file(tmp_path, capsys):

@@ -300,6 +300,8 @@ def test_errors_are_shown_and_the_app_keeps_running(make_gui, qtbot, tmp_path):
     assert "Cannot open scene" in gui.window.last_error
     panel = gui.window.accuracy_panel
     assert (panel.slices.maximum(), panel.bits.minimum(), panel.bits.maximum()) == (8, 2, 24)  # validate_bits' limits
+    lit(settle(qtbot, gui))                                    # an image on the screen, then failures
+    assert gui.viewport.stale_banner.isHidden()
     panel.slices.setValue(4)
     for bits in (15, 13):                                      # neither splits into 4 slices
         errors = gui.window.error_count
@@ -309,12 +311,16 @@ def test_errors_are_shown_and_the_app_keeps_running(make_gui, qtbot, tmp_path):
         assert "Render failed" in gui.window.last_error
         # the Accuracy panel says why, in place of the previous plan
         assert f"{bits} bits do not split into 4 equal slices" in panel.plan_label.text()
+        # and the image still on the screen says it is not the current settings'
+        banner = gui.viewport.stale_banner
+        assert not banner.isHidden() and "Not up to date" in banner.text() and f"{bits} bits" in banner.text()
     # one message box, with the latest error (a run of failures does not pile them up)
     boxes = [b for b in gui.window.findChildren(QMessageBox) if b.isVisible()]
     assert len(boxes) == 1 and "13 bits" in boxes[0].text()
     panel.bits.setValue(16)
     assert lit(settle(qtbot, gui)).size
     assert "error bound" in panel.plan_label.text()
+    assert gui.viewport.stale_banner.isHidden()
     # no probes pinned: nothing written, and the reason
     assert not gui.export_probes(tmp_path / "none.csv")
     assert "no probes pinned" in gui.window.last_error and not (tmp_path / "none.csv").exists()

@@ -67,7 +67,9 @@ def test_open_ground_daylight_factor_is_100_percent(make_gui, qtbot):
     assert len(cols) > 0
     plain, _ = view_images(gui.last_result, gui.settings)
     assert gui.viewport.image.shape == plain.shape and (gui.viewport.image != plain).any()   # dark rings
-    np.testing.assert_array_equal(gui.viewport.image[rows, cols], plain[rows, cols])  # the ground's colour: E equal
+    # the ground's colour: DF 100 % × the view sky's unobstructed horizontal lux is the ground's E
+    # (to the rounding of the two `bits` sums: one colour level)
+    np.testing.assert_allclose(gui.viewport.image[rows, cols].astype(int), plain[rows, cols].astype(int), atol=1)
     qtbot.mouseClick(gui.window.analysis_panel.clear, Qt.MouseButton.LeftButton)
     assert gui.grid_state is None and gui.grid_pixels is None
     assert "No grid" in gui.window.analysis_panel.statistics.text()
@@ -129,6 +131,40 @@ def test_courtyard_grid_equals_headless_compute_grid(make_gui, qtbot, gl_context
     fc = resolve_range(gui.settings.false_colour_settings(), result.illuminance, result.mask)
     expected = false_colour(state.result.illuminance[index][None, :], np.ones((1, len(index)), bool), fc)[0]
     np.testing.assert_array_equal(gui.viewport.image[rows, cols], expected)
+
+
+def test_the_daylight_factor_is_taken_under_the_cie_overcast_sky_whatever_the_view_shows(make_gui, qtbot, gl_context):
+    """The view under a uniform sky: the Analysis panel's daylight factor is still the CIE overcast
+    sky's (the headless compute_grid under cie-overcast), not the uniform sky's ratio, which is
+    smaller in the court (a uniform sky is brighter low down, where the court's walls cut it off)."""
+    from app.pipeline import build_inputs
+    from render.analysis import compute_grid
+    from render.renderer import Renderer
+    from render.sensor_grid import drop_outdoor, work_plane_grid
+    from sky_models.registry import create_sky_model
+
+    gui = make_gui()
+    gui.window.sky_panel.set_model("uniform")
+    qtbot.waitUntil(gui.up_to_date, timeout=60_000)
+    assert gui.settings.sky.model == "uniform"
+    assert not compute(qtbot, gui, quantity="daylight_factor", height=0.8, spacing=5.0), gui.window.last_error
+    state = gui.grid_state
+    assert "CIE standard overcast" in gui.window.analysis_panel.statistics.text()
+    with gl_context:
+        scene, rs = gui.scene, gui.settings.render_settings()
+        grid, _, _ = drop_outdoor(scene, work_plane_grid(scene, 0.8, 5.0))
+        renderer = Renderer(gl_context, scene, rs)
+        try:
+            df = {}
+            for name, model in (("overcast", create_sky_model("cie-overcast", diffuse_illuminance=10000.0)),
+                                ("uniform", build_inputs(gui.settings, scene).model)):
+                df[name] = compute_grid(renderer, grid, gui.settings.sky_elements(model), None, rs,
+                                        refined=gui.settings.refined_sky_elements(model)).daylight_factor
+        finally:
+            renderer.release()
+    release_current_egl()
+    np.testing.assert_allclose(state.values, df["overcast"], rtol=1e-6)
+    assert 0 < np.mean(df["uniform"]) < 0.95 * np.mean(df["overcast"])
 
 
 @pytest.mark.parametrize("height, spacing, message", [

@@ -14,6 +14,7 @@ import numpy as np
 from PySide6.QtCore import QPoint, Qt, Signal
 from PySide6.QtGui import QSurfaceFormat
 from PySide6.QtOpenGLWidgets import QOpenGLWidget
+from PySide6.QtWidgets import QLabel
 
 from render.context import wrap_current_context
 
@@ -116,7 +117,32 @@ class Viewport(QOpenGLWidget):
         self.setFocusPolicy(Qt.FocusPolicy.StrongFocus)
         self.setAcceptDrops(True)
         self.setMinimumSize(160, 120)
+        # Over the image while it no longer shows the settings (the last render failed).
+        self.stale_banner = QLabel(self)
+        self.stale_banner.setWordWrap(True)
+        self.stale_banner.setStyleSheet("background: rgba(127, 29, 29, 220); color: white; padding: 6px;")
+        self.stale_banner.hide()
         release_current_egl()
+
+    def set_stale(self, reason: str | None) -> None:
+        """Say over the image that it shows earlier settings (``reason``: why), or (None) that it is current."""
+        if reason is None:
+            self.stale_banner.hide()
+            return
+        self.stale_banner.setText(f"Not up to date: {reason}. The image shows the last settings that rendered.")
+        self._place_banner()
+        self.stale_banner.show()
+        self.stale_banner.raise_()
+
+    def _place_banner(self) -> None:
+        self.stale_banner.setFixedWidth(max(80, self.width()))
+        self.stale_banner.adjustSize()
+        self.stale_banner.move(0, 0)
+
+    def resizeEvent(self, event) -> None:
+        super().resizeEvent(event)
+        if self.stale_banner.isVisible():
+            self._place_banner()
 
     def make_current(self) -> None:
         """Make the widget's context current (for rendering outside ``paintGL``)."""

@@ -1,8 +1,9 @@
 """``skylight df SCENE --plane HEIGHT --spacing S [--out DIR]``: daylight factor on a sensor grid.
 
-DF = E / E_unobstructed-horizontal × 100 % under the CIE standard overcast sky (``cie-overcast``, Moon & Spencer) unless a
-sky is given with ``--sky`` or ``--settings FILE`` (the GUI's JSON settings: its sky and accuracy,
-flags override them); the denominator is the unobstructed horizontal illuminance of the same
+DF = E / E_unobstructed-horizontal × 100 % under the CIE standard overcast sky (``cie-overcast``, Moon & Spencer) unless
+another sky is given with ``--sky``. ``--settings FILE`` (the GUI's JSON settings) gives the
+accuracy; its sky is the view's and is not taken (a note says so, as the GUI's Analysis panel
+takes the overcast sky too); the denominator is the unobstructed horizontal illuminance of the same
 discretised sky, so open ground is exactly 100 %. No reflected light is computed: the value
 is the **sky component** of the DF, and the output says so ("daylight factor (sky component
 only: no reflected light)"); on a ``--facade`` grid it is the vertical sky component. No sun pass
@@ -19,6 +20,8 @@ is kept whole, and the output says so. ``--include-outdoor`` keeps every sensor.
 """
 from __future__ import annotations
 
+import sys
+
 from app.commands.grid import add_grid_arguments, add_scene_arguments, run_analysis
 from app.render_options import add_accuracy_arguments, add_sky_and_scene_defaults, use_analysis_discretisation
 
@@ -29,17 +32,24 @@ def add_parser(subparsers) -> None:
     add_scene_arguments(parser)
     add_grid_arguments(parser, out_required=False, interior=True)
     add_sky_and_scene_defaults(parser)
-    for action in parser._actions:  # --sky is optional here: the settings file's, else the CIE overcast sky
+    for action in parser._actions:  # --sky is optional here: the CIE overcast sky
         if action.dest == "sky":
-            action.help = ("sky model (default: the --settings file's sky, else cie-overcast: the CIE standard "
-                           "overcast sky, L = L_z (1 + 2 cos Z)/3)")
+            action.help = ("sky model (default cie-overcast: the CIE standard overcast sky, L = L_z (1 + 2 cos Z)/3, "
+                           "also with --settings, whose sky is the view's)")
     add_accuracy_arguments(parser)
     use_analysis_discretisation(parser)
     parser.set_defaults(handler=run)
 
 
 def run(args) -> int:
-    if args.sky is None and not getattr(args, "settings", None):
+    if args.sky is None:
         args.sky = "cie-overcast"  # the daylight factor's sky: the CIE standard overcast sky
+        if getattr(args, "settings", None):
+            from app.settings import Settings
+
+            view = Settings.load(args.settings).sky.model
+            if view != "cie-overcast":
+                print(f"df: note: the daylight factor takes the CIE standard overcast sky, not the settings file's "
+                      f"{view!r} sky (give --sky to choose another)", file=sys.stderr)
     # the daylight factor is a sky-only quantity: no sun pass
     return run_analysis(args, daylight_factor=True, stem="df", with_sun=False)
