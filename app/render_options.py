@@ -192,11 +192,14 @@ def sun_requested_from_args(args) -> bool | None:
     return True if any(getattr(args, f, None) is not None for f in flags) else None
 
 
-def print_accuracy_notes(plan, settings: Settings, args=None, file=None) -> None:
-    """The accumulation error bound, named as such, and a note where --slices/--bits do nothing."""
+def print_accuracy_notes(plan, settings: Settings, args=None, file=None, where: str = "pixel") -> None:
+    """The accumulation error bound per ``where`` (pixel, probe, sensor), named as such; the
+    mode's warning where its arithmetic loses much; a note where --slices/--bits do nothing."""
     if plan.error_bound_lux:
-        print(f"accumulation error bound {plan.error_bound_lux:.4g} lx per pixel (rounding of the sum only; "
+        print(f"accumulation error bound {plan.error_bound_lux:.4g} lx per {where} (rounding of the sum only; "
               "the Δθ×Δφ discretisation error is separate: compare with a finer Δ)", file=file)
+    if getattr(plan, "warning", ""):
+        print(f"warning: {plan.warning}", file=file)
     mode_note(settings, args, file=file)
 
 

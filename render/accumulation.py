@@ -45,6 +45,7 @@ class SlicePlan:
     error_bound_lux: float             # worst-case |E_mode − E_exact| per pixel [lx]
     max_group_sum: int                 # the largest 8-bit channel sum the planner allows (≤ 255)
     groups_per_pass: int = 1           # bits: groups summed in one pass (one 8-bit target set each)
+    warning: str = ""                  # what this arithmetic loses, where it loses much (naive8)
 
     @property
     def inv_scale(self) -> float:
@@ -59,6 +60,21 @@ class SlicePlan:
                     f"accumulation error bound {self.error_bound_lux:.4g} lx")
         return (f"{self.mode}: {self.element_passes} element passes + {self.accumulations} accumulations, "
                 f"s = {self.scale:.4g} lx, accumulation error bound {self.error_bound_lux:.4g} lx")
+
+
+def naive8_warning(largest_units: float, scale: float, n: int) -> str:
+    """What naive8 loses: each f_k is rounded to a whole unit of s = Σ|V_k|/255 as it is blended
+    (Takada et al. §3.2); a term under half a unit rounds to 0. ``largest_units``: the largest
+    bound max_k |V_k| / s."""
+    if n == 0:
+        return ""
+    if largest_units < 0.5:
+        return (f"naive8 with {n} elements: every contribution is under half an 8-bit unit (s = Σ|V_k|/255 = "
+                f"{scale:.4g} lx; the largest is {largest_units:.2f} units), so each rounds to 0 and the result "
+                "is 0 lx: all the light is lost (the paper's problem). Use bits or float.")
+    return (f"naive8 with {n} elements: each contribution is rounded to a whole 8-bit unit (s = Σ|V_k|/255 = "
+            f"{scale:.4g} lx; the largest is {largest_units:.1f} units), so small ones round to 0 and this mode "
+            "loses light. Use bits or float.")
 
 
 def validate_bits(total_bits: int, slices: int) -> int:
@@ -139,7 +155,8 @@ def plan_accumulation(mode: str, max_contributions: np.ndarray, total_bits: int 
         return SlicePlan("float", 32, 1, 32, 0.0, ((0, n),), 0, 0, (12.0 + 2.0 * n * u) * u * float(bound.sum()), 0)
     if mode == "naive8":
         scale = float(bound.sum()) / 255.0
-        return SlicePlan("naive8", 8, 1, 8, scale, ((0, n),), n, 0, n * scale / 2.0, 255)
+        return SlicePlan("naive8", 8, 1, 8, scale, ((0, n),), n, 0, n * scale / 2.0, 255,
+                         warning=naive8_warning(peak / scale if scale > 0 else 0.0, scale, n))
     if mode == "accum":
         scale = peak / 255.0
         if n * 255 >= FLOAT_EXACT_LIMIT:

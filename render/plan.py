@@ -26,6 +26,7 @@ class EffectPlan:
     skipped: list[SkippedPass] = field(default_factory=list)
     mode_summary: str = ""
     error_bound_lux: float = 0.0
+    warning: str = ""               # the mode's arithmetic loses much here (SlicePlan.warning)
 
     def run(self, name: str, count: int, reason: str) -> None:
         self.passes.append(PlannedPass(name, int(count), reason))

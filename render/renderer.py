@@ -1616,6 +1616,7 @@ class Renderer:
                                            self._groups_per_pass(settings.slices))
             plan.mode_summary = slice_plan.summary()
             plan.error_bound_lux = slice_plan.error_bound_lux
+            plan.warning = slice_plan.warning
             if sum_reused:
                 plan.skip("sky summation", 1, "sky, receivers and mode unchanged since the last render: its sum reused")
             elif settings.mode == "float":

@@ -136,6 +136,16 @@ def test_plan_prints_passes_and_skips(capsys, gl_context):
     assert "day-of-year" not in capsys.readouterr().err
 
 
+def test_naive8_that_loses_everything_says_so(tmp_path, capsys, gl_context):
+    """At 3° (3600 elements) every naive8 term is under half a unit: 0 lx, and a warning saying why."""
+    assert main(["render", OPEN, "--out", str(tmp_path / "n8.png"), "--sky", "uniform", "--mode", "naive8",
+                 "--dtheta", "3", "--dphi", "3", "--width", "32", "--height", "24"]) == 0
+    out = capsys.readouterr().out
+    assert "illuminance: min 0.0 lx, median 0.0 lx, max 0.0 lx" in out
+    assert "warning: naive8 with 3600 elements: every contribution is under half an 8-bit unit" in out
+    assert "the result is 0 lx: all the light is lost" in out
+
+
 def test_render_refuses_unknown_sky_and_bad_delta(capsys):
     with pytest.raises(SystemExit):
         main(["render", OPEN, "--out", "x.png", "--sky", "cloudy"])

@@ -150,6 +150,18 @@ def test_naive8_loses_light_growing_with_the_element_count(gl_context):
     assert losses[-1] > 0.5  # at 5° most of the light is gone: the paper's problem
 
 
+@pytest.mark.parametrize("elements, all_lost", [(100, False), (510, False), (511, True), (32400, True)])
+def test_naive8_warns_what_it_loses(elements, all_lost):
+    """n equal terms at s = Σ/255: each is 255/n units, rounded to 0 from n = 511 on (under half a
+    unit): then the warning says the result is 0 lx; below, that small terms are lost."""
+    plan = plan_accumulation("naive8", np.full(elements, 7.0))
+    assert plan.warning.startswith(f"naive8 with {elements} elements")
+    assert f"the largest is {255 / elements:.{2 if all_lost else 1}f} units" in plan.warning
+    assert ("the result is 0 lx: all the light is lost" in plan.warning) == all_lost
+    assert ("loses light" in plan.warning) == (not all_lost)
+    assert plan_accumulation("bits", np.full(elements, 7.0)).warning == ""
+
+
 def test_planner_never_lets_an_8bit_sum_saturate_at_one_degree():
     w = vector_solid_angles(1.0, 1.0)
     assert len(w) == 32400

@@ -52,5 +52,5 @@ def run(args) -> int:
                                        inputs.elements, inputs.sun)
     explain_plan(plan, settings, inputs)
     print(plan.format())
-    print_accuracy_notes(plan, settings, args)
+    print_accuracy_notes(plan, settings, args, where="probe" if args.points else "pixel")
     return 0

@@ -64,7 +64,7 @@ def run(args) -> int:
     result = probe_values(settings, scene, points, normals, progress=ProgressLine("probe"),
                           sun_requested=sun_requested_from_args(args), refine_levels=args.refine_levels)
     print(result.plan.format(), file=sys.stderr)
-    print_accuracy_notes(result.plan, settings, args, file=sys.stderr)
+    print_accuracy_notes(result.plan, settings, args, file=sys.stderr, where="probe")
     out_header = [*header, "illuminance_lx"]
     rows = [[*row, f"{float(e):.6f}"] for row, e in zip(table, np.asarray(result.illuminance, dtype=float))]
     if args.out:

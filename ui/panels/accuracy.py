@@ -12,7 +12,7 @@ from PySide6.QtWidgets import QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QS
 MODES = ("float", "naive8", "accum", "bits")
 MODE_TIPS = {
     "float": "float32 sum: the modern reference",
-    "naive8": "every element blended into 8 bits: the paper's problem (saturates, loses light)",
+    "naive8": "every element blended into 8 bits: the paper's problem (small contributions round to 0: loses light)",
     "accum": "each element drawn into 8 bits, then accumulated in high precision: the paper's baseline",
     "bits": "the paper's bit decomposition: S slices of B bits, exact up to the reported rounding bound",
 }
@@ -109,8 +109,9 @@ class AccuracyPanel(QWidget):
         self.slices.setEnabled(bits_mode)
         self.bits.setEnabled(bits_mode)
         if a.mode == "naive8" and min(a.dtheta_deg, a.dphi_deg) <= 5.0:
-            self.warning.setText("naive8 at Δ ≤ 5°: each element's contribution is rounded to 8 bits and the "
-                                 "8-bit target saturates, so this mode loses light. Use bits or float.")
+            self.warning.setText("naive8 at Δ ≤ 5°: each element's contribution is rounded to a whole 8-bit unit "
+                                 "of Σ|V_k|/255, so small contributions round to 0 and this mode loses light "
+                                 "(all of it at fine Δ). Use bits or float.")
         else:
             self.warning.setText("")
 
@@ -139,6 +140,8 @@ class AccuracyPanel(QWidget):
         if bound is not None:  # the summary states the bound; say what it leaves out
             parts.append("the bound excludes the sky discretisation error (compare with a finer Δ)")
         self.plan_label.setText("; ".join(parts))
+        if getattr(plan, "warning", ""):   # the planner's own figures replace the Δ rule of thumb
+            self.warning.setText(plan.warning)
 
     def show_plan_error(self, text: str) -> None:
         """Why these settings cannot be rendered, in place of the last plan."""
