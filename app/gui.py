@@ -26,6 +26,7 @@ from render.scene import Camera, load_scene
 from render.sensor_grid import drop_outdoor, work_plane_grid
 from sky_models.errors import InputError
 from sky_models.registry import create_sky_model
+from sky_models.sun import parse_time
 from ui.main_window import MainWindow
 from ui.viewport import OrbitCamera, set_default_gl_format
 
@@ -300,6 +301,8 @@ class GuiApp:
     # ------------------------------------------------------------ rendering
     def _changed(self, section: str, live: bool) -> None:
         self.generation += 1
+        if section in ("sky", "sun"):
+            self._perez_day_from_sun_date()
         if section == "display":
             self.redisplay()
             self.rendered_generation = self.generation if self.rendered_generation == self.generation - 1 \
@@ -312,6 +315,20 @@ class GuiApp:
         if live:
             self.request_render(coarse=section == "camera")
         self.timer.start()
+
+    def _perez_day_from_sun_date(self) -> None:
+        """A Perez sky with the sun from site and time takes the local time's day of year (its
+        extraterrestrial irradiance), as ``skylight render --time`` does; the Sky panel shows it."""
+        s = self.settings
+        if s.sky.model != "perez" or s.sun.source != "site" or not s.sun.local_time:
+            return
+        try:
+            day = float(parse_time(s.sun.local_time).timetuple().tm_yday)
+        except InputError:
+            return   # the render reports the bad time
+        if s.sky.parameters.get("day_of_year") != day:
+            s.sky.parameters["day_of_year"] = day
+            self.window.sky_panel.show_parameter("day_of_year", day)
 
     def up_to_date(self) -> bool:
         """True when the last fine render reflects every edit and nothing is running."""

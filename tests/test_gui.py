@@ -22,7 +22,7 @@ import pytest  # noqa: E402
 pytest.importorskip("PySide6")
 pytest.importorskip("sky_models.registry")  # the sky-model registry (issue 2) drives the Sky panel
 
-from PySide6.QtCore import QPoint, QSettings, Qt, QTime  # noqa: E402
+from PySide6.QtCore import QDate, QPoint, QSettings, Qt, QTime  # noqa: E402
 from PySide6.QtWidgets import QMessageBox  # noqa: E402
 
 from ui.viewport import release_current_egl, set_default_gl_format  # noqa: E402
@@ -547,6 +547,22 @@ def test_choosing_perez_renders_from_its_example_irradiances(make_gui, qtbot):
     result = settle(qtbot, gui)
     assert gui.settings.sky.parameters["dhi"] == 100.0 and gui.settings.sky.parameters["dni"] == 800.0
     assert lit(result).size and result.sun_illuminance[result.mask].max() > 0
+
+
+def test_a_perez_sky_takes_the_sun_panels_date(make_gui, qtbot):
+    """Site and time: the Perez sky's day of year is the local date's (21 December: day 355), as
+    `skylight render --time` takes it, and the Sky panel shows it; a new date moves it."""
+    gui = make_gui()
+    sun = gui.window.sun_panel
+    sun.source.setCurrentIndex(sun.source.findData("site"))
+    sun.when.setDate(QDate(2026, 12, 21))
+    gui.window.sky_panel.set_model("perez")
+    assert gui.settings.sky.parameters["day_of_year"] == 355.0
+    assert gui.window.sky_panel.editors["day_of_year"].value() == 355.0
+    sun.when.setDate(QDate(2026, 3, 1))
+    assert gui.settings.sky.parameters["day_of_year"] == 60.0                     # 31 + 28 + 1
+    assert gui.window.sky_panel.editors["day_of_year"].value() == 60.0
+    settle(qtbot, gui)
 
 
 def test_sun_panel_takes_the_scene_site_and_shows_the_model_dni(make_gui, qtbot):

@@ -99,6 +99,14 @@ class SkyPanel(QWidget):
     def set_parameter(self, name: str, value) -> None:
         self.editors[name].setValue(value)
 
+    def show_parameter(self, name: str, value) -> None:
+        """Show a value the settings already hold (set elsewhere), without an edit of its own."""
+        editor = self.editors.get(name)
+        if editor is not None:
+            editor.blockSignals(True)
+            editor.setValue(value)
+            editor.blockSignals(False)
+
     def _model_changed(self, _index: int) -> None:
         key = self.model_box.currentData()
         spec = self.models.get(key)
