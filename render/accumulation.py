@@ -54,12 +54,17 @@ class SlicePlan:
     def summary(self) -> str:
         if self.mode == "bits":
             return (f"bits: B = {self.total_bits}, S = {self.slices} slices of {self.slice_bits} bits, "
-                    f"{len(self.groups)} groups, {self.element_passes} passes (up to {self.groups_per_pass} "
+                    f"{len(self.groups)} groups, {_count(self.element_passes, 'pass', 'passes')} (up to {self.groups_per_pass} "
                     f"groups each) + "
-                    f"{self.accumulations} accumulations, s = {self.scale:.4g} lx, "
+                    f"{_count(self.accumulations, 'accumulation')}, s = {self.scale:.4g} lx, "
                     f"accumulation error bound {self.error_bound_lux:.4g} lx")
-        return (f"{self.mode}: {self.element_passes} element passes + {self.accumulations} accumulations, "
+        return (f"{self.mode}: {_count(self.element_passes, 'element pass', 'element passes')} + "
+                f"{_count(self.accumulations, 'accumulation')}, "
                 f"s = {self.scale:.4g} lx, accumulation error bound {self.error_bound_lux:.4g} lx")
+
+
+def _count(n: int, one: str, many: str | None = None) -> str:
+    return f"{n} {one if n == 1 else (many or one + 's')}"
 
 
 def naive8_warning(largest_units: float, scale: float, n: int) -> str:

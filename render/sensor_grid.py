@@ -710,7 +710,7 @@ def drop_outdoor(scene, grid: SensorGrid) -> tuple[SensorGrid, int, str]:
     notes = []
     ns = int(solid.sum())
     if ns:
-        notes.append(f"dropped {_plural(ns, 'sensor')} inside walls (solids that are not closed meshes)")
+        notes.append(f"dropped {_plural(ns, 'sensor')} inside walls (within the thickness of a wall or another solid part)")
     n = int(out.sum())
     if n == 0:
         notes.append("all sensors are indoors (under a roof, within walls)")
