@@ -573,7 +573,7 @@ def legend_image(settings: FalseColourSettings, height: int, width: int | None =
         draw.text((bar_x1 + LEGEND_TEXT_OFFSET, ty), text, fill=fg, font=font)
 
     # the two ends, always labelled; nice ticks between them where they do not overlap
-    gap = size + 2
+    gap = (3 * size) // 2 + 2   # a tick label keeps half a line clear of the end labels
     label(top, ("> " if above else "") + _format_end(hi))
     label(bottom, ("< " if below else "") + _format_end(lo))
     max_ticks = max(0, min(8, n // (2 * size)))
