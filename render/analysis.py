@@ -350,6 +350,19 @@ def _picture_command(inputs: str, output: str) -> list[str]:
     return [sys.executable, "-m", "render.analysis", "--picture-worker", inputs, output]
 
 
+def nice_bar_range(lo: float, hi: float, intervals: int = 5) -> tuple[float, float, int]:
+    """(lo', hi', labels): [lo, hi] widened to whole steps of 1, 2 or 5 × 10^k, about ``intervals``
+    of them, so that the scalar bar's evenly spaced labels are round numbers (0, 20000, … lx)."""
+    span = hi - lo
+    if not span > 0:
+        return lo, hi, 2
+    raw = span / intervals
+    power = 10.0 ** np.floor(np.log10(raw))
+    step = next(m * power for m in (1.0, 2.0, 5.0, 10.0) if m * power >= raw * (1 - 1e-9))
+    low, high = np.floor(lo / step + 1e-9) * step, np.ceil(hi / step - 1e-9) * step
+    return float(low), float(high), int(round((high - low) / step)) + 1
+
+
 def _bar_format(lo: float, hi: float) -> str:
     """Plain (not scientific) scalar-bar labels: ``%.0f`` for spans of 50 or more, else 1 or 2 decimals."""
     span = abs(hi - lo)
@@ -402,6 +415,9 @@ def render_picture(path, scene, grid, values, *, title: str = ILLUMINANCE_TITLE,
     lo, hi = (float(values.min()), float(values.max())) if clim is None else (float(clim[0]), float(clim[1]))
     if not hi > lo:
         lo, hi = lo - 0.5, hi + 0.5
+    labels = 5
+    if clim is None:   # the values' own range, widened to round labels
+        lo, hi, labels = nice_bar_range(lo, hi)
     cam = camera or scene.camera
     corners, cells = _tile_arrays(grid)
     root = str(Path(__file__).resolve().parents[1])
@@ -413,7 +429,7 @@ def render_picture(path, scene, grid, values, *, title: str = ILLUMINANCE_TITLE,
                  tile_points=corners, tile_cells=cells, values=values, clim=np.array([lo, hi]),
                  camera=np.array([*cam.position, *cam.target, *cam.up, cam.fov_deg], np.float64),
                  window=np.array([int(window_size[0]), int(window_size[1])]), title=np.array(title),
-                 cmap=np.array(cmap), fmt=np.array(fmt or _bar_format(lo, hi)))
+                 cmap=np.array(cmap), fmt=np.array(fmt or _bar_format(lo, hi)), labels=np.array(labels))
         try:
             proc = subprocess.run(_picture_command(inputs, output), env=env, capture_output=True, text=True,
                                   timeout=PICTURE_TIMEOUT_S)
@@ -451,6 +467,7 @@ def _picture_worker(inputs: str, output: str) -> int:
     d = np.load(inputs)
     title, cmap = str(d["title"]), str(d["cmap"])
     fmt = str(d["fmt"]) if "fmt" in d.files else "%.0f"
+    labels = int(d["labels"]) if "labels" in d.files else 5
     faces = d["faces"]
     model = pv.PolyData(d["vertices"], np.column_stack([np.full(len(faces), 3), faces]).ravel())
     tiles = pv.PolyData(d["tile_points"], d["tile_cells"])
@@ -462,7 +479,7 @@ def _picture_worker(inputs: str, output: str) -> int:
         plotter.add_mesh(model, color="lightgrey", opacity=0.35, show_edges=False)
         plotter.add_mesh(tiles, scalars=title, cmap=cmap, clim=tuple(float(x) for x in d["clim"]), show_edges=False,
                          scalar_bar_args={"title": title.replace(" (", "\n("), "color": "black", "vertical": True,
-                                          "fmt": fmt,
+                                          "fmt": fmt, "n_labels": labels,
                                           "position_x": 0.86, "position_y": 0.1})
         plotter.camera.position = tuple(cam[0:3])
         plotter.camera.focal_point = tuple(cam[3:6])

@@ -186,3 +186,16 @@ def test_scalar_bar_labels_are_plain_numbers():
     assert ILLUMINANCE_TITLE == "Illuminance [lx]" and DF_TITLE == "Daylight factor (sky component) [%]"
     assert _bar_format(0.0, 50800.0) % 50800.0 == "50800"
     assert _bar_format(0.0, 21.0) == "%.1f" and _bar_format(0.0, 2.0) == "%.2f"
+
+
+@pytest.mark.parametrize("lo, hi, expected", [
+    (1688.0, 68240.0, (0.0, 80000.0, 5)),    # lux: steps of 20 000
+    (0.1, 20.6, (0.0, 25.0, 6)),             # a daylight factor [%]: steps of 5
+    (4486.0, 9000.0, (4000.0, 9000.0, 6)),   # steps of 1000
+])
+def test_picture_scalar_bar_labels_are_round_numbers(lo, hi, expected):
+    from render.analysis import nice_bar_range
+
+    low, high, labels = nice_bar_range(lo, hi)
+    assert (low, high, labels) == pytest.approx(expected)
+    assert low <= lo and high >= hi
