@@ -164,8 +164,7 @@ def check_sun_position_given(args: argparse.Namespace, settings: Settings) -> No
     """Refuse a sky or a direct sun that depends on the sun's position when the command line gives
     none (and no settings file does): the defaults' 35° / 180° would decide the result unseen."""
     from app.sky_options import SUN_POSITION_NEEDED
-    from sky_models.cie_general_sky import SUN_INDEPENDENT_TYPES
-    from sky_models.registry import SKY_MODELS
+    from sky_models.registry import SKY_MODELS, sky_depends_on_sun
 
     if settings.sun.source == "site" or any(getattr(args, flag, None) is not None
                                             for flag in ("sun_altitude", "sun_azimuth", "time", "weather")):
@@ -173,12 +172,9 @@ def check_sun_position_given(args: argparse.Namespace, settings: Settings) -> No
     model = settings.sky.model
     spec = SKY_MODELS.get(model)
     needs = None
-    if model == "cie":
-        sky_type = int(settings.sky.parameters.get("cie_type", spec.parameter("cie_type").default))
-        if sky_type not in SUN_INDEPENDENT_TYPES:
-            needs = f"CIE sky type {sky_type} (only types 1, 3, 5 do not depend on the sun)"
-    elif spec is not None and spec.requires_sun:
-        needs = f"the {spec.label}"
+    if sky_depends_on_sun(model, settings.sky.parameters):
+        needs = (f"CIE sky type {int(settings.sky.parameters.get('cie_type', spec.parameter('cie_type').default))} "
+                 "(only types 1, 3, 5 do not depend on the sun)" if model == "cie" else f"the {spec.label}")
     if needs is None and settings.sun.enabled and not getattr(args, "no_sun", False) \
             and settings.sun.direct_normal_illuminance is not None:
         needs = "a direct sun (--sun-illuminance)"

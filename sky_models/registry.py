@@ -198,6 +198,20 @@ def validate_parameters(spec: ModelSpec, params: dict) -> dict:
     return out
 
 
+def sky_depends_on_sun(name: str, parameters: dict | None = None) -> bool:
+    """Whether the sky model ``name`` with ``parameters`` depends on the sun's position (CIE S 011
+    types other than 1, 3 and 5; Perez; Preetham), i.e. is a sky with a sun in it."""
+    from sky_models.cie_general_sky import SUN_INDEPENDENT_TYPES
+
+    spec = SKY_MODELS.get(name)
+    if spec is None:
+        return False
+    if name == "cie":
+        sky_type = (parameters or {}).get("cie_type", spec.parameter("cie_type").default)
+        return int(sky_type) not in SUN_INDEPENDENT_TYPES
+    return bool(spec.requires_sun)
+
+
 def create_sky_model(name: str, sun: SunPosition | None = None,
                      sun_illuminance: float | None = None, **params) -> SkyModel:
     """Build a sky model from its registry name and parameters.

@@ -583,6 +583,11 @@ def test_sun_panel_takes_the_scene_site_and_shows_the_model_dni(make_gui, qtbot)
     gui.settings.sky.model, gui.settings.sky.parameters = "cie", {"cie_type": 1, "diffuse_illuminance": 10000.0}
     p.refresh_dni()
     assert "no direct sun: give a direct normal illuminance" in p.dni_note.text()
+    assert "palette(mid)" in p.dni_note.styleSheet()         # an overcast sky: a plain note, not a warning
+    gui.settings.sky.parameters["cie_type"] = 12                # a sky with a sun in it: a warning
+    p.refresh_dni()
+    assert "no direct sun" in p.dni_note.text() and "#b45309" in p.dni_note.styleSheet()
+    gui.settings.sky.parameters["cie_type"] = 1
     p.dni_auto.setChecked(False)
     p.dni.setValue(50000.0)
     assert sun.direct_normal_illuminance == 50000.0 and p.dni_note.text() == ""

@@ -74,3 +74,17 @@ def test_sun_illuminance_validation():
 def test_doctests(module):
     result = doctest.testmod(importlib.import_module(module))
     assert result.failed == 0 and result.attempted > 0
+
+
+@pytest.mark.parametrize("name, parameters, sunny", [
+    ("cie", {"cie_type": 1}, False), ("cie", {"cie_type": 3}, False), ("cie", {"cie_type": 5}, False),
+    ("cie", {"cie_type": 2}, True), ("cie", {"cie_type": 12}, True), ("cie", {}, False),   # default type 1
+    ("cie-overcast", {}, False), ("uniform", {}, False), ("perez", {}, True), ("preetham", {}, True),
+    ("no-such-sky", {}, False),
+])
+def test_which_skies_depend_on_the_sun(name, parameters, sunny):
+    """CIE S 011: types 1, 3 and 5 have no scattering indicatrix term (c = e = 0): the sun's place does
+    not enter them; every other type, Perez and Preetham are skies with a sun in them."""
+    from sky_models.registry import sky_depends_on_sun
+
+    assert sky_depends_on_sun(name, parameters) is sunny

@@ -4,6 +4,7 @@ from __future__ import annotations
 from PySide6.QtCore import QDateTime, Qt, QTimeZone
 from PySide6.QtWidgets import (QCheckBox, QComboBox, QDateTimeEdit, QDoubleSpinBox, QFormLayout, QLabel, QWidget)
 
+from sky_models.registry import sky_depends_on_sun
 from sky_models.sun import parse_time, sun_position_from_site, utc_offset_note
 from ui.panels.common import SliderSpin
 
@@ -153,6 +154,10 @@ class SunPanel(QWidget):
         if s.enabled and not given:
             self.dni_note.setText("no direct sun: give a direct normal illuminance "
                                   "(untick \"from the sky model\" and enter one)")
+            # a warning under a sky with a sun in it; a plain note under one without (an overcast
+            # sky: nothing is wrong, the sun pass just has nothing to add)
+            sunny = sky_depends_on_sun(self.settings.sky.model, self.settings.sky.parameters)
+            self.dni_note.setStyleSheet("color: #b45309" if sunny else "color: palette(mid)")
         else:
             self.dni_note.setText("")
 
