@@ -114,6 +114,7 @@ class GuiApp:
         self.last_coarse = False
         self.last_probe = None               # (point_local, normal, E)
         self._display_failed = False         # the status bar shows a display error
+        self._sky_model_seen = self.settings.sky.model   # at the last edit (a switch to Perez takes the date)
         self.last_probe_plan = None          # its effect plan (edge refinement included)
         self.grid_state: GridState | None = None   # the Analysis panel's last grid
         self.grid_pixels = None              # (cols, rows) of the grid dots drawn on the shown image
@@ -301,7 +302,10 @@ class GuiApp:
     # ------------------------------------------------------------ rendering
     def _changed(self, section: str, live: bool) -> None:
         self.generation += 1
-        if section in ("sky", "sun"):
+        # the Sun panel's date, or a sky just switched to Perez (not an edit of the day itself)
+        switched = section == "sky" and self.settings.sky.model != self._sky_model_seen
+        self._sky_model_seen = self.settings.sky.model
+        if section == "sun" or switched:
             self._perez_day_from_sun_date()
         if section == "display":
             self.redisplay()
@@ -318,7 +322,9 @@ class GuiApp:
 
     def _perez_day_from_sun_date(self) -> None:
         """A Perez sky with the sun from site and time takes the local time's day of year (its
-        extraterrestrial irradiance), as ``skylight render --time`` does; the Sky panel shows it."""
+        extraterrestrial irradiance), as ``skylight render --time`` does; the Sky panel shows it.
+        Run when the date changes or the sky becomes Perez: a day typed in the Sky panel stands
+        until the date changes (as ``--day-of-year`` beats ``--time``)."""
         s = self.settings
         if s.sky.model != "perez" or s.sun.source != "site" or not s.sun.local_time:
             return
@@ -392,7 +398,7 @@ class GuiApp:
             self.viewport.make_current()
             plan = self.renderer.plan_image(inputs.camera, width, height, inputs.elements, inputs.sun, rs)
             passes = sum(p.count for p in plan.passes)
-            w.accuracy_panel.show_plan(plan, passes)
+            w.accuracy_panel.show_plan(plan, passes, warn=not coarse)   # the preview's Δ is not the settings'
             w.plan_panel.show_plan(plan.format())
             w.show_message("Rendering (coarse preview)…" if coarse else "Rendering…")
             result = self.renderer.render_image(inputs.camera, width, height, inputs.elements, inputs.sun, rs,
@@ -559,12 +565,14 @@ class GuiApp:
                 grid, _, note = drop_outdoor(self.scene, grid)
                 if note:
                     w.show_message(note)
-            inputs = build_inputs(self.settings, self.scene)
-            model, elements = inputs.model, inputs.elements
+            view_unobstructed = None
             if df:  # the daylight factor's own sky, whatever the view's: the CIE standard overcast sky
                 model = create_sky_model("cie-overcast", diffuse_illuminance=DF_SKY_LUX)
-                elements = self.settings.sky_elements(model)
-            sun = None if df else inputs.sun
+                elements, sun = self.settings.sky_elements(model), None
+                view_unobstructed = self._view_unobstructed()
+            else:
+                inputs = build_inputs(self.settings, self.scene)
+                model, elements, sun = inputs.model, inputs.elements, inputs.sun
             if elements is None and (sun is None or not sun.direct_normal_illuminance):
                 raise InputError("nothing to compute: no sky and no sun with a direct normal illuminance")
             rs = self.settings.render_settings()
@@ -596,9 +604,6 @@ class GuiApp:
             self.viewport.doneCurrent()
             self.busy = False
             w.set_busy(False)
-        view_unobstructed = None
-        if df and inputs.elements is not None:
-            view_unobstructed = float(inputs.elements.horizontal_illuminance())
         self.grid_state = GridState(result, df, np.asarray(values, dtype=np.float64), stats, "df" if df else "grid",
                                     view_unobstructed)
         rows = stats.rows()
@@ -614,6 +619,15 @@ class GuiApp:
         elif self.rendered_generation != self.generation:
             self.timer.start()
         return self.grid_state
+
+    def _view_unobstructed(self) -> float | None:
+        """The view sky's unobstructed horizontal illuminance [lx] (the DF dots' lux scale), or None
+        where the view has no sky or its sky cannot be built (the render says why)."""
+        try:
+            elements = build_inputs(self.settings, self.scene).elements
+        except Exception:  # noqa: BLE001 - the view's own error is the render's to show
+            return None
+        return None if elements is None else float(elements.horizontal_illuminance())
 
     def clear_grid(self) -> None:
         """Forget the grid: its dots leave the viewport, the read-out is cleared."""
@@ -774,6 +788,7 @@ class GuiApp:
             panel.sync()
         if self.scene is not None:
             self._reset_camera()
+        self._sky_model_seen = self.settings.sky.model   # the file's day of year stands
         self._changed("settings", False)
 
     def save_settings_dialog(self) -> None:

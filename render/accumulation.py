@@ -5,8 +5,9 @@ arithmetic. Every mode's error bound is stated here and reported by the planner 
 
 ``float``   float32 compensated accumulation; error ≤ (12 + 2n·u)·u·Σ_k |V_k|, u = 2⁻²⁴.
 ``naive8``  every f_k written with additive blending into an 8-bit UNORM target at the scale
-            s = (Σ_k |V_k|)/255 that cannot saturate. Each write rounds to the nearest unit: the
-            paper's problem (Takada et al. §3.2): error up to n/2 · s, and small terms vanish.
+            s = (Σ_k |V_k|)/255, at which the exact sum stays ≤ 255 units. Each write rounds to the
+            nearest unit: the paper's problem (Takada et al. §3.2): error up to n/2 · s, small terms
+            vanish (and terms rounded up can clip the sum at 255, within the same bound).
 ``accum``   each element drawn into 8 bits, q_k = round(f_k / s), s = max_k |V_k| / 255, and added
             into a float32 buffer (the paper's accumulation-buffer baseline). Error ≤ n/2 · s.
 ``bits``    the paper's bit decomposition (eq. 4): q_k = round(f_k / s) in B-bit fixed point,
@@ -154,8 +155,10 @@ def plan_accumulation(mode: str, max_contributions: np.ndarray, total_bits: int 
         # Compensated (Kahan) float32 summation: |error| ≤ (2u + O(n·u²))·Σ|terms| with u = 2⁻²⁴
         # (Higham, Accuracy and Stability of Numerical Algorithms, 2nd ed., §4.3), plus the float32
         # rounding of each term's vector and of its dot product with n (≤ 4u·|vector|). The terms
-        # are f_k, or a word's n·ΣV_k (for a table normal its Σ max(0, n·V_k), formed in float64 and
-        # rounded once) and its hidden −max(0, n·V_k) (sum_float.glsl): Σ|terms| ≤ 2·Σ|V_k|.
+        # (sum_float.glsl) are f_k, or a word's n·ΣV_k and its hidden −max(0, n·V_k): Σ|terms| ≤
+        # 2·Σ|V_k|; for a table normal, the segment's Σ max(0, n·V_k), a flagged word's −Σ and
+        # ± its elements: Σ|terms| ≤ 3·Σ|V_k|, the two sums formed in float64 and rounded once
+        # (≤ u·Σ|V_k| each). Either way 2u·3 + 2u + 4u = 12u of Σ|V_k|. A result below 0 is set to 0.
         u = 2.0 ** -24
         return SlicePlan("float", 32, 1, 32, 0.0, ((0, n),), 0, 0, (12.0 + 2.0 * n * u) * u * float(bound.sum()), 0)
     if mode == "naive8":

@@ -356,6 +356,8 @@ def nice_bar_range(lo: float, hi: float, intervals: int = 5) -> tuple[float, flo
     span = hi - lo
     if not span > 0:
         return lo, hi, 2
+    if -1e-6 * span <= lo < 0.0:   # a float sum's rounding below an exact 0 (no sky seen) is 0
+        lo = 0.0
     raw = span / intervals
     power = 10.0 ** np.floor(np.log10(raw))
     step = next(m * power for m in (1.0, 2.0, 5.0, 10.0) if m * power >= raw * (1 - 1e-9))

@@ -1056,7 +1056,9 @@ class Renderer:
                         table.release()
                         words.release()
                         class_sums.release()
-            return np.frombuffer(out.read(), dtype="f4").astype(np.float64)
+            # E ≥ 0: a receiver that sees no sky sums to its whole-segment sum less its words' sums,
+            # a rounding away from 0 that may fall below it (≈ 1e-7 of the unobstructed value).
+            return np.maximum(np.frombuffer(out.read(), dtype="f4").astype(np.float64), 0.0)
         finally:
             # Also on a cancel or an error in a streamed chunk: nothing of this sum stays allocated.
             for buffer in (out, compensation, dummy):

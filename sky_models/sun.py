@@ -181,13 +181,14 @@ def sun_position_from_site(
     return SunPosition(altitude_deg=90.0 - zen, azimuth_deg=az)
 
 
-def utc_offset_note(longitude_deg: float, offset_hours: float, tolerance_hours: float = 3.0) -> str | None:
+def utc_offset_note(longitude_deg: float, offset_hours: float, tolerance_hours: float = 3.5) -> str | None:
     """A note when a local time's UTC offset lies far from the site's mean solar time, else None.
 
     Mean solar time runs longitude / 15° hours ahead of UTC (the equation of time moves the sun by
     at most ±16 min about it); civil time zones, summer time included, keep within about 3 h of
-    it (Kashgar, 76° E on UTC+8: 2.9 h). A larger gap is most likely an offset left at another
-    place's value, which moves the sun by as many hours. Compared modulo a day (UTC+14 at 157° W).
+    it (Kashgar, 76° E on UTC+8: 2.9 h; Nome, 165° W on Alaska's summer UTC−8: 3.0 h). A larger
+    gap is most likely an offset left at another place's value, which moves the sun by as many
+    hours (or a time given in UTC on purpose). Compared modulo a day (UTC+14 at 157° W).
     """
     lon = check_finite("longitude", longitude_deg, "°")
     offset = check_finite("UTC offset", offset_hours, "h")
@@ -196,7 +197,7 @@ def utc_offset_note(longitude_deg: float, offset_hours: float, tolerance_hours: 
     if abs(gap) <= tolerance_hours:
         return None
     return (f"UTC offset {offset:+.2f} h is {abs(gap):.1f} h from mean solar time at longitude {lon:.2f}° "
-            f"({solar:+.1f} h): check the offset")
+            f"({solar:+.1f} h): check the offset" + (" (right if the time is meant in UTC)" if offset == 0 else ""))
 
 
 def in_time_zone(text: str, zone: str) -> str:

@@ -192,10 +192,11 @@ def test_scalar_bar_labels_are_plain_numbers():
     (1688.0, 68240.0, (0.0, 80000.0, 5)),    # lux: steps of 20 000
     (0.1, 20.6, (0.0, 25.0, 6)),             # a daylight factor [%]: steps of 5
     (4486.0, 9000.0, (4000.0, 9000.0, 6)),   # steps of 1000
+    (-6.7e-4, 68240.0, (0.0, 80000.0, 5)),   # a float sum's −0.00067 lx where no sky is seen: 0, not −20 000
 ])
 def test_picture_scalar_bar_labels_are_round_numbers(lo, hi, expected):
     from render.analysis import nice_bar_range
 
     low, high, labels = nice_bar_range(lo, hi)
     assert (low, high, labels) == pytest.approx(expected)
-    assert low <= lo and high >= hi
+    assert low <= max(lo, 0.0) and high >= hi

@@ -111,7 +111,7 @@ def test_df_takes_the_overcast_sky_not_the_settings_files(gl_context, tmp_path, 
     np.testing.assert_allclose([float(r["df_sky_component_pct"]) for r in _read_csv(out / "df.csv")], 100.0,
                                rtol=5e-3)
     sky_e = [float(r["illuminance_lx"]) for r in _read_csv(out / "df.csv")]
-    assert not np.allclose(sky_e, np.pi * 1000.0, rtol=5e-2)  # not the file's uniform 1000 cd/m²
+    np.testing.assert_allclose(sky_e, 10000.0, rtol=5e-3)   # the overcast sky's 10 klx, not the file's π·1000 lx
 
 
 def test_df_under_another_sky_needs_sky_flags(gl_context, tmp_path, capsys):

@@ -562,6 +562,11 @@ def test_a_perez_sky_takes_the_sun_panels_date(make_gui, qtbot):
     sun.when.setDate(QDate(2026, 3, 1))
     assert gui.settings.sky.parameters["day_of_year"] == 60.0                     # 31 + 28 + 1
     assert gui.window.sky_panel.editors["day_of_year"].value() == 60.0
+    # a day typed in the Sky panel stands (as --day-of-year beats --time) until the date changes
+    gui.window.sky_panel.set_parameter("day_of_year", 100.0)
+    assert gui.settings.sky.parameters["day_of_year"] == 100.0
+    sun.when.setDate(QDate(2026, 3, 2))
+    assert gui.settings.sky.parameters["day_of_year"] == 61.0
     settle(qtbot, gui)
 
 

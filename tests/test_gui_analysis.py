@@ -165,6 +165,10 @@ def test_the_daylight_factor_is_taken_under_the_cie_overcast_sky_whatever_the_vi
     release_current_egl()
     np.testing.assert_allclose(state.values, df["overcast"], rtol=1e-6)
     assert 0 < np.mean(df["uniform"]) < 0.95 * np.mean(df["overcast"])
+    # the dots: DF × the view sky's unobstructed horizontal illuminance, π L for the uniform sky
+    luminance = gui.settings.sky.parameters["luminance"]
+    assert state.view_unobstructed == pytest.approx(np.pi * luminance, rel=1e-3)
+    np.testing.assert_allclose(state.overlay_lux(), state.values / 100.0 * state.view_unobstructed, rtol=1e-12)
 
 
 @pytest.mark.parametrize("height, spacing, message", [

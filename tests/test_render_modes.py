@@ -595,8 +595,10 @@ def test_float_bound_holds_over_many_segments(gl_context, monkeypatch):
 def test_float_with_table_and_loop_normals_is_within_its_bound_and_reads_the_table(gl_context, monkeypatch):
     """The same probes in `float`: 64 normals in the table take each word's Σ max(0, n·V_k) from
     it (a wall's words that straddle its plane included), the rest loop; all are the sum of the
-    GPU's own f_k within the float bound. With 1000 lx added to every tabulated word sum, exactly
-    the tabulated probes rise, by 1000 lx per word they took from the table (≥ one)."""
+    GPU's own f_k within the float bound. With 1000 lx added to every tabulated word sum (and so
+    to the whole-segment sums made of them), exactly the tabulated probes rise, by 1000 lx per word
+    the table counts as seen: all the segment's words, less the flagged ones mostly hidden, which
+    take their (raised) word sum off again — an integer ≥ 0, ≥ 1 for most probes."""
     import render.renderer as renderer_module
     from render.renderer import normal_classes
 
@@ -623,4 +625,5 @@ def test_float_with_table_and_loop_normals_is_within_its_bound_and_reads_the_tab
     shift = raised.sky_illuminance - result.sky_illuminance
     np.testing.assert_allclose(shift[~tabulated], 0.0, atol=1e-3)
     words = shift[tabulated] / 1000.0
-    assert np.all(words >= 1.0 - 1e-4) and np.allclose(words, np.round(words), atol=1e-3)
+    assert np.all(words >= -1e-4) and np.allclose(words, np.round(words), atol=1e-3)
+    assert np.mean(words >= 1.0 - 1e-4) > 0.5

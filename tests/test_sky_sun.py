@@ -95,7 +95,8 @@ def test_bad_positions_and_sun():
     (151.21, 10.0, None),    # Sydney, winter
     (151.21, 1.0, "9.1"),    # Sydney at London's summer offset: 1 − 151.21/15 = −9.08 h
     (-3.7, 2.0, None),       # Madrid in summer: 2.25 h ahead of the sun, a real zone
-    (75.99, 8.0, None),      # Kashgar on Beijing time: 2.93 h, the largest gap of a real zone here
+    (75.99, 8.0, None),      # Kashgar on Beijing time: 2.93 h
+    (-165.4, -8.0, None),    # Nome in summer (Alaska daylight time): 3.03 h
     (-157.4, 14.0, None),    # Kiritimati, UTC+14 at 157° W: 0.5 h modulo a day
     (-74.0, 5.0, "9.9"),     # New York with the sign flipped: 5 + 74/15 = 9.93 h
 ])
@@ -107,3 +108,11 @@ def test_utc_offset_note_flags_offsets_far_from_mean_solar_time(longitude, offse
         assert note is None
     else:
         assert f"is {gap} h from mean solar time" in note and "check the offset" in note
+        assert "meant in UTC" not in note
+
+
+def test_a_utc_time_far_from_greenwich_is_noted_as_possibly_meant():
+    from sky_models.sun import utc_offset_note
+
+    note = utc_offset_note(100.5, 0.0)       # Bangkok's longitude, a time in UTC: 6.7 h from the sun
+    assert "is 6.7 h from mean solar time" in note and "right if the time is meant in UTC" in note

@@ -33,6 +33,9 @@ def add_parser(subparsers) -> None:
     add_grid_arguments(parser, out_required=False, interior=True)
     add_sky_and_scene_defaults(parser)
     for action in parser._actions:  # --sky is optional here: the CIE overcast sky
+        if action.dest == "settings":
+            action.help = ("JSON settings file (as saved by the GUI): its accuracy (not its sky, which is the "
+                           "view's: the daylight factor takes the CIE overcast sky); flags override it")
         if action.dest == "sky":
             action.help = ("sky model (default cie-overcast: the CIE standard overcast sky, L = L_z (1 + 2 cos Z)/3, "
                            "also with --settings, whose sky is the view's)")

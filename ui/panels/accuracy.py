@@ -127,9 +127,10 @@ class AccuracyPanel(QWidget):
         self._update()
         self.changed(False)
 
-    def show_plan(self, plan, passes: int | None = None) -> None:
+    def show_plan(self, plan, passes: int | None = None, warn: bool = True) -> None:
         """The planner's summary before rendering: mode summary, pass count, accumulation error bound
-        (the rounding of the accumulation only; the sky discretisation error is not in it)."""
+        (the rounding of the accumulation only; the sky discretisation error is not in it), and
+        (``warn``) the mode's warning."""
         parts = []
         summary = getattr(plan, "mode_summary", None)
         if summary:
@@ -140,7 +141,7 @@ class AccuracyPanel(QWidget):
         if bound is not None:  # the summary states the bound; say what it leaves out
             parts.append("the bound excludes the sky discretisation error (compare with a finer Δ)")
         self.plan_label.setText("; ".join(parts))
-        if getattr(plan, "warning", ""):   # the planner's own figures replace the Δ rule of thumb
+        if warn and getattr(plan, "warning", ""):   # the planner's own figures replace the Δ rule of thumb
             self.warning.setText(plan.warning)
 
     def show_plan_error(self, text: str) -> None:
