@@ -171,6 +171,27 @@ def test_the_daylight_factor_is_taken_under_the_cie_overcast_sky_whatever_the_vi
     np.testing.assert_allclose(state.overlay_lux(), state.values / 100.0 * state.view_unobstructed, rtol=1e-12)
 
 
+def test_the_daylight_factor_does_not_need_the_views_sky_to_work(make_gui, qtbot):
+    """A Perez view at midnight cannot render (its sun is below the horizon); the daylight factor,
+    under its own overcast sky, is computed all the same (its dots then take the overcast lux)."""
+    from PySide6.QtCore import QTime
+
+    gui = make_gui()
+    gui.window.sky_panel.set_model("perez")
+    sun = gui.window.sun_panel
+    sun.source.setCurrentIndex(sun.source.findData("site"))
+    errors = gui.window.error_count
+    sun.when.setTime(QTime(0, 0))
+    qtbot.waitUntil(lambda: gui.window.error_count > errors and not gui.busy and not gui.timer.isActive(),
+                    timeout=60_000)
+    assert "below the horizon" in gui.window.last_error
+    assert not compute(qtbot, gui, quantity="daylight_factor", height=0.8, spacing=5.0), gui.window.last_error
+    state = gui.grid_state
+    assert len(state.grid) == 16 and state.view_unobstructed is None
+    assert np.all((state.values > 0) & (state.values < 100))
+    np.testing.assert_allclose(state.overlay_lux(), state.result.sky_illuminance)
+
+
 @pytest.mark.parametrize("height, spacing, message", [
     (0.85, 0.0, "spacing must be > 0 m, got 0 m"),
     (50.0, 5.0, "is above the model's top"),
