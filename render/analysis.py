@@ -365,6 +365,20 @@ def nice_bar_range(lo: float, hi: float, intervals: int = 5) -> tuple[float, flo
     return float(low), float(high), int(round((high - low) / step)) + 1
 
 
+def picture_bounds(grid_points: np.ndarray, model_points: np.ndarray, margin: float = 0.25) -> list[float]:
+    """(xmin, xmax, ymin, ymax, zmin, zmax) a picture frames: the grid's box widened by ``margin`` of
+    its larger horizontal side, up to the height of the model within it."""
+    g = np.asarray(grid_points, dtype=np.float64)
+    lo, hi = g.min(axis=0), g.max(axis=0)
+    pad = margin * max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2], 1e-3)
+    lo, hi = lo - pad, hi + pad
+    m = np.asarray(model_points, dtype=np.float64)
+    near = m[np.all((m[:, :2] >= lo[:2]) & (m[:, :2] <= hi[:2]), axis=1)]
+    if len(near):
+        lo[2], hi[2] = min(lo[2], near[:, 2].min()), max(hi[2], near[:, 2].max())
+    return [float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]), float(lo[2]), float(hi[2])]
+
+
 def _bar_format(lo: float, hi: float) -> str:
     """Plain (not scientific) scalar-bar labels: ``%.0f`` for spans of 50 or more, else 1 or 2 decimals."""
     span = abs(hi - lo)
@@ -487,6 +501,10 @@ def _picture_worker(inputs: str, output: str) -> int:
         plotter.camera.focal_point = tuple(cam[3:6])
         plotter.camera.up = tuple(cam[6:9])
         plotter.camera.view_angle = float(cam[9])
+        # the scene camera's direction, moved to frame the grid and the model around it (not the
+        # whole ground plane)
+        plotter.reset_camera(bounds=picture_bounds(tiles.points, model.points))
+        plotter.camera.zoom(1.3)   # VTK fits the box's bounding sphere: room to spare
         plotter.reset_camera_clipping_range()
         image = plotter.screenshot(return_img=True)
     finally:

@@ -200,3 +200,13 @@ def test_picture_scalar_bar_labels_are_round_numbers(lo, hi, expected):
     low, high, labels = nice_bar_range(lo, hi)
     assert (low, high, labels) == pytest.approx(expected)
     assert low <= max(lo, 0.0) and high >= hi
+
+
+def test_picture_frames_the_grid_and_the_model_around_it():
+    """The frame: the grid's box widened by a quarter of its side, up to the model's height there
+    (a roof 3 m up over the grid; a far tower outside the frame does not count)."""
+    from render.analysis import picture_bounds
+
+    grid = np.array([[0.0, 0.0, 0.8], [8.0, 4.0, 0.8]])
+    model = np.array([[1.0, 1.0, 0.0], [7.0, 3.0, 3.0], [100.0, 100.0, 50.0]])
+    assert picture_bounds(grid, model) == pytest.approx([-2.0, 10.0, -2.0, 6.0, -1.2, 3.0])
