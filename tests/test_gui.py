@@ -311,6 +311,9 @@ def test_errors_are_shown_and_the_app_keeps_running(make_gui, qtbot, tmp_path):
         assert "Render failed" in gui.window.last_error
         # the Accuracy panel says why, in place of the previous plan
         assert f"{bits} bits do not split into 4 equal slices" in panel.plan_label.text()
+        # and which slice counts would: 15 = 3 × 5 = 5 × 3; 13 is prime and over 8 bits whole
+        assert panel.slice_hint.text() == {15: "B = 15 splits into S = 3, 5 (slices of ≤ 8 bits)",
+                                           13: "no S splits B = 13 into equal slices of ≤ 8 bits"}[bits]
         # and the image still on the screen says it is not the current settings'
         banner = gui.viewport.stale_banner
         assert not banner.isHidden() and "Not up to date" in banner.text() and f"{bits} bits" in banner.text()
@@ -318,6 +321,7 @@ def test_errors_are_shown_and_the_app_keeps_running(make_gui, qtbot, tmp_path):
     boxes = [b for b in gui.window.findChildren(QMessageBox) if b.isVisible()]
     assert len(boxes) == 1 and "13 bits" in boxes[0].text()
     panel.bits.setValue(16)
+    assert panel.slice_hint.text() == "B = 16 splits into S = 2, 4, 8 (slices of ≤ 8 bits)"
     assert lit(settle(qtbot, gui)).size
     assert "error bound" in panel.plan_label.text()
     assert gui.viewport.stale_banner.isHidden()

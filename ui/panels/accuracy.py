@@ -2,14 +2,27 @@
 the levels of edge refinement of probe clicks and grids.
 
 Shows the planner's pass count and error bound before a render and the measured time after;
-warns that ``naive8`` at fine Δ (≤ 5°) loses light in its 8-bit target.
+warns that ``naive8`` loses light in its 8-bit target (the planner's figures once planned), and says
+which slice counts S split the bits B.
 """
 from __future__ import annotations
 
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QSizePolicy, QSpinBox, QWidget
 
+from render.accumulation import validate_bits
+from sky_models.errors import InputError
+
 MODES = ("float", "naive8", "accum", "bits")
+
+
+def _splits(total_bits: int, slices: int) -> bool:
+    """Whether B bits split into S slices the renderer accepts (``validate_bits``)."""
+    try:
+        validate_bits(total_bits, slices)
+    except InputError:
+        return False
+    return True
 MODE_TIPS = {
     "float": "float32 sum: the modern reference",
     "naive8": "every element blended into 8 bits: the paper's problem (small contributions round to 0: loses light)",
@@ -44,6 +57,9 @@ class AccuracyPanel(QWidget):
         self.shadow.setToolTip("Shadow-map resolution per sky element [texels]")
         form.addRow("Slices S", self.slices)
         form.addRow("Bits B", self.bits)
+        self.slice_hint = QLabel(); self.slice_hint.setWordWrap(True)   # which S split this B
+        self.slice_hint.setStyleSheet("color: palette(mid)")
+        form.addRow(self.slice_hint)
         form.addRow("Shadow maps", self.shadow)
         self.refine = QSpinBox(); self.refine.setRange(0, 3)          # app.settings.MAX_REFINE_LEVELS
         self.refine.setSpecialValueText("off")
@@ -108,6 +124,9 @@ class AccuracyPanel(QWidget):
         bits_mode = a.mode == "bits"
         self.slices.setEnabled(bits_mode)
         self.bits.setEnabled(bits_mode)
+        splits = [str(s) for s in range(self.slices.minimum(), self.slices.maximum() + 1) if _splits(a.bits, s)]
+        self.slice_hint.setText((f"B = {a.bits} splits into S = {', '.join(splits)} (slices of ≤ 8 bits)" if splits
+                                 else f"no S splits B = {a.bits} into equal slices of ≤ 8 bits") if bits_mode else "")
         if a.mode == "naive8" and min(a.dtheta_deg, a.dphi_deg) <= 5.0:
             self.warning.setText("naive8 at Δ ≤ 5°: each element's contribution is rounded to a whole 8-bit unit "
                                  "of Σ|V_k|/255, so small contributions round to 0 and this mode loses light "
