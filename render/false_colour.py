@@ -42,6 +42,8 @@ COLORMAPS: tuple[str, ...] = ("viridis", "turbo", "inferno", "magma", "cividis",
 
 #: Percentiles of the masked finite values that :func:`auto_range` spans [%].
 AUTO_PERCENTILES: tuple[float, float] = (1.0, 99.0)
+#: Decades below the largest value that :func:`auto_range` spans at most on a log scale.
+LOG_AUTO_DECADES = 4
 
 _DARK_LINE = np.array([0, 0, 0], dtype=np.uint8)
 _LIGHT_LINE = np.array([255, 255, 255], dtype=np.uint8)
@@ -139,7 +141,9 @@ def _valid(E: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def auto_range(E: np.ndarray, mask: np.ndarray, log: bool = False) -> tuple[float, float]:
-    """A robust display range: the 1st to 99th percentile of the masked finite values.
+    """A robust display range: the 1st to 99th percentile of the masked finite values; on a log
+    scale, whose point is a wide range, the smallest to the largest value > 0, down to at most
+    ``LOG_AUTO_DECADES`` below the largest (a shaded wall keeps its colour under a sunny sky).
 
     Parameters
     ----------
@@ -164,6 +168,8 @@ def auto_range(E: np.ndarray, mask: np.ndarray, log: bool = False) -> tuple[floa
         return (1.0, 10.0) if log else (0.0, 1.0)
     lo, hi = (float(v) for v in np.percentile(values, AUTO_PERCENTILES))
     if log:
+        hi = float(values.max())
+        lo = max(float(values.min()), hi * 10.0 ** -LOG_AUTO_DECADES)
         if hi <= lo * (1.0 + 1e-6):
             v = math.sqrt(lo * hi)
             return v / 1.1, v * 1.1

@@ -244,7 +244,20 @@ def test_auto_range_degenerate_cases():
     assert 0 < lo < hi
     E = np.array([[0.0, -1.0, 10.0, 1000.0]])
     lo, hi = auto_range(E, np.ones(E.shape, bool), log=True)
-    assert 10.0 <= lo < hi <= 1000.0
+    assert (lo, hi) == (10.0, 1000.0)
+
+
+def test_log_auto_range_spans_the_shaded_few_and_at_most_four_decades():
+    """Sunlit ground (60 klx, 99.5 % of the pixels) and a shaded wall (8 klx, 0.5 %): the linear
+    auto range cuts the wall off at its 1st percentile; the log range keeps it, but not a speck at
+    0.1 lx, which would stretch it over six decades (10^-4 · 60 klx = 6 lx instead)."""
+    E = np.full((20, 100), 60000.0)
+    E[0, :10] = 8000.0
+    ones = np.ones(E.shape, bool)
+    assert auto_range(E, ones)[0] > 8000.0
+    assert auto_range(E, ones, log=True) == (8000.0, 60000.0)
+    E[0, 0] = 0.1
+    assert auto_range(E, ones, log=True) == pytest.approx((6.0, 60000.0))
 
 
 def test_resolve_range_keeps_explicit_range():
