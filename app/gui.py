@@ -26,7 +26,7 @@ from render.scene import Camera, load_scene
 from render.sensor_grid import drop_outdoor, work_plane_grid
 from sky_models.errors import InputError
 from sky_models.registry import create_sky_model
-from sky_models.sun import parse_time
+from sky_models.sun import day_of_year
 from ui.main_window import MainWindow
 from ui.viewport import OrbitCamera, set_default_gl_format
 
@@ -114,6 +114,7 @@ class GuiApp:
         self.last_coarse = False
         self.last_probe = None               # (point_local, normal, E)
         self._display_failed = False         # the status bar shows a display error
+        self._shown = None                   # (result, settings) of the image on the viewport
         self._sky_model_seen = self.settings.sky.model   # at the last edit (a switch to Perez takes the date)
         self.last_probe_plan = None          # its effect plan (edge refinement included)
         self.grid_state: GridState | None = None   # the Analysis panel's last grid
@@ -329,7 +330,7 @@ class GuiApp:
         if s.sky.model != "perez" or s.sun.source != "site" or not s.sun.local_time:
             return
         try:
-            day = float(parse_time(s.sun.local_time).timetuple().tm_yday)
+            day = float(day_of_year(s.sun.local_time))
         except InputError:
             return   # the render reports the bad time
         if s.sky.parameters.get("day_of_year") != day:
@@ -409,7 +410,7 @@ class GuiApp:
         except Exception as exc:  # noqa: BLE001 - shown in the UI, the app keeps running
             w.show_error("Render failed", str(exc), modal=not coarse)
             w.accuracy_panel.show_plan_error(str(exc))
-            if getattr(self, "_shown", None) is not None:
+            if self._shown is not None:
                 self.viewport.set_stale(f"the render failed ({exc})")
             return None
         finally:
@@ -442,7 +443,7 @@ class GuiApp:
 
     def redisplay(self) -> None:
         """Re-colour the shown result with the display settings (no re-render)."""
-        shown = getattr(self, "_shown", None)
+        shown = self._shown
         if shown is None:
             return
         result, settings = shown

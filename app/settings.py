@@ -243,10 +243,10 @@ class Settings:
         parameters = dict(self.sky.parameters)
         if self.sky.model == "perez" and "day_of_year" not in parameters and self.sun.source == "site" \
                 and self.sun.local_time:
-            from sky_models.sun import parse_time
+            from sky_models.sun import day_of_year
 
             # The extraterrestrial irradiance follows the local time's date.
-            parameters["day_of_year"] = parse_time(self.sun.local_time).timetuple().tm_yday
+            parameters["day_of_year"] = day_of_year(self.sun.local_time)
         return create_sky_model(self.sky.model, sun=position, sun_illuminance=self.sun.direct_normal_illuminance,
                                 **parameters)
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from sky_models.errors import InputError
 from sky_models.registry import SKY_MODELS, create_sky_model
-from sky_models.sun import SunPosition, parse_time, sun_position_from_site, utc_offset_note
+from sky_models.sun import SunPosition, day_of_year, parse_time, sun_position_from_site, utc_offset_note
 
 
 #: Δθ [°], Δφ [°], sub-samples per axis
@@ -187,7 +187,7 @@ def sky_from_args(args, site=None):
     elif args.date is not None or args.hour is not None:
         raise InputError("--date and --hour need --weather")
     if name == "perez" and "day_of_year" not in params and args.time is not None:
-        params["day_of_year"] = parse_time(args.time).timetuple().tm_yday
+        params["day_of_year"] = day_of_year(args.time)
     model = create_sky_model(name, sun, args.sun_illuminance, **params)
     if name == "perez" and "day_of_year" not in params:
         note_default_day_of_year()

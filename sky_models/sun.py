@@ -222,6 +222,12 @@ def in_time_zone(text: str, zone: str) -> str:
     return local.isoformat()
 
 
+def day_of_year(text: str) -> int:
+    """The day of year (1..366) of an ISO 8601 local time with an offset (``parse_time``): the
+    date of the extraterrestrial irradiance in a Perez sky's brightness Δ."""
+    return parse_time(text).timetuple().tm_yday
+
+
 def parse_time(text: str) -> datetime:
     """Parse an ISO 8601 time with an offset (``2024-06-21T12:00+02:00``); naive times refused."""
     try:
