@@ -14,7 +14,7 @@ import numpy as np
 from PySide6.QtCore import QSettings, QTimer
 from PySide6.QtWidgets import QApplication, QFileDialog
 
-from app.pipeline import build_inputs, export_image, view_images
+from app.pipeline import build_inputs, export_image, picture_caption, sky_label, view_images
 from app.settings import CameraSettings, Settings
 from render.analysis import (DF_NAME, DF_SHORT, compute_grid, grid_statistics, illuminance_quantity, render_picture,
                              write_grid_csv, write_grid_vtk)
@@ -52,6 +52,7 @@ class GridState:
     # DF: the unobstructed horizontal sky illuminance [lx] of the view's sky when it was computed
     # (None: no sky in the view), to show the DF on the image's lux scale.
     view_unobstructed: float | None = None
+    caption: tuple = ()         # the exported picture's lines (app.pipeline.picture_caption)
 
     @property
     def grid(self):
@@ -605,8 +606,12 @@ class GuiApp:
             self.viewport.doneCurrent()
             self.busy = False
             w.set_busy(False)
+        sun_drawn = sun if result.plan.count("sun") else None
+        acc, site_time = self.settings.accuracy, self.settings.sun.local_time if self.settings.sun.source == "site" else None
+        caption = picture_caption(self.scene, grid, sky_label(model, acc.dtheta_deg, acc.dphi_deg), sun_drawn, rs,
+                                  refined, site_time)
         self.grid_state = GridState(result, df, np.asarray(values, dtype=np.float64), stats, "df" if df else "grid",
-                                    view_unobstructed)
+                                    view_unobstructed, tuple(caption))
         rows = stats.rows()
         if df:
             rows.append(("sky", "CIE standard overcast (the daylight factor's; not the view's)"))
@@ -660,7 +665,8 @@ class GuiApp:
             written.append(write_grid_csv(targets[0], self.scene, state.grid, arrays))
             written.append(write_grid_vtk(targets[1], self.scene, state.grid, arrays))
             title = f"{DF_SHORT} [%]" if state.daylight_factor else "illuminance [lx]"
-            written.append(render_picture(targets[2], self.scene, state.grid, state.values, title=title))
+            written.append(render_picture(targets[2], self.scene, state.grid, state.values, title=title,
+                                          caption=state.caption))
         except Exception as exc:  # noqa: BLE001 - shown in the UI; nothing half-written stays
             for path in written:
                 Path(path).unlink(missing_ok=True)
@@ -747,7 +753,7 @@ class GuiApp:
             self.window.show_error("Export failed", "no finished render to export")
             return False
         try:
-            export_image(path, result, self.settings)
+            export_image(path, result, self.settings, getattr(self.scene, "name", None))
         except Exception as exc:  # noqa: BLE001
             self.window.show_error("Export failed", str(exc))
             return False

@@ -9,7 +9,7 @@ import numpy as np
 from app.settings import Settings
 from render.context import create_headless_context
 from render.export import write_exr, write_png
-from render.false_colour import false_colour, resolve_range, shaded_view, with_legend
+from render.false_colour import false_colour, resolve_range, shaded_view, with_caption, with_legend
 from render.renderer import Renderer, RenderResult
 from render.scene import Camera
 from sky_models.errors import InputError
@@ -95,8 +95,70 @@ def view_images(result: RenderResult, settings: Settings) -> tuple[np.ndarray, n
     return with_legend(false_colour(result.illuminance, result.mask, fc), fc), linear
 
 
-def export_image(path, result: RenderResult, settings: Settings) -> None:
-    """PNG (the view with its legend) or EXR (illuminance [lx] + linear RGB + ``mask`` + settings JSON).
+def _degrees(value: float) -> str:
+    return f"{value:.4g}°"
+
+
+def caption_lines(settings: Settings, result: RenderResult | None = None, scene_name: str | None = None) -> list[str]:
+    """What an exported picture shows, for the band under it (``with_caption``): the scene and the
+    quantity with its scale; the sky and its parameters; the sun (position, place and time, whether
+    its direct light was drawn: ``result``'s plan); the accumulation mode and discretisation."""
+    from app.sky_options import describe_sky
+    from sky_models.registry import sky_depends_on_sun
+
+    display, acc, sun = settings.display, settings.accuracy, settings.sun
+    if display.view == "shaded":
+        view = "shaded view (grey Lambertian surfaces, tone-mapped)"
+    else:
+        view = f"illuminance [lx], {'logarithmic' if display.log else 'linear'} scale" + (
+            f", {display.contours} contour levels" if display.contours else "")
+    lines = [f"{scene_name}: {view}" if scene_name else view]
+    model = settings.sky_model()
+    lines.append(describe_sky(model)[0] if model is not None else "sky: none (direct sun only)")
+    direct = result.plan.count("sun") > 0 if result is not None else settings.sun_requested(model)
+    if direct or (model is not None and sky_depends_on_sun(model.name, model.parameters)):
+        position = settings.sun_position()
+        text = (f"sun: altitude {_degrees(position.altitude_deg)}, azimuth {_degrees(position.azimuth_deg)} "
+                "(clockwise from north)")
+        if sun.source == "site" and sun.local_time:
+            text += (f" at {sun.local_time}, latitude {sun.latitude_deg:.4f}°, longitude {sun.longitude_deg:.4f}°")
+        lines.append(text + ("; direct sun drawn" if direct else "; no direct sun"))
+    mode = acc.mode + (f" ({acc.slices} slices of {acc.bits // max(1, acc.slices)} bits)" if acc.mode == "bits" else "")
+    lines.append(f"accumulation: {mode}, sky elements Δθ\u00a0{_degrees(acc.dtheta_deg)} × "
+                 f"Δφ\u00a0{_degrees(acc.dphi_deg)}, shadow maps {acc.shadow_resolution}² texels")   # no break inside "Δθ 5°"
+    return lines
+
+
+def sky_label(model, dtheta_deg: float, dphi_deg: float) -> str:
+    """The sky and its Δ in a line (``describe_sky``), e.g. ``cie-overcast (diffuse_illuminance 10000 lx),
+    Δθ 5° × Δφ 5°``, or ``none``."""
+    from app.sky_options import describe_sky
+
+    if model is None:
+        return "none"
+    return f"{describe_sky(model)[0].removeprefix('sky: ')}, Δθ {dtheta_deg:g}° × Δφ {dphi_deg:g}°"
+
+
+def picture_caption(scene, grid, sky: str, sun, settings, refined, time: str | None = None) -> list[str]:
+    """The lines under a grid or df picture: the scene and grid, the sky and Δ, the direct sun drawn
+    (position, --time, illuminance) or none, the accumulation and the edge refinement's levels."""
+    lines = [f"{scene.name}: {grid.describe()}", f"sky: {sky}"]
+    if sun is not None:
+        p = sun.position
+        lines.append(f"sun: altitude {p.altitude_deg:.4g}°, azimuth {p.azimuth_deg:.4g}° (clockwise from north)"
+                     + (f" at {time}" if time else "")
+                     + f", direct normal illuminance {sun.direct_normal_illuminance:.6g} lx")
+    else:
+        lines.append("no direct sun")
+    levels = 0 if refined is None else len(refined)
+    lines.append(f"accumulation: {settings.mode}, shadow maps {settings.shadow_resolution}² texels; edge refinement: "
+                 + (f"{levels} level" + ("" if levels == 1 else "s") if levels else "off"))
+    return lines
+
+
+def export_image(path, result: RenderResult, settings: Settings, scene_name: str | None = None) -> None:
+    """PNG (the view with its legend and, unless ``display.caption`` is off, a caption band saying
+    what it shows: ``caption_lines``) or EXR (illuminance [lx] + linear RGB + ``mask`` + settings JSON).
 
     The EXR ``mask`` channel is 1.0 where a pixel sees geometry, 0.0 for the background.
     """
@@ -104,7 +166,9 @@ def export_image(path, result: RenderResult, settings: Settings) -> None:
     suffix = str(path).lower().rsplit(".", 1)[-1]
     display, linear = view_images(result, settings)
     if suffix == "png":
-        write_png(path, display, metadata={"skylight_settings": settings.to_json()})
+        lines = caption_lines(settings, result, scene_name) if settings.display.caption else []
+        write_png(path, with_caption(display, lines),
+                  metadata={"skylight_settings": settings.to_json(), "skylight_caption": "\n".join(lines)})
     else:
         mask = np.asarray(result.mask, dtype=np.float32)
         write_exr(path, result.illuminance, linear, settings.to_dict(), extra_channels={"mask": mask})

@@ -99,6 +99,8 @@ def add_display_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--contours", type=int, help="number of isolux contour lines")
     group.add_argument("--width", type=int, help="image width [px]")
     group.add_argument("--height", type=int, help="image height [px]")
+    group.add_argument("--no-caption", dest="caption", action="store_false", default=None,
+                       help="PNG without the band under the view that names the sky, sun, date and accuracy")
 
 
 def _parse_range(text: str) -> list:
@@ -148,7 +150,7 @@ def settings_from_args(args: argparse.Namespace, scene=None) -> Settings:
     if getattr(args, "no_sun", False):
         settings.sun.enabled = False
     disp = settings.display
-    for flag in ("view", "colormap", "contours", "width", "height"):
+    for flag in ("view", "colormap", "contours", "width", "height", "caption"):
         value = getattr(args, flag, None)
         if value is not None:
             setattr(disp, flag, value)

@@ -80,6 +80,7 @@ class DisplaySettings:
     contours: int = 0
     width: int = 640
     height: int = 480
+    caption: bool = True                                # exported PNG: a band under the view saying what it shows
 
 
 @dataclass
@@ -191,6 +192,8 @@ class Settings:
         self.false_colour_settings()
         if self.sun.source not in ("angles", "site"):
             raise InputError(f"sun source must be 'angles' or 'site', got {self.sun.source!r}")
+        if not isinstance(self.display.caption, bool):
+            raise InputError(f"caption must be true or false, got {json.dumps(self.display.caption)}")
         for name in ("width", "height"):
             value = getattr(self.display, name)
             if not isinstance(value, int) or not 1 <= value <= 8192:

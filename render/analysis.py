@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from render.export import ExportError, atomic_path, write_csv, write_png
+from render.false_colour import with_caption
 from sky_models.errors import InputError
 
 __all__ = [
@@ -391,7 +392,8 @@ DF_TITLE = "Daylight factor (sky component) [%]"
 
 
 def render_picture(path, scene, grid, values, *, title: str = ILLUMINANCE_TITLE, clim=None,
-                   cmap: str = "viridis", window_size=(1200, 900), camera=None, fmt: str | None = None):
+                   cmap: str = "viridis", window_size=(1200, 900), camera=None, fmt: str | None = None,
+                   caption=()):
     """A PNG of the model (grey) with the grid's false-colour values and a scalar bar.
 
     VTK renders in a separate worker process: VTK's EGL render window terminates the shared EGL
@@ -416,6 +418,8 @@ def render_picture(path, scene, grid, values, *, title: str = ILLUMINANCE_TITLE,
         (``%.0f`` from a span of 50, else ``%.1f`` from 5, else ``%.2f``).
     camera : Camera, optional
         Default: the scene's camera (local frame).
+    caption : sequence of str
+        Lines of text in a band under the picture (``with_caption``): what it shows.
 
     Raises
     ------
@@ -464,7 +468,11 @@ def render_picture(path, scene, grid, values, *, title: str = ILLUMINANCE_TITLE,
     image = np.ascontiguousarray(np.asarray(image, dtype=np.uint8))
     if image.ndim != 3 or image.size == 0 or np.all(image == image.reshape(-1, image.shape[-1])[0]):
         raise PictureError(f"cannot render {path}: off-screen rendering returned an empty image")
-    return write_png(path, image[..., :3], metadata={"skylight_picture": title})
+    caption = [str(line) for line in caption]
+    rgb = image[..., :3]
+    background = tuple(int(c) for c in rgb[0, 0])               # the picture's own background
+    return write_png(path, with_caption(rgb, caption, background, font_size=max(12, rgb.shape[0] // 45)),
+                     metadata={"skylight_picture": title, "skylight_caption": "\n".join(caption)})
 
 
 def _picture_worker(inputs: str, output: str) -> int:

@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass, replace
+from functools import lru_cache
+from pathlib import Path
 
 import matplotlib
 import numpy as np
@@ -421,7 +423,16 @@ def _format_lux(v: float) -> str:
     return f"{v:g}"
 
 
+#: The text font: matplotlib's DejaVu Sans (Greek, superscripts and × included; Pillow's default has none).
+_FONT_FILE = Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSans.ttf"
+
+
+@lru_cache(maxsize=32)
 def _font(size: int):
+    try:
+        return ImageFont.truetype(str(_FONT_FILE), size)
+    except OSError:   # no such file: Pillow's own font (Latin only)
+        pass
     try:
         return ImageFont.load_default(size=size)
     except TypeError:  # Pillow < 10.1: bitmap font of fixed size
@@ -542,8 +553,8 @@ def legend_image(settings: FalseColourSettings, height: int, width: int | None =
     bar_x1 = min(width - 1, bar_x0 + bar_w)
     tri = max(4, (bar_x1 - bar_x0 + 1) // 2)       # height of a clipping triangle [px]
     text_ok = height >= 4 * size
-    if text_ok:
-        top = pad + size + pad + tri + 1
+    if text_ok:   # below the title's lowest pixel (a bracket reaches below the text size)
+        top = draw.textbbox((2, pad), _LEGEND_TITLE, font=font)[3] + pad + tri + 1
         bottom = height - 1 - max(pad, size // 2 + 1, tri + 1)
     if not text_ok or top >= bottom:
         top, bottom, text_ok = 0, height - 1, False
@@ -618,6 +629,51 @@ def with_legend(rgb: np.ndarray, settings: FalseColourSettings, width: int | Non
         raise InputError(f"image must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
     legend = legend_image(settings, rgb.shape[0], width, clip)
     return np.concatenate([rgb, legend], axis=1)
+
+
+def _wrap(text: str, font, draw, width: int) -> list[str]:
+    """``text`` broken at spaces into lines no wider than ``width`` px (a longer word stands alone)."""
+    lines, line = [], ""
+    for word in text.split(" "):
+        trial = f"{line} {word}" if line else word
+        if line and draw.textlength(trial, font=font) > width:
+            lines.append(line)
+            line = word
+        else:
+            line = trial
+    return lines + [line] if line else lines
+
+
+def with_caption(rgb: np.ndarray, lines, background=(40, 40, 40), font_size: int | None = None) -> np.ndarray:
+    """The image with a band of text below it: each of ``lines`` wrapped to the image's width.
+
+    What a picture shows (sky, sun, date, accuracy, scale) travels with it into a report. The text
+    is ``font_size`` px, by default the legend's size for the image's height (max(12, H/30) px).
+
+    Returns
+    -------
+    ndarray of uint8, shape (H + band, W, 3)
+        The image unchanged in its first H rows; ``rgb`` itself where ``lines`` is empty.
+    """
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise InputError(f"image must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
+    lines = [str(t) for t in lines if str(t)]
+    if not lines:
+        return rgb
+    height, width = rgb.shape[:2]
+    size = int(font_size) if font_size else max(LEGEND_MIN_FONT, int(round(height * LEGEND_FONT_PER_HEIGHT)))
+    font = _font(size)
+    draw = ImageDraw.Draw(Image.new("RGB", (1, 1)))
+    pad = max(2, size // 2)
+    rows = [row for text in lines for row in _wrap(text, font, draw, width - 2 * pad)]
+    step = (size * 5) // 4
+    band = Image.new("RGB", (width, 2 * pad + step * len(rows)), tuple(int(c) for c in background))
+    draw = ImageDraw.Draw(band)
+    fg = (20, 20, 20) if sum(background) / 3 > 128 else (230, 230, 230)
+    for i, row in enumerate(rows):
+        draw.text((pad, pad + i * step), row, fill=fg, font=font)
+    return np.concatenate([rgb, np.asarray(band, dtype=np.uint8)], axis=0)
 
 
 # --- shaded view -------------------------------------------------------------------------------

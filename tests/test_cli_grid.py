@@ -35,7 +35,16 @@ def test_df_on_open_ground_is_100_percent(gl_context, tmp_path, capsys):
     np.testing.assert_allclose([float(r["z"]) for r in rows], 0.8)
     assert sorted(p.name for p in out.iterdir()) == ["df.csv", "df.png", "df.vtp"]
     assert "Effect plan" in captured.err  # the plan is shown
-    assert "sky: cie-overcast (" in captured.out  # the daylight factor's sky by default
+    assert "sky: cie-overcast (diffuse_illuminance 10000 lx), Δθ" in captured.out  # the DF's sky by default
+    from PIL import Image
+
+    with Image.open(out / "df.png") as picture:             # the caption under the picture says what it shows
+        lines = picture.text["skylight_caption"].splitlines()
+        height = picture.size[1]
+    assert lines[0].startswith("open_ground: 16 sensors, work plane 0.8")
+    assert lines[1].startswith("sky: cie-overcast (diffuse_illuminance 10000 lx), Δθ")
+    assert lines[2] == "no direct sun" and lines[3].startswith("accumulation: ")
+    assert height > 900                                      # the 1200 × 900 picture and the band under it
 
 
 def test_grid_files_agree_and_read_back(gl_context, tmp_path, capsys):

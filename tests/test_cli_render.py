@@ -40,8 +40,35 @@ def test_render_png_and_settings_file_replay(tmp_path, gl_context):
     out = tmp_path / "view.png"
     assert main(["render", "sample_scenes/courtyard", "--settings", str(path), "--out", str(out)]) == 0
     image = Image.open(out)
-    assert image.size[1] == 60 and image.size[0] > 80  # the legend is appended on the right
+    assert image.size[1] > 60 and image.size[0] > 80  # the legend on the right, the caption below
     assert json.loads(image.text["skylight_settings"])["accuracy"]["dtheta_deg"] == 15.0
+    # --no-caption: the same view and legend, without the band; the band leaves them unchanged
+    bare = tmp_path / "bare.png"
+    assert main(["render", "sample_scenes/courtyard", "--settings", str(path), "--out", str(bare), "--no-caption"]) == 0
+    with Image.open(bare) as plain:
+        assert plain.size == (image.size[0], 60) and plain.text["skylight_caption"] == ""
+        np.testing.assert_array_equal(np.asarray(image)[:60], np.asarray(plain))
+
+
+def test_png_caption_names_the_sky_sun_time_and_accuracy(tmp_path, gl_context):
+    """The band under an exported view says what it shows: the scene, the scale, the sky with its
+    parameters, the sun's position with the place and time it came from, the mode and Δ."""
+    from PIL import Image
+
+    out = tmp_path / "view.png"
+    assert main(["render", "sample_scenes/courtyard", "--out", str(out), "--sky", "cie", "--cie-type", "12",
+                 "--time", "2026-06-21T15:00+02:00", "--latitude", "48.1", "--longitude", "11.6",
+                 "--sun-illuminance", "80000", "--log", "--width", "320", "--height", "240", "--mode", "bits",
+                 "--dtheta", "10", "--dphi", "15", "--shadow-resolution", "256"]) == 0
+    with Image.open(out) as image:
+        lines = image.text["skylight_caption"].splitlines()
+        band = np.asarray(image.convert("RGB"))[240:]
+    assert lines[0] == "courtyard: illuminance [lx], logarithmic scale"
+    assert lines[1].startswith("sky: cie (cie_type 12")
+    assert "at 2026-06-21T15:00+02:00, latitude 48.1000°, longitude 11.6000°" in lines[2]
+    assert lines[2].endswith("direct sun drawn")
+    assert lines[3].startswith("accumulation: bits (8 slices of 2 bits), sky elements Δθ\u00a010° × Δφ\u00a015°")
+    assert band.shape[0] >= 4 * 12 and np.any(band != band[0, 0])     # four lines of 12-px text, drawn
 
 
 def test_render_reports_how_many_pairs_read_a_shadow_map(tmp_path, capsys, gl_context):

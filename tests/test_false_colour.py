@@ -413,7 +413,13 @@ def test_legend_ticks_stand_apart_from_their_labels(height):
     background = np.all(img == np.array(s.background, np.uint8), axis=2)
     bar = np.flatnonzero(~background[height // 2])
     bar_right = bar[bar < 40].max()                      # the bar's last coloured column
-    bar_rows = np.flatnonzero(~background[:, bar_right - 1])
+    column = ~background[:, bar_right - 1]
+    top, bottom = height // 2, height // 2
+    while top > 0 and column[top - 1]:                   # the bar's rows: the run through the middle
+        top -= 1                                         # (the title may reach this column above it)
+    while bottom < height - 1 and column[bottom + 1]:
+        bottom += 1
+    bar_rows = np.arange(top, bottom + 1)
     tick = ~background[:, bar_right + 1] & ~background[:, bar_right + 4]
     tick_rows = [r for r in np.flatnonzero(tick) if bar_rows.min() <= r <= bar_rows.max()]   # not the title
     assert len(tick_rows) >= 4                           # the two ends and nice values between
@@ -511,3 +517,25 @@ def test_shaded_view_rejects_bad_exposure(bad):
 def test_shaded_view_rejects_mismatched_albedo():
     with pytest.raises(InputError, match="albedo shape"):
         shaded_view(np.ones((2, 2)), np.ones((3, 2)), np.ones((2, 2), bool))
+
+
+def test_caption_band_wraps_its_lines_to_the_image_width():
+    """Text under a picture wraps at spaces; it never runs off the right edge; the picture's own rows
+    stay as they were; no lines, no band."""
+    from render.false_colour import with_caption
+
+    text = " ".join(f"word{i}" for i in range(40))                 # ≈ 40 words of 6 characters
+    narrow_view = np.full((100, 200, 3), 7, np.uint8)
+    narrow = with_caption(narrow_view, [text, "sky: cie (cie_type 12) · Δθ 5° × Δφ 5° · 1024² texels"])
+    wide = with_caption(np.full((100, 1600, 3), 7, np.uint8), [text])
+    assert narrow.shape[1] == 200 and np.array_equal(narrow[:100], narrow_view)
+    band, wide_band = narrow[100:], wide[100:]
+    background = np.all(band == band[0, 0], axis=2)
+    assert not background.all()
+    assert background[:, -4:].all() and background[:, :3].all()     # margins clear: wrapped, not cut
+    text_rows = np.flatnonzero(~background.all(axis=1))
+    wide_rows = np.flatnonzero(~np.all(wide_band == wide_band[0, 0], axis=2).all(axis=1))
+    assert text_rows.max() - text_rows.min() > 4 * (wide_rows.max() - wide_rows.min())   # many lines, not one or two
+    assert with_caption(narrow_view, []) is narrow_view
+    with pytest.raises(InputError, match="uint8"):
+        with_caption(np.zeros((4, 4)), ["x"])

@@ -276,6 +276,14 @@ def test_export_equals_skylight_render(make_gui, qtbot, tmp_path):
 
     with Image.open(tmp_path / "gui.png") as a, Image.open(tmp_path / "cli.png") as b:
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        assert a.text["skylight_caption"].startswith(f"{gui.scene.name}: illuminance [lx]")
+    # the Display panel's caption box off: the same picture without the band under it
+    gui.window.display_panel.caption.click()
+    assert gui.settings.display.caption is False
+    assert gui.export(tmp_path / "bare.png")
+    with Image.open(tmp_path / "gui.png") as a, Image.open(tmp_path / "bare.png") as b:
+        assert b.size[0] == a.size[0] and b.size[1] < a.size[1] and b.text["skylight_caption"] == ""
+        np.testing.assert_array_equal(np.asarray(a)[:b.size[1]], np.asarray(b))
     # a bad path is reported and writes nothing
     assert not gui.export(tmp_path / "missing" / "x.png")
     assert "Export failed" in gui.window.last_error
@@ -390,7 +398,7 @@ def test_screenshot_command(tmp_path):
     assert main(["render", str(DEFAULT_SCENE), "--settings", str(settings_file), "--out", str(reference)]) == 0
     release_current_egl()
     with Image.open(out) as im, Image.open(reference) as ref:
-        assert im.size[1] == 120 and im.size[0] > 160
+        assert im.size[1] > 120 and im.size[0] > 160         # the view, its legend, the caption under them
         np.testing.assert_array_equal(np.asarray(im), np.asarray(ref))
 
 
@@ -633,3 +641,4 @@ def test_panels_fit_a_narrow_dock_without_scrolling_sideways(make_gui, qtbot):
             assert scroll.horizontalScrollBar().maximum() == 0, (model, dock.windowTitle(), room, wide)
     window.sky_panel.set_model(next(iter(window.sky_panel.models)))   # "none" with no sun renders nothing
     settle(qtbot, gui)
+

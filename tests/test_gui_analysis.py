@@ -229,6 +229,11 @@ def test_export_writes_the_files_of_skylight_df(make_gui, qtbot, tmp_path):
                  "--out", str(cli)]) == 0
     release_current_egl()                                     # the CLI's headless context, before Qt's GLX
     assert sorted(p.name for p in cli.iterdir()) == ["df.csv", "df.png", "df.vtp"]
+    from PIL import Image
+
+    with Image.open(out / "df.png") as a, Image.open(cli / "df.png") as b:    # the same caption
+        assert a.text["skylight_caption"] == b.text["skylight_caption"]
+        assert "sky: cie-overcast (diffuse_illuminance 10000 lx)" in a.text["skylight_caption"]
     cli_rows = read_csv(cli / "df.csv")
     assert list(cli_rows[0]) == list(rows[0])
     np.testing.assert_allclose([[float(r[k]) for k in "xyz"] for r in cli_rows],

@@ -140,6 +140,7 @@ def sky_inputs_from_args(args, *, with_sun: bool = True, site=None):
     (``--refine-levels``, none with ``--no-refine``). ``site`` (the scene's ``Site``) is the
     place for --time alone."""
     from app.settings import REFINE_LEVELS, halved_skies
+    from app.pipeline import sky_label
     from app.sky_options import SUN_POSITION_NEEDED, discretisation_from_args, sky_from_args, sun_from_args
     from sky_models.discretisation import discretise_sky
     from sky_models.sun import Sun
@@ -162,9 +163,7 @@ def sky_inputs_from_args(args, *, with_sun: bool = True, site=None):
             if position is None and args.sun_illuminance is not None:
                 raise InputError(f"a direct sun (--sun-illuminance) {SUN_POSITION_NEEDED}")
             sun = Sun(position, args.sun_illuminance) if position is not None else None
-    params = getattr(model, "parameters", None) or {}
-    described = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}" for k, v in params.items())
-    label = f"{args.sky} ({described}), Δθ {opts.dtheta_deg:g}° × Δφ {opts.dphi_deg:g}°" if model else "none"
+    label = sky_label(model, opts.dtheta_deg, opts.dphi_deg)
     if elements is None and (sun is None or not sun.direct_normal_illuminance):
         raise InputError("nothing to compute: no sky (--sky none) and no sun with a direct normal illuminance")
     return model, elements, refined, sun, label
@@ -173,17 +172,14 @@ def sky_inputs_from_args(args, *, with_sun: bool = True, site=None):
 def settings_inputs_from_args(args, scene, *, with_sun: bool = True):
     """(RenderSettings, sky elements, their Δ/2 children or None, sun, label) from ``--settings FILE``
     with the given flags applied."""
-    from app.pipeline import build_inputs
+    from app.pipeline import build_inputs, sky_label
     from app.render_options import settings_from_args
 
     settings = settings_from_args(args)
     inputs = build_inputs(settings, scene)
     sun = inputs.sun if with_sun else None
     acc = settings.accuracy
-    params = settings.sky.parameters or {}
-    described = ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}" for k, v in params.items())
-    label = f"{settings.sky.model} ({described}), Δθ {acc.dtheta_deg:g}° × Δφ {acc.dphi_deg:g}°" \
-        if inputs.elements is not None else "none"
+    label = sky_label(inputs.model if inputs.elements is not None else None, acc.dtheta_deg, acc.dphi_deg)
     if inputs.elements is None and (sun is None or not sun.direct_normal_illuminance):
         raise InputError("nothing to compute: no sky in the settings and no sun with a direct normal illuminance")
     refined = settings.refined_sky_elements(inputs.model, getattr(args, "refine_levels", None)) \
@@ -202,6 +198,8 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     from render.scene import load_scene
 
     from render.sensor_grid import classify_sensors, drop_outdoor, format_face_groups
+
+    from app.pipeline import picture_caption
 
     apply_analysis_discretisation(args)
     scene = load_scene(args.scene, up=args.up, units=args.units)
@@ -223,10 +221,10 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
                   "e.g. under an overhang); they are kept" + ("" if daylight_factor else
                                                             " (skylight df drops them)"), file=sys.stderr)
     if getattr(args, "settings", None):
-        settings, elements, refined, sun, sky_label = settings_inputs_from_args(args, scene, with_sun=with_sun)
+        settings, elements, refined, sun, sky_text = settings_inputs_from_args(args, scene, with_sun=with_sun)
     else:
         settings = render_settings_from_args(args)
-        _, elements, refined, sun, sky_label = sky_inputs_from_args(args, with_sun=with_sun,
+        _, elements, refined, sun, sky_text = sky_inputs_from_args(args, with_sun=with_sun,
                                                                     site=getattr(scene, "site", None))
     if daylight_factor and elements is None:
         raise InputError("the daylight factor needs a sky (not --sky none)")
@@ -271,7 +269,7 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     else:
         tables.append(grid_statistics(result.illuminance, quantity=illuminance_quantity(result.plan, elements is not None),
                                       unit="lx", target=args.target))
-    print(format_statistics(*tables, title=f"{scene.name}: {grid.describe()}\nsky: {sky_label}"))
+    print(format_statistics(*tables, title=f"{scene.name}: {grid.describe()}\nsky: {sky_text}"))
 
     if out is None:
         return 0
@@ -283,7 +281,9 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
             written.append(write_surface_vtk(out / "surfaces.vtp", scene, corner))
         if not args.no_picture:
             values, title = (result.daylight_factor, DF_TITLE) if daylight_factor else (result.illuminance, ILLUMINANCE_TITLE)
-            written.append(render_picture(targets[-1], scene, grid, values, title=title))
+            caption = picture_caption(scene, grid, sky_text, sun if result.plan.count("sun") else None, settings,
+                                      refined, getattr(args, "time", None))
+            written.append(render_picture(targets[-1], scene, grid, values, title=title, caption=caption))
     except (PictureError, InputError, OSError) as exc:
         for path in written:
             Path(path).unlink(missing_ok=True)

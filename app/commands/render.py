@@ -8,7 +8,7 @@ from app.render_options import (add_sky_and_scene_defaults, ProgressLine, add_ac
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser("render", help="render an illuminance image (PNG with legend, or EXR in lux)")
     add_scene_arguments(parser)
-    parser.add_argument("--out", required=True, metavar="FILE", help="output .png (view + legend) or .exr (float32 lux, linear RGB, mask); checked before rendering")
+    parser.add_argument("--out", required=True, metavar="FILE", help="output .png (view + legend + caption) or .exr (float32 lux, linear RGB, mask); checked before rendering")
     add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     add_display_arguments(parser)
@@ -27,7 +27,7 @@ def run(args) -> int:
                                 sun_requested=sun_requested_from_args(args))
     print(result.plan.format())
     print_accuracy_notes(result.plan, settings, args)
-    export_image(args.out, result, settings)
+    export_image(args.out, result, settings, scene.name)
     e = result.illuminance[result.mask]
     if e.size:
         print(f"illuminance: min {e.min():.1f} lx, median {float(_median(e)):.1f} lx, max {e.max():.1f} lx "

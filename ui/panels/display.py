@@ -1,4 +1,5 @@
-"""Display panel: false colour or shaded, colormap, automatic or fixed range, log scale, contours."""
+"""Display panel: false colour or shaded, colormap, automatic or fixed range, log scale, contours, and
+whether an exported PNG carries a caption (sky, sun, date, accuracy) under the view."""
 from __future__ import annotations
 
 from PySide6.QtWidgets import QCheckBox, QComboBox, QDoubleSpinBox, QFormLayout, QSpinBox, QWidget
@@ -32,13 +33,18 @@ class DisplayPanel(QWidget):
         self.contours = QSpinBox(); self.contours.setRange(0, 20)
         self.contours.setToolTip("Number of isolux contour lines (0: none)")
         form.addRow("Contours", self.contours)
+        self.caption = QCheckBox("Caption on exported PNG")
+        self.caption.setToolTip("A band under the exported view naming the scene, the scale, the sky and its "
+                                "parameters, the sun's position, place and time, and the accuracy settings")
+        form.addRow(self.caption)
         self.sync()
         for sig in (self.view.currentIndexChanged, self.colormap.currentIndexChanged, self.auto.toggled,
-                    self.lo.valueChanged, self.hi.valueChanged, self.log.toggled, self.contours.valueChanged):
+                    self.lo.valueChanged, self.hi.valueChanged, self.log.toggled, self.contours.valueChanged,
+                    self.caption.toggled):
             sig.connect(self._edited)
 
     def _widgets(self):
-        return (self.view, self.colormap, self.auto, self.lo, self.hi, self.log, self.contours)
+        return (self.view, self.colormap, self.auto, self.lo, self.hi, self.log, self.contours, self.caption)
 
     def sync(self) -> None:
         d = self.settings.display
@@ -51,6 +57,7 @@ class DisplayPanel(QWidget):
         self.lo.setValue(lo); self.hi.setValue(hi)
         self.log.setChecked(bool(d.log))
         self.contours.setValue(int(d.contours))
+        self.caption.setChecked(bool(d.caption))
         for w in self._widgets():
             w.blockSignals(False)
         self._update()
@@ -69,5 +76,6 @@ class DisplayPanel(QWidget):
         d.lux_range = None if self.auto.isChecked() else [float(self.lo.value()), float(self.hi.value())]
         d.log = self.log.isChecked()
         d.contours = int(self.contours.value())
+        d.caption = self.caption.isChecked()
         self._update()
         self.changed(False)
