@@ -91,8 +91,9 @@ def check_target(path: Path) -> None:
         raise ExportError(f"cannot write {path}: directory {parent} is not writable")
     try:
         fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".check")
-    except OSError as exc:
-        raise ExportError(f"cannot write {path}: {exc.strerror or exc}") from None
+    except OSError as exc:   # e.g. /proc: "No such file or directory" for a folder that exists
+        raise ExportError(f"cannot write {path}: directory {parent} takes no new files "
+                          f"({exc.strerror or exc})") from None
     os.close(fd)
     _remove_quietly(Path(probe))
 

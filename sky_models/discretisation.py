@@ -32,6 +32,17 @@ def _divisor_hint(total: float) -> str:
     return ", ".join(str(d) for d in divisors[:6])
 
 
+def element_steps(total: float, smallest: float, largest: float, decimals: int = 2) -> list[float]:
+    """The steps Δ in [smallest, largest] that divide ``total`` [°] into whole elements and are
+    written exactly with ``decimals`` decimals (90° → …, 0.75, 1, 1.25, …, 11.25, 15, 18, 22.5, 30, 45)."""
+    steps = set()
+    for count in range(1, int(total / smallest) + 1):
+        step = total / count
+        if smallest <= step <= largest and abs(round(step, decimals) - step) < 1e-9:
+            steps.add(round(step, decimals))
+    return sorted(steps)
+
+
 def _check_step(name: str, value, total: float) -> float:
     v = check_finite(name, value, "°")
     if v <= 0:

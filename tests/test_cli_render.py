@@ -109,7 +109,7 @@ def test_a_filesystem_that_takes_no_files_is_refused_before_rendering(tmp_path, 
     extra = [] if command == "render" else ["--points", str(points)]
     assert main([command, OPEN, *extra, "--out", target, "--sky", "uniform", *FAST]) == 2
     err = capsys.readouterr().err
-    assert f"cannot write {target}" in err and "Effect plan" not in err
+    assert f"cannot write {target}: directory /proc takes no new files" in err and "Effect plan" not in err
     assert not os.path.exists(target)
 
 

@@ -642,3 +642,45 @@ def test_panels_fit_a_narrow_dock_without_scrolling_sideways(make_gui, qtbot):
     window.sky_panel.set_model(next(iter(window.sky_panel.models)))   # "none" with no sun renders nothing
     settle(qtbot, gui)
 
+
+def test_accuracy_arrows_step_only_through_values_that_can_render(qtbot):
+    """Δθ's arrows give steps that divide 90°, Δφ's those that divide 360° (5 → 6 → 7.5 and
+    5 → 6 → 7.2 → 7.5), S's the slice counts that split B; a typed value stands (the plan says why
+    it cannot render)."""
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+    from ui.panels.accuracy import AccuracyPanel
+
+    settings = Settings()
+    edits = []
+    panel = AccuracyPanel(settings, edits.append)
+    qtbot.addWidget(panel)
+    for box, total, path in ((panel.dtheta, 90, [6.0, 7.5, 9.0]), (panel.dphi, 360, [6.0, 7.2, 7.5])):
+        box.setValue(5.0)
+        seen = []
+        for _ in path:
+            qtbot.keyClick(box, Qt.Key.Key_Up)
+            seen.append(box.value())
+            assert (total / box.value()).is_integer()
+        assert seen == path
+        qtbot.keyClick(box, Qt.Key.Key_Down)
+        assert box.value() == path[-2]
+    assert (settings.accuracy.dtheta_deg, settings.accuracy.dphi_deg) == (7.5, 7.2)
+    model = create_sky_model("uniform", luminance=1000.0)
+    assert len(discretise_sky(model, 7.5, 7.2)) == 12 * 50                   # both render
+    panel.dtheta.setValue(7.0)                                                # typed: it stands
+    assert settings.accuracy.dtheta_deg == 7.0
+    qtbot.keyClick(panel.dtheta, Qt.Key.Key_Up)
+    assert panel.dtheta.value() == 7.5
+    # slices: B = 16 splits into 2, 4, 8; B = 12 into 2, 3, 4, 6 (1 slice of 12 bits is over 8)
+    panel.mode.setCurrentIndex(panel.mode.findData("bits"))
+    panel.bits.setValue(16)
+    panel.slices.setValue(8)
+    for expected in (4, 2, 2):
+        qtbot.keyClick(panel.slices, Qt.Key.Key_Down)
+        assert panel.slices.value() == expected
+    panel.bits.setValue(12)
+    for expected in (3, 4, 6, 6):
+        qtbot.keyClick(panel.slices, Qt.Key.Key_Up)
+        assert panel.slices.value() == expected
+    assert (settings.accuracy.bits, settings.accuracy.slices) == (12, 6) and edits

@@ -130,3 +130,18 @@ def test_children_samples_spread_along_rings_too(dtheta, dphi):
     u_theta = ((theta - tb[:, 0]) / (tb[:, 1] - tb[:, 0])).reshape(rings, steps)
     for ring in u_theta:
         assert np.max(np.diff(np.concatenate([[0.02], np.sort(ring), [0.98]]))) < 2.0 / steps
+
+
+@pytest.mark.parametrize("total", [90.0, 360.0])
+def test_element_steps_are_every_two_decimal_step_that_divides_the_range(total):
+    """The steps the GUI's arrows offer: exactly the Δ of two decimals in [0.5°, 45°] that divide
+    90° (or 360°), by counting hundredths of a degree."""
+    from sky_models.discretisation import element_steps
+
+    hundredths = int(round(total * 100))
+    expected = [v / 100 for v in range(50, 4501) if hundredths % v == 0]
+    assert element_steps(total, 0.5, 45.0) == expected
+    assert 11.25 in expected and 5.625 not in expected and 7.0 not in expected
+    for step in expected:
+        discretise_sky(create_sky_model("uniform", luminance=1.0), step if total == 90 else 45.0,
+                       step if total == 360 else 45.0)        # each one is accepted

@@ -11,6 +11,7 @@ from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QSizePolicy, QSpinBox, QWidget
 
 from render.accumulation import validate_bits
+from sky_models.discretisation import element_steps
 from sky_models.errors import InputError
 
 MODES = ("float", "naive8", "accum", "bits")
@@ -23,6 +24,53 @@ def _splits(total_bits: int, slices: int) -> bool:
     except InputError:
         return False
     return True
+
+
+def _next_allowed(allowed, value: float, steps: int) -> float:
+    """The ``steps``-th allowed value above (steps > 0) or below ``value``, or the end one."""
+    allowed = sorted(allowed)
+    if not allowed:
+        return value
+    if steps > 0:
+        above = [v for v in allowed if v > value + 1e-9]
+        return above[min(steps, len(above)) - 1] if above else allowed[-1]
+    below = [v for v in allowed if v < value - 1e-9]
+    return below[max(steps, -len(below))] if below else allowed[0]
+
+
+class _StepAmongAllowed:
+    """A spin box whose arrows and Page keys move between the values ``allowed()`` returns (a typed
+    value stands; the plan says why it cannot be used)."""
+
+    def allowed(self):   # overridden per box
+        return ()
+
+    def stepBy(self, steps: int) -> None:  # noqa: N802 - Qt's name
+        self.setValue(_next_allowed(self.allowed(), self.value(), steps))
+
+
+class StepSpinBox(_StepAmongAllowed, QDoubleSpinBox):
+    """Δθ or Δφ: the arrows give only steps that divide 90° or 360° (``element_steps``)."""
+
+    def __init__(self, total_deg: float):
+        super().__init__()
+        self.total_deg = total_deg
+
+    def allowed(self):
+        return element_steps(self.total_deg, self.minimum(), self.maximum(), self.decimals())
+
+
+class SliceSpinBox(_StepAmongAllowed, QSpinBox):
+    """Slices S: the arrows give only the S that split the current bits B (``validate_bits``)."""
+
+    def __init__(self, total_bits):
+        super().__init__()
+        self.total_bits = total_bits     # a callable: the B the panel shows
+
+    def allowed(self):
+        return [s for s in range(self.minimum(), self.maximum() + 1) if _splits(self.total_bits(), s)]
+
+
 MODE_TIPS = {
     "float": "float32 sum: the modern reference",
     "naive8": "every element blended into 8 bits: the paper's problem (small contributions round to 0: loses light)",
@@ -37,8 +85,10 @@ class AccuracyPanel(QWidget):
         self.settings = settings
         self.changed = changed
         form = QFormLayout(self)
-        self.dtheta = self._angle("Zenith-angle step of the sky elements [°]")
-        self.dphi = self._angle("Azimuth step of the sky elements [°]")
+        self.dtheta = self._angle(90.0, "Zenith-angle step of the sky elements [°]; the arrows give the steps "
+                                        "that divide 90°")
+        self.dphi = self._angle(360.0, "Azimuth step of the sky elements [°]; the arrows give the steps that "
+                                       "divide 360°")
         form.addRow("Δθ [°]", self.dtheta)
         form.addRow("Δφ [°]", self.dphi)
         self.mode = QComboBox()
@@ -47,8 +97,8 @@ class AccuracyPanel(QWidget):
             self.mode.setItemData(self.mode.count() - 1, MODE_TIPS[m], 3)  # Qt.ToolTipRole
         self.mode.setToolTip("Accumulation mode (DESIGN.md §3)")
         form.addRow("Mode", self.mode)
-        self.slices = QSpinBox(); self.slices.setRange(1, 8)      # render.accumulation.validate_bits
-        self.slices.setToolTip("Bit-decomposition slices S (bits mode)")
+        self.slices = SliceSpinBox(lambda: self.bits.value()); self.slices.setRange(1, 8)   # validate_bits
+        self.slices.setToolTip("Bit-decomposition slices S (bits mode); the arrows give the S that split B")
         self.bits = QSpinBox(); self.bits.setRange(2, 24)
         self.bits.setToolTip("Fixed-point bits B (bits mode)")
         self.shadow = QComboBox()
@@ -87,8 +137,8 @@ class AccuracyPanel(QWidget):
         self.refine.valueChanged.connect(self._edited)
 
     @staticmethod
-    def _angle(tip: str) -> QDoubleSpinBox:
-        box = QDoubleSpinBox()
+    def _angle(total_deg: float, tip: str) -> QDoubleSpinBox:
+        box = StepSpinBox(total_deg)
         box.setRange(0.5, 45.0)
         box.setDecimals(2)
         box.setSingleStep(1.0)
