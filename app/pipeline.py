@@ -96,17 +96,61 @@ def view_images(result: RenderResult, settings: Settings) -> tuple[np.ndarray, n
 
 
 def _degrees(value: float) -> str:
-    return f"{value:.4g}°"
+    return f"{value:.2f}°"
+
+
+def where_and_when(time: str | None, latitude: float | None, longitude: float | None) -> str:
+    """The time and place a sun came from, the parts known, for a caption: e.g. `` at
+    2026-06-21T12:00+01:00, latitude 55.6761°, longitude 12.5683°``; "" for none."""
+    text = f" at {time}" if time else ""
+    if latitude is not None and longitude is not None:
+        text += f", latitude {float(latitude):.4f}°, longitude {float(longitude):.4f}°"
+    return text
+
+
+def sun_caption(position, direct_normal_lux: float | None, drawn: bool, sky_follows_sun: bool,
+                where: str = "") -> str:
+    """The caption's line on the sun: its position (``where``: the time and place it came from) and
+    whether its direct light was drawn, with its direct normal illuminance [lx]; a sun given but
+    below the horizon says so; "no direct sun" where neither the picture nor its sky has a sun."""
+    if position is None or not (drawn or sky_follows_sun or direct_normal_lux):
+        return "no direct sun"
+    text = (f"sun: altitude {_degrees(position.altitude_deg)}, azimuth {_degrees(position.azimuth_deg)} "
+            f"(clockwise from north){where}")
+    if drawn:
+        return text + f"; direct sun drawn, direct normal illuminance {direct_normal_lux:.6g} lx"
+    if direct_normal_lux and position.altitude_deg <= 0.0:
+        return text + "; below the horizon: no direct sun"
+    return text + "; no direct sun"
+
+
+def mode_label(mode: str, slices: int, bits: int) -> str:
+    """The mode's name, with the slices for ``bits``: e.g. ``bits (8 slices of 2 bits)``."""
+    return mode + (f" ({slices} slices of {bits // max(1, slices)} bits)" if mode == "bits" else "")
+
+
+def _settings_sun(settings: Settings, model):
+    """(position, direct normal illuminance [lx] or None, time-and-place text) of the settings' sun,
+    the position None where the settings cannot give one."""
+    sun = settings.sun
+    try:
+        light = settings.sun_light(model, requested=True)
+        position = light.position if light is not None else settings.sun_position()
+    except InputError:
+        return None, None, ""
+    lux = light.direct_normal_illuminance if light is not None else None
+    where = where_and_when(sun.local_time, sun.latitude_deg, sun.longitude_deg) if sun.source == "site" else ""
+    return position, lux, where
 
 
 def caption_lines(settings: Settings, result: RenderResult | None = None, scene_name: str | None = None) -> list[str]:
     """What an exported picture shows, for the band under it (``with_caption``): the scene and the
-    quantity with its scale; the sky and its parameters; the sun (position, place and time, whether
-    its direct light was drawn: ``result``'s plan); the accumulation mode and discretisation."""
+    quantity with its scale; the sky and its parameters; the sun (``sun_caption``; drawn where
+    ``result``'s plan ran its sun pass); the accumulation mode and discretisation."""
     from app.sky_options import describe_sky
     from sky_models.registry import sky_depends_on_sun
 
-    display, acc, sun = settings.display, settings.accuracy, settings.sun
+    display, acc = settings.display, settings.accuracy
     if display.view == "shaded":
         view = "shaded view (grey Lambertian surfaces, tone-mapped)"
     else:
@@ -115,17 +159,14 @@ def caption_lines(settings: Settings, result: RenderResult | None = None, scene_
     lines = [f"{scene_name}: {view}" if scene_name else view]
     model = settings.sky_model()
     lines.append(describe_sky(model)[0] if model is not None else "sky: none (direct sun only)")
-    direct = result.plan.count("sun") > 0 if result is not None else settings.sun_requested(model)
-    if direct or (model is not None and sky_depends_on_sun(model.name, model.parameters)):
-        position = settings.sun_position()
-        text = (f"sun: altitude {_degrees(position.altitude_deg)}, azimuth {_degrees(position.azimuth_deg)} "
-                "(clockwise from north)")
-        if sun.source == "site" and sun.local_time:
-            text += (f" at {sun.local_time}, latitude {sun.latitude_deg:.4f}°, longitude {sun.longitude_deg:.4f}°")
-        lines.append(text + ("; direct sun drawn" if direct else "; no direct sun"))
-    mode = acc.mode + (f" ({acc.slices} slices of {acc.bits // max(1, acc.slices)} bits)" if acc.mode == "bits" else "")
-    lines.append(f"accumulation: {mode}, sky elements Δθ\u00a0{_degrees(acc.dtheta_deg)} × "
-                 f"Δφ\u00a0{_degrees(acc.dphi_deg)}, shadow maps {acc.shadow_resolution}² texels")   # no break inside "Δθ 5°"
+    drawn = result is not None and result.plan.count("sun") > 0
+    position, lux, where = _settings_sun(settings, model)
+    lines.append(sun_caption(position, lux, drawn, model is not None and sky_depends_on_sun(model.name, model.parameters),
+                             where))
+    elements = (f", sky elements Δθ\u00a0{acc.dtheta_deg:g}° × Δφ\u00a0{acc.dphi_deg:g}°"   # no break
+                if model is not None else "")                                                          # in "Δθ 5°"
+    lines.append(f"accumulation: {mode_label(acc.mode, acc.slices, acc.bits)}{elements}, "
+                 f"shadow maps {acc.shadow_resolution}² texels")
     return lines
 
 
@@ -139,19 +180,21 @@ def sky_label(model, dtheta_deg: float, dphi_deg: float) -> str:
     return f"{describe_sky(model)[0].removeprefix('sky: ')}, Δθ {dtheta_deg:g}° × Δφ {dphi_deg:g}°"
 
 
-def picture_caption(scene, grid, sky: str, sun, settings, refined, time: str | None = None) -> list[str]:
-    """The lines under a grid or df picture: the scene and grid, the sky and Δ, the direct sun drawn
-    (position, --time, illuminance) or none, the accumulation and the edge refinement's levels."""
+def picture_caption(scene, grid, sky: str, model, sun, drawn: bool, settings, refined, where: str = "") -> list[str]:
+    """The lines under a grid or df picture: the scene and grid, the sky and Δ (``sky_label``), the sun
+    (``sun_caption``: ``sun`` the direct sun asked for or None, ``drawn`` whether its pass ran; the
+    sky model's own sun gives the position a sky follows), the accumulation and the edge refinement."""
+    from sky_models.registry import sky_depends_on_sun
+
     lines = [f"{scene.name}: {grid.describe()}", f"sky: {sky}"]
-    if sun is not None:
-        p = sun.position
-        lines.append(f"sun: altitude {p.altitude_deg:.4g}°, azimuth {p.azimuth_deg:.4g}° (clockwise from north)"
-                     + (f" at {time}" if time else "")
-                     + f", direct normal illuminance {sun.direct_normal_illuminance:.6g} lx")
-    else:
-        lines.append("no direct sun")
+    own = getattr(model, "sun", None)
+    position = sun.position if sun is not None else (own.position if own is not None else None)
+    lux = sun.direct_normal_illuminance if sun is not None else None
+    lines.append(sun_caption(position, lux, drawn, model is not None and sky_depends_on_sun(model.name, model.parameters),
+                             where))
     levels = 0 if refined is None else len(refined)
-    lines.append(f"accumulation: {settings.mode}, shadow maps {settings.shadow_resolution}² texels; edge refinement: "
+    lines.append(f"accumulation: {mode_label(settings.mode, settings.slices, settings.bits)}, shadow maps "
+                 f"{settings.shadow_resolution}² texels; edge refinement: "
                  + (f"{levels} level" + ("" if levels == 1 else "s") if levels else "off"))
     return lines
 

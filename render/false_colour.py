@@ -632,16 +632,30 @@ def with_legend(rgb: np.ndarray, settings: FalseColourSettings, width: int | Non
 
 
 def _wrap(text: str, font, draw, width: int) -> list[str]:
-    """``text`` broken at spaces into lines no wider than ``width`` px (a longer word stands alone)."""
+    """``text`` broken at spaces into lines no wider than ``width`` px; a word wider than that is
+    broken between its characters."""
+    def fits(t: str) -> bool:
+        return draw.textlength(t, font=font) <= width
+
     lines, line = [], ""
     for word in text.split(" "):
         trial = f"{line} {word}" if line else word
-        if line and draw.textlength(trial, font=font) > width:
-            lines.append(line)
-            line = word
-        else:
+        if fits(trial):
             line = trial
+            continue
+        if line:
+            lines.append(line)
+        line = ""
+        for char in word:               # a word too wide for a line of its own
+            if line and not fits(line + char):
+                lines.append(line)
+                line = ""
+            line += char
     return lines + [line] if line else lines
+
+
+#: The least width of a caption band [px]: a narrower image is padded on its right to it.
+CAPTION_MIN_WIDTH = 320
 
 
 def with_caption(rgb: np.ndarray, lines, background=(40, 40, 40), font_size: int | None = None) -> np.ndarray:
@@ -652,8 +666,9 @@ def with_caption(rgb: np.ndarray, lines, background=(40, 40, 40), font_size: int
 
     Returns
     -------
-    ndarray of uint8, shape (H + band, W, 3)
-        The image unchanged in its first H rows; ``rgb`` itself where ``lines`` is empty.
+    ndarray of uint8, shape (H + band, max(W, CAPTION_MIN_WIDTH), 3)
+        The image unchanged in its first H rows (an image narrower than ``CAPTION_MIN_WIDTH`` on
+        ``background`` to its right); ``rgb`` itself where ``lines`` is empty.
     """
     rgb = np.asarray(rgb)
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
@@ -661,7 +676,12 @@ def with_caption(rgb: np.ndarray, lines, background=(40, 40, 40), font_size: int
     lines = [str(t) for t in lines if str(t)]
     if not lines:
         return rgb
-    height, width = rgb.shape[:2]
+    height, width = rgb.shape[0], max(rgb.shape[1], CAPTION_MIN_WIDTH)
+    if width > rgb.shape[1]:
+        wider = np.empty((height, width, 3), np.uint8)
+        wider[:] = np.asarray(background, np.uint8)
+        wider[:, :rgb.shape[1]] = rgb
+        rgb = wider
     size = int(font_size) if font_size else max(LEGEND_MIN_FONT, int(round(height * LEGEND_FONT_PER_HEIGHT)))
     font = _font(size)
     draw = ImageDraw.Draw(Image.new("RGB", (1, 1)))

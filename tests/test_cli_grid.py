@@ -47,6 +47,23 @@ def test_df_on_open_ground_is_100_percent(gl_context, tmp_path, capsys):
     assert height > 900                                      # the 1200 × 900 picture and the band under it
 
 
+def test_grid_picture_caption_gives_the_sun_a_sky_follows_with_its_time_and_place(gl_context, tmp_path):
+    """A CIE type 12 sky at a given time without a direct sun: the caption gives the sun's position,
+    time and place (the scene's [site]), and says no direct sun was drawn; with --sun-illuminance it
+    was, at that illuminance."""
+    from PIL import Image
+
+    for extra, ending in (([], "; no direct sun"),
+                          (["--sun-illuminance", "70000"], "; direct sun drawn, direct normal illuminance 70000 lx")):
+        out = tmp_path / f"g{len(extra)}"
+        assert main(["grid", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50", *COARSE,
+                     "--sky", "cie", "--cie-type", "12", "--time", "2026-12-21T12:00", *extra, "--out", str(out)]) == 0
+        with Image.open(out / "grid.png") as picture:
+            line = picture.text["skylight_caption"].splitlines()[2]
+        assert line.startswith("sun: altitude ") and "at 2026-12-21T12:00:00+11:00, latitude -33.8688°" in line
+        assert line.endswith(ending), line
+
+
 def test_grid_files_agree_and_read_back(gl_context, tmp_path, capsys):
     import pyvista as pv
 

@@ -45,9 +45,9 @@ def test_render_png_and_settings_file_replay(tmp_path, gl_context):
     # --no-caption: the same view and legend, without the band; the band leaves them unchanged
     bare = tmp_path / "bare.png"
     assert main(["render", "sample_scenes/courtyard", "--settings", str(path), "--out", str(bare), "--no-caption"]) == 0
-    with Image.open(bare) as plain:
-        assert plain.size == (image.size[0], 60) and plain.text["skylight_caption"] == ""
-        np.testing.assert_array_equal(np.asarray(image)[:60], np.asarray(plain))
+    with Image.open(bare) as plain:   # (the band is at least CAPTION_MIN_WIDTH wide: the view is padded)
+        assert plain.size[1] == 60 and 80 < plain.size[0] <= image.size[0] and plain.text["skylight_caption"] == ""
+        np.testing.assert_array_equal(np.asarray(image)[:60, :plain.size[0]], np.asarray(plain))
 
 
 def test_png_caption_names_the_sky_sun_time_and_accuracy(tmp_path, gl_context):
@@ -66,9 +66,40 @@ def test_png_caption_names_the_sky_sun_time_and_accuracy(tmp_path, gl_context):
     assert lines[0] == "courtyard: illuminance [lx], logarithmic scale"
     assert lines[1].startswith("sky: cie (cie_type 12")
     assert "at 2026-06-21T15:00+02:00, latitude 48.1000°, longitude 11.6000°" in lines[2]
-    assert lines[2].endswith("direct sun drawn")
+    assert lines[2].endswith("; direct sun drawn, direct normal illuminance 80000 lx")
     assert lines[3].startswith("accumulation: bits (8 slices of 2 bits), sky elements Δθ\u00a010° × Δφ\u00a015°")
     assert band.shape[0] >= 4 * 12 and np.any(band != band[0, 0])     # four lines of 12-px text, drawn
+
+
+def _caption(path) -> list[str]:
+    from PIL import Image
+
+    with Image.open(path) as image:
+        return image.text["skylight_caption"].splitlines()
+
+
+def test_png_caption_of_a_sun_alone_a_sun_below_the_horizon_and_a_sky_that_follows_the_sun(tmp_path):
+    """No sky: the sun's strength is the picture's only light, and no sky elements are named; a sun
+    given below the horizon is said not drawn; a Preetham sky's sun sets its pattern but draws no
+    direct light."""
+    out = tmp_path / "v.png"
+    small = ["--width", "64", "--height", "48", "--dtheta", "15", "--dphi", "15", "--shadow-resolution", "256"]
+    assert main(["render", OPEN, "--out", str(out), "--sky", "none", "--sun-illuminance", "80000",
+                 "--sun-altitude", "30", "--sun-azimuth", "200", *small]) == 0
+    lines = _caption(out)
+    assert lines[1] == "sky: none (direct sun only)"
+    assert lines[2] == ("sun: altitude 30.00°, azimuth 200.00° (clockwise from north); direct sun drawn, "
+                        "direct normal illuminance 80000 lx")
+    assert "sky elements" not in lines[3]
+    assert main(["render", OPEN, "--out", str(out), "--sky", "uniform", "--sun-illuminance", "80000",
+                 "--sun-altitude", "-5", "--sun-azimuth", "200", *small]) == 0
+    assert _caption(out)[2].endswith("altitude -5.00°, azimuth 200.00° (clockwise from north); below the horizon: "
+                                     "no direct sun")
+    assert main(["render", OPEN, "--out", str(out), "--sky", "preetham", "--turbidity", "3",
+                 "--time", "2026-12-21T12:00", *small]) == 0                    # the scene's [site]: Sydney
+    line = _caption(out)[2]
+    assert "at 2026-12-21T12:00:00+11:00, latitude -33.8688°, longitude 151.2093°" in line
+    assert line.endswith("; no direct sun")
 
 
 def test_render_reports_how_many_pairs_read_a_shadow_map(tmp_path, capsys, gl_context):

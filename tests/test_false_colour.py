@@ -522,13 +522,13 @@ def test_shaded_view_rejects_mismatched_albedo():
 def test_caption_band_wraps_its_lines_to_the_image_width():
     """Text under a picture wraps at spaces; it never runs off the right edge; the picture's own rows
     stay as they were; no lines, no band."""
-    from render.false_colour import with_caption
+    from render.false_colour import CAPTION_MIN_WIDTH, with_caption
 
     text = " ".join(f"word{i}" for i in range(40))                 # ≈ 40 words of 6 characters
-    narrow_view = np.full((100, 200, 3), 7, np.uint8)
+    narrow_view = np.full((100, 340, 3), 7, np.uint8)
     narrow = with_caption(narrow_view, [text, "sky: cie (cie_type 12) · Δθ 5° × Δφ 5° · 1024² texels"])
     wide = with_caption(np.full((100, 1600, 3), 7, np.uint8), [text])
-    assert narrow.shape[1] == 200 and np.array_equal(narrow[:100], narrow_view)
+    assert narrow.shape[1] == 340 and np.array_equal(narrow[:100], narrow_view)
     band, wide_band = narrow[100:], wide[100:]
     background = np.all(band == band[0, 0], axis=2)
     assert not background.all()
@@ -539,3 +539,14 @@ def test_caption_band_wraps_its_lines_to_the_image_width():
     assert with_caption(narrow_view, []) is narrow_view
     with pytest.raises(InputError, match="uint8"):
         with_caption(np.zeros((4, 4)), ["x"])
+    # a picture narrower than the band's least width, and a word wider than a line: the picture is
+    # padded on its right, the word broken between characters, nothing runs off the edge
+    tiny = np.full((12, 16, 3), 200, np.uint8)
+    word = "accumulation:bits(8slicesof2bits),skyelementsΔθ5°×Δφ5°,shadowmaps1024²texels" * 2
+    captioned = with_caption(tiny, [word], background=(40, 40, 40))
+    assert captioned.shape[1] == CAPTION_MIN_WIDTH and np.array_equal(captioned[:12, :16], tiny)
+    assert np.all(captioned[:12, 16:] == 40)
+    band = captioned[12:]
+    background = np.all(band == 40, axis=2)
+    assert background[:, -4:].all() and not background.all()
+    assert (~background).any(axis=1).sum() > 3 * 12                 # broken over several lines

@@ -33,6 +33,7 @@ daylight factor (sky component) as the main quantity.
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from app.settings import REFINE_OFF
@@ -123,8 +124,6 @@ def _out_dir(path) -> Path | None:
 
 def render_settings_from_args(args):
     """RenderSettings with the accuracy flags given on the command line."""
-    from dataclasses import replace
-
     from render.renderer import RenderSettings
 
     changes = {attr: getattr(args, attr) for attr in ("mode", "slices", "bits", "shadow_resolution", "sun_resolution")
@@ -134,14 +133,27 @@ def render_settings_from_args(args):
     return settings
 
 
-def sky_inputs_from_args(args, *, with_sun: bool = True, site=None):
-    """(sky model, sky elements, their Δ/2 children or None, sun, label) from the sky, sun and
-    discretisation flags; the children are the skies at Δ/2, Δ/4, … of the edge refinement
-    (``--refine-levels``, none with ``--no-refine``). ``site`` (the scene's ``Site``) is the
-    place for --time alone."""
+@dataclass(frozen=True)
+class AnalysisInputs:
+    """What ``grid``/``df`` compute with, and what the picture's caption says of it."""
+
+    settings: object        # RenderSettings (None from the flags alone: render_settings_from_args)
+    elements: object        # SkyElements, or None (--sky none)
+    refined: object         # the edge refinement's skies at Δ/2, Δ/4, …, or None
+    sun: object             # the direct sun asked for (Sun), or None
+    label: str              # the sky and Δ (app.pipeline.sky_label)
+    model: object           # the sky model, or None
+    where: str = ""         # the time and place the sun came from (app.pipeline.where_and_when)
+
+
+def sky_inputs_from_args(args, *, with_sun: bool = True, site=None) -> AnalysisInputs:
+    """The sky model, its elements, their Δ/2 children or None, the sun and the labels from the sky,
+    sun and discretisation flags (``settings`` None); the children are the skies at Δ/2, Δ/4, … of
+    the edge refinement (``--refine-levels``, none with ``--no-refine``). ``site`` (the scene's
+    ``Site``) is the place for --time alone."""
     from app.settings import REFINE_LEVELS, halved_skies
-    from app.pipeline import sky_label
-    from app.sky_options import SUN_POSITION_NEEDED, discretisation_from_args, sky_from_args, sun_from_args
+    from app.pipeline import sky_label, where_and_when
+    from app.sky_options import SUN_POSITION_NEEDED, discretisation_from_args, site_from_args, sky_from_args, sun_from_args
     from sky_models.discretisation import discretise_sky
     from sky_models.sun import Sun
 
@@ -166,13 +178,15 @@ def sky_inputs_from_args(args, *, with_sun: bool = True, site=None):
     label = sky_label(model, opts.dtheta_deg, opts.dphi_deg)
     if elements is None and (sun is None or not sun.direct_normal_illuminance):
         raise InputError("nothing to compute: no sky (--sky none) and no sun with a direct normal illuminance")
-    return model, elements, refined, sun, label
+    place = site_from_args(args, site)
+    where = where_and_when(place[3], place[0], place[1]) if place is not None else ""
+    return AnalysisInputs(None, elements, refined, sun, label, model, where)
 
 
-def settings_inputs_from_args(args, scene, *, with_sun: bool = True):
-    """(RenderSettings, sky elements, their Δ/2 children or None, sun, label) from ``--settings FILE``
-    with the given flags applied."""
-    from app.pipeline import build_inputs, sky_label
+def settings_inputs_from_args(args, scene, *, with_sun: bool = True) -> AnalysisInputs:
+    """The render settings, sky elements, their Δ/2 children or None, the sun and the labels from
+    ``--settings FILE`` with the given flags applied."""
+    from app.pipeline import build_inputs, sky_label, where_and_when
     from app.render_options import settings_from_args
 
     settings = settings_from_args(args)
@@ -184,7 +198,13 @@ def settings_inputs_from_args(args, scene, *, with_sun: bool = True):
         raise InputError("nothing to compute: no sky in the settings and no sun with a direct normal illuminance")
     refined = settings.refined_sky_elements(inputs.model, getattr(args, "refine_levels", None)) \
         if inputs.elements is not None else None
-    return settings.render_settings(), inputs.elements, refined, sun, label
+    where, site = "", getattr(scene, "site", None)
+    if settings.sun.source == "site":
+        lat, lon = settings.sun.latitude_deg, settings.sun.longitude_deg
+        if (lat is None or lon is None) and site is not None:
+            lat, lon = site.latitude_deg, site.longitude_deg
+        where = where_and_when(settings.sun.local_time, lat, lon)
+    return AnalysisInputs(settings.render_settings(), inputs.elements, refined, sun, label, inputs.model, where)
 
 
 def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = True) -> int:
@@ -221,11 +241,12 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
                   "e.g. under an overhang); they are kept" + ("" if daylight_factor else
                                                             " (skylight df drops them)"), file=sys.stderr)
     if getattr(args, "settings", None):
-        settings, elements, refined, sun, sky_text = settings_inputs_from_args(args, scene, with_sun=with_sun)
+        inputs = settings_inputs_from_args(args, scene, with_sun=with_sun)
     else:
-        settings = render_settings_from_args(args)
-        _, elements, refined, sun, sky_text = sky_inputs_from_args(args, with_sun=with_sun,
-                                                                    site=getattr(scene, "site", None))
+        render_settings = render_settings_from_args(args)
+        inputs = replace(sky_inputs_from_args(args, with_sun=with_sun, site=getattr(scene, "site", None)),
+                         settings=render_settings)
+    settings, elements, refined, sun = inputs.settings, inputs.elements, inputs.refined, inputs.sun
     if daylight_factor and elements is None:
         raise InputError("the daylight factor needs a sky (not --sky none)")
     out = _out_dir(args.out)
@@ -240,8 +261,6 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
         if refined is None and elements is not None:
             result.plan.skip("edge refinement", 1, REFINE_OFF)
         if not with_sun:
-            from dataclasses import replace
-
             result.plan.skipped = [replace(p, reason="a daylight factor is the sky's alone: no sun pass")
                                    if p.name == "sun" else p for p in result.plan.skipped]
         corner = None
@@ -269,7 +288,7 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     else:
         tables.append(grid_statistics(result.illuminance, quantity=illuminance_quantity(result.plan, elements is not None),
                                       unit="lx", target=args.target))
-    print(format_statistics(*tables, title=f"{scene.name}: {grid.describe()}\nsky: {sky_text}"))
+    print(format_statistics(*tables, title=f"{scene.name}: {grid.describe()}\nsky: {inputs.label}"))
 
     if out is None:
         return 0
@@ -281,8 +300,8 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
             written.append(write_surface_vtk(out / "surfaces.vtp", scene, corner))
         if not args.no_picture:
             values, title = (result.daylight_factor, DF_TITLE) if daylight_factor else (result.illuminance, ILLUMINANCE_TITLE)
-            caption = picture_caption(scene, grid, sky_text, sun if result.plan.count("sun") else None, settings,
-                                      refined, getattr(args, "time", None))
+            caption = picture_caption(scene, grid, inputs.label, inputs.model, sun, result.plan.count("sun") > 0,
+                                      settings, refined, inputs.where)
             written.append(render_picture(targets[-1], scene, grid, values, title=title, caption=caption))
     except (PictureError, InputError, OSError) as exc:
         for path in written:

@@ -33,9 +33,10 @@ class DisplayPanel(QWidget):
         self.contours = QSpinBox(); self.contours.setRange(0, 20)
         self.contours.setToolTip("Number of isolux contour lines (0: none)")
         form.addRow("Contours", self.contours)
-        self.caption = QCheckBox("Caption on exported PNG")
+        self.caption = QCheckBox("Caption on PNG export")
         self.caption.setToolTip("A band under the exported view naming the scene, the scale, the sky and its "
-                                "parameters, the sun's position, place and time, and the accuracy settings")
+                                "parameters, the sun's position, place and time, and the accuracy settings "
+                                "(a grid's picture always has its own)")
         form.addRow(self.caption)
         self.sync()
         for sig in (self.view.currentIndexChanged, self.colormap.currentIndexChanged, self.auto.toggled,
