@@ -804,7 +804,7 @@ class GuiApp:
             self.save_settings(path)
 
     def load_settings_dialog(self) -> None:
-        path, _ = QFileDialog.getOpenFileName(self.window, "Load settings", "", "JSON (*.json)")
+        path, _ = QFileDialog.getOpenFileName(self.window, "Load settings", "", "Settings or exported view (*.json *.png *.exr)")
         if path:
             self.load_settings(path)
 

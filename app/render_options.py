@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 from app.settings import Settings
 from render.accumulation import MODES
@@ -39,8 +40,15 @@ def use_analysis_discretisation(parser: argparse.ArgumentParser) -> None:
 
 
 def apply_analysis_discretisation(args: argparse.Namespace) -> None:
-    """Without --settings, an unset --dtheta/--dphi becomes ANALYSIS_DELTA_DEG."""
+    """Without --settings, an unset --dtheta/--dphi becomes ANALYSIS_DELTA_DEG; a settings file's
+    coarser Δ stands, with a note (a file saved from a 5° view would otherwise pass unseen)."""
     if getattr(args, "settings", None):
+        if getattr(args, "dtheta", None) is None and getattr(args, "dphi", None) is None:
+            acc = Settings.load(args.settings).accuracy
+            if max(acc.dtheta_deg, acc.dphi_deg) > ANALYSIS_DELTA_DEG:
+                print(f"note: Δθ {acc.dtheta_deg:g}° × Δφ {acc.dphi_deg:g}° from the settings file "
+                      f"{Path(args.settings).name}, coarser than the {ANALYSIS_DELTA_DEG:g}° this analysis takes "
+                      "without one; give --dtheta/--dphi to change it", file=sys.stderr)
         return
     for flag in ("dtheta", "dphi"):
         if getattr(args, flag, None) is None:
@@ -141,6 +149,13 @@ def settings_from_args(args: argparse.Namespace, scene=None) -> Settings:
         check_sun_position_given(args, settings)
     settings.fill_site(site)
     settings.record_site_position()
+    sun = settings.sun
+    if sun.source == "site" and getattr(args, "latitude", None) is None and sun.latitude_deg is not None:
+        from app.sky_options import note_place
+
+        source = (f"weather file {Path(args.weather).name}" if getattr(args, "weather", None)
+                  else f"settings file {Path(args.settings).name}" if getattr(args, "settings", None) else "the settings")
+        note_place(args, sun.latitude_deg, sun.longitude_deg, site, source)
     acc = settings.accuracy
     for flag, attr in (("mode", "mode"), ("slices", "slices"), ("bits", "bits"),
                        ("shadow_resolution", "shadow_resolution"), ("sun_resolution", "sun_resolution")):
@@ -166,8 +181,10 @@ def check_sun_position_given(args: argparse.Namespace, settings: Settings) -> No
     """Refuse a sky or a direct sun that depends on the sun's position when the command line gives
     none (and no settings file does): the defaults' 35° / 180° would decide the result unseen."""
     from app.sky_options import SUN_POSITION_NEEDED
-    from sky_models.registry import SKY_MODELS, sky_depends_on_sun
+    from sky_models.registry import SKY_MODELS, sky_depends_on_sun, validate_parameters
 
+    if settings.sky.model in SKY_MODELS:       # a CIE type 16 is out of range before it lacks a sun
+        validate_parameters(SKY_MODELS[settings.sky.model], settings.sky.parameters)
     if settings.sun.source == "site" or any(getattr(args, flag, None) is not None
                                             for flag in ("sun_altitude", "sun_azimuth", "time", "weather")):
         return
@@ -300,9 +317,10 @@ def apply_sky_arguments(args: argparse.Namespace, settings: Settings, site=None)
         settings.sky.parameters.update(dhi=hour.dhi, dni=hour.dni, day_of_year=hour.day_of_year)
         if hour.dew_point is not None:
             settings.sky.parameters.setdefault("dew_point", hour.dew_point)
-        if position is None and hour.sun is not None:
-            settings.sun.source = "angles"
-            settings.sun.altitude_deg, settings.sun.azimuth_deg = hour.sun.altitude_deg, hour.sun.azimuth_deg
+        if position is None and hour.sun is not None:   # the file's place and the hour's middle: the same SPA
+            s = settings.sun
+            s.source, s.local_time = "site", hour.when.isoformat()
+            s.latitude_deg, s.longitude_deg, s.elevation_m = hour.latitude_deg, hour.longitude_deg, hour.elevation_m
     if getattr(args, "sun_illuminance", None) is not None:
         settings.sun.direct_normal_illuminance = args.sun_illuminance
     for flag, attr in (("dtheta", "dtheta_deg"), ("dphi", "dphi_deg"), ("subsamples", "subsamples")):

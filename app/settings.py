@@ -145,11 +145,19 @@ class Settings:
 
     @classmethod
     def load(cls, path) -> "Settings":
+        """A settings .json file, or the settings an exported PNG or EXR view carries."""
         path = Path(path)
+        if path.suffix.lower() in (".png", ".exr"):
+            from render.export import read_embedded_settings
+
+            return cls.from_dict(read_embedded_settings(path), where=str(path))
         try:
             text = path.read_text()
         except OSError as exc:
             raise InputError(f"cannot read settings file {path}: {exc.strerror or exc}") from exc
+        except UnicodeDecodeError:
+            raise InputError(f"{path}: not a settings file (not UTF-8 text; give a .json file, or an exported "
+                             ".png/.exr view)") from None
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 from sky_models.errors import InputError
 from sky_models.registry import SKY_MODELS, create_sky_model
@@ -147,6 +148,19 @@ def sun_from_args(args, site=None) -> SunPosition | None:
     return None
 
 
+def note_place(args, latitude: float, longitude: float, site, source: str) -> None:
+    """Print once (``place_note``) where the sun's place, taken from ``source`` rather than from
+    --latitude/--longitude, lies far from the scene's ``site``."""
+    from sky_models.sun import place_note
+
+    if site is None or getattr(args, "_place_noted", False):
+        return
+    note = place_note(latitude, longitude, site.latitude_deg, site.longitude_deg, source)
+    if note:
+        args._place_noted = True
+        print(f"note: {note}", file=sys.stderr)
+
+
 def sky_from_args(args, site=None):
     """The sky model the arguments describe, or None for ``--sky none``; ``site`` (a scene's
     ``Site``, optional) is the place for --time alone."""
@@ -180,6 +194,7 @@ def sky_from_args(args, site=None):
         hour = read_weather_hour(weather, args.date, args.hour)
         if sun is None:
             sun = hour.sun
+            note_place(args, hour.latitude_deg, hour.longitude_deg, site, f"weather file {Path(weather).name}")
         params.update(dhi=hour.dhi, dni=hour.dni)
         params.setdefault("day_of_year", hour.day_of_year)
         if hour.dew_point is not None and "precipitable_water" not in params:

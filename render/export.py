@@ -430,6 +430,32 @@ def read_exr(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, dict]:
     return E, rgb, settings
 
 
+def read_embedded_settings(path: str | os.PathLike) -> dict:
+    """The settings a Skylight PNG (its ``skylight_settings`` text chunk) or EXR (its header
+    attribute) was exported with, as a dict; ``ExportError`` naming the file where it has none."""
+    path = Path(path)
+    if not path.is_file():
+        raise ExportError(f"cannot read {path}: no such file")
+    if path.suffix.lower() == ".exr":
+        with _open_exr(path) as exr:
+            raw = dict(exr.header()).get(EXR_SETTINGS_ATTRIBUTE)
+    else:
+        from PIL import Image, UnidentifiedImageError
+
+        try:
+            with Image.open(path) as image:
+                raw = getattr(image, "text", {}).get("skylight_settings")
+        except (UnidentifiedImageError, OSError) as exc:
+            raise ExportError(f"cannot read {path}: not a readable image ({exc})") from None
+    if not isinstance(raw, str):
+        raise ExportError(f"{path} holds no Skylight settings (views exported by skylight render or the app do; "
+                          "grid pictures do not): give a settings .json file")
+    try:
+        return json.loads(raw)
+    except json.JSONDecodeError as exc:
+        raise ExportError(f"{path}: its Skylight settings are not JSON ({exc.msg})") from None
+
+
 # --- CSV ---------------------------------------------------------------------------------------
 
 

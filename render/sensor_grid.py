@@ -66,6 +66,7 @@ __all__ = [
     "work_plane_grid",
     "facade_grid",
     "inside_solids",
+    "buried_probes",
     "FaceGroup",
     "face_groups",
     "format_face_groups",
@@ -280,6 +281,24 @@ def inside_solids(scene, points) -> np.ndarray:
             hit |= mesh.contains(p[cand] + shift)
         inside[cand] = hit
     return inside
+
+
+#: How far along its normal a probe is tested for lying inside a solid [m]: past the surface
+#: tolerance, so a probe on a wall's face (normal outwards) is not inside the wall.
+BURIED_PROBE_OFFSET_M = 5.0 * SURFACE_TOL_M
+
+
+def buried_probes(scene, points, normals) -> np.ndarray:
+    """Whether each probe (point and normal, local frame) lies inside a closed solid or below the
+    ground plane (a scene with one): tested ``BURIED_PROBE_OFFSET_M`` along its normal. Such a
+    probe sees no sky, so its 0 lx is the geometry's, not the light's."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    tested = p + BURIED_PROBE_OFFSET_M * n
+    below = tested[:, 2] < ground_level(scene) - SURFACE_TOL_M if _ground_faces(scene).any() \
+        else np.zeros(len(p), dtype=bool)
+    return below | inside_solids(scene, tested)
 
 
 # ------------------------------------------------------------------ face groups and orientation

@@ -200,6 +200,31 @@ def utc_offset_note(longitude_deg: float, offset_hours: float, tolerance_hours: 
             f"({solar:+.1f} h): check the offset" + (" (right if the time is meant in UTC)" if offset == 0 else ""))
 
 
+#: Mean Earth radius [km] (IUGG), for the great-circle distance between two places.
+EARTH_RADIUS_KM = 6371.0
+
+
+def distance_km(latitude_a: float, longitude_a: float, latitude_b: float, longitude_b: float) -> float:
+    """Great-circle distance between two places on a sphere of ``EARTH_RADIUS_KM`` [km] (haversine)."""
+    phi_a, phi_b = math.radians(latitude_a), math.radians(latitude_b)
+    d_phi, d_lambda = phi_b - phi_a, math.radians(longitude_b - longitude_a)
+    h = math.sin(d_phi / 2) ** 2 + math.cos(phi_a) * math.cos(phi_b) * math.sin(d_lambda / 2) ** 2
+    return 2.0 * EARTH_RADIUS_KM * math.asin(min(1.0, math.sqrt(h)))
+
+
+def place_note(latitude_deg: float, longitude_deg: float, site_latitude_deg: float, site_longitude_deg: float,
+               source: str, tolerance_km: float = 50.0) -> str | None:
+    """A note when the place a sun was computed for (``source``: e.g. "weather file x.epw") lies more
+    than ``tolerance_km`` from the scene's site, else None: the sun, and a weather file's sky, are
+    then another place's (50 km moves the sun by about 0.5°)."""
+    d = distance_km(latitude_deg, longitude_deg, site_latitude_deg, site_longitude_deg)
+    if d <= tolerance_km:
+        return None
+    return (f"the sun's place ({source}: latitude {latitude_deg:.4f}°, longitude {longitude_deg:.4f}°) is "
+            f"{d:,.0f} km from the scene's [site] (latitude {site_latitude_deg:.4f}°, longitude "
+            f"{site_longitude_deg:.4f}°): the sun stands as it does there, not over the scene")
+
+
 def in_time_zone(text: str, zone: str) -> str:
     """``text`` (ISO 8601) as a time with an offset: a time without one is the local clock time in
     ``zone`` (an IANA name, e.g. "Europe/Copenhagen": summer time applies), the offset written out.

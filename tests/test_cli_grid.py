@@ -325,3 +325,16 @@ def test_grid_statistics_name_what_was_summed(gl_context, tmp_path, capsys, flag
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     assert f"illuminance ({parts}) [lx]" in captured.out
+
+
+def test_a_settings_files_coarser_delta_is_noted(gl_context, tmp_path, capsys):
+    """A settings file's Δ stands in df (as documented), but where it is coarser than the analysis
+    default (a file saved from a 45° or 5° view) a note says so; --dtheta/--dphi silence it."""
+    settings = _settings_file(tmp_path / "coarse.json", "uniform", {"luminance": 1000.0})   # 45° elements
+    common = ["df", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50", "--mode", "float",
+              "--shadow-resolution", "256", "--settings", str(settings), "--no-picture"]
+    assert main([*common, "--out", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err
+    assert "note: Δθ 45° × Δφ 45° from the settings file coarse.json, coarser than the 2° this analysis" in err
+    assert main([*common, "--dtheta", "15", "--dphi", "15", "--out", str(tmp_path / "b")]) == 0
+    assert "from the settings file" not in capsys.readouterr().err

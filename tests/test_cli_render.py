@@ -9,6 +9,7 @@ import pytest
 
 from app.cli import main
 from render.export import read_exr
+from sky_models.errors import InputError
 
 OPEN = "sample_scenes/open_ground"
 FAST = ["--dtheta", "15", "--dphi", "15", "--shadow-resolution", "256"]
@@ -48,6 +49,33 @@ def test_render_png_and_settings_file_replay(tmp_path, gl_context):
     with Image.open(bare) as plain:   # (the band is at least CAPTION_MIN_WIDTH wide: the view is padded)
         assert plain.size[1] == 60 and 80 < plain.size[0] <= image.size[0] and plain.text["skylight_caption"] == ""
         np.testing.assert_array_equal(np.asarray(image)[:60, :plain.size[0]], np.asarray(plain))
+
+
+def test_an_exported_view_replays_as_a_settings_file(tmp_path, gl_context):
+    """A PNG or EXR written by `render` carries its settings: `--settings VIEW.png` renders the same
+    image; a PNG without them, or a binary file, is refused with its name."""
+    from PIL import Image
+
+    from app.settings import Settings
+
+    first, again, exr = tmp_path / "first.png", tmp_path / "again.png", tmp_path / "first.exr"
+    assert main(["render", OPEN, "--out", str(first), "--sky", "cie", "--cie-type", "12", "--sun-altitude", "40",
+                 "--sun-azimuth", "135", "--width", "64", "--height", "48", *FAST]) == 0
+    assert main(["render", OPEN, "--out", str(exr), "--settings", str(first)]) == 0
+    assert main(["render", OPEN, "--out", str(again), "--settings", str(exr)]) == 0
+    with Image.open(first) as a, Image.open(again) as b:
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    loaded = Settings.load(exr)
+    assert loaded.sky.parameters["cie_type"] == 12 and loaded.sun.azimuth_deg == 135.0
+    assert loaded.accuracy.dtheta_deg == 15.0
+    plain = tmp_path / "plain.png"
+    Image.new("RGB", (4, 4)).save(plain)
+    with pytest.raises(InputError, match=f"{plain} holds no Skylight settings"):
+        Settings.load(plain)
+    binary = tmp_path / "view.dat"
+    binary.write_bytes(first.read_bytes())
+    with pytest.raises(InputError, match="not a settings file"):
+        Settings.load(binary)
 
 
 def test_png_caption_names_the_sky_sun_time_and_accuracy(tmp_path, gl_context):
@@ -229,6 +257,14 @@ def test_a_sky_or_sun_without_a_sun_position_is_refused(command, sky, needs, cap
     # with a position, the same sky plans
     assert main(["plan", OPEN, *sky, "--sun-altitude", "40", "--sun-azimuth", "180", *FAST]) == 0
     capsys.readouterr()
+
+
+@pytest.mark.parametrize("sky_type", ["0", "16"])
+def test_a_cie_type_out_of_range_is_named_before_any_missing_sun(sky_type, capsys):
+    """CIE S 011 has types 1..15: type 16 is refused as such, not as a sky that "needs a sun position"."""
+    assert main(["plan", OPEN, "--sky", "cie", "--cie-type", sky_type, *FAST]) == 2
+    err = capsys.readouterr().err
+    assert f"cie_type must be one of 1..15, got {sky_type}" in err and "sun position" not in err
 
 
 def test_no_sun_lifts_the_need_for_a_sun_position_only_where_the_sky_does_not_depend_on_it(capsys):
@@ -462,3 +498,51 @@ def test_probe_refines_partly_seen_elements_unless_told_not_to(tmp_path, capsys,
     for flags, refined in (([], False), (["--refine-levels", "1"], True)):
         assert main([*common, "--settings", str(path), *flags]) == 0
         assert ("edge refinement: shadow maps of children" in capsys.readouterr().err) == refined
+
+
+def test_a_weather_files_place_and_hour_are_the_suns_and_a_far_site_is_noted(tmp_path, capsys, gl_context):
+    """--weather sets the sun from the file's place at the middle of the hour (what pvlib's SPA gives
+    there), records that place and time in the settings and the caption, and notes that the file's
+    place is far from the scene's [site] (the house stands in Copenhagen, the file is Colorado's)."""
+    import pvlib
+    from PIL import Image
+
+    from app.settings import Settings
+
+    out = tmp_path / "epw.png"
+    assert main(["render", "sample_scenes/house", "--sky", "perez", "--weather", "tests/data/tiny_site.epw",
+                 "--date", "06-21", "--hour", "13", "--out", str(out), "--width", "64", "--height", "48", *FAST]) == 0
+    err = capsys.readouterr().err
+    assert "note: the sun's place (weather file tiny_site.epw: latitude 39.7420°, longitude -105.1790°)" in err
+    assert "km from the scene's [site] (latitude 55.6761°" in err
+    sun = Settings.load(out).sun
+    assert (sun.source, sun.latitude_deg, sun.longitude_deg, sun.local_time) == \
+        ("site", 39.742, -105.179, "2001-06-21T12:30:00-07:00")
+    import pandas as pd
+
+    spa = pvlib.solarposition.get_solarposition(pd.DatetimeIndex([pd.Timestamp("2001-06-21T12:30:00-07:00")]),
+                                                39.742, -105.179, altitude=1829.0)
+    assert sun.altitude_deg == pytest.approx(90.0 - float(spa["apparent_zenith"].iloc[0]), abs=0.01)
+    assert sun.azimuth_deg == pytest.approx(float(spa["azimuth"].iloc[0]), abs=0.01)
+    with Image.open(out) as image:
+        assert "at 2001-06-21T12:30:00-07:00, latitude 39.7420°, longitude -105.1790°" in image.text["skylight_caption"]
+
+
+def test_probes_inside_a_block_or_below_the_ground_are_noted(tmp_path, capsys, gl_context):
+    """The courtyard's ring of blocks spans 10 m ≤ |x|, |y| ≤ 20 m, 10 m tall, on ground at z = 0:
+    a probe in a block's body and one under the ground read 0 lx and are named; probes on the
+    block's outer and inner faces (normals outwards) and on the ground are not."""
+    points = tmp_path / "p.csv"
+    points.write_text("x,y,z,nx,ny,nz\n"
+                      "15,0,5,0,0,1\n"       # 1: inside the east block
+                      "20,0,5,1,0,0\n"       # 2: on its outer face
+                      "10,0,5,-1,0,0\n"      # 3: on its inner face, towards the court
+                      "0,30,-1,0,0,1\n"      # 4: a metre under the ground
+                      "0,30,0.01,0,0,1\n")   # 5: on the ground
+    out = tmp_path / "out.csv"
+    assert main(["probe", "sample_scenes/courtyard", "--points", str(points), "--out", str(out), "--sky", "uniform",
+                 "--luminance", "1000", *FAST]) == 0
+    err = capsys.readouterr().err
+    assert "probe: note: 2 of 5 probes lie inside a closed solid or below the ground (probe 1, 4, in file order)" in err
+    rows = np.genfromtxt(out, delimiter=",", names=True)["illuminance_lx"]
+    assert rows[0] == 0.0 and rows[3] == 0.0 and np.all(rows[[1, 2, 4]] > 100.0)

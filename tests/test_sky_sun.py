@@ -116,3 +116,19 @@ def test_a_utc_time_far_from_greenwich_is_noted_as_possibly_meant():
 
     note = utc_offset_note(100.5, 0.0)       # Bangkok's longitude, a time in UTC: 6.7 h from the sun
     assert "is 6.7 h from mean solar time" in note and "right if the time is meant in UTC" in note
+
+
+def test_distance_between_places_on_the_sphere():
+    """Closed forms on a sphere of 6371 km: a degree of the equator is 2πR/360, pole to equator
+    πR/2; Copenhagen–Denver by the spherical law of cosines."""
+    from sky_models.sun import distance_km, place_note
+
+    R = 6371.0
+    assert distance_km(0.0, 10.0, 0.0, 11.0) == pytest.approx(2 * math.pi * R / 360, rel=1e-12)
+    assert distance_km(90.0, 0.0, 0.0, 123.0) == pytest.approx(math.pi * R / 2, rel=1e-12)
+    a, b = (math.radians(55.6761), math.radians(12.5683)), (math.radians(39.742), math.radians(-105.179))
+    cosines = R * math.acos(math.sin(a[0]) * math.sin(b[0]) + math.cos(a[0]) * math.cos(b[0]) * math.cos(a[1] - b[1]))
+    assert distance_km(55.6761, 12.5683, 39.742, -105.179) == pytest.approx(cosines, rel=1e-9)
+    assert place_note(55.70, 12.60, 55.6761, 12.5683, "weather file x.epw") is None          # 3.6 km
+    note = place_note(39.742, -105.179, 55.6761, 12.5683, "weather file x.epw")
+    assert note.startswith("the sun's place (weather file x.epw: latitude 39.7420°") and f"{cosines:,.0f} km" in note

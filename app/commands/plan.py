@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from app.settings import REFINE_OFF
-from app.render_options import (add_accuracy_arguments, add_display_arguments, add_refine_arguments, add_scene_arguments,
+from app.render_options import (ANALYSIS_DELTA_DEG, add_accuracy_arguments, add_display_arguments, add_refine_arguments, add_scene_arguments,
                                 add_sky_and_scene_defaults, apply_analysis_discretisation, load_scene_from_args,
                                 settings_from_args)
 
@@ -16,6 +16,9 @@ def add_parser(subparsers) -> None:
     add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     add_display_arguments(parser)
+    for action in parser._actions:     # the view's Δ, or the probes' with --points
+        if action.dest in ("dtheta", "dphi"):
+            action.help = action.help.rstrip(")") + f"; {ANALYSIS_DELTA_DEG:g} with --points, as `skylight probe`)"
     parser.set_defaults(handler=run)
 
 

@@ -52,6 +52,7 @@ def run(args) -> int:
     from app.render_options import print_accuracy_notes, print_sky_and_sun, sun_requested_from_args
     from render.export import write_csv
     from render.scene import read_probe_table
+    from render.sensor_grid import buried_probes
 
     apply_analysis_discretisation(args)
 
@@ -61,6 +62,13 @@ def run(args) -> int:
     settings = settings_from_args(args, scene)
     print_sky_and_sun(settings, file=sys.stderr)
     points, normals, header, table = read_probe_table(scene, args.points)
+    buried = np.flatnonzero(buried_probes(scene, points, normals))
+    if len(buried):
+        listed = ", ".join(str(i + 1) for i in buried[:10]) + (", …" if len(buried) > 10 else "")
+        one = len(buried) == 1
+        print(f"probe: note: {len(buried)} of {len(points)} probes {'lies' if one else 'lie'} inside a closed solid "
+              f"or below the ground (probe {listed}, in file order): {'it sees' if one else 'they see'} no sky, "
+              f"so {'it reads' if one else 'they read'} 0 lx", file=sys.stderr)
     result = probe_values(settings, scene, points, normals, progress=ProgressLine("probe"),
                           sun_requested=sun_requested_from_args(args), refine_levels=args.refine_levels)
     print(result.plan.format(), file=sys.stderr)
