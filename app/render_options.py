@@ -127,6 +127,8 @@ def print_sky_and_sun(settings: Settings, file=None) -> None:
     model = settings.sky_model()
     if model is not None:
         print("\n".join(describe_sky(model)), file=file)
+        for note in getattr(model, "notes", ()):
+            print(f"note: {note}", file=sys.stderr)
         if settings.sky.model == "perez" and "day_of_year" not in settings.sky.parameters \
                 and settings.sun.source != "site":
             note_default_day_of_year(file=sys.stderr)

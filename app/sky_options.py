@@ -206,6 +206,8 @@ def sky_from_args(args, site=None):
     model = create_sky_model(name, sun, args.sun_illuminance, **params)
     if name == "perez" and "day_of_year" not in params:
         note_default_day_of_year()
+    for note in getattr(model, "notes", ()):
+        print(f"note: {note}", file=sys.stderr)
     return model
 
 

@@ -635,9 +635,10 @@ def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorG
     d = tri.reshape(-1, 3) @ n0
     if (normals @ n0).min() < 1.0 - 1e-6 or d.max() - d.min() > PLANE_TOL_M:  # before any averaging
         groups = face_groups(scene, sel)
+        hint = ("pick one by face index (--facade INDEX)" if isinstance(face, str) and ":" in face
+                else "pick one by face index (--facade INDEX), or a direction (--facade MATERIAL:S)")
         raise GridError(f"the faces of {boundary} are not in one plane: they form {len(groups)} planar "
-                        f"groups; pick one by face index (--facade INDEX), or a direction "
-                        f"(--facade MATERIAL:S):\n{_list_candidates(scene, groups)}")
+                        f"groups; {hint}:\n{_list_candidates(scene, groups)}")
     n = normals.mean(axis=0)
     n /= np.linalg.norm(n)
     u_axis = np.cross([0.0, 0.0, 1.0], n)

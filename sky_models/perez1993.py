@@ -132,6 +132,28 @@ def relative_air_mass(zenith_deg: float) -> float:
     return float(pvlib.atmosphere.get_relative_airmass(min(zenith_deg, 90.0), model="kasten1966"))
 
 
+def irradiance_limit_notes(dhi: float, dni: float, sun_zenith_deg: float, day_of_year: float) -> list[str]:
+    """Where DHI, DNI or the global horizontal irradiance pass the BSRN "physically possible" limits
+    (Long & Shi 2008, from Long & Dutton 2002): DNI ≤ S_a, DHI ≤ 0.95 S_a μ₀^1.2 + 50 W/m²,
+    GHI = DHI + DNI μ₀ ≤ 1.5 S_a μ₀^1.2 + 100 W/m², with S_a the extraterrestrial irradiance of the
+    day and μ₀ = cos Z. Such inputs are most likely a unit or column mix-up; the sky is still built."""
+    s_a = extraterrestrial_irradiance(day_of_year)
+    mu = max(0.0, math.cos(math.radians(sun_zenith_deg)))
+    notes = []
+    if dni > s_a:
+        notes.append(f"dni {dni:g} W/m² exceeds the extraterrestrial irradiance {s_a:.0f} W/m² of day "
+                     f"{day_of_year:g}: no atmosphere passes that (BSRN limit)")
+    limit = 0.95 * s_a * mu ** 1.2 + 50.0
+    if dhi > limit:
+        notes.append(f"dhi {dhi:g} W/m² exceeds the BSRN physically possible limit {limit:.0f} W/m² for the sun "
+                     f"{90.0 - sun_zenith_deg:.2f}° high: check the inputs (units, columns)")
+    ghi, limit = dhi + dni * mu, 1.5 * s_a * mu ** 1.2 + 100.0
+    if ghi > limit:
+        notes.append(f"the global horizontal irradiance dhi + dni cos Z = {ghi:.0f} W/m² exceeds the BSRN "
+                     f"physically possible limit {limit:.0f} W/m² for the sun {90.0 - sun_zenith_deg:.2f}° high")
+    return notes
+
+
 def extraterrestrial_irradiance(day_of_year: float) -> float:
     """Extraterrestrial normal irradiance I₀ [W/m²]: 1367 W/m² × Spencer (1971) eccentricity.
 
@@ -287,6 +309,7 @@ class PerezAllWeatherSky(SkyModel):
         if w < 0:
             raise InputError(f"precipitable_water must be >= 0 cm, got {w}")
         self.epsilon, self.delta, self.dhi, self.dni, self.precipitable_water = eps, dlt, dhi, dni, w
+        self.notes = irradiance_limit_notes(dhi, dni, zen, doy)
         self.epsilon_bin = epsilon_bin(eps) + 1
         self.diffuse_efficacy = diffuse_luminous_efficacy(eps, dlt, zen, w)
         self.direct_efficacy = direct_luminous_efficacy(eps, dlt, zen, w)

@@ -155,8 +155,10 @@ def test_facade_by_material_and_direction():
     np.testing.assert_allclose(grid.normals, np.tile([0.0, -1.0, 0.0], (len(grid), 1)), atol=1e-9)
     np.testing.assert_allclose(grid.points[:, 1], -60.01, atol=1e-9)
     assert len(facade_grid(scene, "walls:180", 2.0)) == len(grid)
-    with pytest.raises(GridError, match="2 planar groups"):  # the street's east-facing facade and the back one
+    with pytest.raises(GridError, match="2 planar groups") as refused:  # the street's east-facing facade and the back one
         facade_grid(scene, "walls:E", 2.0)
+    assert "pick one by face index (--facade INDEX):" in str(refused.value)   # a direction was given already
+    assert "MATERIAL:S" not in str(refused.value)
     with pytest.raises(GridError, match="facing direction 'up'"):
         facade_grid(scene, "walls:up", 2.0)
     groups = face_groups(scene)

@@ -50,8 +50,8 @@ def test_directions_csv(tmp_path, capsys):
                       "--directions", str(f)], capsys)
     assert rc == 0
     rows = list(csv.DictReader(io.StringIO(out)))
-    assert list(rows[0]) == ["dx", "dy", "dz", "luminance"]
-    lum = [float(r["luminance"]) for r in rows]
+    assert list(rows[0]) == ["dx", "dy", "dz", "luminance_cd_m2"]
+    lum = [float(r["luminance_cd_m2"]) for r in rows]
     # type 1: L = Lz (1 + 4 e^{-0.7 / cos Z}) / (1 + 4 e^{-0.7}); Z = 45° for (0, -1, 1)
     assert lum[0] == pytest.approx(3000)
     assert lum[1] == pytest.approx(3000 * (1 + 4 * math.exp(-0.7 * math.sqrt(2))) / (1 + 4 * math.exp(-0.7)), rel=1e-9)

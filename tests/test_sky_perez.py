@@ -175,3 +175,28 @@ def test_derived_values_reported():
     d = m.derived
     assert d["epsilon_bin"] == 8 and d["epsilon"] == m.epsilon
     assert m.parameters == {"dhi": 80.0, "dni": 850.0, "day_of_year": 172.0}
+
+
+def test_irradiances_past_the_bsrn_physically_possible_limits_are_noted():
+    """BSRN's limits (Long & Shi 2008): DNI ≤ S_a, DHI ≤ 0.95 S_a μ₀^1.2 + 50, GHI ≤ 1.5 S_a μ₀^1.2 + 100
+    [W/m²], S_a from pvlib's Spencer extraterrestrial irradiance; inputs 1 % under each pass silently,
+    1 % over are noted (the sky is still built)."""
+    import pvlib
+
+    from sky_models.perez1993 import irradiance_limit_notes
+
+    day, zenith = 80, 60.0
+    s_a = float(pvlib.irradiance.get_extra_radiation(day, solar_constant=1367.0, method="spencer"))
+    mu = math.cos(math.radians(zenith))
+    dhi_max, ghi_max = 0.95 * s_a * mu ** 1.2 + 50.0, 1.5 * s_a * mu ** 1.2 + 100.0
+    assert irradiance_limit_notes(0.99 * dhi_max, 0.0, zenith, day) == []
+    assert ["dhi" in n for n in irradiance_limit_notes(1.01 * dhi_max, 0.0, zenith, day)] == [True]
+    dhi = 0.99 * dhi_max
+    dni = (0.99 * ghi_max - dhi) / mu                         # under the GHI limit with DHI just under its own
+    assert dni < s_a and irradiance_limit_notes(dhi, dni, zenith, day) == []
+    over = irradiance_limit_notes(dhi, (1.01 * ghi_max - dhi) / mu, zenith, day)
+    assert len(over) == 1 and over[0].startswith("the global horizontal irradiance")
+    assert any(n.startswith(f"dni {1.01 * s_a:g} W/m² exceeds the extraterrestrial irradiance")
+               for n in irradiance_limit_notes(50.0, 1.01 * s_a, 0.0, day))
+    sky = create_sky_model("perez", sun=SunPosition(10.0, 180.0), dhi=900.0, dni=1300.0)
+    assert sky.diffuse_illuminance > 0 and len(sky.notes) == 2          # built, and noted twice

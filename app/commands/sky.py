@@ -21,7 +21,7 @@ def add_parser(subparsers) -> None:
                     "illuminance [lx] by quadrature and by the discretised sum.")
     add_sky_arguments(parser)
     out = parser.add_mutually_exclusive_group(required=True)
-    out.add_argument("--directions", metavar="FILE.csv", help="CSV with header dx,dy,dz ('-': stdin)")
+    out.add_argument("--directions", metavar="FILE.csv", help="CSV with header dx,dy,dz ('-': stdin); prints dx,dy,dz,luminance_cd_m2")
     out.add_argument("--horizontal", action="store_true",
                      help="print the unobstructed horizontal illuminance [lx]")
     parser.set_defaults(handler=run)
@@ -72,7 +72,7 @@ def run(args) -> int:
         d = read_directions_csv(args.directions)
         lum = model.luminance(d)
         w = csv.writer(sys.stdout, lineterminator="\n")
-        w.writerow(["dx", "dy", "dz", "luminance"])
+        w.writerow(["dx", "dy", "dz", "luminance_cd_m2"])
         for (x, y, z), v in zip(d, lum):
             w.writerow([repr(float(x)), repr(float(y)), repr(float(z)), f"{v:.10g}"])
         return 0
