@@ -562,7 +562,7 @@ class GuiApp:
         w.set_busy(True)
         try:
             self.settings.validate()
-            grid = work_plane_grid(self.scene, p["height"], p["spacing"])
+            grid = work_plane_grid(self.scene, p["height"], p["spacing"], wall_margin=p["wall_margin"])
             if df:  # an interior measure, as `skylight df`: drop sensors with open sky above
                 grid, _, note = drop_outdoor(self.scene, grid)
                 if note:

@@ -67,6 +67,7 @@ __all__ = [
     "facade_grid",
     "inside_solids",
     "buried_probes",
+    "wall_distance",
     "FaceGroup",
     "face_groups",
     "format_face_groups",
@@ -115,6 +116,8 @@ class SensorGrid:
         Points dropped because they lie inside solid geometry.
     excluded_outdoor : int
         Points dropped as outdoors (:func:`drop_outdoor`).
+    wall_margin : float
+        Least distance from a wall kept [m] (0: none); ``excluded_margin`` points were nearer.
     """
 
     points: np.ndarray
@@ -126,6 +129,8 @@ class SensorGrid:
     boundary: str
     excluded_inside: int = 0
     excluded_outdoor: int = 0
+    wall_margin: float = 0.0
+    excluded_margin: int = 0
 
     def __len__(self) -> int:
         return len(self.points)
@@ -137,6 +142,8 @@ class SensorGrid:
         else:
             where = "facade"
         dropped = f", {self.excluded_inside} inside solids dropped" if self.excluded_inside else ""
+        if self.excluded_margin:
+            dropped += f", {self.excluded_margin} within {self.wall_margin:g} m of a wall dropped"
         if self.excluded_outdoor:
             dropped += f", {self.excluded_outdoor} outdoors dropped"
         return f"{_plural(len(self), 'sensor')}, {where}, spacing {self.spacing:g} m, boundary: {self.boundary}{dropped}"
@@ -517,8 +524,23 @@ def select_faces(scene, spec, *, horizontal: bool | None = None) -> tuple[np.nda
 
 
 # ------------------------------------------------------------------ grids
+def wall_distance(scene, points) -> np.ndarray:
+    """Distance [m] from each point to the nearest wall: the scene's non-horizontal faces (trimesh's
+    closest point on a triangle); at a work plane crossing vertical walls, the horizontal distance.
+    ``inf`` where the scene has no wall."""
+    import trimesh
+
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    walls = np.abs(np.asarray(scene.face_normals)[:, 2]) <= HORIZONTAL_NZ
+    if not walls.any() or len(p) == 0:
+        return np.full(len(p), np.inf)
+    mesh = trimesh.Trimesh(vertices=np.asarray(scene.vertices, dtype=np.float64),
+                           faces=np.asarray(scene.faces)[walls], process=False, validate=False)
+    return np.asarray(trimesh.proximity.closest_point(mesh, p)[1], dtype=np.float64)
+
+
 def work_plane_grid(scene, height: float, spacing: float, *, face=None, rect=None,
-                    exclude_inside: bool = True) -> SensorGrid:
+                    exclude_inside: bool = True, wall_margin: float = 0.0) -> SensorGrid:
     """A horizontal grid of upward-facing sensors.
 
     Parameters
@@ -535,6 +557,9 @@ def work_plane_grid(scene, height: float, spacing: float, *, face=None, rect=Non
         scene's footprint (:func:`footprint`).
     exclude_inside : bool
         Drop points inside closed solids (default True).
+    wall_margin : float
+        Drop points nearer than this to a wall [m] (:func:`wall_distance`; the perimeter band a
+        daylight-factor assessment leaves out, commonly 0.5 m). Default 0: none.
 
     Raises
     ------
@@ -544,6 +569,7 @@ def work_plane_grid(scene, height: float, spacing: float, *, face=None, rect=Non
     """
     spacing = _check_number("spacing", spacing, positive=True)
     height = _check_number("plane height", height, nonnegative=True)
+    wall_margin = _check_number("wall margin", wall_margin, nonnegative=True)
     if face is not None and rect is not None:
         raise GridError("give either a face or a rectangle as the grid's boundary, not both")
     vertices = np.asarray(scene.vertices)
@@ -598,8 +624,17 @@ def work_plane_grid(scene, height: float, spacing: float, *, face=None, rect=Non
     if len(points) == 0:
         raise GridError(f"every grid point lies inside solid geometry ({boundary}, plane "
                         f"{height:g} m above its base): choose another boundary or height")
+    near = 0
+    if wall_margin > 0:
+        close = wall_distance(scene, points) < wall_margin
+        near = int(close.sum())
+        points = points[~close]
+        if len(points) == 0:
+            raise GridError(f"every grid point lies within {wall_margin:g} m of a wall ({boundary}): use a smaller "
+                            "--wall-margin or spacing")
     normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
-    return SensorGrid(points, normals, "work plane", spacing, plane_z, height, boundary, dropped)
+    return SensorGrid(points, normals, "work plane", spacing, plane_z, height, boundary, dropped,
+                      wall_margin=wall_margin, excluded_margin=near)
 
 
 def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorGrid:

@@ -338,3 +338,9 @@ def test_a_settings_files_coarser_delta_is_noted(gl_context, tmp_path, capsys):
     assert "note: Δθ 45° × Δφ 45° from the settings file coarse.json, coarser than the 2° this analysis" in err
     assert main([*common, "--dtheta", "15", "--dphi", "15", "--out", str(tmp_path / "b")]) == 0
     assert "from the settings file" not in capsys.readouterr().err
+
+
+def test_wall_margin_is_for_work_planes(tmp_path, capsys):
+    rc = main(["grid", f"{SAMPLES}/street_canyon/scene.toml", "--facade", "walls:S", "--spacing", "2",
+               "--wall-margin", "0.5", "--sky", "uniform", "--out", str(tmp_path / "o")])
+    assert rc == 2 and "--wall-margin applies to a work plane, not to a facade grid" in capsys.readouterr().err

@@ -29,11 +29,12 @@ ROOT = Path(__file__).resolve().parent.parent
 OPEN_GROUND = ROOT / "sample_scenes" / "open_ground"
 
 
-def compute(qtbot, gui, *, quantity="daylight_factor", height=0.85, spacing=5.0, target=None):
+def compute(qtbot, gui, *, quantity="daylight_factor", height=0.85, spacing=5.0, target=None, wall_margin=0.0):
     panel = gui.window.analysis_panel
     panel.set_quantity(quantity)
     panel.height.setValue(height)
     panel.spacing.setValue(spacing)
+    panel.wall_margin.setValue(wall_margin)
     if target is not None:
         panel.target.setValue(target)
     errors = gui.window.error_count
@@ -211,8 +212,10 @@ def test_export_writes_the_files_of_skylight_df(make_gui, qtbot, tmp_path):
     from app.cli import main
 
     gui = make_gui()
-    assert not compute(qtbot, gui, quantity="daylight_factor", height=0.8, spacing=5.0), gui.window.last_error
+    assert not compute(qtbot, gui, quantity="daylight_factor", height=0.8, spacing=5.0, wall_margin=3.0), \
+        gui.window.last_error
     state = gui.grid_state
+    assert state.grid.excluded_margin > 0 and "within 3 m of a wall dropped" in state.grid.describe()
     out = tmp_path / "gui"
     assert gui.export_grid(out), gui.window.last_error
     assert sorted(p.name for p in out.iterdir()) == ["df.csv", "df.png", "df.vtp"]
@@ -226,7 +229,7 @@ def test_export_writes_the_files_of_skylight_df(make_gui, qtbot, tmp_path):
     assert gui.save_settings(settings_file)
     cli = tmp_path / "cli"
     assert main(["df", str(DEFAULT_SCENE), "--settings", str(settings_file), "--plane", "0.8", "--spacing", "5",
-                 "--out", str(cli)]) == 0
+                 "--wall-margin", "3", "--out", str(cli)]) == 0
     release_current_egl()                                     # the CLI's headless context, before Qt's GLX
     assert sorted(p.name for p in cli.iterdir()) == ["df.csv", "df.png", "df.vtp"]
     from PIL import Image

@@ -195,3 +195,22 @@ def test_grid_without_a_roof_is_kept_whole(name):
     grid = work_plane_grid(scene, 0.8, 5.0 if name == "courtyard" else 50.0)
     kept, n, note = drop_outdoor(scene, grid)
     assert kept is grid and n == 0 and "no sensor is indoors" in note
+
+
+def test_wall_margin_drops_the_perimeter_band_of_the_court():
+    """In the courtyard's 20 m court (inner walls at |x|, |y| = 10 m, 10 m tall) a point's distance
+    to the nearest wall is 10 − max(|x|, |y|): a 1.2 m margin keeps exactly the points at ≥ 1.2 m."""
+    scene = load_scene(f"{SAMPLES}/courtyard/scene.toml")
+    ox, oy = float(scene.origin[0]), float(scene.origin[1])
+    rect = (ox - 9.6, oy - 9.6, ox + 9.6, oy + 9.6)
+    whole = work_plane_grid(scene, 0.8, 0.8, rect=rect)
+    kept = work_plane_grid(scene, 0.8, 0.8, rect=rect, wall_margin=1.2)
+    distance = 10.0 - np.abs(whole.points[:, :2]).max(axis=1)
+    expected = whole.points[distance >= 1.2]
+    np.testing.assert_allclose(kept.points, expected)
+    assert kept.excluded_margin == len(whole) - len(expected) > 0
+    assert f"{kept.excluded_margin} within 1.2 m of a wall dropped" in kept.describe()
+    with pytest.raises(GridError, match="within 20 m of a wall"):
+        work_plane_grid(scene, 0.8, 0.8, rect=rect, wall_margin=20.0)
+    with pytest.raises(GridError, match="wall margin"):
+        work_plane_grid(scene, 0.8, 0.8, rect=rect, wall_margin=-1.0)

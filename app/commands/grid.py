@@ -65,6 +65,9 @@ def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) ->
                        help=f"work plane height [m] above ground level (lowest z of the scene), or above the "
                             f"--face boundary (default {DEFAULT_PLANE_M} m)")
     group.add_argument("--spacing", type=float, metavar="S", help="distance between sensors [m] (required)")
+    group.add_argument("--wall-margin", type=float, metavar="M",
+                       help="drop work-plane sensors nearer than M [m] to a wall (the perimeter band a daylight "
+                            "assessment leaves out, commonly 0.5); default 0: none")
     where = group.add_mutually_exclusive_group()
     where.add_argument("--face", metavar="INDEX|MATERIAL",
                        help="boundary from a face of the model: a face index (its coplanar connected polygon) "
@@ -111,9 +114,12 @@ def make_grid(args, scene):
     if args.facade is not None:
         if args.plane is not None:
             raise InputError("--plane does not apply to a facade grid (--facade): sensors sit 1 cm in front of the wall")
+        if getattr(args, "wall_margin", None) is not None:
+            raise InputError("--wall-margin applies to a work plane, not to a facade grid (--facade)")
         return facade_grid(scene, args.facade, args.spacing)
     height = DEFAULT_PLANE_M if args.plane is None else args.plane
-    return work_plane_grid(scene, height, args.spacing, face=args.face, rect=args.rect)
+    return work_plane_grid(scene, height, args.spacing, face=args.face, rect=args.rect,
+                           wall_margin=getattr(args, "wall_margin", None) or 0.0)
 
 
 def _out_dir(path) -> Path | None:

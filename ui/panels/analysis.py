@@ -55,6 +55,10 @@ class AnalysisPanel(QWidget):
         self.spacing = _metres(0.0, 10000.0, 0.5, 1.0,
                                "Distance between neighbouring sensors [m]; the boundary is the scene's footprint")
         form.addRow("Spacing [m]", self.spacing)
+        self.wall_margin = _metres(0.0, 100.0, 0.1, 0.0,
+                                   "Drop sensors nearer than this to a wall [m] (the perimeter band a daylight "
+                                   "assessment leaves out, commonly 0.5 m); 0: none")
+        form.addRow("Wall margin [m]", self.wall_margin)
         self.quantity = QComboBox()
         for key, label, _unit, _target in QUANTITIES:
             self.quantity.addItem(label, key)
@@ -94,9 +98,11 @@ class AnalysisPanel(QWidget):
         return next(u for k, _l, u, _t in QUANTITIES if k == self.quantity.currentData())
 
     def parameters(self) -> dict:
-        """height [m], spacing [m], quantity ('illuminance' or 'daylight_factor'), target [lx or %]."""
+        """height [m], spacing [m], wall_margin [m], quantity ('illuminance' or 'daylight_factor'),
+        target [lx or %]."""
         return {"height": float(self.height.value()), "spacing": float(self.spacing.value()),
-                "quantity": self.quantity.currentData(), "target": float(self.target.value())}
+                "wall_margin": float(self.wall_margin.value()), "quantity": self.quantity.currentData(),
+                "target": float(self.target.value())}
 
     def set_quantity(self, key: str) -> None:
         self.quantity.setCurrentIndex(self.quantity.findData(key))
