@@ -92,7 +92,7 @@ def add_accuracy_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--slices", type=int, help="bit-decomposition slices S (default 8: the same result as the paper's 4, in fewer passes)")
     group.add_argument("--bits", type=int, help="fixed-point bits B (default 16)")
     group.add_argument("--shadow-resolution", type=int,
-                       help="shadow-map resolution per sky element [texels] (default 1024; requests of up to 64 probe "
+                       help="shadow-map resolution per sky element [texels] (default 1024; requests of up to 16 probe "
                             "points use at least 2048², drawn only around the probes)")
     group.add_argument("--sun-resolution", type=int, help="the sun's shadow-map resolution [texels] (default 2048)")
     group.add_argument("--no-sun", action="store_true", help="no direct-sun pass")

@@ -70,8 +70,12 @@ class RenderSettings:
     atlas_bytes: int = 256 * MIB
     visibility_cache_bytes: int = 768 * MIB
     # Up to this many probes, each map is rasterised only in small windows around the probes'
-    # projections, at probe_shadow_resolution at least: finer maps at a fraction of the cost.
-    sparse_probe_limit: int = 64
+    # projections, at probe_shadow_resolution at least: finer maps at a fraction of the cost. Each
+    # window draws every occluder again, so past a dozen or two probes whole maps are cheaper: with
+    # two levels of edge refinement at 2° (llvmpipe, 2026-12-18) windows took 17 s and whole maps
+    # 20 s for 16 courtyard sensors, 22 s / 41 s for 12 of the house's, 115 s / 40 s for 24 of
+    # them, 133 s / 50 s for 48 (the same values to 0.2 % against a 0.25° ray cast either way).
+    sparse_probe_limit: int = 16
     probe_shadow_resolution: int = 2048
 
     def map_resolution(self, base: int, sparse: bool) -> int:

@@ -147,7 +147,7 @@ def _courtyard_probes():
 
 
 def _courtyard_sensors():
-    """More sensors than the sparse-probe limit (64): the court's work plane and two facades."""
+    """More sensors than the sparse-probe limit (16): the court's work plane and two facades."""
     from render.sensor_grid import work_plane_grid
 
     scene = load_scene(f"{SAMPLES}/courtyard/scene.toml")
@@ -168,7 +168,7 @@ def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, mo
     from sky_models.registry import create_sky_model
 
     scene, points, normals = _courtyard_probes() if probes == "sparse" else _courtyard_sensors()
-    assert (len(points) <= 64) == (probes == "sparse")
+    assert (len(points) <= RenderSettings().sparse_probe_limit) == (probes == "sparse")
     model = create_sky_model("cie", cie_type=12, zenith_luminance=3000.0, sun=SunPosition(35.0, 135.0))
     coarse = discretise_sky(model, 10.0, 10.0)
     finer = [discretise_sky(model, 10.0 / 2 ** level, 10.0 / 2 ** level) for level in range(1, levels + 1)]
