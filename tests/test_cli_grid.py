@@ -35,6 +35,7 @@ def test_df_on_open_ground_is_100_percent(gl_context, tmp_path, capsys):
     np.testing.assert_allclose([float(r["z"]) for r in rows], 0.8)
     assert sorted(p.name for p in out.iterdir()) == ["df.csv", "df.png", "df.vtp"]
     assert "Effect plan" in captured.err  # the plan is shown
+    assert "a daylight factor is defined" not in captured.err   # under its own sky: no note
     assert "sky: cie-overcast (diffuse_illuminance 10000 lx), Δθ" in captured.out  # the DF's sky by default
     from PIL import Image
 
@@ -150,7 +151,8 @@ def test_df_under_another_sky_needs_sky_flags(gl_context, tmp_path, capsys):
     assert main([*common, "--out", str(tmp_path / "overcast")]) == 0
     assert main([*common, *cie12, "--out", str(tmp_path / "flags")]) == 0
     assert main([*common, "--settings", str(settings), *cie12, "--out", str(tmp_path / "file_flags")]) == 0
-    capsys.readouterr()
+    assert "df: note: a daylight factor is defined under the CIE standard overcast sky; under cie " \
+        in capsys.readouterr().err
     df = {name: [float(r["df_sky_component_pct"]) for r in _read_csv(tmp_path / name / "df.csv")]
           for name in ("file", "overcast", "flags", "file_flags")}
     assert len(df["file"]) == 16

@@ -255,6 +255,10 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     settings, elements, refined, sun = inputs.settings, inputs.elements, inputs.refined, inputs.sun
     if daylight_factor and elements is None:
         raise InputError("the daylight factor needs a sky (not --sky none)")
+    if daylight_factor and inputs.model is not None and inputs.model.name != "cie-overcast":
+        print(f"{stem}: note: a daylight factor is defined under the CIE standard overcast sky; under "
+              f"{inputs.model.name} these are that sky's ratios of sky illuminance to its unobstructed "
+              "horizontal illuminance", file=sys.stderr)
     out = _out_dir(args.out)
     targets = _targets(out, stem, surfaces=bool(args.surfaces), picture=not args.no_picture)
     for path in targets:          # before rendering: a render is minutes at fine Δ
