@@ -122,13 +122,12 @@ def _parse_range(text: str) -> list:
 def print_sky_and_sun(settings: Settings, file=None) -> None:
     """The sky's model, parameters and derived values (``describe_sky``), and one line with the
     sun's position where it comes from a place and time (``--time``)."""
-    from app.sky_options import describe_sky, note_default_day_of_year
+    from app.sky_options import describe_sky, note_default_day_of_year, print_model_notes
 
     model = settings.sky_model()
     if model is not None:
         print("\n".join(describe_sky(model)), file=file)
-        for note in getattr(model, "notes", ()):
-            print(f"note: {note}", file=sys.stderr)
+        print_model_notes(model)
         if settings.sky.model == "perez" and "day_of_year" not in settings.sky.parameters \
                 and settings.sun.source != "site":
             note_default_day_of_year(file=sys.stderr)
@@ -156,7 +155,8 @@ def settings_from_args(args: argparse.Namespace, scene=None) -> Settings:
         from app.sky_options import note_place
 
         source = (f"weather file {Path(args.weather).name}" if getattr(args, "weather", None)
-                  else f"settings file {Path(args.settings).name}" if getattr(args, "settings", None) else "the settings")
+                  else f"sun in the settings file {Path(args.settings).name}" if getattr(args, "settings", None)
+                  else "sun in the settings")
         note_place(args, sun.latitude_deg, sun.longitude_deg, site, source)
     acc = settings.accuracy
     for flag, attr in (("mode", "mode"), ("slices", "slices"), ("bits", "bits"),
@@ -315,7 +315,10 @@ def apply_sky_arguments(args: argparse.Namespace, settings: Settings, site=None)
             raise InputError("--weather needs --date and --hour")
         from sky_models.weather import read_weather_hour
 
+        from app.sky_options import note_weather_hour
+
         hour = read_weather_hour(args.weather, args.date, args.hour)
+        note_weather_hour(args, hour, site, sun_given=position is not None)
         settings.sky.parameters.update(dhi=hour.dhi, dni=hour.dni, day_of_year=hour.day_of_year)
         if hour.dew_point is not None:
             settings.sky.parameters.setdefault("dew_point", hour.dew_point)

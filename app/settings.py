@@ -5,6 +5,8 @@ state replays headless (``skylight render SCENE --settings FILE``).
 """
 from __future__ import annotations
 
+import copy
+import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -35,6 +37,7 @@ def halved_skies(model, dtheta_deg: float, dphi_deg: float, subsamples: int, lev
             for level in range(1, levels + 1)]
 
 SETTINGS_VERSION = 1
+_LOADED: dict = {}     # (path, content hash) of the last settings file parsed: its dict (Settings.load)
 
 
 @dataclass
@@ -145,12 +148,29 @@ class Settings:
 
     @classmethod
     def load(cls, path) -> "Settings":
-        """A settings .json file, or the settings an exported PNG or EXR view carries."""
-        path = Path(path)
-        if path.suffix.lower() in (".png", ".exr"):
-            from render.export import read_embedded_settings
+        """A settings .json file, or the settings an exported PNG or EXR view carries (by its first
+        bytes, whatever its name). The last file parsed is not parsed again while its bytes are the same."""
+        from render.export import image_kind, read_embedded_settings
 
-            return cls.from_dict(read_embedded_settings(path), where=str(path))
+        path = Path(path)
+        try:   # by content: a file rewritten within the clock's tick is read again
+            key = (str(path.resolve()), hashlib.blake2b(path.read_bytes(), digest_size=16).hexdigest())
+        except OSError:
+            key = None
+        if key is not None and key in _LOADED:
+            return cls.from_dict(copy.deepcopy(_LOADED[key]), where=str(path))
+        if path.suffix.lower() in (".png", ".exr") or image_kind(path) is not None:
+            data = read_embedded_settings(path)
+        else:
+            data = cls._read_json(path)
+        settings = cls.from_dict(copy.deepcopy(data), where=str(path))
+        if key is not None:
+            _LOADED.clear()           # the last file only: a command reads one, several times
+            _LOADED[key] = data
+        return settings
+
+    @staticmethod
+    def _read_json(path: Path) -> dict:
         try:
             text = path.read_text()
         except OSError as exc:
@@ -159,10 +179,9 @@ class Settings:
             raise InputError(f"{path}: not a settings file (not UTF-8 text; give a .json file, or an exported "
                              ".png/.exr view)") from None
         try:
-            data = json.loads(text)
+            return json.loads(text)
         except json.JSONDecodeError as exc:
             raise InputError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from exc
-        return cls.from_dict(data, where=str(path))
 
     def save(self, path) -> Path:
         with atomic_write(path, "w", encoding="utf-8") as handle:

@@ -148,17 +148,30 @@ def sun_from_args(args, site=None) -> SunPosition | None:
     return None
 
 
-def note_place(args, latitude: float, longitude: float, site, source: str) -> None:
-    """Print once (``place_note``) where the sun's place, taken from ``source`` rather than from
-    --latitude/--longitude, lies far from the scene's ``site``."""
+def note_place(args, latitude: float, longitude: float, site, source: str, consequence: str | None = None) -> None:
+    """Print once (``place_note``) where a place taken from ``source`` rather than from
+    --latitude/--longitude lies far from the scene's ``site``."""
     from sky_models.sun import place_note
 
     if site is None or getattr(args, "_place_noted", False):
         return
-    note = place_note(latitude, longitude, site.latitude_deg, site.longitude_deg, source)
+    extra = {} if consequence is None else {"consequence": consequence}
+    note = place_note(latitude, longitude, site.latitude_deg, site.longitude_deg, source, **extra)
     if note:
         args._place_noted = True
         print(f"note: {note}", file=sys.stderr)
+
+
+def note_weather_hour(args, hour, site, sun_given: bool) -> None:
+    """Notes on a --weather hour: its file's place far from the scene's ``site``; and, where the sun
+    is placed otherwise (``sun_given``: --time or --sun-altitude), that only the irradiances are the file's."""
+    name = Path(args.weather).name
+    if sun_given:
+        print(f"note: --weather {name}: the sky's DHI and DNI are the file's hour ({hour.when.isoformat()}); "
+              "the sun is placed by --time or --sun-altitude/--sun-azimuth instead", file=sys.stderr)
+    note_place(args, hour.latitude_deg, hour.longitude_deg, site, f"weather file {name}",
+               "its irradiances are that place's" if sun_given else
+               "the sun and the sky stand as they do there, not over the scene")
 
 
 def sky_from_args(args, site=None):
@@ -192,9 +205,9 @@ def sky_from_args(args, site=None):
         from sky_models.weather import read_weather_hour
 
         hour = read_weather_hour(weather, args.date, args.hour)
+        note_weather_hour(args, hour, site, sun_given=sun is not None)
         if sun is None:
             sun = hour.sun
-            note_place(args, hour.latitude_deg, hour.longitude_deg, site, f"weather file {Path(weather).name}")
         params.update(dhi=hour.dhi, dni=hour.dni)
         params.setdefault("day_of_year", hour.day_of_year)
         if hour.dew_point is not None and "precipitable_water" not in params:
@@ -206,9 +219,14 @@ def sky_from_args(args, site=None):
     model = create_sky_model(name, sun, args.sun_illuminance, **params)
     if name == "perez" and "day_of_year" not in params:
         note_default_day_of_year()
+    print_model_notes(model)
+    return model
+
+
+def print_model_notes(model) -> None:
+    """The sky model's own notes (e.g. a Perez sky's inputs past BSRN's limits) as ``note:`` lines."""
     for note in getattr(model, "notes", ()):
         print(f"note: {note}", file=sys.stderr)
-    return model
 
 
 def describe_sky(model) -> list[str]:

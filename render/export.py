@@ -430,13 +430,27 @@ def read_exr(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, dict]:
     return E, rgb, settings
 
 
+#: The first bytes of a PNG and of an OpenEXR file.
+PNG_MAGIC, EXR_MAGIC = b"\x89PNG", b"\x76\x2f\x31\x01"
+
+
+def image_kind(path: str | os.PathLike) -> str | None:
+    """"png" or "exr" by the file's first bytes (whatever its name), or None."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4)
+    except OSError:
+        return None
+    return "png" if head == PNG_MAGIC else "exr" if head == EXR_MAGIC else None
+
+
 def read_embedded_settings(path: str | os.PathLike) -> dict:
     """The settings a Skylight PNG (its ``skylight_settings`` text chunk) or EXR (its header
     attribute) was exported with, as a dict; ``ExportError`` naming the file where it has none."""
     path = Path(path)
     if not path.is_file():
         raise ExportError(f"cannot read {path}: no such file")
-    if path.suffix.lower() == ".exr":
+    if image_kind(path) == "exr" or (image_kind(path) is None and path.suffix.lower() == ".exr"):
         with _open_exr(path) as exr:
             raw = dict(exr.header()).get(EXR_SETTINGS_ATTRIBUTE)
     else:

@@ -296,16 +296,21 @@ BURIED_PROBE_OFFSET_M = 5.0 * SURFACE_TOL_M
 
 
 def buried_probes(scene, points, normals) -> np.ndarray:
-    """Whether each probe (point and normal, local frame) lies inside a closed solid or below the
-    ground plane (a scene with one): tested ``BURIED_PROBE_OFFSET_M`` along its normal. Such a
-    probe sees no sky, so its 0 lx is the geometry's, not the light's."""
+    """Whether each probe (point and normal, local frame) lies inside a closed solid (tested
+    ``BURIED_PROBE_OFFSET_M`` along its normal, so a probe on a face looking out is not) or under
+    the ground plane (below it and within its outline). Such a probe sees no sky, so its 0 lx is
+    the geometry's, not the light's."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
     n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-    tested = p + BURIED_PROBE_OFFSET_M * n
-    below = tested[:, 2] < ground_level(scene) - SURFACE_TOL_M if _ground_faces(scene).any() \
-        else np.zeros(len(p), dtype=bool)
-    return below | inside_solids(scene, tested)
+    ground = _ground_faces(scene)
+    below = np.zeros(len(p), dtype=bool)
+    if ground.any():
+        low = p[:, 2] < ground_level(scene) - SURFACE_TOL_M
+        if low.any():
+            outline = np.asarray(scene.vertices)[np.asarray(scene.faces)[ground]][:, :, :2]
+            below[low] = _inside_triangles_2d(p[low, :2], outline)
+    return below | inside_solids(scene, p + BURIED_PROBE_OFFSET_M * n)
 
 
 # ------------------------------------------------------------------ face groups and orientation
@@ -631,7 +636,7 @@ def work_plane_grid(scene, height: float, spacing: float, *, face=None, rect=Non
         points = points[~close]
         if len(points) == 0:
             raise GridError(f"every grid point lies within {wall_margin:g} m of a wall ({boundary}): use a smaller "
-                            "--wall-margin or spacing")
+                            "wall margin or spacing")
     normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
     return SensorGrid(points, normals, "work plane", spacing, plane_z, height, boundary, dropped,
                       wall_margin=wall_margin, excluded_margin=near)

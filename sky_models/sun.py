@@ -213,16 +213,17 @@ def distance_km(latitude_a: float, longitude_a: float, latitude_b: float, longit
 
 
 def place_note(latitude_deg: float, longitude_deg: float, site_latitude_deg: float, site_longitude_deg: float,
-               source: str, tolerance_km: float = 50.0) -> str | None:
-    """A note when the place a sun was computed for (``source``: e.g. "weather file x.epw") lies more
-    than ``tolerance_km`` from the scene's site, else None: the sun, and a weather file's sky, are
-    then another place's (50 km moves the sun by about 0.5°)."""
+               source: str, tolerance_km: float = 50.0,
+               consequence: str = "the sun stands as it does there, not over the scene") -> str | None:
+    """A note when the place a sun or sky was computed for (``source``: e.g. "weather file x.epw")
+    lies more than ``tolerance_km`` from the scene's site, else None: the sun, and a weather file's
+    sky, are then another place's (50 km moves the sun by about 0.5°)."""
     d = distance_km(latitude_deg, longitude_deg, site_latitude_deg, site_longitude_deg)
     if d <= tolerance_km:
         return None
-    return (f"the sun's place ({source}: latitude {latitude_deg:.4f}°, longitude {longitude_deg:.4f}°) is "
+    return (f"the place of the {source} (latitude {latitude_deg:.4f}°, longitude {longitude_deg:.4f}°) is "
             f"{d:,.0f} km from the scene's [site] (latitude {site_latitude_deg:.4f}°, longitude "
-            f"{site_longitude_deg:.4f}°): the sun stands as it does there, not over the scene")
+            f"{site_longitude_deg:.4f}°): {consequence}")
 
 
 def in_time_zone(text: str, zone: str) -> str:

@@ -151,8 +151,9 @@ def test_df_under_another_sky_needs_sky_flags(gl_context, tmp_path, capsys):
     assert main([*common, "--out", str(tmp_path / "overcast")]) == 0
     assert main([*common, *cie12, "--out", str(tmp_path / "flags")]) == 0
     assert main([*common, "--settings", str(settings), *cie12, "--out", str(tmp_path / "file_flags")]) == 0
-    assert "df: note: a daylight factor is defined under the CIE standard overcast sky; under cie " \
-        in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "df: note: a daylight factor is defined under the CIE standard overcast sky (--sky cie-overcast, or " \
+           "CIE S 011 type 1); under cie (cie_type 12, diffuse_illuminance 10000 lx) these are" in err
     df = {name: [float(r["df_sky_component_pct"]) for r in _read_csv(tmp_path / name / "df.csv")]
           for name in ("file", "overcast", "flags", "file_flags")}
     assert len(df["file"]) == 16
@@ -346,3 +347,25 @@ def test_wall_margin_is_for_work_planes(tmp_path, capsys):
     rc = main(["grid", f"{SAMPLES}/street_canyon/scene.toml", "--facade", "walls:S", "--spacing", "2",
                "--wall-margin", "0.5", "--sky", "uniform", "--out", str(tmp_path / "o")])
     assert rc == 2 and "--wall-margin applies to a work plane, not to a facade grid" in capsys.readouterr().err
+
+
+def test_grid_with_a_settings_file_takes_the_scenes_site_and_prints_the_skys_notes(gl_context, tmp_path, capsys):
+    """`grid --settings FILE --time T` places the sun at the scene's [site] (Sydney for open ground) as
+    render does; a Perez sky past BSRN's limits in the file is noted; a --weather hour's time and
+    place reach the picture's caption."""
+    from PIL import Image
+
+    common = ["grid", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50", *COARSE]
+    cie12 = _settings_file(tmp_path / "cie12.json", "cie", {"cie_type": 12, "diffuse_illuminance": 10000.0})
+    assert main([*common, "--settings", str(cie12), "--time", "2026-12-21T12:00", "--out", str(tmp_path / "a")]) == 0
+    with Image.open(tmp_path / "a" / "grid.png") as picture:
+        assert "at 2026-12-21T12:00:00+11:00, latitude -33.8688°" in picture.text["skylight_caption"]
+    perez = _settings_file(tmp_path / "perez.json", "perez", {"dhi": 900.0, "dni": 1300.0},
+                           source="angles", altitude_deg=10.0, azimuth_deg=180.0)
+    assert main([*common, "--settings", str(perez), "--no-picture", "--out", str(tmp_path / "b")]) == 0
+    assert "exceeds the BSRN physically possible limit" in capsys.readouterr().err
+    assert main([*common, "--sky", "perez", "--weather", "tests/data/tiny_site.epw", "--date", "06-21", "--hour", "13",
+                 "--out", str(tmp_path / "c")]) == 0
+    with Image.open(tmp_path / "c" / "grid.png") as picture:
+        assert "at 2001-06-21T12:30:00-07:00, latitude 39.7420°, longitude -105.1790°" in picture.text["skylight_caption"]
+    assert capsys.readouterr().err.count("note: the place of the weather file tiny_site.epw") == 1

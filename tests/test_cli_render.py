@@ -72,8 +72,11 @@ def test_an_exported_view_replays_as_a_settings_file(tmp_path, gl_context):
     Image.new("RGB", (4, 4)).save(plain)
     with pytest.raises(InputError, match=f"{plain} holds no Skylight settings"):
         Settings.load(plain)
-    binary = tmp_path / "view.dat"
-    binary.write_bytes(first.read_bytes())
+    renamed = tmp_path / "view.dat"                       # a view by its bytes, whatever its name
+    renamed.write_bytes(first.read_bytes())
+    assert Settings.load(renamed).sun.azimuth_deg == 135.0
+    binary = tmp_path / "noise.json"
+    binary.write_bytes(bytes(range(128, 256)))
     with pytest.raises(InputError, match="not a settings file"):
         Settings.load(binary)
 
@@ -513,11 +516,11 @@ def test_a_weather_files_place_and_hour_are_the_suns_and_a_far_site_is_noted(tmp
     assert main(["render", "sample_scenes/house", "--sky", "perez", "--weather", "tests/data/tiny_site.epw",
                  "--date", "06-21", "--hour", "13", "--out", str(out), "--width", "64", "--height", "48", *FAST]) == 0
     err = capsys.readouterr().err
-    assert "note: the sun's place (weather file tiny_site.epw: latitude 39.7420°, longitude -105.1790°)" in err
-    assert "km from the scene's [site] (latitude 55.6761°" in err
+    assert err.count("note: the place of the weather file tiny_site.epw (latitude 39.7420°, longitude -105.1790°)") == 1
+    assert "km from the scene's [site] (latitude 55.6761°" in err and "the sun and the sky stand as they do there" in err
     sun = Settings.load(out).sun
-    assert (sun.source, sun.latitude_deg, sun.longitude_deg, sun.local_time) == \
-        ("site", 39.742, -105.179, "2001-06-21T12:30:00-07:00")
+    assert (sun.source, sun.latitude_deg, sun.longitude_deg, sun.elevation_m, sun.local_time) == \
+        ("site", 39.742, -105.179, 1829.0, "2001-06-21T12:30:00-07:00")
     import pandas as pd
 
     spa = pvlib.solarposition.get_solarposition(pd.DatetimeIndex([pd.Timestamp("2001-06-21T12:30:00-07:00")]),
@@ -538,11 +541,13 @@ def test_probes_inside_a_block_or_below_the_ground_are_noted(tmp_path, capsys, g
                       "20,0,5,1,0,0\n"       # 2: on its outer face
                       "10,0,5,-1,0,0\n"      # 3: on its inner face, towards the court
                       "0,30,-1,0,0,1\n"      # 4: a metre under the ground
-                      "0,30,0.01,0,0,1\n")   # 5: on the ground
+                      "0,30,0.01,0,0,1\n"    # 5: on the ground
+                      "0,30,0,0,0,-1\n"      # 6: on the ground, facing down (0 lx, but not buried)
+                      "0,100,-1,0,0,1\n")    # 7: a metre low, 20 m beyond the 160 m ground plane's edge
     out = tmp_path / "out.csv"
     assert main(["probe", "sample_scenes/courtyard", "--points", str(points), "--out", str(out), "--sky", "uniform",
                  "--luminance", "1000", *FAST]) == 0
     err = capsys.readouterr().err
-    assert "probe: note: 2 of 5 probes lie inside a closed solid or below the ground (probe 1, 4, in file order)" in err
+    assert "probe: note: 2 of 7 probes lie inside a closed solid or under the ground (probes 1, 4, in file order)" in err
     rows = np.genfromtxt(out, delimiter=",", names=True)["illuminance_lx"]
-    assert rows[0] == 0.0 and rows[3] == 0.0 and np.all(rows[[1, 2, 4]] > 100.0)
+    assert rows[0] == 0.0 and rows[3] == 0.0 and rows[5] == 0.0 and np.all(rows[[1, 2, 4, 6]] > 100.0)

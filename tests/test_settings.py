@@ -92,3 +92,19 @@ def test_a_file_with_a_bad_sky_parameter_or_time_is_refused_on_load(tmp_path):
         path.write_text(json.dumps(data))
         with pytest.raises(InputError, match=message):
             Settings.load(path)
+
+
+def test_a_settings_file_rewritten_is_read_again(tmp_path):
+    """Settings.load keeps the last file's parse, by content: the same bytes give the same settings
+    (an independent copy), other bytes of the same length the new ones."""
+    from app.settings import Settings
+
+    path = tmp_path / "s.json"
+    first = Settings()
+    first.accuracy.dtheta_deg = 5.0
+    first.save(path)
+    a = Settings.load(path)
+    a.accuracy.dphi_deg = 45.0                              # the caller's copy, not the cache
+    assert Settings.load(path).accuracy.dphi_deg == first.accuracy.dphi_deg
+    path.write_text(path.read_text().replace('"dtheta_deg": 5.0', '"dtheta_deg": 9.0'))   # same length
+    assert Settings.load(path).accuracy.dtheta_deg == 9.0

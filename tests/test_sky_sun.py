@@ -131,4 +131,4 @@ def test_distance_between_places_on_the_sphere():
     assert distance_km(55.6761, 12.5683, 39.742, -105.179) == pytest.approx(cosines, rel=1e-9)
     assert place_note(55.70, 12.60, 55.6761, 12.5683, "weather file x.epw") is None          # 3.6 km
     note = place_note(39.742, -105.179, 55.6761, 12.5683, "weather file x.epw")
-    assert note.startswith("the sun's place (weather file x.epw: latitude 39.7420°") and f"{cosines:,.0f} km" in note
+    assert note.startswith("the place of the weather file x.epw (latitude 39.7420°") and f"{cosines:,.0f} km" in note

@@ -114,7 +114,7 @@ def make_grid(args, scene):
     if args.facade is not None:
         if args.plane is not None:
             raise InputError("--plane does not apply to a facade grid (--facade): sensors sit 1 cm in front of the wall")
-        if getattr(args, "wall_margin", None) is not None:
+        if getattr(args, "wall_margin", None):
             raise InputError("--wall-margin applies to a work plane, not to a facade grid (--facade)")
         return facade_grid(scene, args.facade, args.spacing)
     height = DEFAULT_PLANE_M if args.plane is None else args.plane
@@ -186,6 +186,11 @@ def sky_inputs_from_args(args, *, with_sun: bool = True, site=None) -> AnalysisI
         raise InputError("nothing to compute: no sky (--sky none) and no sun with a direct normal illuminance")
     place = site_from_args(args, site)
     where = where_and_when(place[3], place[0], place[1]) if place is not None else ""
+    if place is None and getattr(args, "weather", None) is not None and args.sun_altitude is None:
+        from sky_models.weather import read_weather_hour
+
+        hour = read_weather_hour(args.weather, args.date, args.hour)     # the sun's time and place: the file's
+        where = where_and_when(hour.when.isoformat(), hour.latitude_deg, hour.longitude_deg)
     return AnalysisInputs(None, elements, refined, sun, label, model, where)
 
 
@@ -194,9 +199,11 @@ def settings_inputs_from_args(args, scene, *, with_sun: bool = True) -> Analysis
     ``--settings FILE`` with the given flags applied."""
     from app.pipeline import build_inputs, sky_label, where_and_when
     from app.render_options import settings_from_args
+    from app.sky_options import print_model_notes
 
-    settings = settings_from_args(args)
+    settings = settings_from_args(args, scene)      # the scene's [site]: --time alone, the place note
     inputs = build_inputs(settings, scene)
+    print_model_notes(inputs.model)
     sun = inputs.sun if with_sun else None
     acc = settings.accuracy
     label = sky_label(inputs.model if inputs.elements is not None else None, acc.dtheta_deg, acc.dphi_deg)
@@ -255,10 +262,13 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     settings, elements, refined, sun = inputs.settings, inputs.elements, inputs.refined, inputs.sun
     if daylight_factor and elements is None:
         raise InputError("the daylight factor needs a sky (not --sky none)")
-    if daylight_factor and inputs.model is not None and inputs.model.name != "cie-overcast":
-        print(f"{stem}: note: a daylight factor is defined under the CIE standard overcast sky; under "
-              f"{inputs.model.name} these are that sky's ratios of sky illuminance to its unobstructed "
-              "horizontal illuminance", file=sys.stderr)
+    model = inputs.model
+    overcast = model is not None and (model.name == "cie-overcast" or
+                                      (model.name == "cie" and int(model.parameters.get("cie_type", 0)) == 1))
+    if daylight_factor and model is not None and not overcast:
+        print(f"{stem}: note: a daylight factor is defined under the CIE standard overcast sky (--sky cie-overcast, "
+              f"or CIE S 011 type 1); under {inputs.label.split(', Δθ')[0]} these are that sky's ratios of sky "
+              "illuminance to its unobstructed horizontal illuminance", file=sys.stderr)
     out = _out_dir(args.out)
     targets = _targets(out, stem, surfaces=bool(args.surfaces), picture=not args.no_picture)
     for path in targets:          # before rendering: a render is minutes at fine Δ

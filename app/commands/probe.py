@@ -67,7 +67,8 @@ def run(args) -> int:
         listed = ", ".join(str(i + 1) for i in buried[:10]) + (", …" if len(buried) > 10 else "")
         one = len(buried) == 1
         print(f"probe: note: {len(buried)} of {len(points)} probes {'lies' if one else 'lie'} inside a closed solid "
-              f"or below the ground (probe {listed}, in file order): {'it sees' if one else 'they see'} no sky, "
+              f"or under the ground ({'probe' if one else 'probes'} {listed}, in file order): "
+              f"{'it sees' if one else 'they see'} no sky, "
               f"so {'it reads' if one else 'they read'} 0 lx", file=sys.stderr)
     result = probe_values(settings, scene, points, normals, progress=ProgressLine("probe"),
                           sun_requested=sun_requested_from_args(args), refine_levels=args.refine_levels)
