@@ -45,14 +45,15 @@ class WeatherHour:
         return self.when.timetuple().tm_yday
 
 
-def _parse_date(date) -> tuple[int, int]:
+def _parse_date(date) -> tuple[int | None, int, int]:
+    """(year or None, month, day) of ``date``: a date, ``YYYY-MM-DD``, ``MM-DD`` or ``MM/DD``."""
     if isinstance(date, _dt.date):
-        return date.month, date.day
+        return date.year, date.month, date.day
     text = str(date).strip()
     for fmt in ("%Y-%m-%d", "%m-%d", "%m/%d"):
         try:
             d = _dt.datetime.strptime(text, fmt)
-            return d.month, d.day
+            return (d.year if fmt == "%Y-%m-%d" else None), d.month, d.day
         except ValueError:
             continue
     raise InputError(f"date {date!r} is not YYYY-MM-DD or MM-DD")
@@ -66,7 +67,8 @@ def read_weather_hour(path, date, hour: int) -> WeatherHour:
     path : str or Path
         An ``.epw`` (EnergyPlus) or ``.csv`` (TMY3) file.
     date : str or date
-        ``YYYY-MM-DD`` or ``MM-DD``; the year is ignored (typical-year files mix years).
+        ``YYYY-MM-DD`` or ``MM-DD``: the record is found by month and day (typical-year files
+        mix years); the year, where given, dates the sun's position (else 2001, a common year).
     hour : int
         Hour-ending 1..24 in local standard time.
     """
@@ -81,7 +83,7 @@ def read_weather_hour(path, date, hour: int) -> WeatherHour:
         raise InputError(f"hour must be an integer 1..24, got {hour!r}") from None
     if h != hour or not 1 <= h <= 24:
         raise InputError(f"hour must be an integer 1..24 (hour-ending), got {hour!r}")
-    month, day = _parse_date(date)
+    given_year, month, day = _parse_date(date)
     try:
         if p.suffix.lower() == ".epw":
             data, meta = pvlib.iotools.read_epw(p)
@@ -102,7 +104,7 @@ def read_weather_hour(path, date, hour: int) -> WeatherHour:
         raise InputError(f"weather file {p.name!r} has no record for {month:02d}-{day:02d} hour {h}")
     row = sel.iloc[0]
     tzinfo = _dt.timezone(_dt.timedelta(hours=float(tz)))
-    year = 2001  # a non-leap year: typical-year files are
+    year = 2001 if given_year is None else given_year   # 2001: a common year, as typical-year files are
     when = _dt.datetime(year, month, day, tzinfo=tzinfo) + _dt.timedelta(hours=h - 0.5)
     dhi, dni = float(row["dhi"]), float(row["dni"])
     dew = float(row[dew_col]) if dew_col in row.index else None

@@ -200,3 +200,18 @@ def test_irradiances_past_the_bsrn_physically_possible_limits_are_noted():
                for n in irradiance_limit_notes(50.0, 1.01 * s_a, 0.0, day))
     sky = create_sky_model("perez", sun=SunPosition(10.0, 180.0), dhi=900.0, dni=1300.0)
     assert sky.diffuse_illuminance > 0 and len(sky.notes) == 2          # built, and noted twice
+
+
+def test_a_weather_hours_sun_is_dated_by_the_year_given():
+    """The record is the file's (month, day, hour); the sun is placed in the year of --date where one
+    is given (pvlib's SPA at that instant), else in 2001."""
+    import pandas as pd
+    import pvlib
+
+
+    for date, year in (("2024-06-21", 2024), ("06-21", 2001)):
+        hour = read_weather_hour(DATA / "tiny_site.epw", date, 13)
+        assert hour.when.year == year and (hour.when.month, hour.when.day, hour.when.minute) == (6, 21, 30)
+        spa = pvlib.solarposition.get_solarposition(pd.DatetimeIndex([pd.Timestamp(hour.when)]),
+                                                    hour.latitude_deg, hour.longitude_deg, altitude=hour.elevation_m)
+        assert hour.sun.altitude_deg == pytest.approx(90.0 - float(spa["apparent_zenith"].iloc[0]), abs=0.01)
