@@ -14,7 +14,7 @@ import numpy as np
 from PySide6.QtCore import QSettings, QTimer
 from PySide6.QtWidgets import QApplication, QFileDialog
 
-from app.pipeline import build_inputs, export_image, picture_caption, sky_label, view_images, where_and_when
+from app.pipeline import build_inputs, export_image, picture_caption, settings_where, sky_label, view_images
 from app.settings import CameraSettings, Settings
 from render.analysis import (DF_NAME, DF_SHORT, compute_grid, grid_statistics, illuminance_quantity, render_picture,
                              write_grid_csv, write_grid_vtk)
@@ -606,10 +606,10 @@ class GuiApp:
             self.viewport.doneCurrent()
             self.busy = False
             w.set_busy(False)
-        acc, given = self.settings.accuracy, self.settings.sun
-        where = where_and_when(given.local_time, given.latitude_deg, given.longitude_deg) if given.source == "site" else ""
+        acc = self.settings.accuracy
         caption = picture_caption(self.scene, grid, sky_label(model, acc.dtheta_deg, acc.dphi_deg), model, sun,
-                                  result.plan.count("sun") > 0, rs, refined, where)
+                                  result.plan.count("sun") > 0, rs, refined,
+                                  settings_where(self.settings, getattr(self.scene, "site", None)))
         self.grid_state = GridState(result, df, np.asarray(values, dtype=np.float64), stats, "df" if df else "grid",
                                     view_unobstructed, tuple(caption))
         rows = stats.rows()

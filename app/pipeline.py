@@ -108,11 +108,26 @@ def where_and_when(time: str | None, latitude: float | None, longitude: float | 
     return text
 
 
-def sun_caption(position, direct_normal_lux: float | None, drawn: bool, sky_follows_sun: bool,
-                where: str = "") -> str:
+def settings_where(settings: Settings, site=None) -> str:
+    """``where_and_when`` of the settings' sun where it comes from a place and time (else ""); ``site``
+    (a scene's ``Site``) supplies a place the settings leave out."""
+    sun = settings.sun
+    if sun.source != "site":
+        return ""
+    lat, lon = sun.latitude_deg, sun.longitude_deg
+    if (lat is None or lon is None) and site is not None:
+        lat, lon = site.latitude_deg, site.longitude_deg
+    return where_and_when(sun.local_time, lat, lon)
+
+
+def sun_caption(position, direct_normal_lux: float | None, drawn: bool, model, where: str = "") -> str:
     """The caption's line on the sun: its position (``where``: the time and place it came from) and
     whether its direct light was drawn, with its direct normal illuminance [lx]; a sun given but
-    below the horizon says so; "no direct sun" where neither the picture nor its sky has a sun."""
+    below the horizon says so; "no direct sun" where neither the picture nor its sky (``model``,
+    or None) has a sun."""
+    from sky_models.registry import sky_depends_on_sun
+
+    sky_follows_sun = model is not None and sky_depends_on_sun(model.name, model.parameters)
     if position is None or not (drawn or sky_follows_sun or direct_normal_lux):
         return "no direct sun"
     text = (f"sun: altitude {_degrees(position.altitude_deg)}, azimuth {_degrees(position.azimuth_deg)} "
@@ -132,15 +147,13 @@ def mode_label(mode: str, slices: int, bits: int) -> str:
 def _settings_sun(settings: Settings, model):
     """(position, direct normal illuminance [lx] or None, time-and-place text) of the settings' sun,
     the position None where the settings cannot give one."""
-    sun = settings.sun
     try:
         light = settings.sun_light(model, requested=True)
         position = light.position if light is not None else settings.sun_position()
     except InputError:
         return None, None, ""
     lux = light.direct_normal_illuminance if light is not None else None
-    where = where_and_when(sun.local_time, sun.latitude_deg, sun.longitude_deg) if sun.source == "site" else ""
-    return position, lux, where
+    return position, lux, settings_where(settings)
 
 
 def caption_lines(settings: Settings, result: RenderResult | None = None, scene_name: str | None = None) -> list[str]:
@@ -148,7 +161,6 @@ def caption_lines(settings: Settings, result: RenderResult | None = None, scene_
     quantity with its scale; the sky and its parameters; the sun (``sun_caption``; drawn where
     ``result``'s plan ran its sun pass); the accumulation mode and discretisation."""
     from app.sky_options import describe_sky
-    from sky_models.registry import sky_depends_on_sun
 
     display, acc = settings.display, settings.accuracy
     if display.view == "shaded":
@@ -161,8 +173,7 @@ def caption_lines(settings: Settings, result: RenderResult | None = None, scene_
     lines.append(describe_sky(model)[0] if model is not None else "sky: none (direct sun only)")
     drawn = result is not None and result.plan.count("sun") > 0
     position, lux, where = _settings_sun(settings, model)
-    lines.append(sun_caption(position, lux, drawn, model is not None and sky_depends_on_sun(model.name, model.parameters),
-                             where))
+    lines.append(sun_caption(position, lux, drawn, model, where))
     elements = (f", sky elements Δθ\u00a0{acc.dtheta_deg:g}° × Δφ\u00a0{acc.dphi_deg:g}°"   # no break
                 if model is not None else "")                                                          # in "Δθ 5°"
     lines.append(f"accumulation: {mode_label(acc.mode, acc.slices, acc.bits)}{elements}, "
@@ -184,14 +195,11 @@ def picture_caption(scene, grid, sky: str, model, sun, drawn: bool, settings, re
     """The lines under a grid or df picture: the scene and grid, the sky and Δ (``sky_label``), the sun
     (``sun_caption``: ``sun`` the direct sun asked for or None, ``drawn`` whether its pass ran; the
     sky model's own sun gives the position a sky follows), the accumulation and the edge refinement."""
-    from sky_models.registry import sky_depends_on_sun
-
     lines = [f"{scene.name}: {grid.describe()}", f"sky: {sky}"]
     own = getattr(model, "sun", None)
     position = sun.position if sun is not None else (own.position if own is not None else None)
     lux = sun.direct_normal_illuminance if sun is not None else None
-    lines.append(sun_caption(position, lux, drawn, model is not None and sky_depends_on_sun(model.name, model.parameters),
-                             where))
+    lines.append(sun_caption(position, lux, drawn, model, where))
     levels = 0 if refined is None else len(refined)
     lines.append(f"accumulation: {mode_label(settings.mode, settings.slices, settings.bits)}, shadow maps "
                  f"{settings.shadow_resolution}² texels; edge refinement: "

@@ -5,8 +5,6 @@ state replays headless (``skylight render SCENE --settings FILE``).
 """
 from __future__ import annotations
 
-import copy
-import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -37,7 +35,6 @@ def halved_skies(model, dtheta_deg: float, dphi_deg: float, subsamples: int, lev
             for level in range(1, levels + 1)]
 
 SETTINGS_VERSION = 1
-_LOADED: dict = {}     # (path, content hash) of the last settings file parsed: its dict (Settings.load)
 
 
 @dataclass
@@ -149,25 +146,13 @@ class Settings:
     @classmethod
     def load(cls, path) -> "Settings":
         """A settings .json file, or the settings an exported PNG or EXR view carries (by its first
-        bytes, whatever its name). The last file parsed is not parsed again while its bytes are the same."""
+        bytes, whatever its name; an EXR's header only)."""
         from render.export import image_kind, read_embedded_settings
 
         path = Path(path)
-        try:   # by content: a file rewritten within the clock's tick is read again
-            key = (str(path.resolve()), hashlib.blake2b(path.read_bytes(), digest_size=16).hexdigest())
-        except OSError:
-            key = None
-        if key is not None and key in _LOADED:
-            return cls.from_dict(copy.deepcopy(_LOADED[key]), where=str(path))
         if path.suffix.lower() in (".png", ".exr") or image_kind(path) is not None:
-            data = read_embedded_settings(path)
-        else:
-            data = cls._read_json(path)
-        settings = cls.from_dict(copy.deepcopy(data), where=str(path))
-        if key is not None:
-            _LOADED.clear()           # the last file only: a command reads one, several times
-            _LOADED[key] = data
-        return settings
+            return cls.from_dict(read_embedded_settings(path), where=str(path))
+        return cls.from_dict(cls._read_json(path), where=str(path))
 
     @staticmethod
     def _read_json(path: Path) -> dict:

@@ -359,14 +359,14 @@ def write_exr(
     return Path(path)
 
 
-def _open_exr(path):
+def _open_exr(path, header_only: bool = False):
     import OpenEXR
 
     path = Path(path)
     if not path.is_file():
         raise ExportError(f"cannot read {path}: no such file")
     try:
-        return OpenEXR.File(str(path), separate_channels=True)
+        return OpenEXR.File(str(path), separate_channels=True, header_only=header_only)
     except (RuntimeError, ValueError, OSError) as exc:
         raise ExportError(f"cannot read {path}: not a readable OpenEXR file ({exc})") from exc
 
@@ -451,7 +451,7 @@ def read_embedded_settings(path: str | os.PathLike) -> dict:
     if not path.is_file():
         raise ExportError(f"cannot read {path}: no such file")
     if image_kind(path) == "exr" or (image_kind(path) is None and path.suffix.lower() == ".exr"):
-        with _open_exr(path) as exr:
+        with _open_exr(path, header_only=True) as exr:      # the settings only: no pixels
             raw = dict(exr.header()).get(EXR_SETTINGS_ATTRIBUTE)
     else:
         from PIL import Image, UnidentifiedImageError

@@ -95,8 +95,8 @@ def test_a_file_with_a_bad_sky_parameter_or_time_is_refused_on_load(tmp_path):
 
 
 def test_a_settings_file_rewritten_is_read_again(tmp_path):
-    """Settings.load keeps the last file's parse, by content: the same bytes give the same settings
-    (an independent copy), other bytes of the same length the new ones."""
+    """Settings.load gives each caller its own settings, and a file rewritten (other bytes of the
+    same length) its new ones."""
     from app.settings import Settings
 
     path = tmp_path / "s.json"

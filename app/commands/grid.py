@@ -197,7 +197,7 @@ def sky_inputs_from_args(args, *, with_sun: bool = True, site=None) -> AnalysisI
 def settings_inputs_from_args(args, scene, *, with_sun: bool = True) -> AnalysisInputs:
     """The render settings, sky elements, their Δ/2 children or None, the sun and the labels from
     ``--settings FILE`` with the given flags applied."""
-    from app.pipeline import build_inputs, sky_label, where_and_when
+    from app.pipeline import build_inputs, settings_where, sky_label
     from app.render_options import settings_from_args
     from app.sky_options import print_model_notes
 
@@ -211,13 +211,8 @@ def settings_inputs_from_args(args, scene, *, with_sun: bool = True) -> Analysis
         raise InputError("nothing to compute: no sky in the settings and no sun with a direct normal illuminance")
     refined = settings.refined_sky_elements(inputs.model, getattr(args, "refine_levels", None)) \
         if inputs.elements is not None else None
-    where, site = "", getattr(scene, "site", None)
-    if settings.sun.source == "site":
-        lat, lon = settings.sun.latitude_deg, settings.sun.longitude_deg
-        if (lat is None or lon is None) and site is not None:
-            lat, lon = site.latitude_deg, site.longitude_deg
-        where = where_and_when(settings.sun.local_time, lat, lon)
-    return AnalysisInputs(settings.render_settings(), inputs.elements, refined, sun, label, inputs.model, where)
+    return AnalysisInputs(settings.render_settings(), inputs.elements, refined, sun, label, inputs.model,
+                          settings_where(settings, getattr(scene, "site", None)))
 
 
 def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = True) -> int:
