@@ -56,6 +56,15 @@ def uniform_sky(luminance: float, dtheta_deg: float, dphi_deg: float | None = No
     return SimpleNamespace(directions=directions, irradiance_vectors=luminance * vectors)
 
 
+def overcast_sky(horizontal_lux: float, delta_deg: float):
+    """The CIE standard overcast sky (``sky_models``) at ``horizontal_lux`` unobstructed, on the
+    same elements as ``uniform_sky``: the bench's sky-model change."""
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    return discretise_sky(create_sky_model("cie-overcast", diffuse_illuminance=horizontal_lux), delta_deg, delta_deg)
+
+
 def check_delta(delta_deg: float, span: float = 90.0) -> None:
     """Refuse a Δ that does not divide ``span`` evenly (the last element would be cut short)."""
     n = span / float(delta_deg)
@@ -487,12 +496,19 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
 
         # update paths: the bits frames above are the full render (the last one's visibility is cached now)
         t_full = bits_s
-        brighter = SimpleNamespace(directions=sky.directions, irradiance_vectors=sky.irradiance_vectors * 1.7)
+        # A sky-model change: the uniform sky becomes the CIE overcast sky at the same horizontal
+        # illuminance (another distribution over the same elements: every sum formed again).
+        overcast = overcast_sky(HORIZONTAL_LUX, 5.0)
         t = time.perf_counter()
-        sky_change = renderer.render_image(scene.camera, size, size, brighter, None, bits)
+        sky_change = renderer.render_image(scene.camera, size, size, overcast, None, bits)
         t_sky = time.perf_counter() - t
+        # A level change (the overcast sky at 1.7× its diffuse illuminance): the sum is scaled.
+        brighter = SimpleNamespace(directions=overcast.directions, irradiance_vectors=overcast.irradiance_vectors * 1.7)
         t = time.perf_counter()
-        renderer.render_image(scene.camera, size, size, brighter, None, RenderSettings(mode="float", shadow_resolution=512))
+        level_change = renderer.render_image(scene.camera, size, size, brighter, None, bits)
+        t_level = time.perf_counter() - t
+        t = time.perf_counter()
+        renderer.render_image(scene.camera, size, size, overcast, None, RenderSettings(mode="float", shadow_resolution=512))
         t_sky_float = time.perf_counter() - t
         # The app's default bits arithmetic (8 slices of 2 bits: the same result in fewer passes),
         # its own full frame (visibility redrawn) and its sky change.
@@ -502,7 +518,7 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         default_full = renderer.render_image(scene.camera, size, size, sky, None, default_bits)
         t_full_default = time.perf_counter() - t
         t = time.perf_counter()
-        renderer.render_image(scene.camera, size, size, brighter, None, default_bits)
+        renderer.render_image(scene.camera, size, size, overcast, None, default_bits)
         t_sky_default = time.perf_counter() - t
         fsettings = RenderSettings(mode="float", shadow_resolution=512)
         # Sun changes on the bits frame's settings: the sky's sum is kept, only the sun is redone.
@@ -539,6 +555,7 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         paths = {"scene": scene_name, "size": size, "full_bits_s": t_full, "full_float_s": t_full_float,
                  "full_bits_runs_s": bits_runs, "full_float_runs_s": float_runs,
                  "sky_change_s": t_sky, "sky_change_float_s": t_sky_float, "sun_change_s": t_sun,
+                 "sky_level_change_s": t_level, "sky_level_rescaled": bool(level_change.stats.sky_rescaled),
                  "default_slices": default_bits.slices, "full_default_s": t_full_default,
                  "sky_change_default_s": t_sky_default, "default_passes": default_full.stats.element_passes,
                  "sun_move_s": t_sun_move, "sun_move_maps": sun_move.stats.shadow_maps_drawn,
@@ -705,8 +722,11 @@ def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> st
             f"  full render                        {fb:8.3f} s  1.00  ({paths['full_maps']} shadow maps; "
             f"{paths.get('full_lookup_share', 1.0):.0%} of the receiver × element pairs tested: the others see no "
             f"occluder that high)",
-            f"  sky change, visibility reused      {paths['sky_change_s']:8.3f} s  {paths['sky_change_s'] / fb:.3f}  "
+            f"  sky model change (→ CIE overcast) {paths['sky_change_s']:8.3f} s  {paths['sky_change_s'] / fb:.3f}  "
             f"({paths['sky_change_maps']} maps drawn)",
+            *([f"  sky level change (×1.7), sum scaled {paths['sky_level_change_s']:8.3f} s  "
+               f"{paths['sky_level_change_s'] / fb:.3f}  (the same distribution: no pass drawn)"]
+              if paths.get("sky_level_rescaled") else []),
             f"  sky change, float summation        {paths['sky_change_float_s']:8.3f} s  {paths['sky_change_float_s'] / fb:.3f}"
             + (f"  ({paths['sky_change_float_s'] / paths['full_float_s']:.3f} of the full float frame below)"
                if np.isfinite(paths['full_float_s']) else ""),

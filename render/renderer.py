@@ -102,6 +102,9 @@ class RenderStats:
     # The component's sum itself was reused: nothing it depends on changed since the last render
     # (a sun change leaves the sky's sum as it was, a sky change the sun's; DESIGN.md §6).
     sky_reused: bool = False
+    # The sky is the last one's distribution at another level (V_k = α·V_k,last): its sum was
+    # scaled by α instead of formed again (every mode's integers are the same at the scale α·s).
+    sky_rescaled: bool = False
     sun_reused: bool = False
     # Receiver × sky element pairs the visibility pass ran for (at most these read a shadow map),
     # of all pairs of valid receivers and mapped elements: for the others the element lies above
@@ -323,6 +326,45 @@ class _Refinement:
     levels: int = 0                 # levels of children drawn (1: Δ/2; 2: Δ/2 then Δ/4)
 
 
+@dataclass
+class _SkySum:
+    """The last sky sum, what it depends on, and the V_k it was formed from."""
+
+    key: str                 # visibility and the mode's arithmetic (not the V_k)
+    vectors: np.ndarray      # (K,3) float64 V_k [lx]
+    values: np.ndarray       # E_sky per receiver [lx]
+    slice_plan: SlicePlan | None
+
+    def factor(self, key: str, vectors: np.ndarray) -> float | None:
+        """α with ``vectors`` = α·(these V_k), if the sum can be scaled to theirs; else None."""
+        return level_factor(vectors, self.vectors) if key == self.key else None
+
+
+#: Largest |V_new − α·V_old| relative to max |V_new| at which a sky counts as the last one's
+#: distribution at another level: float64 rounding of a model evaluated at two levels is ~1e-16.
+LEVEL_TOLERANCE = 1e-12
+
+
+def level_factor(new: np.ndarray, old: np.ndarray) -> float | None:
+    """α > 0 with ``new`` = α·``old`` (to LEVEL_TOLERANCE), else None.
+
+    Every mode's sum is linear in the V_k at a scale proportional to them (``plan_accumulation``:
+    s ∝ max_k |V_k| or Σ_k |V_k|), so a sky that changes only its level needs no new sum: the
+    integers q_k = round(f_k / s) are the same at α·s, and the result is α times the last one.
+    """
+    new, old = np.asarray(new, dtype=np.float64), np.asarray(old, dtype=np.float64)
+    if new.shape != old.shape or not new.size:
+        return None
+    norm = float(np.vdot(old, old))
+    if not np.isfinite(norm) or norm <= 0.0:
+        return None
+    alpha = float(np.vdot(new, old)) / norm
+    peak = float(np.abs(new).max())
+    if not (np.isfinite(alpha) and alpha > 0.0) or np.abs(new - alpha * old).max() > LEVEL_TOLERANCE * peak:
+        return None
+    return alpha
+
+
 def _digest(*arrays) -> str:
     h = hashlib.sha1()
     for a in arrays:
@@ -359,9 +401,9 @@ class Renderer:
         self._sky_visibility: _Visibility | None = None
         self._sun_visibility: _Visibility | None = None
         self._receivers: _Receivers | None = None
-        # (key, values, slice plan) of the last sky and sun sums: a render that changes only one
-        # component recomputes only that one.
-        self._sky_sum: tuple | None = None
+        # The last sky and sun sums: a render that changes only one component recomputes only that
+        # one, and a sky that only changes its level scales the sky's.
+        self._sky_sum: _SkySum | None = None
         self._refinement: tuple | None = None   # (key, correction, pairs) of the last edge refinement
         self._sun_sum: tuple | None = None
         self._last_fit: tuple | None = None
@@ -1591,8 +1633,9 @@ class Renderer:
             resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
             key = self._visibility_key(directions, contributes, receivers, resolution, settings, spread=spread)
             sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings),
-                                    vectors, settings)
-            sum_reused = self._sky_sum is not None and self._sky_sum[0] == sky_key
+                                    settings)
+            level = self._sky_sum.factor(sky_key, vectors) if self._sky_sum is not None else None
+            sum_reused = level is not None
             if cached is not None and cached.key == key:
                 reused = len(cached.mapped)
                 if reused:
@@ -1623,8 +1666,11 @@ class Renderer:
             plan.mode_summary = slice_plan.summary()
             plan.error_bound_lux = slice_plan.error_bound_lux
             plan.warning = slice_plan.warning
-            if sum_reused:
+            if sum_reused and level == 1.0:
                 plan.skip("sky summation", 1, "sky, receivers and mode unchanged since the last render: its sum reused")
+            elif sum_reused:
+                plan.skip("sky summation", 1, f"the last sky's distribution at {level:.6g}× its level (receivers and "
+                          "mode unchanged): its sum scaled")
             elif settings.mode == "float":
                 plan.run("sky summation", 1, "float32 compute loop over every contributing element")
             else:
@@ -1654,9 +1700,9 @@ class Renderer:
         return plan, slice_plan, contributes
 
     @staticmethod
-    def _sky_key(visibility_key: str, vectors: np.ndarray, settings: RenderSettings) -> str:
-        """What the sky's sum depends on: its visibility, the V_k, and the mode's arithmetic."""
-        return _digest(visibility_key, vectors, settings.mode, settings.bits, settings.slices)
+    def _sky_key(visibility_key: str, settings: RenderSettings) -> str:
+        """What the sky's sum depends on besides its V_k: its visibility and the mode's arithmetic."""
+        return _digest(visibility_key, settings.mode, settings.bits, settings.slices)
 
     @staticmethod
     def _sun_facing(sun_direction: np.ndarray, receivers: _Receivers) -> np.ndarray:
@@ -1720,15 +1766,21 @@ class Renderer:
             if len(directions) and contributes.any():
                 resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
                 sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings),
-                                        vectors, settings)
-                if self._sky_sum is not None and self._sky_sum[0] == sky_key:
-                    sky, slice_plan = self._sky_sum[1].copy(), self._sky_sum[2]
+                                        settings)
+                level = self._sky_sum.factor(sky_key, vectors) if self._sky_sum is not None else None
+                if level == 1.0:
+                    sky, slice_plan = self._sky_sum.values.copy(), self._sky_sum.slice_plan
                     stats.sky_reused = stats.visibility_reused = True
+                elif level is not None:
+                    # The slice plan is this sky's (planned above at the scale α·s); the integers
+                    # summed are the last sky's.
+                    sky = self._sky_sum.values * level
+                    stats.sky_reused = stats.sky_rescaled = stats.visibility_reused = True
                 else:
                     self._sky_sum = None
                     sky, slice_plan = self._sky_component(directions, vectors, contributes, receivers, resolution,
                                                           settings, stats, progress, cancel, spread)
-                    self._sky_sum = (sky_key, sky.copy(), slice_plan)
+                    self._sky_sum = _SkySum(sky_key, vectors.copy(), sky.copy(), slice_plan)
             sun_values = np.zeros(texels)
             sun_direction, _ = self._sun_vector(sun)
             if sun_direction is not None:

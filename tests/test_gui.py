@@ -128,6 +128,10 @@ def test_sky_parameter_scales_illuminance(make_gui, qtbot):
     editor.setValue(editor.value() * 2.0)
     after = lit(settle(qtbot, gui))
     np.testing.assert_allclose(after, 2.0 * before, rtol=2e-3, atol=1.0)
+    # The same distribution at twice its level: the sky's sum is scaled, no shadow map or pass drawn.
+    stats = gui.last_result.stats
+    assert stats.sky_rescaled and stats.shadow_maps_drawn == 0 and stats.element_passes == 0
+    assert "sky's sum scaled" in gui.window.message.text()
 
 
 def test_sky_model_choice_changes_the_distribution(make_gui, qtbot):

@@ -296,19 +296,60 @@ def test_streamed_visibility_equals_cached(gl_context, courtyard, mode, monkeypa
     streamed = RenderSettings(mode=mode, shadow_resolution=256, visibility_cache_bytes=0)
     renderer.invalidate_visibility()
     reference = renderer.render_image(scene.camera, 40, 32, sky, None, cached)
+    other = uniform_sky(L, 10.0)   # another distribution: its sum cannot be scaled from the first's
+    renderer.invalidate_visibility()
+    other_reference = renderer.render_image(scene.camera, 40, 32, other, None, cached)
     renderer.invalidate_visibility()
     first = renderer.render_image(scene.camera, 40, 32, sky, None, streamed)
-    # A brighter sky (×2: every float32 step, and the bits plan's scale, double exactly).
-    brighter = SimpleNamespace(directions=sky.directions, irradiance_vectors=2.0 * sky.irradiance_vectors)
-    second = renderer.render_image(scene.camera, 40, 32, brighter, None, streamed)
+    second = renderer.render_image(scene.camera, 40, 32, other, None, streamed)
     assert first.stats.shadow_maps_drawn > 0 and second.stats.shadow_maps_drawn > 0
     assert not second.stats.visibility_reused
     np.testing.assert_array_equal(first.illuminance, reference.illuminance)
-    np.testing.assert_array_equal(second.illuminance, 2.0 * reference.illuminance)
+    np.testing.assert_array_equal(second.illuminance, other_reference.illuminance)
     # The same request again: the sum is kept (not the bits), so nothing is drawn.
-    third = renderer.render_image(scene.camera, 40, 32, brighter, None, streamed)
+    third = renderer.render_image(scene.camera, 40, 32, other, None, streamed)
     assert third.stats.sky_reused and third.stats.shadow_maps_drawn == 0
     np.testing.assert_array_equal(third.illuminance, second.illuminance)
+
+
+@pytest.mark.parametrize("mode", ["float", "bits", "accum"])
+def test_a_sky_level_change_scales_the_sum_without_drawing(gl_context, courtyard, mode):
+    """The same distribution at 2.5× its level (a diffuse-illuminance change) draws no pass and no
+    map: the sum is scaled. It equals a fresh renderer's sum of the brighter sky (the same integers
+    at 2.5× the scale), and on open ground it is π·L at the new level (the closed form)."""
+    scene, renderer = courtyard
+    sky = _gradient_sky(10.0)
+    brighter = SimpleNamespace(directions=sky.directions, irradiance_vectors=2.5 * sky.irradiance_vectors)
+    settings = RenderSettings(mode=mode, shadow_resolution=256)
+    renderer.invalidate_visibility()
+    renderer.render_image(scene.camera, 48, 40, sky, None, settings)
+    plan = renderer.plan_image(scene.camera, 48, 40, brighter, None, settings)
+    assert plan.count("shadow map") == plan.count("sky group pass") == plan.count("sky element pass") == 0
+    assert any(s.name == "sky summation" and "2.5× its level" in s.reason for s in plan.skipped)
+    scaled = renderer.render_image(scene.camera, 48, 40, brighter, None, settings)
+    assert scaled.stats.sky_rescaled and scaled.stats.shadow_maps_drawn == scaled.stats.element_passes == 0
+    fresh_renderer = Renderer(gl_context, scene)
+    try:
+        fresh = fresh_renderer.render_image(scene.camera, 48, 40, brighter, None, settings)
+    finally:
+        fresh_renderer.release()
+    assert not fresh.stats.sky_rescaled and fresh.stats.shadow_maps_drawn > 0
+    np.testing.assert_allclose(scaled.illuminance, fresh.illuminance, rtol=1e-5, atol=1e-3)
+    assert scaled.slice_plan.scale == pytest.approx(fresh.slice_plan.scale, rel=1e-12)
+    # Another distribution is summed again, not scaled.
+    other = renderer.render_image(scene.camera, 48, 40, uniform_sky(L, 10.0), None, settings)
+    assert not other.stats.sky_rescaled and other.stats.element_passes == fresh.stats.element_passes
+
+    ground = Renderer(gl_context, scene_from_arrays(np.array([[-50, -50, 0], [50, -50, 0], [50, 50, 0], [-50, 50, 0.0]]),
+                                                    np.array([[0, 1, 2], [0, 2, 3]])))
+    try:
+        point, up = np.array([[1.0, 2.0, 0.0]]), np.array([[0.0, 0.0, 1.0]])
+        ground.render_probes(point, up, uniform_sky(L, 10.0), None, settings)
+        level = ground.render_probes(point, up, uniform_sky(3.0 * L, 10.0), None, settings)
+    finally:
+        ground.release()
+    assert level.stats.sky_rescaled
+    np.testing.assert_allclose(level.illuminance, np.pi * 3.0 * L, rtol=1e-5, atol=level.slice_plan.error_bound_lux)
 
 
 def test_a_sun_change_keeps_the_sky_sum_and_a_sky_change_the_sun_sum(gl_context, courtyard):
