@@ -234,6 +234,19 @@ def test_sky_only_change_reuses_visibility_and_equals_a_fresh_render(gl_context,
     np.testing.assert_array_equal(changed.illuminance, fresh.illuminance)
 
 
+def test_level_factor_finds_only_a_positive_common_factor():
+    from render.renderer import level_factor
+
+    v = _gradient_sky(10.0).irradiance_vectors
+    assert level_factor(v, v) == 1.0
+    assert level_factor(0.37 * v, v) == pytest.approx(0.37, rel=1e-14)
+    other = v.copy()
+    other[5] *= 1.001          # one element 0.1 % brighter: another distribution
+    assert level_factor(other, v) is None
+    assert level_factor(-v, v) is None and level_factor(0.0 * v, v) is None
+    assert level_factor(v[:-1], v[1:]) is None and level_factor(v[:-1], v) is None
+
+
 def test_plan_reports_sun_skips(courtyard):
     scene, renderer = courtyard
     sky = uniform_sky(L, 15.0)
