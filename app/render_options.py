@@ -217,6 +217,9 @@ def print_accuracy_notes(plan, settings: Settings, args=None, file=None, where: 
               "the Δθ×Δφ discretisation error is separate: compare with a finer Δ)", file=file)
     if getattr(plan, "warning", ""):
         print(f"warning: {plan.warning}", file=file)
+    note = sun_not_drawn_note(plan)
+    if note:
+        print(note, file=file or sys.stderr)
     mode_note(settings, args, file=file)
 
 
@@ -230,10 +233,31 @@ def mode_note(settings: Settings, args=None, file=None) -> None:
               file=file)
 
 
-def load_scene_from_args(args):
+def load_scene_from_args(args, stem: str = "scene"):
+    """The scene of ``args`` (SCENE, --up, --units), its loader's notes printed as ``note:`` lines."""
     from render.scene import load_scene
 
-    return load_scene(args.scene, up=args.up, units=args.units)
+    scene = load_scene(args.scene, up=args.up, units=args.units)
+    print_scene_notes(scene, stem)
+    return scene
+
+
+def print_scene_notes(scene, stem: str = "scene", file=None) -> None:
+    """What the loader did to the model (faces dropped or flipped, vertices merged, a local origin,
+    an up axis or units taken by default), one ``note:`` line each on stderr."""
+    for note in scene.report.notes:
+        print(f"{stem}: note: {scene.name}: {note}", file=file or sys.stderr)
+
+
+def sun_not_drawn_note(plan) -> str | None:
+    """A note where a sun was asked for (a position given) but has no direct normal illuminance:
+    the sky model defines none (CIE general skies, uniform), so only the sky is computed."""
+    for skipped in plan.skipped:
+        if skipped.name == "sun" and "no direct normal illuminance" in skipped.reason:
+            return ("note: the sun's position is given but no direct sun is computed: this sky model "
+                    "gives no direct normal illuminance; add --sun-illuminance LUX (e.g. from a weather file's "
+                    "DNI × luminous efficacy) to include it")
+    return None
 
 
 class ProgressLine:

@@ -466,6 +466,21 @@ def _orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
     return new, int(flip.sum()), closed[labels]
 
 
+#: Coarsest float32 coordinate step [m] a model's vertices may have without a note.
+FLOAT32_NOTE_M = 1e-3
+#: Formats whose vertex positions are always float32 (glTF 2.0 accessors of POSITION).
+FLOAT32_FORMATS = (".gltf", ".glb")
+
+
+def float32_precision(vertices: np.ndarray) -> float:
+    """The float32 step at the largest coordinate [file units] where every coordinate is a float32
+    value (what the file held), else 0: the resolution the file's own format left the model."""
+    v = np.asarray(vertices, dtype=np.float64)
+    if not v.size or not np.array_equal(v.astype(np.float32).astype(np.float64), v):
+        return 0.0
+    return float(np.spacing(np.float32(np.abs(v).max())))
+
+
 def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
            groups: list[str], *, unit_scale: float, up_axis: str,
            albedo_by_material: dict[str, float], default_albedo: float,
@@ -489,6 +504,13 @@ def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
                          f"{int(np.nonzero(bad_f)[0][0]) + 1})")
 
     # units and axes, in float64, then the local origin (before any float32 use)
+    precision = float32_precision(world_file[np.unique(faces)]) * unit_scale \
+        if source.suffix.lower() in FLOAT32_FORMATS else 0.0
+    if precision > FLOAT32_NOTE_M:
+        notes.append(f"vertices up to {np.abs(world_file).max() * unit_scale:.6g} m from the file's origin, stored as "
+                     f"float32 (as {source.suffix.lower()} stores them), which steps by {precision:.3g} m there: detail "
+                     "finer than that was lost in the file; store the model near the origin and georeference it "
+                     "with a node translation (double precision), or write it as OBJ")
     world = (world_file * unit_scale) @ _ROT[up_axis].T
     # vertices used by faces only
     used = np.unique(faces)

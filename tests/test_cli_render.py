@@ -551,3 +551,26 @@ def test_probes_inside_a_block_or_below_the_ground_are_noted(tmp_path, capsys, g
     assert "probe: note: 2 of 7 probes lie inside a closed solid or under the ground (probes 1, 4, in file order)" in err
     rows = np.genfromtxt(out, delimiter=",", names=True)["illuminance_lx"]
     assert rows[0] == 0.0 and rows[3] == 0.0 and rows[5] == 0.0 and np.all(rows[[1, 2, 4, 6]] > 100.0)
+
+
+def test_probe_prints_the_loaders_notes_and_says_when_a_given_sun_is_not_drawn(tmp_path, capsys, gl_context):
+    """A bare glTF's defaults (up axis, units) and what the loader changed are on stderr, named
+    by scene; a CIE sky with a sun position but no direct normal illuminance says the sun is left
+    out (the CIE general sky defines none), and says nothing once --sun-illuminance is given."""
+    from tests.test_scene import _gltf
+
+    ground = np.array([[-20, 0, -20], [20, 0, -20], [20, 0, 20], [-20, 0, 20], [0, 0, 0]], float)  # y up
+    faces = np.array([[0, 2, 1], [0, 3, 2], [0, 4, 4]])                                              # one degenerate
+    mesh = _gltf(tmp_path / "plain.gltf", [("ground", ground, faces)])
+    points = tmp_path / "p.csv"
+    points.write_text("x,y,z,nx,ny,nz\n1,0.01,1,0,1,0\n")
+    sky = ["--sky", "cie", "--cie-type", "12", "--zenith-luminance", "3000", "--sun-altitude", "35",
+           "--sun-azimuth", "135", *FAST]
+    assert main(["probe", str(mesh), "--points", str(points), *sky]) == 0
+    err = capsys.readouterr().err
+    assert "probe: note: plain: up axis y (glTF default)" in err
+    assert "probe: note: plain: units m (default for a bare mesh)" in err
+    assert "probe: note: plain: dropped 1 zero-area face(s)" in err
+    assert "no direct sun is computed" in err and "--sun-illuminance" in err
+    assert main(["probe", str(mesh), "--points", str(points), *sky, "--sun-illuminance", "70000"]) == 0
+    assert "no direct sun is computed" not in capsys.readouterr().err

@@ -425,3 +425,20 @@ def test_missing_bare_mesh_reported_before_up_axis(tmp_path):
         p = tmp_path / "there.obj"
         p.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
         load_scene(p)
+
+
+def test_a_gltf_with_georeferenced_float32_vertices_says_what_precision_is_left(tmp_path):
+    """glTF stores positions as float32: at a northing of 6.2·10⁶ m they step by 0.5 m, and the
+    loader says so (the same box near the origin needs no such note)."""
+    box = trimesh.creation.box(bounds=[[0, 0, 0], [3.3, 2.7, 1.9]])
+    far = _gltf(tmp_path / "far.gltf", [("body", box.vertices + [500123.4, 35.0, -6200456.7], box.faces)])
+    notes = " ".join(load_scene(far).report.notes)
+    assert "stored as float32" in notes and "steps by 0.5 m" in notes
+    near = load_scene(_gltf(tmp_path / "near.gltf", [("body", box.vertices, box.faces)]))
+    assert not any("float32" in n for n in near.report.notes)
+    # An OBJ (text, any precision) with whole-metre coordinates that happen to be float32 values.
+    text = "".join(f"v {x + 500000:.0f} {y + 6200000:.0f} {z:.0f}\n" for x, y, z in box.vertices) + \
+        "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in box.faces)
+    obj = tmp_path / "whole.obj"
+    obj.write_text(text)
+    assert not any("float32" in n for n in load_scene(obj, up="z").report.notes)

@@ -38,7 +38,8 @@ from pathlib import Path
 
 from app.settings import REFINE_OFF
 from app.render_options import (ProgressLine, add_accuracy_arguments, add_refine_arguments, add_sky_and_scene_defaults,
-                                apply_analysis_discretisation, use_analysis_discretisation)
+                                apply_analysis_discretisation, print_scene_notes, sun_not_drawn_note,
+                                use_analysis_discretisation)
 from sky_models.errors import InputError
 
 #: Default work-plane height [m] (EN 17037's reference plane 0.85 m above the floor).
@@ -231,6 +232,7 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
 
     apply_analysis_discretisation(args)
     scene = load_scene(args.scene, up=args.up, units=args.units)
+    print_scene_notes(scene, stem)
     if getattr(args, "list_faces", False):
         print(format_face_groups(scene))
         return 0
@@ -287,6 +289,9 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
         renderer.release()
         ctx.release()
     print(result.plan.format(), file=sys.stderr)
+    sun_note = sun_not_drawn_note(result.plan)
+    if sun_note:
+        print(f"{stem}: {sun_note}", file=sys.stderr)
 
     arrays = {"illuminance_lx": result.illuminance}
     tables = []

@@ -33,7 +33,7 @@ def run(args) -> int:
         from sky_models.errors import InputError
 
         raise InputError("--refine-levels and --no-refine plan a probe request: give --points FILE.csv")
-    scene = load_scene_from_args(args)
+    scene = load_scene_from_args(args, "plan")
     settings = settings_from_args(args, scene)
     print_sky_and_sun(settings)
     with headless_renderer(settings, scene) as renderer:

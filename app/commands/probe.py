@@ -58,7 +58,7 @@ def run(args) -> int:
 
     if args.out:
         check_output_path(args.out, formats=None)  # before rendering
-    scene = load_scene_from_args(args)
+    scene = load_scene_from_args(args, "probe")
     settings = settings_from_args(args, scene)
     print_sky_and_sun(settings, file=sys.stderr)
     points, normals, header, table = read_probe_table(scene, args.points)

@@ -20,7 +20,7 @@ def run(args) -> int:
     from app.render_options import print_accuracy_notes, print_sky_and_sun, sun_requested_from_args
 
     check_output_path(args.out)  # before anything is loaded or rendered
-    scene = load_scene_from_args(args)
+    scene = load_scene_from_args(args, "render")
     settings = settings_from_args(args, scene)
     print_sky_and_sun(settings)
     result = render_scene_image(settings, scene, progress=ProgressLine("render"),
