@@ -118,6 +118,9 @@ class SensorGrid:
         Points dropped as outdoors (:func:`drop_outdoor`).
     wall_margin : float
         Least distance from a wall kept [m] (0: none); ``excluded_margin`` points were nearer.
+    excluded_on_wall : int
+        Points dropped because they lie on a wall (within ON_WALL_M of one): a point in a wall's
+        plane sees a sky that depends on which side of it the wall is taken to be.
     """
 
     points: np.ndarray
@@ -131,6 +134,7 @@ class SensorGrid:
     excluded_outdoor: int = 0
     wall_margin: float = 0.0
     excluded_margin: int = 0
+    excluded_on_wall: int = 0
 
     def __len__(self) -> int:
         return len(self.points)
@@ -142,6 +146,8 @@ class SensorGrid:
         else:
             where = "facade"
         dropped = f", {self.excluded_inside} inside solids dropped" if self.excluded_inside else ""
+        if self.excluded_on_wall:
+            dropped += f", {self.excluded_on_wall} on a wall (within {ON_WALL_M * 1000:g} mm) dropped"
         if self.excluded_margin:
             dropped += f", {self.excluded_margin} within {self.wall_margin:g} m of a wall dropped"
         if self.excluded_outdoor:
@@ -529,6 +535,11 @@ def select_faces(scene, spec, *, horizontal: bool | None = None) -> tuple[np.nda
 
 
 # ------------------------------------------------------------------ grids
+#: A work-plane point nearer a wall than this [m] lies on it (in the wall's plane, up to the
+#: model's rounding): it is dropped, as a point inside a solid is.
+ON_WALL_M = 1e-3
+
+
 def wall_distance(scene, points) -> np.ndarray:
     """Distance [m] from each point to the nearest wall: the scene's non-horizontal faces (trimesh's
     closest point on a triangle); at a work plane crossing vertical walls, the horizontal distance.
@@ -629,9 +640,15 @@ def work_plane_grid(scene, height: float, spacing: float, *, face=None, rect=Non
     if len(points) == 0:
         raise GridError(f"every grid point lies inside solid geometry ({boundary}, plane "
                         f"{height:g} m above its base): choose another boundary or height")
+    distance = wall_distance(scene, points)
+    on_wall = distance < ON_WALL_M
+    points, distance = points[~on_wall], distance[~on_wall]
+    if len(points) == 0:
+        raise GridError(f"every grid point lies on a wall ({boundary}, spacing {spacing:g} m): choose another "
+                        "spacing or boundary")
     near = 0
     if wall_margin > 0:
-        close = wall_distance(scene, points) < wall_margin
+        close = distance < wall_margin
         near = int(close.sum())
         points = points[~close]
         if len(points) == 0:
@@ -639,7 +656,7 @@ def work_plane_grid(scene, height: float, spacing: float, *, face=None, rect=Non
                             "wall margin or spacing")
     normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
     return SensorGrid(points, normals, "work plane", spacing, plane_z, height, boundary, dropped,
-                      wall_margin=wall_margin, excluded_margin=near)
+                      wall_margin=wall_margin, excluded_margin=near, excluded_on_wall=int(on_wall.sum()))
 
 
 def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorGrid:

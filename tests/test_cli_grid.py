@@ -188,7 +188,8 @@ def test_df_in_the_house_keeps_only_the_room(gl_context, tmp_path, capsys):
                "--no-picture", "--out", str(out)])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
-    assert "df: dropped 39 sensors inside walls" in captured.err
+    assert "24 on a wall (within 1 mm) dropped" in captured.err   # x = ±4: the walls' outer faces
+    assert "df: dropped 15 sensors inside walls" in captured.err
     assert "dropped 34 sensors with open sky above or outside the walls (outdoors)" in captured.err
     assert "sun: a daylight factor is the sky's alone: no sun pass" in captured.err
     rows = _read_csv(out / "df.csv")
@@ -200,7 +201,7 @@ def test_df_in_the_house_keeps_only_the_room(gl_context, tmp_path, capsys):
     assert df.max() < 25.0 and np.median(df) < 5.0
     rc = main(["df", f"{SAMPLES}/house/scene.toml", "--plane", "0.8", "--spacing", "0.5", *COARSE,
                "--no-picture", "--include-outdoor", "--out", str(tmp_path / "all")])
-    assert rc == 0 and len(_read_csv(tmp_path / "all" / "df.csv")) == 238  # every sensor kept
+    assert rc == 0 and len(_read_csv(tmp_path / "all" / "df.csv")) == 214  # every sensor kept but the 24 on a wall
 
 
 def test_grid_facade_walls_lists_the_planes_and_list_faces(tmp_path, capsys):

@@ -173,13 +173,16 @@ def test_house_interior_grid_drops_outdoor_and_in_wall_sensors():
 
     scene = load_scene(f"{SAMPLES}/house/scene.toml")
     grid = work_plane_grid(scene, 0.8, 0.5)
-    assert len(grid) == 238  # the roof's footprint, overhang included
+    # The roof's footprint, overhang included, is 17 × 14 sensors; the 2 × 12 at x = ±4 exactly
+    # lie on the walls' outer faces (y from −2.6 to 2.9 m, within the walls' ±3 m) and are dropped.
+    assert grid.excluded_on_wall == 24 and len(grid) == 238 - 24
+    assert "24 on a wall (within 1 mm) dropped" in grid.describe()
     kept, n, note = drop_outdoor(scene, grid)
-    # by the geometry: 34 sensors outside the walls' outer faces (x = ±4, y = ±3), 39 in the walls
-    # or on their outer faces (within 1 mm: x = ±4 exactly), 165 in the room
+    # by the geometry: 34 sensors outside the walls' outer faces (x = ±4, y = ±3), 15 in the walls
+    # (y = ±3 exactly, and between the faces), 165 in the room
     assert n == 34 and "dropped 34 sensors with open sky above or outside the walls" in note
-    assert "--include-outdoor" in note and "39 sensors inside walls" in note
-    assert len(kept) == 238 - 34 - 39 and kept.excluded_outdoor == 34
+    assert "--include-outdoor" in note and "15 sensors inside walls" in note
+    assert len(kept) == 214 - 34 - 15 == 165 and kept.excluded_outdoor == 34
     # every kept sensor is in the room: inner faces of the 0.25 m walls at x = ±3.75, y = ±2.75
     assert np.all(np.abs(kept.points[:, 0]) < 3.75) and np.all(np.abs(kept.points[:, 1]) < 2.75)
     outdoor, solid = classify_sensors(scene, [[0, -3.5, 0.8], [0, 0, 0.8], [0, 2.9, 0.8], [0, -12, 0.8]])

@@ -6,7 +6,7 @@ The grid (see :mod:`render.sensor_grid` for every convention):
   the ``--face`` boundary's plane; boundary: ``--face INDEX|MATERIAL``, ``--rect XMIN YMIN XMAX
   YMAX`` (world metres east/north), or by default the scene's footprint (XY bounds of the
   non-ground geometry; the whole bounds for a ground-only scene); points inside (or on) closed
-  solids are dropped;
+  solids, and points on a wall (within 1 mm of a vertical face: in its plane), are dropped;
 - or ``--facade INDEX|MATERIAL|MATERIAL:DIRECTION``: sensors 1 cm in front of a wall polygon,
   facing out (``walls:S``: the material's walls facing south, or an azimuth in degrees); a
   selection spanning several planes is refused with a list of its planar groups to pick from.
