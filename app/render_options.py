@@ -94,7 +94,8 @@ def add_accuracy_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--shadow-resolution", type=int,
                        help="shadow-map resolution per sky element [texels] (default 1024; requests of up to 16 probe "
                             "points use at least 2048², drawn only around the probes)")
-    group.add_argument("--sun-resolution", type=int, help="the sun's shadow-map resolution [texels] (default 2048)")
+    group.add_argument("--sun-resolution", type=int, help="the sun's shadow-map resolution [texels] (default 2048; probes and grids "
+                       "use at least 8192: one map over the probes' spread, 6 mm texels over 50 m)")
     group.add_argument("--no-sun", action="store_true", help="no direct-sun pass")
 
 

@@ -77,17 +77,27 @@ class RenderSettings:
     # them, 133 s / 50 s for 48 (the same values to 0.2 % against a 0.25° ray cast either way).
     sparse_probe_limit: int = 16
     probe_shadow_resolution: int = 2048
+    # The sun's map for probes and grids, at least: one map fitted to the probes' spread, so its
+    # texels set how near a sun-shadow edge a probe is still on its right side (2.4 cm at 2048²
+    # over 50 m, 6 mm at 8192²; checked against Radiance). One map costs no measurable time on
+    # llvmpipe (14 400 sensors: 5.04 s at 2048², 5.05 s at 8192²), 256 MiB while it is drawn.
+    probe_sun_resolution: int = 8192
 
     def map_resolution(self, base: int, sparse: bool) -> int:
         """The shadow-map resolution used: ``base``, raised for sparse probe requests."""
         return max(base, self.probe_shadow_resolution) if sparse else base
+
+    def sun_map_resolution(self, probes: bool, sparse: bool) -> int:
+        """The sun's shadow-map resolution: ``sun_resolution``, raised for probe requests."""
+        base = self.map_resolution(self.sun_resolution, sparse)
+        return max(base, self.probe_sun_resolution) if probes else base
 
     def validate(self) -> None:
         if self.mode not in MODES:
             raise InputError(f"unknown accumulation mode {self.mode!r}; choose one of {', '.join(MODES)}")
         if self.mode == "bits":
             validate_bits(self.bits, self.slices)
-        for name in ("shadow_resolution", "sun_resolution", "probe_shadow_resolution"):
+        for name in ("shadow_resolution", "sun_resolution", "probe_shadow_resolution", "probe_sun_resolution"):
             res = getattr(self, name)
             if not (16 <= res <= 8192) or res & (res - 1):
                 raise InputError(f"{name.replace('_', ' ')} must be a power of two from 16 to 8192, got {res}")
@@ -1689,7 +1699,7 @@ class Renderer:
         if reason:
             plan.skip("sun", 1, reason)
         else:
-            sun_res = settings.map_resolution(settings.sun_resolution, receivers.sparse)
+            sun_res = settings.sun_map_resolution(receivers.clearance, receivers.sparse)
             if self._sun_sum is not None and self._sun_sum[0] == self._sun_key(sun, receivers, settings):
                 plan.skip("sun", 1, "sun and receivers unchanged since the last render: its sum reused")
             else:
@@ -1712,7 +1722,7 @@ class Renderer:
     def _sun_key(self, sun, receivers: _Receivers, settings: RenderSettings) -> str:
         """What the sun's sum depends on: its direction and brightness, receivers, map and bias."""
         d, _ = self._sun_vector(sun)
-        resolution = settings.map_resolution(settings.sun_resolution, receivers.sparse)
+        resolution = settings.sun_map_resolution(receivers.clearance, receivers.sparse)
         vector = d[None, :] * float(sun.direct_normal_illuminance)
         return _digest(self._visibility_key(d[None, :], self._sun_facing(d, receivers), receivers, resolution, settings),
                        vector)
@@ -1787,7 +1797,7 @@ class Renderer:
                 t = time.perf_counter()
                 vector = sun_direction[None, :] * float(sun.direct_normal_illuminance)
                 facing = self._sun_facing(sun_direction, receivers)
-                sun_res = settings.map_resolution(settings.sun_resolution, receivers.sparse)
+                sun_res = settings.sun_map_resolution(receivers.clearance, receivers.sparse)
                 sun_key = self._sun_key(sun, receivers, settings)
                 if self._sun_sum is not None and self._sun_sum[0] == sun_key:
                     sun_values = self._sun_sum[1].copy()

@@ -6,6 +6,8 @@ models' adaptive quadrature, and the CPU ray cast with the same sky elements.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -351,3 +353,32 @@ def test_scene_without_geometry_is_a_clear_error(gl_context):
     with pytest.raises(InputError):
         scene = scene_from_arrays(np.zeros((0, 3)), np.zeros((0, 3), int), name="empty")
         Renderer(gl_context, scene)
+
+
+def test_probes_5_mm_either_side_of_a_sun_shadow_edge_among_distant_probes(gl_context):
+    """A 20 m block casts the sun's shadow (altitude 35°, due south) to y = 5 + 20/tan 35° m (the
+    closed form of its top edge's shadow). Probes 5 mm to 5 cm either side of that line, among 10
+    more spread over 80 m (not a sparse request: the sun's map spans them all), are shaded or lit
+    as the line says: the sun's probe map is fine enough (6 mm texels here; 2048² gave 2.4 cm and
+    lit the 5 mm point inside the shadow)."""
+    import trimesh
+
+    box = trimesh.creation.box(bounds=[[-5, -5, 0], [5, 5, 20]])
+    ground = np.array([[-100, -100, 0], [100, -100, 0], [100, 100, 0], [-100, 100, 0.0]])
+    scene = scene_from_arrays(np.vstack([ground, box.vertices]), np.vstack([[[0, 1, 2], [0, 2, 3]], box.faces + 4]))
+    edge = 5.0 + 20.0 / math.tan(math.radians(35.0))
+    offsets = np.array([-0.05, -0.02, -0.01, -0.005, 0.005, 0.01, 0.02, 0.05])
+    far = [[x, y, 0.0] for x in (-30, 30) for y in (-25, 0, 25)] + [[0, -25, 0], [0, 50, 0], [20, 50, 0], [-20, 50, 0]]
+    points = np.array([[0.0, edge + o, 0.0] for o in offsets] + far)
+    normals = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+    renderer = Renderer(gl_context, scene)
+    try:
+        result = renderer.render_probes(points, normals, None, Sun(SunPosition(35.0, 180.0), 70000.0),
+                                        RenderSettings(mode="float"))
+    finally:
+        renderer.release()
+    assert len(points) > RenderSettings().sparse_probe_limit
+    lit = 70000.0 * math.sin(math.radians(35.0))
+    expected = np.where(offsets > 0, lit, 0.0)
+    np.testing.assert_allclose(result.sun_illuminance[:len(offsets)], expected, rtol=1e-4)
+    assert "8192²" in result.plan.format()
