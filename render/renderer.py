@@ -31,6 +31,7 @@ from render.accumulation import MODES, SlicePlan, plan_accumulation, validate_bi
 from render.camera import gl_matrix_bytes, nearest_distance, view_projection
 from render.context import ensure_current
 from render.plan import EffectPlan
+from render.proximity import clearance_within
 from render.shader_loader import load_compute, load_program
 from render.shadow_maps import (FRAME_BYTES, OCCLUDER_BOXES, LightFrames, azimuth_arc, element_lowest,
                                 fit_light_frames, occluder_boxes, occluder_face_mask, pack_frames)
@@ -1832,25 +1833,6 @@ OFFSET_NONE_TEXELS = 2.0
 #: taps per receiver and element, over a radius of at most SEARCH_TEXELS texels.
 SEARCH_STEPS = 4
 SEARCH_TEXELS = 16.0
-
-
-def clearance_within(mesh: trimesh.Trimesh, points: np.ndarray, cap: float) -> np.ndarray:
-    """Distance [m] from each point to the nearest face of ``mesh``, or ``cap`` where none lies
-    within ``cap``: the faces whose bounds meet a point's box of half-side ``cap`` (rtree), then
-    trimesh's closest points on them. 0 where only faces it cannot measure (degenerate, NaN) are
-    near: the full normal offset, as on a surface."""
-    points = np.asarray(points, dtype=np.float64)
-    out = np.full(len(points), float(cap))
-    if not len(points) or cap <= 0.0:
-        return out
-    faces, counts = mesh.triangles_tree.intersection_v(points - cap, points + cap)
-    if not len(faces):
-        return out
-    owner = np.repeat(np.arange(len(points)), counts.astype(np.int64))
-    closest = trimesh.triangles.closest_point(mesh.triangles[faces.astype(np.int64)], points[owner])
-    distance = np.linalg.norm(closest - points[owner], axis=1)
-    np.minimum.at(out, owner, np.where(np.isfinite(distance), distance, 0.0))
-    return out
 
 
 def widened_arc(arc: tuple[float, float] | None, step: float) -> tuple[float, float] | None:

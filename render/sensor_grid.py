@@ -540,11 +540,15 @@ def select_faces(scene, spec, *, horizontal: bool | None = None) -> tuple[np.nda
 ON_WALL_M = 1e-3
 
 
-def wall_distance(scene, points) -> np.ndarray:
+def wall_distance(scene, points, cap: float = math.inf) -> np.ndarray:
     """Distance [m] from each point to the nearest wall: the scene's non-horizontal faces (trimesh's
     closest point on a triangle); at a work plane crossing vertical walls, the horizontal distance.
-    ``inf`` where the scene has no wall."""
+    ``inf`` where the scene has no wall. With a finite ``cap``, only walls within ``cap`` of a
+    point are measured (an rtree query: memory and time stay small beside detailed geometry), and
+    the distance is ``cap`` where none is."""
     import trimesh
+
+    from render.proximity import clearance_within
 
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     walls = np.abs(np.asarray(scene.face_normals)[:, 2]) <= HORIZONTAL_NZ
@@ -552,6 +556,8 @@ def wall_distance(scene, points) -> np.ndarray:
         return np.full(len(p), np.inf)
     mesh = trimesh.Trimesh(vertices=np.asarray(scene.vertices, dtype=np.float64),
                            faces=np.asarray(scene.faces)[walls], process=False, validate=False)
+    if math.isfinite(cap):
+        return clearance_within(mesh, p, cap)
     return np.asarray(trimesh.proximity.closest_point(mesh, p)[1], dtype=np.float64)
 
 
@@ -640,15 +646,14 @@ def work_plane_grid(scene, height: float, spacing: float, *, face=None, rect=Non
     if len(points) == 0:
         raise GridError(f"every grid point lies inside solid geometry ({boundary}, plane "
                         f"{height:g} m above its base): choose another boundary or height")
-    distance = wall_distance(scene, points)
-    on_wall = distance < ON_WALL_M
-    points, distance = points[~on_wall], distance[~on_wall]
+    on_wall = wall_distance(scene, points, cap=ON_WALL_M) < ON_WALL_M
+    points = points[~on_wall]
     if len(points) == 0:
         raise GridError(f"every grid point lies on a wall ({boundary}, spacing {spacing:g} m): choose another "
                         "spacing or boundary")
     near = 0
     if wall_margin > 0:
-        close = distance < wall_margin
+        close = wall_distance(scene, points, cap=wall_margin) < wall_margin
         near = int(close.sum())
         points = points[~close]
         if len(points) == 0:

@@ -247,7 +247,7 @@ def test_clearance_is_the_distance_to_the_nearest_face_up_to_its_cap():
     """A unit cube: distances to its faces, edges and corners in closed form, capped."""
     import trimesh
 
-    from render.renderer import clearance_within
+    from render.proximity import clearance_within
 
     v, f = _box((0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
     cube = trimesh.Trimesh(v, f, process=False)

@@ -217,3 +217,17 @@ def test_wall_margin_drops_the_perimeter_band_of_the_court():
         work_plane_grid(scene, 0.8, 0.8, rect=rect, wall_margin=20.0)
     with pytest.raises(GridError, match="wall margin"):
         work_plane_grid(scene, 0.8, 0.8, rect=rect, wall_margin=-1.0)
+
+
+def test_sensors_on_a_thin_wall_are_dropped_with_a_rectangle_boundary():
+    """A single-sided 3 m wall in the plane x = 1.5 m (an open mesh, no solid): of the 4 × 4
+    sensors at x, y ∈ {0.5, 1.5, 2.5, 3.5} m, the 3 of the column x = 1.5 with y within the wall's
+    0..3 m lie in its plane and are dropped; the 4th of that column (y = 3.5) and the rest stay."""
+    ground = [[-10, -10, 0], [10, -10, 0], [10, 10, 0], [-10, 10, 0]]
+    wall = [[1.5, 0, 0], [1.5, 3, 0], [1.5, 3, 3], [1.5, 0, 3]]
+    scene = scene_from_arrays(np.array(ground + wall, float), np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]]))
+    grid = work_plane_grid(scene, 0.85, 1.0, rect=(0, 0, 4, 4))
+    assert grid.excluded_on_wall == 3 and len(grid) == 13
+    on_column = grid.points[np.isclose(grid.points[:, 0], 1.5)]
+    np.testing.assert_allclose(on_column[:, 1], [3.5])
+    assert "3 on a wall (within 1 mm) dropped" in grid.describe()
