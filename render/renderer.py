@@ -335,6 +335,8 @@ class _Refinement:
     limited: str | None = None      # which pairs were refined, when not all
     skipped: str | None = None      # why nothing was refined
     levels: int = 0                 # levels of children drawn (1: Δ/2; 2: Δ/2 then Δ/4)
+    vectors: np.ndarray | None = field(default=None, repr=False)  # every level's V_k, stacked [lx]
+    level: float = 1.0              # reused: the correction scaled by this (the sky at another level)
 
 
 @dataclass
@@ -361,7 +363,9 @@ def level_factor(new: np.ndarray, old: np.ndarray) -> float | None:
 
     Every mode's sum is linear in the V_k at a scale proportional to them (``plan_accumulation``:
     s ∝ max_k |V_k| or Σ_k |V_k|), so a sky that changes only its level needs no new sum: the
-    integers q_k = round(f_k / s) are the same at α·s, and the result is α times the last one.
+    integers q_k = round(f_k / s) are those of α·V_k at α·s (in exact arithmetic; the GPU's float32
+    products may round a few of them the other way), and α times the last result is within α times
+    its bound, the new plan's bound, of the new exact sum.
     """
     new, old = np.asarray(new, dtype=np.float64), np.asarray(old, dtype=np.float64)
     if new.shape != old.shape or not new.size:
@@ -1403,6 +1407,9 @@ class Renderer:
                 what += f"; refined: {refinement.limited}"
             if refinement.skipped:
                 result.plan.skip("edge refinement", 1, refinement.skipped)
+            elif refinement.reused and refinement.level != 1.0:
+                result.plan.skip("edge refinement", refinement.pairs,
+                                 what + f": the same sky at {refinement.level:.6g}× its level, correction scaled")
             elif refinement.reused:
                 result.plan.skip("edge refinement", refinement.pairs, what + ": sky and probes unchanged, correction reused")
             else:
@@ -1466,11 +1473,19 @@ class Renderer:
         resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
         arrays = [self._sky_arrays(sky) for sky in levels]  # (directions, vectors) per level
         vectors = [v for _, v in arrays]
-        key = _digest("refine", *(a for pair in arrays for a in pair), receivers.key, resolution,
+        stacked = np.vstack(vectors)
+        # The V_k are not in the key: the correction is linear in them, and the pairs refined are
+        # chosen by their relative weights, so a sky at another level scales the kept correction.
+        key = _digest("refine", *(d for d, _ in arrays), receivers.key, resolution,
                       settings.normal_offset_texels, settings.depth_bias_texels, REFINE_PAIR_LIMIT,
                       REFINE_LEVEL_DILATION)
-        if self._refinement is not None and self._refinement.key == key:
-            return replace(self._refinement, correction=self._refinement.correction.copy(), maps=0, reused=True)
+        kept = self._refinement
+        level = level_factor(stacked, kept.vectors) if kept is not None and kept.key == key and \
+            kept.vectors is not None else None
+        if level is not None:
+            self._refinement = replace(kept, correction=kept.correction * level, vectors=stacked.copy())
+            return replace(self._refinement, correction=self._refinement.correction.copy(), maps=0, reused=True,
+                           level=level)
         grids = [element_grid(sky) for sky in levels]        # (Nθ, Nφ) element indices per level
         normals = receivers.normals[:probes]
         coarse_d, coarse_v = arrays[0]
@@ -1573,7 +1588,8 @@ class Renderer:
             correction += np.bincount(pair_probe, weights=child_terms - parent_terms, minlength=probes)
             refined_levels.append((np.repeat(pair_probe, 4), child.ravel(), child_visible.ravel(), child_found.ravel()))
         note = "; ".join(limited) + " (render at a finer Δ for the rest)" if limited else None
-        self._refinement = _Refinement(key, correction.copy(), seen, limited=note, levels=len(refined_levels))
+        self._refinement = _Refinement(key, correction.copy(), seen, limited=note, levels=len(refined_levels),
+                                       vectors=stacked.copy())
         return _Refinement(key, correction, seen, int(maps), limited=note, levels=len(refined_levels))
 
     def _children_visibility(self, receivers: _Receivers, probes: int, parent, child_sky, pair_probe: np.ndarray,
@@ -1784,8 +1800,9 @@ class Renderer:
                     stats.sky_reused = stats.visibility_reused = True
                 elif level is not None:
                     # The slice plan is this sky's (planned above at the scale α·s); the integers
-                    # summed are the last sky's.
+                    # summed are the last sky's. Kept as this sky's sum from now on.
                     sky = self._sky_sum.values * level
+                    self._sky_sum = _SkySum(sky_key, vectors.copy(), sky.copy(), slice_plan)
                     stats.sky_reused = stats.sky_rescaled = stats.visibility_reused = True
                 else:
                     self._sky_sum = None

@@ -9,6 +9,7 @@ import pytest
 from render.accumulation import exact_bits_sum, plan_accumulation, slice_digit_bounds
 from render.renderer import Renderer, RenderSettings
 from render.scene import load_scene, scene_from_arrays
+from sky_models.sun import SunPosition
 from tests.sky_fixtures import uniform_sky, vector_solid_angles
 
 L = 10000.0 / np.pi
@@ -323,13 +324,21 @@ def test_streamed_visibility_equals_cached(gl_context, courtyard, mode, monkeypa
     third = renderer.render_image(scene.camera, 40, 32, other, None, streamed)
     assert third.stats.sky_reused and third.stats.shadow_maps_drawn == 0
     np.testing.assert_array_equal(third.illuminance, second.illuminance)
+    # The same distribution at twice its level: the kept sum is scaled (×2 is exact), nothing drawn.
+    brighter = SimpleNamespace(directions=other.directions, irradiance_vectors=2.0 * other.irradiance_vectors)
+    fourth = renderer.render_image(scene.camera, 40, 32, brighter, None, streamed)
+    assert fourth.stats.sky_rescaled and fourth.stats.shadow_maps_drawn == 0
+    np.testing.assert_array_equal(fourth.illuminance, 2.0 * second.illuminance)
 
 
-@pytest.mark.parametrize("mode", ["float", "bits", "accum"])
+@pytest.mark.parametrize("mode", ["float", "bits", "accum", "naive8"])
 def test_a_sky_level_change_scales_the_sum_without_drawing(gl_context, courtyard, mode):
     """The same distribution at 2.5× its level (a diffuse-illuminance change) draws no pass and no
-    map: the sum is scaled. It equals a fresh renderer's sum of the brighter sky (the same integers
-    at 2.5× the scale), and on open ground it is π·L at the new level (the closed form)."""
+    map: the sum is scaled. The last sum was within the mode's bound of the exact sum, so the
+    scaled one is within 2.5× that bound (the bound of the brighter sky's plan) of the brighter
+    sky's exact sum: here a fresh renderer's float sum. (Against a fresh sum in the same mode it may
+    differ by one unit s at a few pixels: the GPU's float32 products round differently at 2.5×.)
+    On open ground it is π·L at the new level (the closed form)."""
     scene, renderer = courtyard
     sky = _gradient_sky(10.0)
     brighter = SimpleNamespace(directions=sky.directions, irradiance_vectors=2.5 * sky.irradiance_vectors)
@@ -341,14 +350,23 @@ def test_a_sky_level_change_scales_the_sum_without_drawing(gl_context, courtyard
     assert any(s.name == "sky summation" and "2.5× its level" in s.reason for s in plan.skipped)
     scaled = renderer.render_image(scene.camera, 48, 40, brighter, None, settings)
     assert scaled.stats.sky_rescaled and scaled.stats.shadow_maps_drawn == scaled.stats.element_passes == 0
+    # The same sky once more: its sum is now the kept one, reused as it is.
+    again = renderer.render_image(scene.camera, 48, 40, brighter, None, settings)
+    assert again.stats.sky_reused and not again.stats.sky_rescaled
+    np.testing.assert_array_equal(again.illuminance, scaled.illuminance)
     fresh_renderer = Renderer(gl_context, scene)
     try:
+        exact = fresh_renderer.render_image(scene.camera, 48, 40, brighter, None,
+                                            RenderSettings(mode="float", shadow_resolution=256))
         fresh = fresh_renderer.render_image(scene.camera, 48, 40, brighter, None, settings)
     finally:
         fresh_renderer.release()
-    assert not fresh.stats.sky_rescaled and fresh.stats.shadow_maps_drawn > 0
-    np.testing.assert_allclose(scaled.illuminance, fresh.illuminance, rtol=1e-5, atol=1e-3)
+    assert not fresh.stats.sky_rescaled and fresh.stats.shadow_maps_drawn == 0 and fresh.stats.visibility_reused
+    bound = fresh.slice_plan.error_bound_lux
     assert scaled.slice_plan.scale == pytest.approx(fresh.slice_plan.scale, rel=1e-12)
+    assert np.max(np.abs(scaled.illuminance - exact.illuminance)) <= bound + 1e-4 * exact.illuminance.max()
+    if mode != "naive8":   # naive8's bound is most of the light
+        np.testing.assert_allclose(scaled.illuminance, fresh.illuminance, rtol=1e-4, atol=2.0 * bound)
     # Another distribution is summed again, not scaled.
     other = renderer.render_image(scene.camera, 48, 40, uniform_sky(L, 10.0), None, settings)
     assert not other.stats.sky_rescaled and other.stats.element_passes == fresh.stats.element_passes
@@ -363,6 +381,32 @@ def test_a_sky_level_change_scales_the_sum_without_drawing(gl_context, courtyard
         ground.release()
     assert level.stats.sky_rescaled
     np.testing.assert_allclose(level.illuminance, np.pi * 3.0 * L, rtol=1e-5, atol=level.slice_plan.error_bound_lux)
+
+
+def test_a_sky_level_change_scales_the_edge_refinement_too(gl_context):
+    """Probes with two levels of edge refinement: the sky at 1.7× its level draws no map at all,
+    the correction is scaled (the plan says so), and the values are 1.7× the first ones."""
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+    from tests.test_render_accuracy import _courtyard_probes
+
+    scene, points, normals = _courtyard_probes()
+    skies = {}
+    for level in (1.0, 1.7):
+        model = create_sky_model("cie", cie_type=12, zenith_luminance=3000.0 * level, sun=SunPosition(35.0, 135.0))
+        skies[level] = [discretise_sky(model, d, d) for d in (10.0, 5.0, 2.5)]
+    settings = RenderSettings(mode="float")
+    renderer = Renderer(gl_context, scene)
+    try:
+        first = renderer.render_probes(points, normals, skies[1.0][0], None, settings, refined=skies[1.0][1:])
+        scaled = renderer.render_probes(points, normals, skies[1.7][0], None, settings, refined=skies[1.7][1:])
+    finally:
+        renderer.release()
+    assert first.stats.shadow_maps_drawn > 0 and first.plan.count("edge refinement") > 0
+    assert scaled.stats.shadow_maps_drawn == 0 and scaled.stats.sky_rescaled
+    assert any(s.name == "edge refinement" and "1.7× its level, correction scaled" in s.reason
+               for s in scaled.plan.skipped)
+    np.testing.assert_allclose(scaled.illuminance, 1.7 * first.illuminance, rtol=1e-9)
 
 
 def test_a_sun_change_keeps_the_sky_sum_and_a_sky_change_the_sun_sum(gl_context, courtyard):
