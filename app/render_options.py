@@ -220,7 +220,7 @@ def print_accuracy_notes(plan, settings: Settings, args=None, file=None, where: 
         print(f"warning: {plan.warning}", file=file)
     note = sun_not_drawn_note(plan)
     if note:
-        print(note, file=file or sys.stderr)
+        print(note, file=file)
     mode_note(settings, args, file=file)
 
 
@@ -244,15 +244,16 @@ def load_scene_from_args(args, stem: str = "scene"):
 
 
 def print_scene_notes(scene, stem: str = "scene", file=None) -> None:
-    """What the loader did to the model (faces dropped or flipped, vertices merged, a local origin,
-    an up axis or units taken by default), one ``note:`` line each on stderr."""
+    """What the loader did to the model (faces dropped or flipped, a local origin, an up axis or
+    units taken by default), one ``note:`` line each on stderr."""
     for note in scene.report.notes:
         print(f"{stem}: note: {scene.name}: {note}", file=file or sys.stderr)
 
 
 def sun_not_drawn_note(plan) -> str | None:
     """A note where a sun was asked for (a position given) but has no direct normal illuminance:
-    the sky model defines none (CIE general skies, uniform), so only the sky is computed."""
+    the sky model defines none (CIE general skies, uniform), so only the sky is computed. (A
+    direct normal illuminance of 0, as a weather file's overcast hour gives, is no such case.)"""
     for skipped in plan.skipped:
         if skipped.name == "sun" and "no direct normal illuminance" in skipped.reason:
             return ("note: the sun's position is given but no direct sun is computed: this sky model "

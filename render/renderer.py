@@ -1637,8 +1637,10 @@ class Renderer:
         if altitude <= 0.0:
             return None, f"the sun is below the horizon (altitude {altitude:.2f}°)"
         e_dn = sun.direct_normal_illuminance
-        if e_dn is None or e_dn <= 0.0:
+        if e_dn is None:
             return None, "no direct normal illuminance for the sun (give --sun-illuminance)"
+        if e_dn <= 0.0:
+            return None, "the sun's direct normal illuminance is 0 lx (no direct sun this hour, or as given)"
         d = np.asarray(sun.position.direction, dtype=np.float64)
         return d, None
 

@@ -485,8 +485,9 @@ def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
            groups: list[str], *, unit_scale: float, up_axis: str,
            albedo_by_material: dict[str, float], default_albedo: float,
            site: Site | None, camera_spec: dict | None, notes: list[str],
-           where: str) -> Scene:
-    """Validate raw mesh arrays (file units, file frame) and assemble a Scene."""
+           where: str, mesh_format: str = "") -> Scene:
+    """Validate raw mesh arrays (file units, file frame) and assemble a Scene; ``mesh_format``: the
+    mesh file's suffix."""
     if len(world_file) == 0 or len(faces) == 0:
         raise SceneError(f"{where}: mesh is empty (no vertices or no faces)")
     bad_v = ~np.isfinite(world_file).all(axis=1)
@@ -504,13 +505,14 @@ def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
                          f"{int(np.nonzero(bad_f)[0][0]) + 1})")
 
     # units and axes, in float64, then the local origin (before any float32 use)
-    precision = float32_precision(world_file[np.unique(faces)]) * unit_scale \
-        if source.suffix.lower() in FLOAT32_FORMATS else 0.0
+    mesh_format = mesh_format.lower()
+    precision = float32_precision(world_file[np.unique(faces)]) * unit_scale if mesh_format in FLOAT32_FORMATS else 0.0
     if precision > FLOAT32_NOTE_M:
-        notes.append(f"vertices up to {np.abs(world_file).max() * unit_scale:.6g} m from the file's origin, stored as "
-                     f"float32 (as {source.suffix.lower()} stores them), which steps by {precision:.3g} m there: detail "
-                     "finer than that was lost in the file; store the model near the origin and georeference it "
-                     "with a node translation (double precision), or write it as OBJ")
+        notes.append(f"every vertex, up to {np.abs(world_file).max() * unit_scale:.6g} m from the file's origin, is a "
+                     f"float32 value, which steps by {precision:.3g} m there: if the {mesh_format} file stores them so "
+                     "(not placed by a node translation), detail finer than that was lost in it; store the model "
+                     "near the origin and georeference it with a node translation (double precision), or write "
+                     "it as OBJ")
     world = (world_file * unit_scale) @ _ROT[up_axis].T
     # vertices used by faces only
     used = np.unique(faces)
@@ -552,8 +554,6 @@ def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
     faces, n_fixed, face_closed = _orient_faces(local, faces)
     if n_fixed:
         notes.append(f"flipped {n_fixed} face(s) to make normals consistent / outward")
-    if dup_merged:
-        notes.append(f"merged {dup_merged} duplicate vertex/vertices")
     if np.any(origin != 0):
         notes.append(f"large coordinates: local origin {origin.tolist()} m "
                      "(world = local + origin)")
@@ -724,7 +724,7 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
     v, f, g = _read_mesh(p)
     return _build(p.stem, p, v, f, g, unit_scale=scale, up_axis=up_axis,
                   albedo_by_material={}, default_albedo=DEFAULT_ALBEDO, site=None,
-                  camera_spec=None, notes=notes, where=where)
+                  camera_spec=None, notes=notes, where=where, mesh_format=suffix)
 
 
 def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
@@ -808,7 +808,7 @@ def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
         raise SceneError(f"{where}: mesh.path: {exc}") from exc
     return _build(name, p, v, f, g, unit_scale=scale, up_axis=up_axis,
                   albedo_by_material=albedo, default_albedo=default, site=site,
-                  camera_spec=cam, notes=[], where=f"{where} (mesh {mesh_path.name})")
+                  camera_spec=cam, notes=[], where=f"{where} (mesh {mesh_path.name})", mesh_format=mesh_path.suffix)
 
 
 def scene_from_arrays(vertices, faces, name: str = "arrays", albedo=0.5, *,

@@ -574,3 +574,15 @@ def test_probe_prints_the_loaders_notes_and_says_when_a_given_sun_is_not_drawn(t
     assert "no direct sun is computed" in err and "--sun-illuminance" in err
     assert main(["probe", str(mesh), "--points", str(points), *sky, "--sun-illuminance", "70000"]) == 0
     assert "no direct sun is computed" not in capsys.readouterr().err
+    # A direct normal illuminance of 0 (an overcast weather hour) is a sun with no light, not a missing one.
+    assert main(["probe", str(mesh), "--points", str(points), *sky, "--sun-illuminance", "0"]) == 0
+    err = capsys.readouterr().err
+    assert "no direct sun is computed" not in err and "direct normal illuminance is 0 lx" in err
+    # render and grid print the same notes.
+    assert main(["render", str(mesh), "--out", str(tmp_path / "r.png"), *sky]) == 0
+    captured = capsys.readouterr()   # render prints its plan and accuracy notes on stdout
+    assert "render: note: plain: up axis y (glTF default)" in captured.err
+    assert "no direct sun is computed" in captured.out
+    assert main(["grid", str(mesh), "--spacing", "10", "--no-picture", "--out", str(tmp_path / "g"), *sky]) == 0
+    err = capsys.readouterr().err
+    assert "grid: note: plain: up axis y (glTF default)" in err and "grid: note: the sun's position is given" in err

@@ -433,7 +433,10 @@ def test_a_gltf_with_georeferenced_float32_vertices_says_what_precision_is_left(
     box = trimesh.creation.box(bounds=[[0, 0, 0], [3.3, 2.7, 1.9]])
     far = _gltf(tmp_path / "far.gltf", [("body", box.vertices + [500123.4, 35.0, -6200456.7], box.faces)])
     notes = " ".join(load_scene(far).report.notes)
-    assert "stored as float32" in notes and "steps by 0.5 m" in notes
+    assert "is a float32 value, which steps by 0.5 m there" in notes
+    # The same mesh through a scene file (the usual layout).
+    (tmp_path / "scene.toml").write_text('[mesh]\npath = "far.gltf"\nunits = "m"\nup = "y"\n')
+    assert any("steps by 0.5 m" in n for n in load_scene(tmp_path).report.notes)
     near = load_scene(_gltf(tmp_path / "near.gltf", [("body", box.vertices, box.faces)]))
     assert not any("float32" in n for n in near.report.notes)
     # An OBJ (text, any precision) with whole-metre coordinates that happen to be float32 values.
