@@ -81,7 +81,8 @@ class RenderSettings:
     # The sun's map for probes and grids, at least: one map fitted to the probes' spread, so its
     # texels set how near a sun-shadow edge a probe is still on its right side (2.4 cm at 2048²
     # over 50 m, 6 mm at 8192²; checked against Radiance). One map costs no measurable time on
-    # llvmpipe (14 400 sensors: 5.04 s at 2048², 5.05 s at 8192²), 256 MiB while it is drawn.
+    # llvmpipe (14 400 sensors: 5.04 s at 2048², 5.05 s at 8192²); its 256 MiB atlas is the size of
+    # the probes' sky atlas (16 maps of 2048²), and it is kept within atlas_bytes.
     probe_sun_resolution: int = 8192
 
     def map_resolution(self, base: int, sparse: bool) -> int:
@@ -89,9 +90,13 @@ class RenderSettings:
         return max(base, self.probe_shadow_resolution) if sparse else base
 
     def sun_map_resolution(self, probes: bool, sparse: bool) -> int:
-        """The sun's shadow-map resolution: ``sun_resolution``, raised for probe requests."""
+        """The sun's shadow-map resolution: ``sun_resolution``, raised for probe requests to
+        ``probe_sun_resolution`` as far as one map fits ``atlas_bytes``."""
         base = self.map_resolution(self.sun_resolution, sparse)
-        return max(base, self.probe_sun_resolution) if probes else base
+        if not probes:
+            return base
+        fits = 1 << int(math.floor(math.log2(math.sqrt(max(self.atlas_bytes, 4 * 16 * 16) / 4.0))))
+        return max(base, min(self.probe_sun_resolution, fits))
 
     def validate(self) -> None:
         if self.mode not in MODES:

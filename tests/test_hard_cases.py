@@ -382,3 +382,12 @@ def test_probes_5_mm_either_side_of_a_sun_shadow_edge_among_distant_probes(gl_co
     expected = np.where(offsets > 0, lit, 0.0)
     np.testing.assert_allclose(result.sun_illuminance[:len(offsets)], expected, rtol=1e-4)
     assert "8192²" in result.plan.format()
+
+
+def test_the_probes_sun_map_stays_within_the_atlas_budget():
+    """8192² (256 MiB of depth) for probes by default; a smaller atlas budget lowers it to the
+    largest power of two that fits, never below sun_resolution; images keep sun_resolution."""
+    assert RenderSettings().sun_map_resolution(probes=True, sparse=False) == 8192
+    assert RenderSettings().sun_map_resolution(probes=False, sparse=False) == 2048
+    assert RenderSettings(atlas_bytes=100 << 20).sun_map_resolution(probes=True, sparse=False) == 4096
+    assert RenderSettings(atlas_bytes=1 << 20, sun_resolution=1024).sun_map_resolution(probes=True, sparse=True) == 2048
