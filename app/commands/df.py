@@ -16,7 +16,8 @@ sensors (a ray straight up meets the model, and most horizontal rays meet walls:
 render.sensor_grid.classify_sensors), drops the others and sensors inside walls, and says how
 many ("dropped 34 sensors with open sky above or outside the walls (outdoors); use
 --include-outdoor to keep them"). A grid with no indoor sensor (a courtyard, open ground: no roof)
-is kept whole, and the output says so. ``--include-outdoor`` keeps every sensor.
+is kept whole, and the output says so. ``--include-outdoor`` keeps every sensor but those inside
+closed solids or on a wall (``render.sensor_grid.work_plane_grid``).
 """
 from __future__ import annotations
 
