@@ -432,11 +432,13 @@ class GuiApp:
         e = result.illuminance[result.mask] if result.mask is not None else result.illuminance.ravel()
         stats = result.stats
         kept = [name for name, kept in (("sky", stats.sky_reused and not stats.sky_rescaled),
-                                        ("sun", stats.sun_reused)) if kept]
+                                        ("sun", stats.sun_reused and not stats.sun_rescaled)) if kept]
         reuse = (f", {' and '.join(kept)} unchanged (reused)" if kept
                  else ", visibility reused" if stats.visibility_reused and not stats.sky_rescaled else "")
         if stats.sky_rescaled:
             reuse += ", the sky's sum scaled to its new level"
+        if stats.sun_rescaled:
+            reuse += ", the sun's sum scaled to its new brightness"
         text = f"{'Coarse preview' if coarse else 'Rendered'} in {seconds:.2f} s{reuse}"
         if e.size:
             text += f" — E min {e.min():.0f} lx, median {np.median(e):.0f} lx, max {e.max():.0f} lx"

@@ -556,6 +556,7 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
                  "full_bits_runs_s": bits_runs, "full_float_runs_s": float_runs,
                  "sky_change_s": t_sky, "sky_change_float_s": t_sky_float, "sun_change_s": t_sun,
                  "sky_level_change_s": t_level, "sky_level_rescaled": bool(level_change.stats.sky_rescaled),
+                 "sun_change_rescaled": bool(sun_change.stats.sun_rescaled),
                  "default_slices": default_bits.slices, "full_default_s": t_full_default,
                  "sky_change_default_s": t_sky_default, "default_passes": default_full.stats.element_passes,
                  "sun_move_s": t_sun_move, "sun_move_maps": sun_move.stats.shadow_maps_drawn,
@@ -735,7 +736,8 @@ def format_report(rows, checks, paper, paths, radiance, goals, label: str) -> st
                f"{paths['sky_change_default_s'] / paths['full_default_s']:.3f} of its full render"]
               if "sky_change_default_s" in paths else []),
             f"  sun brightness change, sky sum kept {paths['sun_change_s']:8.3f} s  {paths['sun_change_s'] / fb:.3f}  "
-            f"({paths['sun_change_maps']} maps drawn)",
+            f"({paths['sun_change_maps']} maps drawn"
+            + ("; the sun's sum scaled)" if paths.get("sun_change_rescaled") else ")"),
             f"  sun move (40° → 45°), sky sum kept {paths['sun_move_s']:8.3f} s  {paths['sun_move_s'] / fb:.3f}  "
             f"({paths['sun_move_maps']} map drawn: the sun's)",
             f"  coarse preview (15°, {paths['size'] // 4}², float) {paths['preview_s']:8.3f} s  {paths['preview_s'] / fb:.3f}",

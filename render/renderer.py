@@ -122,6 +122,7 @@ class RenderStats:
     # scaled by α instead of formed again (every mode's integers are the same at the scale α·s).
     sky_rescaled: bool = False
     sun_reused: bool = False
+    sun_rescaled: bool = False   # the same sun at another brightness: its sum scaled
     # Receiver × sky element pairs the visibility pass ran for (at most these read a shadow map),
     # of all pairs of valid receivers and mapped elements: for the others the element lies above
     # the receiver's occluder ceiling (occluder_ceiling.glsl).
@@ -345,12 +346,13 @@ class _Refinement:
 
 
 @dataclass
-class _SkySum:
-    """The last sky sum, what it depends on, and the V_k it was formed from."""
+class _KeptSum:
+    """A component's last sum (the sky's or the sun's), what it depends on, and the V_k it was
+    formed from."""
 
     key: str                 # visibility and the mode's arithmetic (not the V_k)
-    vectors: np.ndarray      # (K,3) float64 V_k [lx]
-    values: np.ndarray       # E_sky per receiver [lx]
+    vectors: np.ndarray      # (K,3) float64 V_k [lx] (the sun: its direction × direct normal illuminance)
+    values: np.ndarray       # E per receiver [lx]
     slice_plan: SlicePlan | None
 
     def factor(self, key: str, vectors: np.ndarray) -> float | None:
@@ -423,9 +425,9 @@ class Renderer:
         self._receivers: _Receivers | None = None
         # The last sky and sun sums: a render that changes only one component recomputes only that
         # one, and a sky that only changes its level scales the sky's.
-        self._sky_sum: _SkySum | None = None
+        self._sky_sum: _KeptSum | None = None
         self._refinement: tuple | None = None   # (key, correction, pairs) of the last edge refinement
-        self._sun_sum: tuple | None = None
+        self._sun_sum: _KeptSum | None = None
         self._last_fit: tuple | None = None
         self._solid_vertices = 0
         self._nearest: tuple | None = None
@@ -1724,8 +1726,11 @@ class Renderer:
             plan.skip("sun", 1, reason)
         else:
             sun_res = settings.sun_map_resolution(receivers.clearance, receivers.sparse)
-            if self._sun_sum is not None and self._sun_sum[0] == self._sun_key(sun, receivers, settings):
+            level = self._sun_level(sun, receivers, settings)
+            if level == 1.0:
                 plan.skip("sun", 1, "sun and receivers unchanged since the last render: its sum reused")
+            elif level is not None:
+                plan.skip("sun", 1, f"the same sun at {level:.6g}× its direct normal illuminance: its sum scaled")
             else:
                 plan.run("sun", 1, f"direct sun, its own {sun_res}² shadow map, added in float32")
         plan.skip("ground-reflected light", 1, "not computed: no reflected light in these values (as a daylight "
@@ -1744,12 +1749,18 @@ class Renderer:
         return np.array([bool(len(receivers.normals)) and bool((receivers.normals @ sun_direction > 0).any())])
 
     def _sun_key(self, sun, receivers: _Receivers, settings: RenderSettings) -> str:
-        """What the sun's sum depends on: its direction and brightness, receivers, map and bias."""
+        """What the sun's sum depends on besides its brightness: its direction, receivers, map and bias."""
         d, _ = self._sun_vector(sun)
         resolution = settings.sun_map_resolution(receivers.clearance, receivers.sparse)
-        vector = d[None, :] * float(sun.direct_normal_illuminance)
-        return _digest(self._visibility_key(d[None, :], self._sun_facing(d, receivers), receivers, resolution, settings),
-                       vector)
+        return self._visibility_key(d[None, :], self._sun_facing(d, receivers), receivers, resolution, settings)
+
+    def _sun_level(self, sun, receivers: _Receivers, settings: RenderSettings) -> float | None:
+        """α where the kept sun sum is this sun's at 1/α its brightness (1: the same sun), else None."""
+        if self._sun_sum is None:
+            return None
+        d, _ = self._sun_vector(sun)
+        return self._sun_sum.factor(self._sun_key(sun, receivers, settings),
+                                    d[None, :] * float(sun.direct_normal_illuminance))
 
     def _sky_component(self, directions, vectors, contributes, receivers: _Receivers, resolution: int,
                        settings: RenderSettings, stats: RenderStats, progress, cancel, spread=None):
@@ -1809,13 +1820,13 @@ class Renderer:
                     # The slice plan is this sky's (planned above at the scale α·s); the integers
                     # summed are the last sky's. Kept as this sky's sum from now on.
                     sky = self._sky_sum.values * level
-                    self._sky_sum = _SkySum(sky_key, vectors.copy(), sky.copy(), slice_plan)
+                    self._sky_sum = _KeptSum(sky_key, vectors.copy(), sky.copy(), slice_plan)
                     stats.sky_reused = stats.sky_rescaled = stats.visibility_reused = True
                 else:
                     self._sky_sum = None
                     sky, slice_plan = self._sky_component(directions, vectors, contributes, receivers, resolution,
                                                           settings, stats, progress, cancel, spread)
-                    self._sky_sum = _SkySum(sky_key, vectors.copy(), sky.copy(), slice_plan)
+                    self._sky_sum = _KeptSum(sky_key, vectors.copy(), sky.copy(), slice_plan)
             sun_values = np.zeros(texels)
             sun_direction, _ = self._sun_vector(sun)
             if sun_direction is not None:
@@ -1824,16 +1835,19 @@ class Renderer:
                 facing = self._sun_facing(sun_direction, receivers)
                 sun_res = settings.sun_map_resolution(receivers.clearance, receivers.sparse)
                 sun_key = self._sun_key(sun, receivers, settings)
-                if self._sun_sum is not None and self._sun_sum[0] == sun_key:
-                    sun_values = self._sun_sum[1].copy()
+                level = self._sun_level(sun, receivers, settings)
+                if level is not None:
+                    sun_values = self._sun_sum.values * level
+                    self._sun_sum = _KeptSum(sun_key, vector.copy(), sun_values.copy(), None)
                     stats.sun_reused = True
+                    stats.sun_rescaled = level != 1.0
                 else:
                     vis, reused = self._visibility(sun_direction[None, :], facing, receivers, sun_res,
                                                    self._sun_visibility, None, cancel)
                     stats.shadow_maps_drawn += 0 if reused else vis.maps_drawn
                     self._sun_visibility = vis
                     sun_values = self._sum_float(vis, vector, receivers)
-                    self._sun_sum = (sun_key, sun_values.copy(), None)
+                    self._sun_sum = _KeptSum(sun_key, vector.copy(), sun_values.copy(), None)
                 stats.seconds["sun"] = time.perf_counter() - t
             if progress is not None:
                 progress(1.0, "done")

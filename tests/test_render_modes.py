@@ -416,7 +416,7 @@ def test_a_sun_change_keeps_the_sky_sum_and_a_sky_change_the_sun_sum(gl_context,
 
     scene, renderer = courtyard
     sky, other_sky = uniform_sky(L, 10.0), _gradient_sky(10.0)
-    sun, other_sun = Sun(SunPosition(40.0, 200.0), 60000.0), Sun(SunPosition(40.0, 200.0), 30000.0)
+    sun, other_sun = Sun(SunPosition(40.0, 200.0), 60000.0), Sun(SunPosition(45.0, 200.0), 30000.0)
     settings = RenderSettings(mode="bits", shadow_resolution=256, sun_resolution=256)
     renderer.invalidate_visibility()
     first = renderer.render_image(scene.camera, 48, 40, sky, sun, settings)
@@ -425,7 +425,7 @@ def test_a_sun_change_keeps_the_sky_sum_and_a_sky_change_the_sun_sum(gl_context,
     assert plan.count("sky group pass") == 0 and any(s.name == "sky summation" for s in plan.skipped)
     sun_changed = renderer.render_image(scene.camera, 48, 40, sky, other_sun, settings)
     assert sun_changed.stats.sky_reused and not sun_changed.stats.sun_reused
-    assert sun_changed.stats.element_passes == 0 and sun_changed.stats.shadow_maps_drawn == 0
+    assert sun_changed.stats.element_passes == 0 and sun_changed.stats.shadow_maps_drawn == 1   # the sun's map
     np.testing.assert_array_equal(sun_changed.sky_illuminance, first.sky_illuminance)
     sky_changed = renderer.render_image(scene.camera, 48, 40, other_sky, other_sun, settings)
     assert sky_changed.stats.sun_reused and not sky_changed.stats.sky_reused
@@ -437,8 +437,21 @@ def test_a_sun_change_keeps_the_sky_sum_and_a_sky_change_the_sun_sum(gl_context,
             np.testing.assert_array_equal(result.illuminance, fresh.illuminance)
     finally:
         fresh_renderer.release()
-    # The sun at half the brightness: its sum is half (checks that the sun's sum was redone).
-    np.testing.assert_allclose(sun_changed.sun_illuminance, first.sun_illuminance / 2, rtol=1e-6)
+    # The same sun at half its brightness: its sum is scaled (×0.5 is exact), no map drawn, and it
+    # equals a fresh renderer's to float32 rounding.
+    dimmer = Sun(other_sun.position, 15000.0)
+    plan = renderer.plan_image(scene.camera, 48, 40, other_sky, dimmer, settings)
+    assert any(s.name == "sun" and "0.5× its direct normal illuminance" in s.reason for s in plan.skipped)
+    dimmed = renderer.render_image(scene.camera, 48, 40, other_sky, dimmer, settings)
+    assert dimmed.stats.sun_rescaled and dimmed.stats.shadow_maps_drawn == 0
+    np.testing.assert_array_equal(dimmed.sun_illuminance, 0.5 * sky_changed.sun_illuminance)
+    fresh_renderer = Renderer(gl_context, scene)
+    try:
+        fresh = fresh_renderer.render_image(scene.camera, 48, 40, other_sky, dimmer, settings)
+    finally:
+        fresh_renderer.release()
+    np.testing.assert_allclose(dimmed.sun_illuminance, fresh.sun_illuminance, rtol=1e-6, atol=1e-3)
+    assert dimmed.sun_illuminance.max() > 1000.0   # some receivers are in the sun
 
 
 def test_a_cancelled_rebuild_does_not_leave_released_visibility_behind(gl_context, courtyard):
