@@ -401,7 +401,10 @@ class GuiApp:
             plan = self.renderer.plan_image(inputs.camera, width, height, inputs.elements, inputs.sun, rs)
             passes = sum(p.count for p in plan.passes)
             w.accuracy_panel.show_plan(plan, passes, warn=not coarse)   # the preview's Δ is not the settings'
-            w.plan_panel.show_plan(plan.format())
+            notes = self.scene.report.notes
+            w.plan_panel.show_plan((f"Scene {self.scene.name}: the loader's notes\n"
+                                    + "".join(f"  - {note}\n" for note in notes) + "\n" if notes else "")
+                                   + plan.format())
             w.show_message("Rendering (coarse preview)…" if coarse else "Rendering…")
             result = self.renderer.render_image(inputs.camera, width, height, inputs.elements, inputs.sun, rs,
                                                 progress=self._progress, cancel=lambda: self.cancel_requested)

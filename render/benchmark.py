@@ -549,7 +549,7 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         t_preview = time.perf_counter() - t
         m = ffull.mask
         base_err = float(np.abs(base[m] - ffull.illuminance[m]).mean())
-        log(f"  update paths at {size}²: full {t_full:.2f} s, sky change {t_sky:.3f} s "
+        log(f"  update paths at {size}²: full {t_full:.2f} s, sky change {t_sky:.3f} s, level change {t_level:.3f} s "
             f"(reused: {sky_change.stats.visibility_reused}), sun change {t_sun:.3f} s, preview {t_preview:.3f} s, "
             f"straightforward loop {bstats['seconds']:.2f} s")
         paths = {"scene": scene_name, "size": size, "full_bits_s": t_full, "full_float_s": t_full_float,

@@ -688,3 +688,18 @@ def test_accuracy_arrows_step_only_through_values_that_can_render(qtbot):
         qtbot.keyClick(panel.slices, Qt.Key.Key_Up)
         assert panel.slices.value() == expected
     assert (settings.accuracy.bits, settings.accuracy.slices) == (12, 6) and edits
+
+
+def test_the_plan_panel_lists_the_scene_loaders_notes(make_gui, qtbot, tmp_path):
+    """A bare glTF's defaults (up axis, units) and a dropped face show above the effect plan."""
+    from tests.test_scene import _gltf
+
+    ground = np.array([[-20, 0, -20], [20, 0, -20], [20, 0, 20], [-20, 0, 20], [0, 0, 0]], float)   # y up
+    path = _gltf(tmp_path / "plain.gltf", [("ground", ground, np.array([[0, 2, 1], [0, 3, 2], [0, 4, 4]]))])
+    gui = make_gui()
+    assert gui.open_scene(path)
+    settle(qtbot, gui)
+    text = gui.window.plan_panel.text.toPlainText()
+    assert "Scene plain: the loader's notes" in text
+    assert "up axis y (glTF default)" in text and "dropped 1 zero-area face(s)" in text
+    assert "Effect plan" in text
