@@ -1733,8 +1733,8 @@ class Renderer:
                 plan.skip("sun", 1, f"the same sun at {level:.6g}× its direct normal illuminance: its sum scaled")
             else:
                 plan.run("sun", 1, f"direct sun, its own {sun_res}² shadow map, added in float32")
-        plan.skip("ground-reflected light", 1, "not computed: no reflected light in these values (as a daylight "
-                  "factor, the sky component)")
+        plan.skip("ground-reflected light", 1, "not computed: these values hold no reflected light (a daylight "
+                  "factor from them is its sky component)")
         plan.skip("interreflections", 1, "not computed")
         return plan, slice_plan, contributes
 

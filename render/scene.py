@@ -466,6 +466,10 @@ def _orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, 
     return new, int(flip.sum()), closed[labels]
 
 
+#: A bare mesh wider than this [m] in the default units gets a note: a model in millimetres read
+#: as metres is 1000× too big (a 160 m block becomes 160 km).
+UNITS_NOTE_EXTENT_M = 20_000.0
+
 #: Coarsest float32 coordinate step [m] a model's vertices may have without a note.
 FLOAT32_NOTE_M = 1e-3
 #: Formats whose vertex positions are always float32 (glTF 2.0 accessors of POSITION).
@@ -714,14 +718,21 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
             notes.append("up axis y (glTF default)")
         else:
             raise SceneError(f"{where}: the up axis of a bare {suffix or 'mesh'} file is not "
-                             "known; pass up='z' or up='y' (CLI: --up z|y) or use a scene.toml "
-                             "with mesh.up; the loader never guesses")
+                             "known; give --up z or --up y (in Python: up='z' or 'y'), or use a "
+                             "scene.toml with mesh.up; the loader never guesses")
     up_axis = _check_up(up, where, "up axis")
+    units_given = units is not None
     if units is None:
         units = "m"
         notes.append("units m (default for a bare mesh)")
     scale = _check_units(units, where)
     v, f, g = _read_mesh(p)
+    finite = np.asarray(v, dtype=np.float64)
+    finite = finite[np.isfinite(finite).all(axis=1)] if finite.ndim == 2 else finite[:0]
+    extent = float((finite.max(axis=0) - finite.min(axis=0)).max()) if len(finite) else 0.0
+    if not units_given and extent > UNITS_NOTE_EXTENT_M:
+        notes.append(f"the model spans {extent / 1000.0:.4g} km in metres (the default units): if its file is "
+                     "in mm, cm, ft or in, give --units")
     return _build(p.stem, p, v, f, g, unit_scale=scale, up_axis=up_axis,
                   albedo_by_material={}, default_albedo=DEFAULT_ALBEDO, site=None,
                   camera_spec=None, notes=notes, where=where, mesh_format=suffix)

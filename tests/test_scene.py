@@ -445,3 +445,17 @@ def test_a_gltf_with_georeferenced_float32_vertices_says_what_precision_is_left(
     obj = tmp_path / "whole.obj"
     obj.write_text(text)
     assert not any("float32" in n for n in load_scene(obj, up="z").report.notes)
+
+
+def test_a_bare_mesh_that_is_kilometres_wide_in_default_metres_gets_a_units_note(tmp_path):
+    """A 160 m block written in millimetres, read without units, is 160 km wide: the loader says
+    so and names --units; with --units mm, or at a plausible size, no such note."""
+    box = trimesh.creation.box(bounds=[[0, 0, 0], [160_000, 90_000, 30_000]])
+    path = tmp_path / "mm.obj"
+    path.write_text("".join(f"v {x:g} {y:g} {z:g}\n" for x, y, z in box.vertices)
+                    + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in box.faces))
+    assert any("spans 160 km in metres" in n and "--units" in n for n in load_scene(path, up="z").report.notes)
+    assert not any("spans" in n for n in load_scene(path, up="z", units="mm").report.notes)
+    small = tmp_path / "m.obj"
+    small.write_text(path.read_text().replace("000 ", " ").replace("000\n", "\n"))
+    assert not any("spans" in n for n in load_scene(small, up="z").report.notes)
