@@ -78,7 +78,8 @@ def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) ->
     where.add_argument("--facade", metavar="INDEX|MATERIAL[:DIR]",
                        help="a facade grid instead of a work plane: a wall polygon (face index, see --list-faces), "
                             "a material's coplanar walls, or MATERIAL:DIR, its walls facing DIR (N, NE, ..., NW "
-                            "or an azimuth in degrees)")
+                            "or an azimuth in degrees); one plane: walls in several planes are refused with a "
+                            "list of the planes' face indices to pick from")
     group.add_argument("--list-faces", action="store_true",
                        help="print the model's planar face groups (index, material, orientation, area, centroid) "
                             "and exit")
