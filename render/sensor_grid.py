@@ -121,6 +121,9 @@ class SensorGrid:
     excluded_on_wall : int
         Points dropped because they lie on a wall (within ON_WALL_M of one): a point in a wall's
         plane sees a sky that depends on which side of it the wall is taken to be.
+    excluded_indoor : int
+        Facade points dropped because they face into a room or lie inside a solid (a facade grid
+        over several planes keeps the outdoor sides).
     """
 
     points: np.ndarray
@@ -135,6 +138,7 @@ class SensorGrid:
     wall_margin: float = 0.0
     excluded_margin: int = 0
     excluded_on_wall: int = 0
+    excluded_indoor: int = 0
 
     def __len__(self) -> int:
         return len(self.points)
@@ -152,6 +156,8 @@ class SensorGrid:
             dropped += f", {self.excluded_margin} within {self.wall_margin:g} m of a wall dropped"
         if self.excluded_outdoor:
             dropped += f", {self.excluded_outdoor} outdoors dropped"
+        if self.excluded_indoor:
+            dropped += f", {self.excluded_indoor} indoors or inside solids dropped"
         return f"{_plural(len(self), 'sensor')}, {where}, spacing {self.spacing:g} m, boundary: {self.boundary}{dropped}"
 
 
@@ -665,15 +671,17 @@ def work_plane_grid(scene, height: float, spacing: float, *, face=None, rect=Non
 
 
 def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorGrid:
-    """Sensors on a facade: a non-horizontal face polygon, ``offset`` m out along its normal.
+    """Sensors on a facade: non-horizontal face polygons, ``offset`` m out along their normals.
 
     Parameters
     ----------
     scene : Scene
     face : int or str
-        Face index (its coplanar connected polygon), a material name whose non-horizontal
-        faces share one plane, or ``MATERIAL:DIRECTION`` (its walls facing ``N``...``NW`` or an
-        azimuth in degrees, ± 22.5°) in one plane. Several planes: the error lists them.
+        Face index (its coplanar connected polygon), a material name (its non-horizontal faces),
+        or ``MATERIAL:DIRECTION`` (its walls facing ``N``...``NW`` or an azimuth in degrees,
+        ± 22.5°). A material's walls in several planes make one grid of every plane's sensors
+        that are outdoors (``classify_sensors``): the outside of the building, not the walls'
+        inner faces, which face into rooms.
     spacing : float
         Distance between points [m], > 0.
     offset : float
@@ -682,25 +690,59 @@ def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorG
     Raises
     ------
     GridError
-        Bad spacing or offset, unknown face, a horizontal face, faces of a material in
-        different planes (the message lists the planar groups: face index, orientation, area,
-        centroid), too many points.
+        Bad spacing or offset, unknown face, a horizontal face, no grid point in the polygon(s),
+        walls in several planes none of whose sensors is outdoors (the message lists the planar
+        groups: face index, orientation, area, centroid), too many points.
     """
     spacing = _check_number("spacing", spacing, positive=True)
     offset = _check_number("facade offset", offset, positive=True)
     sel, boundary = select_faces(scene, face, horizontal=False)
-    vertices = np.asarray(scene.vertices)
-    faces = np.asarray(scene.faces)
-    normals = np.asarray(scene.face_normals)[sel]
+    if _one_plane(scene, sel):
+        points, normals = _plane_sensors(scene, sel, spacing, offset)
+        if len(points) == 0:
+            raise GridError(f"no grid point falls inside {boundary} at spacing {spacing:g} m (use a smaller spacing)")
+        return SensorGrid(points, normals, "facade", spacing, None, None,
+                          f"{boundary}, {offset:g} m out along its normal", 0)
+    groups = face_groups(scene, sel)
+    parts = [(g, *_plane_sensors(scene, np.intersect1d(g.faces, sel), spacing, offset)) for g in groups]
+    parts = [(g, p, n) for g, p, n in parts if len(p)]
+    points = np.vstack([p for _, p, _ in parts]) if parts else np.zeros((0, 3))
+    normals = np.vstack([n for _, _, n in parts]) if parts else np.zeros((0, 3))
+    outdoor = classify_sensors(scene, points)[0] if len(points) else np.zeros(0, bool)
+    if len(points):
+        # A sensor that meets the back of a face first, ahead of it or straight up, is inside a
+        # solid (on a face two blocks share, where the enclosure test's rays meet coincident faces).
+        import trimesh
+
+        mesh = trimesh.Trimesh(vertices=np.asarray(scene.vertices, np.float64), faces=np.asarray(scene.faces),
+                               process=False, validate=False)
+        up = np.tile([0.0, 0.0, 1.0], (len(points), 1))
+        outdoor &= (_first_hits(mesh, points, normals) != 2) & (_first_hits(mesh, points, up) != 2)
+    if not outdoor.any():
+        raise GridError(f"the faces of {boundary} are in {len(groups)} planes and no sensor on them at spacing "
+                        f"{spacing:g} m is outdoors; pick one plane by face index (--facade INDEX):\n"
+                        f"{_list_candidates(scene, groups)}")
+    kept = sorted({g.index for (g, p, _), keep in zip(parts, np.split(outdoor, np.cumsum([len(p) for _, p, _ in parts])[:-1]))
+                   if keep.any()})
+    listed = ", ".join(str(i) for i in kept[:12]) + (", …" if len(kept) > 12 else "")
+    return SensorGrid(points[outdoor], normals[outdoor], "facade", spacing, None, None,
+                      f"{boundary}: the outdoor sides of {len(kept)} planes (faces {listed}), {offset:g} m out along "
+                      "their normals", 0, excluded_indoor=int((~outdoor).sum()))
+
+
+def _one_plane(scene, faces: np.ndarray) -> bool:
+    """The faces share one plane (normals and offsets within PLANE_TOL_M)."""
+    normals = np.asarray(scene.face_normals)[faces]
     n0 = normals[0]
-    tri = vertices[faces[sel]]                              # (k,3,3)
-    d = tri.reshape(-1, 3) @ n0
-    if (normals @ n0).min() < 1.0 - 1e-6 or d.max() - d.min() > PLANE_TOL_M:  # before any averaging
-        groups = face_groups(scene, sel)
-        hint = ("pick one by face index (--facade INDEX)" if isinstance(face, str) and ":" in face
-                else "pick one by face index (--facade INDEX), or a direction (--facade MATERIAL:S)")
-        raise GridError(f"the faces of {boundary} are not in one plane: they form {len(groups)} planar "
-                        f"groups; {hint}:\n{_list_candidates(scene, groups)}")
+    d = np.asarray(scene.vertices)[np.asarray(scene.faces)[faces]].reshape(-1, 3) @ n0
+    return bool((normals @ n0).min() >= 1.0 - 1e-6 and d.max() - d.min() <= PLANE_TOL_M)
+
+
+def _plane_sensors(scene, faces: np.ndarray, spacing: float, offset: float) -> tuple[np.ndarray, np.ndarray]:
+    """(points, normals) of a grid over coplanar ``faces``, ``offset`` out along their normal."""
+    vertices = np.asarray(scene.vertices)
+    normals = np.asarray(scene.face_normals)[faces]
+    tri = vertices[np.asarray(scene.faces)[faces]]          # (k,3,3)
     n = normals.mean(axis=0)
     n /= np.linalg.norm(n)
     u_axis = np.cross([0.0, 0.0, 1.0], n)
@@ -713,11 +755,8 @@ def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorG
     u, v = _grid_2d(lo[0], lo[1], hi[0], hi[1], spacing)
     keep = _inside_triangles_2d(np.stack([u, v], axis=1), tri2d)
     u, v = u[keep], v[keep]
-    if len(u) == 0:
-        raise GridError(f"no grid point falls inside {boundary} at spacing {spacing:g} m (use a smaller spacing)")
     points = origin + u[:, None] * u_axis + v[:, None] * v_axis + offset * n
-    return SensorGrid(points, np.tile(n, (len(points), 1)), "facade", spacing, None, None,
-                      f"{boundary}, {offset:g} m out along its normal", 0)
+    return points, np.tile(n, (len(points), 1))
 
 
 # ------------------------------------------------------------------ outdoor sensors

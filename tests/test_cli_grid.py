@@ -204,12 +204,20 @@ def test_df_in_the_house_keeps_only_the_room(gl_context, tmp_path, capsys):
     assert rc == 0 and len(_read_csv(tmp_path / "all" / "df.csv")) == 214  # every sensor kept but the 24 on a wall
 
 
-def test_grid_facade_walls_lists_the_planes_and_list_faces(tmp_path, capsys):
-    rc = main(["grid", f"{SAMPLES}/street_canyon", "--facade", "walls", "--spacing", "2", "--sky", "cie",
-               "--cie-type", "12", "--sun-altitude", "40", "--sun-azimuth", "180", "--out", str(tmp_path / "g")])
-    err = capsys.readouterr().err
-    assert rc == 2 and "not in one plane" in err and "face 12: walls, facing E (azimuth 90°)" in err
-    assert "NaN" not in err
+def test_grid_facade_walls_in_several_planes_and_list_faces(gl_context, tmp_path, capsys):
+    """The street canyon's walls facing E: the street's west facade and the back of the east row,
+    two planes in one grid, every sensor facing east, none in the dark (both see open sky)."""
+    rc = main(["grid", f"{SAMPLES}/street_canyon", "--facade", "walls:E", "--spacing", "6", "--sky", "uniform",
+               "--luminance", "1000", "--dtheta", "10", "--dphi", "10", "--no-picture", "--no-refine",
+               "--out", str(tmp_path / "g")])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert "the outdoor sides of 2 planes" in captured.err and "NaN" not in captured.err
+    rows = _read_csv(tmp_path / "g" / "grid.csv")
+    assert {(float(r["nx"]), float(r["ny"]), float(r["nz"])) for r in rows} == {(1.0, 0.0, 0.0)}
+    assert len({r["x"] for r in rows}) == 2
+    lux = np.array([float(r["illuminance_lx"]) for r in rows])
+    assert np.all(lux > 0.05 * np.pi * 1000.0) and np.all(lux < 0.5 * np.pi * 1000.0 + 1.0)  # a vertical facade sees at most half
     rc = main(["grid", f"{SAMPLES}/house", "--list-faces"])
     captured = capsys.readouterr()
     assert rc == 0 and "planar face groups" in captured.out and "facing S (azimuth 180°)" in captured.out

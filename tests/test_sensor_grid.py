@@ -135,16 +135,50 @@ def test_other_bad_boundaries(courtyard):
         work_plane_grid(courtyard, 0.8, 2.0, rect=(12, 12, 18, 18))  # inside a block
 
 
-@pytest.mark.parametrize("name", ["street_canyon", "courtyard", "house"])
-def test_facade_on_walls_in_several_planes_lists_the_groups(name):
-    scene = load_scene(f"{SAMPLES}/{name}/scene.toml")
-    with pytest.raises(GridError, match=r"not in one plane.*\n  face \d+: walls, facing [NSEW]+ \(azimuth \d+°\), "
-                                        r"[\d.]+ m², centroid") as info:
-        facade_grid(scene, "walls", 2.0)
+def test_facade_on_walls_in_several_planes_keeps_their_outdoor_sides():
+    """The courtyard's ring (blocks 10 m ≤ |x|, |y| ≤ 20 m, 10 m tall): its south-facing walls are
+    the outer facade (y = −20 m, 40 × 10 sensors at 1 m) and the court's north wall (y = 10 m,
+    |x| < 10 m: 20 × 10); the rest of the north block's face at y = 10 m lies against the east and
+    west blocks, and two faces lie between blocks: inside solids, dropped. The house's south walls:
+    only the outer facade (y = −3 m) and its window surrounds; the north wall's inner faces face
+    into the room."""
+    court = facade_grid(load_scene(f"{SAMPLES}/courtyard/scene.toml"), "walls:S", 1.0)
+    np.testing.assert_allclose(court.normals, np.tile([0.0, -1.0, 0.0], (len(court), 1)), atol=1e-9)
+    outer = np.isclose(court.points[:, 1], -20.01)
+    inner = np.isclose(court.points[:, 1], 9.99)
+    assert outer.sum() == 400 and inner.sum() == 200 and len(court) == 600
+    assert np.all(np.abs(court.points[inner, 0]) < 10.0)
+    assert court.excluded_indoor == 400 and "400 indoors or inside solids dropped" in court.describe()
+    assert "the outdoor sides of 2 planes" in court.describe()
+    house = facade_grid(load_scene(f"{SAMPLES}/house/scene.toml"), "walls:S", 1.0)
+    np.testing.assert_allclose(house.points[:, 1], -3.01, atol=1e-9)
+    assert len(house) == 17 and house.excluded_indoor > 0
+
+
+def test_facade_on_walls_in_several_planes_none_outdoors_lists_the_groups():
+    """A roofed room of 0.2 m walls (closed boxes), the faces towards the room named 'inner': their
+    sensors are indoors, so the grid is refused with the planes to pick from; a listed index works."""
+    import trimesh
+
+    boxes = [[[-0.2, -0.2, 0], [6.2, 0, 3]], [[-0.2, 4, 0], [6.2, 4.2, 3]], [[-0.2, 0, 0], [0, 4, 3]],
+             [[6, 0, 0], [6.2, 4, 3]], [[-0.2, -0.2, 3], [6.2, 4.2, 3.2]]]
+    parts = [trimesh.creation.box(bounds=b) for b in boxes]
+    vertices = np.vstack([m.vertices for m in parts] + [[[-20, -20, 0], [20, -20, 0], [20, 20, 0], [-20, 20, 0]]])
+    offsets = np.cumsum([0] + [len(m.vertices) for m in parts])
+    faces = np.vstack([m.faces + o for m, o in zip(parts, offsets)] + [[[offsets[-1] + i for i in (0, 1, 2)],
+                                                                        [offsets[-1] + i for i in (0, 2, 3)]]])
+    tri = vertices[faces]
+    centroid, normal = tri.mean(axis=1), np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    towards_room = np.einsum("ij,ij->i", normal, [3.0, 2.0, 1.5] - centroid) > 0
+    inner = towards_room & (np.abs(normal[:, 2]) < 1e-9) & (centroid[:, 2] < 3.0) & \
+        (centroid[:, 0] > -0.1) & (centroid[:, 0] < 6.1) & (centroid[:, 1] > -0.1) & (centroid[:, 1] < 4.1)
+    scene = scene_from_arrays(vertices, faces, materials=np.where(inner, 0, 1), material_names=["inner", "other"])
+    with pytest.raises(GridError, match=r"in 4 planes and no sensor on them at spacing 1 m is outdoors.*\n"
+                                        r"  face \d+: inner, facing [NSEW]+ \(azimuth \d+°\), [\d.]+ m², centroid") as info:
+        facade_grid(scene, "inner", 1.0)
     assert "nan" not in str(info.value).lower()
-    # the listed index works
     index = int(str(info.value).split("\n  face ")[1].split(":")[0])
-    assert len(facade_grid(scene, index, 2.0)) > 0
+    assert len(facade_grid(scene, index, 1.0)) > 0
 
 
 def test_facade_by_material_and_direction():
@@ -155,10 +189,11 @@ def test_facade_by_material_and_direction():
     np.testing.assert_allclose(grid.normals, np.tile([0.0, -1.0, 0.0], (len(grid), 1)), atol=1e-9)
     np.testing.assert_allclose(grid.points[:, 1], -60.01, atol=1e-9)
     assert len(facade_grid(scene, "walls:180", 2.0)) == len(grid)
-    with pytest.raises(GridError, match="2 planar groups") as refused:  # the street's east-facing facade and the back one
-        facade_grid(scene, "walls:E", 2.0)
-    assert "pick one by face index (--facade INDEX):" in str(refused.value)   # a direction was given already
-    assert "MATERIAL:S" not in str(refused.value)
+    # Two planes face east (the street's west-side facade and the back of the east row): both
+    # are outdoors, so both get sensors.
+    east = facade_grid(scene, "walls:E", 2.0)
+    np.testing.assert_allclose(east.normals, np.tile([1.0, 0.0, 0.0], (len(east), 1)), atol=1e-9)
+    assert len(np.unique(np.round(east.points[:, 0], 6))) == 2 and "the outdoor sides of 2 planes" in east.describe()
     with pytest.raises(GridError, match="facing direction 'up'"):
         facade_grid(scene, "walls:up", 2.0)
     groups = face_groups(scene)

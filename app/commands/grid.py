@@ -9,7 +9,9 @@ The grid (see :mod:`render.sensor_grid` for every convention):
   solids, and points on a wall (within 1 mm of a vertical face: in its plane), are dropped;
 - or ``--facade INDEX|MATERIAL|MATERIAL:DIRECTION``: sensors 1 cm in front of a wall polygon,
   facing out (``walls:S``: the material's walls facing south, or an azimuth in degrees); a
-  selection spanning several planes is refused with a list of its planar groups to pick from.
+  selection spanning several planes gets the sensors of every plane that are outdoors (the
+  building's outside, not the walls' faces into rooms or inside solids), or, where none is, is
+  refused with a list of its planar groups to pick from.
 
 ``--list-faces`` prints the model's planar face groups (face index, material, orientation as a
 compass direction and azimuth, area, centroid in world metres) and exits.
@@ -78,8 +80,7 @@ def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) ->
     where.add_argument("--facade", metavar="INDEX|MATERIAL[:DIR]",
                        help="a facade grid instead of a work plane: a wall polygon (face index, see --list-faces), "
                             "a material's coplanar walls, or MATERIAL:DIR, its walls facing DIR (N, NE, ..., NW "
-                            "or an azimuth in degrees); one plane: walls in several planes are refused with a "
-                            "list of the planes' face indices to pick from")
+                            "or an azimuth in degrees); walls in several planes: the outdoor sides of them all")
     group.add_argument("--list-faces", action="store_true",
                        help="print the model's planar face groups (index, material, orientation, area, centroid) "
                             "and exit")
