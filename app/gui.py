@@ -616,7 +616,7 @@ class GuiApp:
             w.set_busy(False)
         acc = self.settings.accuracy
         caption = picture_caption(self.scene, grid, sky_label(model, acc.dtheta_deg, acc.dphi_deg), model, sun,
-                                  result.plan.count("sun") > 0, rs, refined,
+                                  result.plan.includes("sun"), rs, refined,
                                   settings_where(self.settings, getattr(self.scene, "site", None)))
         self.grid_state = GridState(result, df, np.asarray(values, dtype=np.float64), stats, "df" if df else "grid",
                                     view_unobstructed, tuple(caption))

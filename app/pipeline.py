@@ -171,7 +171,7 @@ def caption_lines(settings: Settings, result: RenderResult | None = None, scene_
     lines = [f"{scene_name}: {view}" if scene_name else view]
     model = settings.sky_model()
     lines.append(describe_sky(model)[0] if model is not None else "sky: none (direct sun only)")
-    drawn = result is not None and result.plan.count("sun") > 0
+    drawn = result is not None and result.plan.includes("sun")
     position, lux, where = _settings_sun(settings, model)
     lines.append(sun_caption(position, lux, drawn, model, where))
     elements = (f", sky elements Δθ\u00a0{acc.dtheta_deg:g}° × Δφ\u00a0{acc.dphi_deg:g}°"   # no break

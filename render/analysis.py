@@ -121,7 +121,7 @@ class GridStatistics:
 def illuminance_quantity(plan, with_sky: bool) -> str:
     """The statistics' name for an illuminance grid: what it summed, as the plan ran it
     ("illuminance (sky + sun)", or the sky or the sun alone)."""
-    parts = [part for part, ran in (("sky", with_sky), ("sun", plan.count("sun") > 0)) if ran]
+    parts = [part for part, ran in (("sky", with_sky), ("sun", plan.includes("sun"))) if ran]
     return f"illuminance ({' + '.join(parts)})"
 
 

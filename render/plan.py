@@ -27,12 +27,22 @@ class EffectPlan:
     mode_summary: str = ""
     error_bound_lux: float = 0.0
     warning: str = ""               # the mode's arithmetic loses much here (SlicePlan.warning)
+    kept: set = field(default_factory=set)  # components whose last sum is reused or scaled, not formed again
 
     def run(self, name: str, count: int, reason: str) -> None:
         self.passes.append(PlannedPass(name, int(count), reason))
 
     def skip(self, name: str, count: int, reason: str) -> None:
         self.skipped.append(SkippedPass(name, int(count), reason))
+
+    def keep(self, name: str, reason: str) -> None:
+        """The component ``name`` needs no pass: its last sum is reused (or scaled) as ``reason`` says."""
+        self.skip(name, 1, reason)
+        self.kept.add(name)
+
+    def includes(self, name: str) -> bool:
+        """The component ``name`` is in the result: its passes run, or its last sum is kept."""
+        return self.count(name) > 0 or name in self.kept
 
     def count(self, name: str) -> int:
         """Passes of ``name`` that will run (0 when none)."""

@@ -1728,9 +1728,9 @@ class Renderer:
             sun_res = settings.sun_map_resolution(receivers.clearance, receivers.sparse)
             level = self._sun_level(sun, receivers, settings)
             if level == 1.0:
-                plan.skip("sun", 1, "sun and receivers unchanged since the last render: its sum reused")
+                plan.keep("sun", "sun and receivers unchanged since the last render: its sum reused")
             elif level is not None:
-                plan.skip("sun", 1, f"the same sun at {level:.6g}× its direct normal illuminance: its sum scaled")
+                plan.keep("sun", f"the same sun at {level:.6g}× its direct normal illuminance: its sum scaled")
             else:
                 plan.run("sun", 1, f"direct sun, its own {sun_res}² shadow map, added in float32")
         plan.skip("ground-reflected light", 1, "not computed: these values hold no reflected light (a daylight "

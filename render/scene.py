@@ -727,15 +727,25 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
         notes.append("units m (default for a bare mesh)")
     scale = _check_units(units, where)
     v, f, g = _read_mesh(p)
-    finite = np.asarray(v, dtype=np.float64)
-    finite = finite[np.isfinite(finite).all(axis=1)] if finite.ndim == 2 else finite[:0]
-    extent = float((finite.max(axis=0) - finite.min(axis=0)).max()) if len(finite) else 0.0
+    extent = _used_extent(v, f)
     if not units_given and extent > UNITS_NOTE_EXTENT_M:
         notes.append(f"the model spans {extent / 1000.0:.4g} km in metres (the default units): if its file is "
-                     "in mm, cm, ft or in, give --units")
+                     "in mm or cm, give its units (--units, or mesh.units in a scene.toml)")
     return _build(p.stem, p, v, f, g, unit_scale=scale, up_axis=up_axis,
                   albedo_by_material={}, default_albedo=DEFAULT_ALBEDO, site=None,
                   camera_spec=None, notes=notes, where=where, mesh_format=suffix)
+
+
+def _used_extent(vertices, faces) -> float:
+    """Largest side [file units] of the bounding box of the finite vertices that faces use (0 if none)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces)
+    if v.ndim != 2 or not len(v) or f.ndim != 2 or not f.size:
+        return 0.0
+    used = np.unique(f[(f >= 0).all(axis=1) & (f < len(v)).all(axis=1)])
+    v = v[used]
+    v = v[np.isfinite(v).all(axis=1)]
+    return float((v.max(axis=0) - v.min(axis=0)).max()) if len(v) else 0.0
 
 
 def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:

@@ -34,7 +34,9 @@ Conventions (what the numbers mean)
   compass direction ``N``/``NE``/.../``NW`` or an azimuth in degrees, within 22.5°), ``offset``
   metres out along its outward normal, in rows along the horizontal direction of the face and
   columns up its slope; their normals are the face's normal. A selection spanning several planes
-  is refused with a list of its planar groups (:func:`face_groups`) to pick from by index.
+  gets every plane's sensors but those inside solids (faces into rooms included), and is refused
+  with a list of its planar groups (:func:`face_groups`) to pick from by index only where every
+  sensor lies inside a solid.
 - **Orientation**: a face's azimuth is the compass direction of its outward normal's horizontal
   part, degrees clockwise from north (+Y north, +X east: the local frame is the world frame
   shifted by the origin).
@@ -121,9 +123,6 @@ class SensorGrid:
     excluded_on_wall : int
         Points dropped because they lie on a wall (within ON_WALL_M of one): a point in a wall's
         plane sees a sky that depends on which side of it the wall is taken to be.
-    excluded_indoor : int
-        Facade points dropped because they face into a room or lie inside a solid (a facade grid
-        over several planes keeps the outdoor sides).
     """
 
     points: np.ndarray
@@ -138,7 +137,6 @@ class SensorGrid:
     wall_margin: float = 0.0
     excluded_margin: int = 0
     excluded_on_wall: int = 0
-    excluded_indoor: int = 0
 
     def __len__(self) -> int:
         return len(self.points)
@@ -156,8 +154,6 @@ class SensorGrid:
             dropped += f", {self.excluded_margin} within {self.wall_margin:g} m of a wall dropped"
         if self.excluded_outdoor:
             dropped += f", {self.excluded_outdoor} outdoors dropped"
-        if self.excluded_indoor:
-            dropped += f", {self.excluded_indoor} indoors or inside solids dropped"
         return f"{_plural(len(self), 'sensor')}, {where}, spacing {self.spacing:g} m, boundary: {self.boundary}{dropped}"
 
 
@@ -679,9 +675,10 @@ def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorG
     face : int or str
         Face index (its coplanar connected polygon), a material name (its non-horizontal faces),
         or ``MATERIAL:DIRECTION`` (its walls facing ``N``...``NW`` or an azimuth in degrees,
-        ± 22.5°). A material's walls in several planes make one grid of every plane's sensors
-        that are outdoors (``classify_sensors``): the outside of the building, not the walls'
-        inner faces, which face into rooms.
+        ± 22.5°). Walls in several planes make one grid of every plane's sensors, each with its
+        plane's normal, but those inside solids (where two blocks share a face, or within a
+        wall's thickness): walls' faces into rooms are included (pick face indices for the
+        outside alone).
     spacing : float
         Distance between points [m], > 0.
     offset : float
@@ -691,8 +688,8 @@ def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorG
     ------
     GridError
         Bad spacing or offset, unknown face, a horizontal face, no grid point in the polygon(s),
-        walls in several planes none of whose sensors is outdoors (the message lists the planar
-        groups: face index, orientation, area, centroid), too many points.
+        walls in several planes all of whose sensors lie inside solids (the message lists the
+        planar groups: face index, orientation, area, centroid), too many points in all.
     """
     spacing = _check_number("spacing", spacing, positive=True)
     offset = _check_number("facade offset", offset, positive=True)
@@ -706,28 +703,27 @@ def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorG
     groups = face_groups(scene, sel)
     parts = [(g, *_plane_sensors(scene, np.intersect1d(g.faces, sel), spacing, offset)) for g in groups]
     parts = [(g, p, n) for g, p, n in parts if len(p)]
-    points = np.vstack([p for _, p, _ in parts]) if parts else np.zeros((0, 3))
-    normals = np.vstack([n for _, _, n in parts]) if parts else np.zeros((0, 3))
-    outdoor = classify_sensors(scene, points)[0] if len(points) else np.zeros(0, bool)
-    if len(points):
-        # A sensor that meets the back of a face first, ahead of it or straight up, is inside a
-        # solid (on a face two blocks share, where the enclosure test's rays meet coincident faces).
-        import trimesh
-
-        mesh = trimesh.Trimesh(vertices=np.asarray(scene.vertices, np.float64), faces=np.asarray(scene.faces),
-                               process=False, validate=False)
-        up = np.tile([0.0, 0.0, 1.0], (len(points), 1))
-        outdoor &= (_first_hits(mesh, points, normals) != 2) & (_first_hits(mesh, points, up) != 2)
-    if not outdoor.any():
-        raise GridError(f"the faces of {boundary} are in {len(groups)} planes and no sensor on them at spacing "
-                        f"{spacing:g} m is outdoors; pick one plane by face index (--facade INDEX):\n"
-                        f"{_list_candidates(scene, groups)}")
-    kept = sorted({g.index for (g, p, _), keep in zip(parts, np.split(outdoor, np.cumsum([len(p) for _, p, _ in parts])[:-1]))
-                   if keep.any()})
+    total = sum(len(p) for _, p, _ in parts)
+    if total == 0:
+        raise GridError(f"no grid point falls inside {boundary} ({len(groups)} planar polygons) at spacing "
+                        f"{spacing:g} m (use a smaller spacing)")
+    if total > MAX_POINTS:
+        raise GridError(f"spacing {spacing:g} m over the {len(parts)} planar polygons of {boundary} gives {total:,} "
+                        f"points; at most {MAX_POINTS:,} (use a larger spacing)")
+    points = np.vstack([p for _, p, _ in parts])
+    normals = np.vstack([n for _, _, n in parts])
+    # Sensors inside a solid: a closed component (as where two blocks share a face) or, by the
+    # enclosure test's majority of back faces, a wall that is not closed.
+    inside = inside_solids(scene, points) | classify_sensors(scene, points)[1]
+    if inside.all():
+        raise GridError(f"every sensor on the {len(groups)} planar polygons of {boundary} lies inside a solid; pick "
+                        f"one by face index (--facade INDEX):\n{_list_candidates(scene, groups)}")
+    owner = np.repeat([g.index for g, _, _ in parts], [len(p) for _, p, _ in parts])
+    kept = np.unique(owner[~inside])
     listed = ", ".join(str(i) for i in kept[:12]) + (", …" if len(kept) > 12 else "")
-    return SensorGrid(points[outdoor], normals[outdoor], "facade", spacing, None, None,
-                      f"{boundary}: the outdoor sides of {len(kept)} planes (faces {listed}), {offset:g} m out along "
-                      "their normals", 0, excluded_indoor=int((~outdoor).sum()))
+    return SensorGrid(points[~inside], normals[~inside], "facade", spacing, None, None,
+                      f"{boundary}: {len(kept)} planar polygons (faces {listed}), {offset:g} m out along their "
+                      "normals", int(inside.sum()))
 
 
 def _one_plane(scene, faces: np.ndarray) -> bool:

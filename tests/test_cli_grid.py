@@ -212,7 +212,7 @@ def test_grid_facade_walls_in_several_planes_and_list_faces(gl_context, tmp_path
                "--out", str(tmp_path / "g")])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
-    assert "the outdoor sides of 2 planes" in captured.err and "NaN" not in captured.err
+    assert "2 planar polygons" in captured.err and "NaN" not in captured.err
     rows = _read_csv(tmp_path / "g" / "grid.csv")
     assert {(float(r["nx"]), float(r["ny"]), float(r["nz"])) for r in rows} == {(1.0, 0.0, 0.0)}
     assert len({r["x"] for r in rows}) == 2

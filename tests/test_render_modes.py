@@ -452,6 +452,15 @@ def test_a_sun_change_keeps_the_sky_sum_and_a_sky_change_the_sun_sum(gl_context,
         fresh_renderer.release()
     np.testing.assert_allclose(dimmed.sun_illuminance, fresh.sun_illuminance, rtol=1e-6, atol=1e-3)
     assert dimmed.sun_illuminance.max() > 1000.0   # some receivers are in the sun
+    # A kept or scaled sun sum is still the sun in these values: labels and captions say so.
+    from render.analysis import illuminance_quantity
+
+    assert dimmed.plan.count("sun") == 0 and dimmed.plan.includes("sun")
+    assert illuminance_quantity(dimmed.plan, with_sky=True) == "illuminance (sky + sun)"
+    again = renderer.render_image(scene.camera, 48, 40, other_sky, dimmer, settings)
+    assert again.stats.sun_reused and not again.stats.sun_rescaled and again.plan.includes("sun")
+    no_sun = renderer.render_image(scene.camera, 48, 40, other_sky, None, settings)
+    assert not no_sun.plan.includes("sun")
 
 
 def test_a_cancelled_rebuild_does_not_leave_released_visibility_behind(gl_context, courtyard):

@@ -459,3 +459,7 @@ def test_a_bare_mesh_that_is_kilometres_wide_in_default_metres_gets_a_units_note
     small = tmp_path / "m.obj"
     small.write_text(path.read_text().replace("000 ", " ").replace("000\n", "\n"))
     assert not any("spans" in n for n in load_scene(small, up="z").report.notes)
+    stray = tmp_path / "stray.obj"     # a vertex no face uses, far away, does not count
+    stray.write_text("v 90000 0 0\n" + "".join(f"v {x:g} {y:g} {z:g}\n" for x, y, z in box.vertices / 1000.0)
+                     + "".join(f"f {a + 2} {b + 2} {c + 2}\n" for a, b, c in box.faces))
+    assert not any("spans" in n for n in load_scene(stray, up="z").report.notes)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from render.scene import load_scene, scene_from_arrays
-from render.sensor_grid import GridError, facade_grid, inside_solids, work_plane_grid
+from render.sensor_grid import GridError, face_groups, facade_grid, inside_solids, work_plane_grid
 
 SAMPLES = "sample_scenes"
 
@@ -135,50 +135,66 @@ def test_other_bad_boundaries(courtyard):
         work_plane_grid(courtyard, 0.8, 2.0, rect=(12, 12, 18, 18))  # inside a block
 
 
-def test_facade_on_walls_in_several_planes_keeps_their_outdoor_sides():
+def test_facade_on_walls_in_several_planes_drops_only_sensors_inside_solids():
     """The courtyard's ring (blocks 10 m ≤ |x|, |y| ≤ 20 m, 10 m tall): its south-facing walls are
     the outer facade (y = −20 m, 40 × 10 sensors at 1 m) and the court's north wall (y = 10 m,
     |x| < 10 m: 20 × 10); the rest of the north block's face at y = 10 m lies against the east and
-    west blocks, and two faces lie between blocks: inside solids, dropped. The house's south walls:
-    only the outer facade (y = −3 m) and its window surrounds; the north wall's inner faces face
-    into the room."""
+    west blocks, and two faces lie between blocks: inside solids, dropped. The house's south-facing
+    walls: the outer facade (y = −3 m) and the north wall's face into the room (y = 2.75 m), each
+    sensor with its plane's normal."""
     court = facade_grid(load_scene(f"{SAMPLES}/courtyard/scene.toml"), "walls:S", 1.0)
     np.testing.assert_allclose(court.normals, np.tile([0.0, -1.0, 0.0], (len(court), 1)), atol=1e-9)
     outer = np.isclose(court.points[:, 1], -20.01)
     inner = np.isclose(court.points[:, 1], 9.99)
     assert outer.sum() == 400 and inner.sum() == 200 and len(court) == 600
     assert np.all(np.abs(court.points[inner, 0]) < 10.0)
-    assert court.excluded_indoor == 400 and "400 indoors or inside solids dropped" in court.describe()
-    assert "the outdoor sides of 2 planes" in court.describe()
+    assert court.excluded_inside == 400 and "400 inside solids dropped" in court.describe()
+    assert "2 planar polygons (faces 3, 15)" in court.describe()
     house = facade_grid(load_scene(f"{SAMPLES}/house/scene.toml"), "walls:S", 1.0)
-    np.testing.assert_allclose(house.points[:, 1], -3.01, atol=1e-9)
-    assert len(house) == 17 and house.excluded_indoor > 0
+    assert np.isclose(house.points[:, 1], -3.01).sum() == 17 and np.isclose(house.points[:, 1], 2.74).sum() == 20
 
 
-def test_facade_on_walls_in_several_planes_none_outdoors_lists_the_groups():
-    """A roofed room of 0.2 m walls (closed boxes), the faces towards the room named 'inner': their
-    sensors are indoors, so the grid is refused with the planes to pick from; a listed index works."""
+def _boxes_scene(boxes, materials):
+    """Closed boxes (bounds) on a ground plane; ``materials(centroid, normal)`` names each face."""
     import trimesh
 
-    boxes = [[[-0.2, -0.2, 0], [6.2, 0, 3]], [[-0.2, 4, 0], [6.2, 4.2, 3]], [[-0.2, 0, 0], [0, 4, 3]],
-             [[6, 0, 0], [6.2, 4, 3]], [[-0.2, -0.2, 3], [6.2, 4.2, 3.2]]]
     parts = [trimesh.creation.box(bounds=b) for b in boxes]
-    vertices = np.vstack([m.vertices for m in parts] + [[[-20, -20, 0], [20, -20, 0], [20, 20, 0], [-20, 20, 0]]])
+    vertices = np.vstack([m.vertices for m in parts] + [[[-60, -60, 0], [60, -60, 0], [60, 60, 0], [-60, 60, 0]]])
     offsets = np.cumsum([0] + [len(m.vertices) for m in parts])
     faces = np.vstack([m.faces + o for m, o in zip(parts, offsets)] + [[[offsets[-1] + i for i in (0, 1, 2)],
                                                                         [offsets[-1] + i for i in (0, 2, 3)]]])
     tri = vertices[faces]
     centroid, normal = tri.mean(axis=1), np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    towards_room = np.einsum("ij,ij->i", normal, [3.0, 2.0, 1.5] - centroid) > 0
-    inner = towards_room & (np.abs(normal[:, 2]) < 1e-9) & (centroid[:, 2] < 3.0) & \
-        (centroid[:, 0] > -0.1) & (centroid[:, 0] < 6.1) & (centroid[:, 1] > -0.1) & (centroid[:, 1] < 4.1)
-    scene = scene_from_arrays(vertices, faces, materials=np.where(inner, 0, 1), material_names=["inner", "other"])
-    with pytest.raises(GridError, match=r"in 4 planes and no sensor on them at spacing 1 m is outdoors.*\n"
-                                        r"  face \d+: inner, facing [NSEW]+ \(azimuth \d+°\), [\d.]+ m², centroid") as info:
-        facade_grid(scene, "inner", 1.0)
+    names = ["walls", "other"]
+    return scene_from_arrays(vertices, faces, materials=[names.index(materials(c, n)) for c, n in zip(centroid, normal)],
+                             material_names=names)
+
+
+def test_facade_sensors_under_a_balcony_are_kept_as_by_face_index():
+    """A street 10 m wide between two 12 m rows, a closed 1.5 m balcony over the north row's
+    street facade: 'walls:S' (three planes: that facade, the south row's outer one, the
+    balcony's front) keeps every sensor of the north row's facade that its face index gives."""
+    boxes = [[[-15, 5, 0], [15, 15, 12]], [[-15, -15, 0], [15, -5, 12]], [[-5, 3.5, 3], [5, 5, 3.3]]]
+    scene = _boxes_scene(boxes, lambda c, n: "walls" if abs(n[2]) < 1e-9 * np.linalg.norm(n) else "other")
+    several = facade_grid(scene, "walls:S", 1.0)
+    street = np.isclose(several.points[:, 1], 4.99)
+    groups = [g for g in face_groups(scene) if g.material == "walls" and np.isclose(g.centroid[1], 5.0)
+              and g.normal[1] < -0.99]
+    alone = facade_grid(scene, groups[0].index, 1.0)
+    assert street.sum() == len(alone) == 30 * 12
+    under = street & (several.points[:, 2] < 3.0) & (np.abs(several.points[:, 0]) < 5.0)
+    assert under.sum() == 30      # the 10 m × 3 m under the balcony
+
+
+def test_facade_on_walls_in_several_planes_all_inside_solids_lists_the_groups():
+    """Two blocks sharing a face (x = 0): each block's face there lies against the other, so
+    every sensor of 'joint' lies inside a solid: refused with the planes to pick from."""
+    scene = _boxes_scene([[[-10, -5, 0], [0, 5, 8]], [[0, -5, 0], [10, 5, 8]]],
+                         lambda c, n: "walls" if abs(c[0]) < 1e-9 else "other")
+    with pytest.raises(GridError, match=r"every sensor on the 2 planar polygons of material 'walls'.* lies inside a "
+                                        r"solid.*\n  face \d+: walls, facing [EW] \(azimuth \d+°\), [\d.]+ m², centroid") as info:
+        facade_grid(scene, "walls", 1.0)
     assert "nan" not in str(info.value).lower()
-    index = int(str(info.value).split("\n  face ")[1].split(":")[0])
-    assert len(facade_grid(scene, index, 1.0)) > 0
 
 
 def test_facade_by_material_and_direction():
@@ -193,7 +209,7 @@ def test_facade_by_material_and_direction():
     # are outdoors, so both get sensors.
     east = facade_grid(scene, "walls:E", 2.0)
     np.testing.assert_allclose(east.normals, np.tile([1.0, 0.0, 0.0], (len(east), 1)), atol=1e-9)
-    assert len(np.unique(np.round(east.points[:, 0], 6))) == 2 and "the outdoor sides of 2 planes" in east.describe()
+    assert len(np.unique(np.round(east.points[:, 0], 6))) == 2 and "2 planar polygons" in east.describe()
     with pytest.raises(GridError, match="facing direction 'up'"):
         facade_grid(scene, "walls:up", 2.0)
     groups = face_groups(scene)

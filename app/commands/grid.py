@@ -9,9 +9,9 @@ The grid (see :mod:`render.sensor_grid` for every convention):
   solids, and points on a wall (within 1 mm of a vertical face: in its plane), are dropped;
 - or ``--facade INDEX|MATERIAL|MATERIAL:DIRECTION``: sensors 1 cm in front of a wall polygon,
   facing out (``walls:S``: the material's walls facing south, or an azimuth in degrees); a
-  selection spanning several planes gets the sensors of every plane that are outdoors (the
-  building's outside, not the walls' faces into rooms or inside solids), or, where none is, is
-  refused with a list of its planar groups to pick from.
+  selection spanning several planes gets every plane's sensors but those inside solids (the
+  walls' faces into rooms included: pick face indices for the outside alone), or, where every
+  sensor is inside a solid, is refused with a list of its planar groups to pick from.
 
 ``--list-faces`` prints the model's planar face groups (face index, material, orientation as a
 compass direction and azimuth, area, centroid in world metres) and exits.
@@ -80,7 +80,8 @@ def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) ->
     where.add_argument("--facade", metavar="INDEX|MATERIAL[:DIR]",
                        help="a facade grid instead of a work plane: a wall polygon (face index, see --list-faces), "
                             "a material's coplanar walls, or MATERIAL:DIR, its walls facing DIR (N, NE, ..., NW "
-                            "or an azimuth in degrees); walls in several planes: the outdoor sides of them all")
+                            "or an azimuth in degrees); walls in several planes: all their sensors but those "
+                            "inside solids (faces into rooms included)")
     group.add_argument("--list-faces", action="store_true",
                        help="print the model's planar face groups (index, material, orientation, area, centroid) "
                             "and exit")
@@ -322,7 +323,7 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
             written.append(write_surface_vtk(out / "surfaces.vtp", scene, corner))
         if not args.no_picture:
             values, title = (result.daylight_factor, DF_TITLE) if daylight_factor else (result.illuminance, ILLUMINANCE_TITLE)
-            caption = picture_caption(scene, grid, inputs.label, inputs.model, sun, result.plan.count("sun") > 0,
+            caption = picture_caption(scene, grid, inputs.label, inputs.model, sun, result.plan.includes("sun"),
                                       settings, refined, inputs.where)
             written.append(render_picture(targets[-1], scene, grid, values, title=title, caption=caption))
     except (PictureError, InputError, OSError) as exc:
