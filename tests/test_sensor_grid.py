@@ -282,3 +282,19 @@ def test_sensors_on_a_thin_wall_are_dropped_with_a_rectangle_boundary():
     on_column = grid.points[np.isclose(grid.points[:, 0], 1.5)]
     np.testing.assert_allclose(on_column[:, 1], [3.5])
     assert "3 on a wall (within 1 mm) dropped" in grid.describe()
+
+
+def test_facade_frames_in_two_planes_with_no_grid_point_say_so():
+    """Two 2 m wall frames around 1.6 m holes (each one polygon), facing south and east: at 3 m
+    spacing each plane's one grid point is its centre, in the hole, so the grid has no point."""
+    ring = [(0, 0), (2, 0), (2, 2), (0, 2), (0.2, 0.2), (1.8, 0.2), (1.8, 1.8), (0.2, 1.8)]
+    tris = [(0, 1, 5), (0, 5, 4), (1, 2, 6), (1, 6, 5), (2, 3, 7), (2, 7, 6), (3, 0, 4), (3, 4, 7)]
+    south = [(u, 0.0, v) for u, v in ring]           # the plane y = 0
+    east = [(5.0, u, v) for u, v in ring]            # the plane x = 5
+    faces = np.array(tris + [(a + 8, b + 8, c + 8) for a, b, c in tris])
+    scene = scene_from_arrays(np.array(south + east, float), faces, materials=[0] * len(faces),
+                              material_names=["walls"])
+    assert len(face_groups(scene)) == 2
+    with pytest.raises(GridError, match=r"no grid point falls inside material 'walls' .*2 planar polygons\) at spacing 3 m"):
+        facade_grid(scene, "walls", 3.0)
+    assert len(facade_grid(scene, "walls", 0.1)) > 0
