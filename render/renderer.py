@@ -426,7 +426,7 @@ class Renderer:
         # The last sky and sun sums: a render that changes only one component recomputes only that
         # one, and a sky that only changes its level scales the sky's.
         self._sky_sum: _KeptSum | None = None
-        self._refinement: tuple | None = None   # (key, correction, pairs) of the last edge refinement
+        self._refinement: _Refinement | None = None   # the last edge refinement (kept, or scaled with the sky)
         self._sun_sum: _KeptSum | None = None
         self._last_fit: tuple | None = None
         self._solid_vertices = 0
@@ -1835,7 +1835,7 @@ class Renderer:
                 facing = self._sun_facing(sun_direction, receivers)
                 sun_res = settings.sun_map_resolution(receivers.clearance, receivers.sparse)
                 sun_key = self._sun_key(sun, receivers, settings)
-                level = self._sun_level(sun, receivers, settings)
+                level = self._sun_sum.factor(sun_key, vector) if self._sun_sum is not None else None
                 if level is not None:
                     sun_values = self._sun_sum.values * level
                     self._sun_sum = _KeptSum(sun_key, vector.copy(), sun_values.copy(), None)

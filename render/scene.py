@@ -485,13 +485,31 @@ def float32_precision(vertices: np.ndarray) -> float:
     return float(np.spacing(np.float32(np.abs(v).max())))
 
 
+def _file_notes(used_file: np.ndarray, unit_scale: float, mesh_format: str, units_defaulted: bool) -> list[str]:
+    """What the file itself may have got wrong, from the vertices faces use [file units]: a model
+    kilometres wide in default metres (one in mm or cm), float32 positions far from the origin."""
+    notes = []
+    extent = float((used_file.max(axis=0) - used_file.min(axis=0)).max())
+    if units_defaulted and extent > UNITS_NOTE_EXTENT_M:
+        notes.append(f"the model spans {extent / 1000.0:.4g} km in metres (the default units): if its file is "
+                     "in mm or cm, give its units (--units, or mesh.units in a scene.toml)")
+    precision = float32_precision(used_file) * unit_scale if mesh_format in FLOAT32_FORMATS else 0.0
+    if precision > FLOAT32_NOTE_M:
+        notes.append(f"every vertex, up to {np.abs(used_file).max() * unit_scale:.6g} m from the file's origin, is a "
+                     f"float32 value, which steps by {precision:.3g} m there: if the {mesh_format} file stores them so "
+                     "(not placed by a node translation), detail finer than that was lost in it; store the model "
+                     "near the origin and georeference it with a node translation (double precision), or write "
+                     "it as OBJ")
+    return notes
+
+
 def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
            groups: list[str], *, unit_scale: float, up_axis: str,
            albedo_by_material: dict[str, float], default_albedo: float,
            site: Site | None, camera_spec: dict | None, notes: list[str],
-           where: str, mesh_format: str = "") -> Scene:
+           where: str, mesh_format: str = "", units_defaulted: bool = False) -> Scene:
     """Validate raw mesh arrays (file units, file frame) and assemble a Scene; ``mesh_format``: the
-    mesh file's suffix."""
+    mesh file's suffix; ``units_defaulted``: the units were not given (metres taken)."""
     if len(world_file) == 0 or len(faces) == 0:
         raise SceneError(f"{where}: mesh is empty (no vertices or no faces)")
     bad_v = ~np.isfinite(world_file).all(axis=1)
@@ -508,18 +526,10 @@ def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
                          f"(the mesh has {len(world_file)} vertices; first bad face "
                          f"{int(np.nonzero(bad_f)[0][0]) + 1})")
 
+    used = np.unique(faces)   # vertices used by faces only
+    notes.extend(_file_notes(world_file[used], unit_scale, mesh_format.lower(), units_defaulted))
     # units and axes, in float64, then the local origin (before any float32 use)
-    mesh_format = mesh_format.lower()
-    precision = float32_precision(world_file[np.unique(faces)]) * unit_scale if mesh_format in FLOAT32_FORMATS else 0.0
-    if precision > FLOAT32_NOTE_M:
-        notes.append(f"every vertex, up to {np.abs(world_file).max() * unit_scale:.6g} m from the file's origin, is a "
-                     f"float32 value, which steps by {precision:.3g} m there: if the {mesh_format} file stores them so "
-                     "(not placed by a node translation), detail finer than that was lost in it; store the model "
-                     "near the origin and georeference it with a node translation (double precision), or write "
-                     "it as OBJ")
     world = (world_file * unit_scale) @ _ROT[up_axis].T
-    # vertices used by faces only
-    used = np.unique(faces)
     origin = _choose_origin(world[used])
     local = world - origin
 
@@ -721,31 +731,15 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
                              "known; give --up z or --up y (in Python: up='z' or 'y'), or use a "
                              "scene.toml with mesh.up; the loader never guesses")
     up_axis = _check_up(up, where, "up axis")
-    units_given = units is not None
-    if units is None:
+    units_defaulted = units is None
+    if units_defaulted:
         units = "m"
         notes.append("units m (default for a bare mesh)")
     scale = _check_units(units, where)
     v, f, g = _read_mesh(p)
-    extent = _used_extent(v, f)
-    if not units_given and extent > UNITS_NOTE_EXTENT_M:
-        notes.append(f"the model spans {extent / 1000.0:.4g} km in metres (the default units): if its file is "
-                     "in mm or cm, give its units (--units, or mesh.units in a scene.toml)")
     return _build(p.stem, p, v, f, g, unit_scale=scale, up_axis=up_axis,
                   albedo_by_material={}, default_albedo=DEFAULT_ALBEDO, site=None,
-                  camera_spec=None, notes=notes, where=where, mesh_format=suffix)
-
-
-def _used_extent(vertices, faces) -> float:
-    """Largest side [file units] of the bounding box of the finite vertices that faces use (0 if none)."""
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces)
-    if v.ndim != 2 or not len(v) or f.ndim != 2 or not f.size:
-        return 0.0
-    used = np.unique(f[(f >= 0).all(axis=1) & (f < len(v)).all(axis=1)])
-    v = v[used]
-    v = v[np.isfinite(v).all(axis=1)]
-    return float((v.max(axis=0) - v.min(axis=0)).max()) if len(v) else 0.0
+                  camera_spec=None, notes=notes, where=where, mesh_format=suffix, units_defaulted=units_defaulted)
 
 
 def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
