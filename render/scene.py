@@ -890,7 +890,8 @@ def scene_from_arrays(vertices, faces, name: str = "arrays", albedo=0.5, *,
 
 
 def load_probe_points(scene: Scene, path) -> tuple[np.ndarray, np.ndarray]:
-    """Read probe points from a CSV with header ``x,y,z,nx,ny,nz`` (other columns ignored).
+    """Read probe points from a table with the columns ``x,y,z,nx,ny,nz`` or a Radiance points
+    file (other columns ignored).
 
     See :func:`read_probe_table`, which also returns the file's columns as read.
     """
@@ -899,8 +900,11 @@ def load_probe_points(scene: Scene, path) -> tuple[np.ndarray, np.ndarray]:
 
 
 def read_probe_table(scene: Scene, path) -> tuple[np.ndarray, np.ndarray, list[str], list[list[str]]]:
-    """Read probe points from a CSV with header ``x,y,z,nx,ny,nz`` and any other columns, once.
+    """Read probe points, once: a table with a header naming ``x,y,z,nx,ny,nz`` and any other
+    columns, or a Radiance points file (``rtrace``'s input, as Honeybee and ClimateStudio write
+    ``.pts`` grids): rows of ``x y z dx dy dz`` without a header.
 
+    Values may be separated by commas, semicolons, tabs or spaces (the first line decides).
     Coordinates are in the scene's file coordinates (its units and up axis, absolute); blank
     lines and lines starting with ``#`` are skipped.
 
@@ -909,7 +913,7 @@ def read_probe_table(scene: Scene, path) -> tuple[np.ndarray, np.ndarray, list[s
     scene : Scene
         The scene the probes belong to.
     path : str or Path
-        The CSV file.
+        The CSV or points file.
 
     Returns
     -------
@@ -918,7 +922,8 @@ def read_probe_table(scene: Scene, path) -> tuple[np.ndarray, np.ndarray, list[s
     normals_local : ndarray (N, 3) float64
         Unit probe normals, local frame [-].
     header : list of str
-        The file's column names as written (stripped), every column.
+        The file's column names as written (stripped), every column; a file without a header
+        gets ``x,y,z,nx,ny,nz`` and ``column7``, … for any further columns.
     rows : list of list of str
         Each data row's values as written (stripped), one per header column.
 
@@ -936,53 +941,93 @@ def read_probe_table(scene: Scene, path) -> tuple[np.ndarray, np.ndarray, list[s
         raise SceneError(f"{p}: probe file not found") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise SceneError(f"{p}: cannot read probe file ({exc})") from exc
-    wanted = ("x", "y", "z", "nx", "ny", "nz")
-    header = None
-    names: list[str] = []
-    cols: list[int] = []
+    lines = list(_content_lines(text))
+    if not lines:
+        raise SceneError(f"{p}: probe file is empty (expected header x,y,z,nx,ny,nz)")
+    first_line, first = lines[0]
+    delimiter, names, has_header = _probe_layout(first)
+    if names is None:
+        raise SceneError(f"{p}:{first_line}: header lacks column(s) "
+                         f"{', '.join(w for w in PROBE_COLUMNS if w not in _lower_fields(first))} "
+                         f"(expected a header x,y,z,nx,ny,nz, separated by commas, semicolons, tabs or spaces, "
+                         f"or Radiance's rows of x y z dx dy dz without a header)")
+    header = [h.lower() for h in names]
+    cols = [header.index(w) for w in PROBE_COLUMNS]
+    data = lines[1:] if has_header else lines
     rows: list[list[float]] = []
     table: list[list[str]] = []
-    for lineno, fields in _csv_lines(text):
-        if header is None:
-            names = [h.strip() for h in fields]
-            header = [h.lower() for h in names]
-            missing = [w for w in wanted if w not in header]
-            if missing:
-                raise SceneError(f"{p}:{lineno}: header lacks column(s) {', '.join(missing)} "
-                                 f"(expected x,y,z,nx,ny,nz)")
-            cols = [header.index(w) for w in wanted]
-            continue
+    for lineno, line in data:
+        fields = _split(line, delimiter)
         if len(fields) > len(header) and not any(c.strip() for c in fields[len(header):]):
             fields = fields[:len(header)]  # empty trailing values ("...,1,")
         if len(fields) != len(header):
             raise SceneError(f"{p}:{lineno}: expected {len(header)} values, got {len(fields)} "
-                             f"(header {','.join(names)})")
+                             f"({'header ' + ','.join(names) if has_header else 'as on its first line'})")
         vals = []
-        for w, c in zip(wanted, cols):
+        for w, c in zip(PROBE_COLUMNS, cols):
+            value = fields[c].strip()
             try:
-                x = float(fields[c])
+                x = float(value)
             except ValueError:
-                raise SceneError(f"{p}:{lineno}: column {w} is not a number: "
-                                 f"{fields[c].strip()!r}") from None
+                hint = " (write decimals with a point, not a comma)" if delimiter == ";" and _decimal_comma(value) else ""
+                raise SceneError(f"{p}:{lineno}: column {w} is not a number: {value!r}{hint}") from None
             if not math.isfinite(x):
-                raise SceneError(f"{p}:{lineno}: column {w} is not finite: {fields[c].strip()!r}")
+                raise SceneError(f"{p}:{lineno}: column {w} is not finite: {value!r}")
             vals.append(x)
         if vals[3] == 0.0 and vals[4] == 0.0 and vals[5] == 0.0:
             raise SceneError(f"{p}:{lineno}: normal (nx, ny, nz) is zero")
         rows.append(vals)
         table.append([c.strip() for c in fields])
-    if header is None:
-        raise SceneError(f"{p}: probe file is empty (expected header x,y,z,nx,ny,nz)")
     if not rows:
         raise SceneError(f"{p}: probe file has a header but no rows")
     a = np.array(rows, dtype=np.float64)
     return scene.points_to_local(a[:, :3]), scene.directions_to_local(a[:, 3:]), names, table
 
 
-def _csv_lines(text: str):
-    """(line number, fields) for each non-blank, non-comment CSV line."""
+PROBE_COLUMNS = ("x", "y", "z", "nx", "ny", "nz")
+#: The separators a probe file may use, in the order they are tried (None: runs of spaces or tabs).
+PROBE_DELIMITERS = (",", ";", "\t", None)
+
+
+def _content_lines(text: str):
+    """(line number, stripped line) for each non-blank, non-comment line."""
     for lineno, line in enumerate(text.splitlines(), start=1):
         s = line.strip()
-        if not s or s.startswith("#"):
-            continue
-        yield lineno, next(csv.reader([s]))
+        if s and not s.startswith("#"):
+            yield lineno, s
+
+
+def _split(line: str, delimiter: str | None) -> list[str]:
+    return line.split() if delimiter is None else next(csv.reader([line], delimiter=delimiter))
+
+
+def _lower_fields(line: str) -> set[str]:
+    return {f.strip().lower() for d in PROBE_DELIMITERS for f in _split(line, d)}
+
+
+def _is_number(field: str) -> bool:
+    try:
+        float(field)
+    except ValueError:
+        return False
+    return True
+
+
+def _decimal_comma(value: str) -> bool:
+    return "," in value and _is_number(value.replace(",", "."))
+
+
+def _probe_layout(first: str) -> tuple[str | None, list[str] | None, bool]:
+    """(delimiter, column names, whether the first line is a header) of a probe file, from its
+    first line. A line of six or more numbers is data (a Radiance points file): its columns are
+    named ``x,y,z,nx,ny,nz``, ``column7``, …; names None when no delimiter gives either."""
+    for delimiter in PROBE_DELIMITERS:
+        fields = [f.strip() for f in _split(first, delimiter)]
+        if len(fields) >= len(PROBE_COLUMNS) and all(_is_number(f) for f in fields):
+            extra = [f"column{i + 1}" for i in range(len(PROBE_COLUMNS), len(fields))]
+            return delimiter, [*PROBE_COLUMNS, *extra], False
+    for delimiter in PROBE_DELIMITERS:
+        names = [f.strip() for f in _split(first, delimiter)]
+        if set(PROBE_COLUMNS) <= {n.lower() for n in names}:
+            return delimiter, names, True
+    return None, None, False

@@ -190,6 +190,19 @@ def test_probe_csv_uniform_sky_and_sun_only(tmp_path, gl_context):
     np.testing.assert_allclose(rows["illuminance_lx"], [80000 * 0.5, 80000 * np.cos(np.radians(30))], rtol=1e-4)
 
 
+def test_probe_reads_a_radiance_points_file(tmp_path, gl_context):
+    """A .pts grid as rtrace reads it (x y z dx dy dz, no header): uniform sky on open ground,
+    E = π L facing up and π L / 2 on a vertical face."""
+    points = tmp_path / "grid.pts"
+    points.write_text("0 0 0.01 0 0 1\n5 5 1.0 1 0 0\n")
+    out = tmp_path / "out.csv"
+    assert main(["probe", OPEN, "--points", str(points), "--out", str(out), "--sky", "uniform",
+                 "--luminance", "1000", "--no-sun", *FAST]) == 0
+    rows = np.genfromtxt(out, delimiter=",", names=True)
+    assert rows.dtype.names == ("x", "y", "z", "nx", "ny", "nz", "illuminance_lx")
+    np.testing.assert_allclose(rows["illuminance_lx"], [np.pi * 1000, np.pi * 1000 / 2], rtol=5e-3)
+
+
 @pytest.mark.parametrize("body, where", [
     ("x,y,z,nx,ny\n0,0,0,0,0,1\n", "nz"),
     ("x,y,z,nx,ny,nz\n0,0,zero,0,0,1\n", "p.csv:2:"),

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from render.scene import SceneError, load_probe_points, load_scene, scene_from_arrays
+from render.scene import SceneError, load_probe_points, load_scene, read_probe_table, scene_from_arrays
 from sky_models.errors import InputError
 
 BOX = trimesh.creation.box(bounds=[[0.0, 0.0, 0.0], [2.0, 3.0, 4.0]])
@@ -362,6 +362,33 @@ def test_probe_csv_saved_by_excel_with_a_byte_order_mark(tmp_path):
     np.testing.assert_allclose(nrm, [[0, 0, 1]])
 
 
+@pytest.mark.parametrize("text", [
+    "x;y;z;nx;ny;nz;label\n0.5;0.5;2;0;0;1;a\n-0.25;0.5;1;-1;0;0;b\n",        # Excel in a decimal-comma locale
+    "x\ty\tz\tnx\tny\tnz\tlabel\n0.5\t0.5\t2\t0\t0\t1\ta\n-0.25\t0.5\t1\t-1\t0\t0\tb\n",
+    "  x   y z nx ny nz label\n0.5 0.5 2 0 0 1 a\n-0.25  0.5\t1 -1 0 0 b\n",
+])
+def test_probe_table_separated_by_semicolons_tabs_or_spaces(tmp_path, text):
+    s = scene_from_arrays(BOX.vertices, BOX.faces)
+    pts, nrm, header, rows = read_probe_table(s, write(tmp_path, "p.csv", text))
+    np.testing.assert_allclose(pts, [[0.5, 0.5, 2], [-0.25, 0.5, 1]])
+    np.testing.assert_allclose(nrm, [[0, 0, 1], [-1, 0, 0]])
+    assert header == ["x", "y", "z", "nx", "ny", "nz", "label"]
+    assert [r[-1] for r in rows] == ["a", "b"]
+
+
+def test_radiance_points_file_without_a_header(tmp_path):
+    """rtrace's input (Honeybee's and ClimateStudio's .pts grids): x y z dx dy dz per line."""
+    s = load_scene(write(tmp_path, "cm.obj", obj_text(BOX.vertices * 100, BOX.faces)), up="z", units="cm")
+    p = write(tmp_path, "grid.pts", "# a grid\n100 150 401 0 0 2\n\n-2\t150\t200\t-1\t0\t0\n")
+    pts, nrm, header, rows = read_probe_table(s, p)
+    np.testing.assert_allclose(pts, [[1, 1.5, 4.01], [-0.02, 1.5, 2]])
+    np.testing.assert_allclose(nrm, [[0, 0, 1], [-1, 0, 0]])
+    assert header == ["x", "y", "z", "nx", "ny", "nz"]
+    assert rows == [["100", "150", "401", "0", "0", "2"], ["-2", "150", "200", "-1", "0", "0"]]
+    comma = write(tmp_path, "grid.csv", "0.5,0.5,2,0,0,1,7\n")
+    assert read_probe_table(s, comma)[2] == ["x", "y", "z", "nx", "ny", "nz", "column7"]
+
+
 @pytest.mark.parametrize("text, match", [
     ("x,y,z,nx,ny\n0,0,0,0,0\n", r"p\.csv:1: header lacks column\(s\) nz"),
     ("x,y,z,nx,ny,nz\n0,0,0,0,0,1\n0,abc,0,0,0,1\n", r"p\.csv:3: column y is not a number"),
@@ -371,6 +398,9 @@ def test_probe_csv_saved_by_excel_with_a_byte_order_mark(tmp_path):
     ("x,y,z,nx,ny,nz\n0,0,0,0,0\n", r"p\.csv:2: expected 6 values, got 5"),
     ("x,y,z,nx,ny,nz\n", r"p\.csv: probe file has a header but no rows"),
     ("", r"p\.csv: probe file is empty"),
+    ("x;y;z;nx;ny;nz\n0,5;0;0;0;0;1\n", r"p\.csv:2: column x is not a number: '0,5' \(write decimals with a point"),
+    ("0 0 0 0 0 1\n0 0 0 0 1\n", r"p\.csv:2: expected 6 values, got 5 \(as on its first line\)"),
+    ("0 0 0 0 0\n", r"p\.csv:1: header lacks column\(s\) x, y, z, nx, ny, nz .*Radiance"),
 ])
 def test_probe_csv_errors_name_the_line(tmp_path, text, match):
     s = scene_from_arrays(BOX.vertices, BOX.faces)

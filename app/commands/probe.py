@@ -15,7 +15,10 @@ from app.render_options import (ProgressLine, add_accuracy_arguments, add_refine
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser("probe", help="illuminance [lx] at points given in a CSV (x,y,z,nx,ny,nz): the input columns + illuminance")
     add_scene_arguments(parser)
-    parser.add_argument("--points", required=True, metavar="FILE.csv", help="CSV with header x,y,z,nx,ny,nz (scene coordinates); other columns are copied to the output")
+    parser.add_argument("--points", required=True, metavar="FILE.csv",
+                        help="CSV with header x,y,z,nx,ny,nz (scene coordinates; commas, semicolons, tabs or spaces), "
+                             "or a Radiance points file (rows of x y z dx dy dz, no header); other columns are copied "
+                             "to the output")
     parser.add_argument("--out", metavar="FILE.csv", help="write the CSV here instead of standard output")
     add_refine_arguments(parser)
     add_sky_and_scene_defaults(parser)
