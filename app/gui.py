@@ -818,7 +818,7 @@ class GuiApp:
 
     def open_scene_dialog(self) -> None:
         path, _ = QFileDialog.getOpenFileName(self.window, "Open scene", str(SAMPLES_DIR),
-                                              "Scenes (scene.toml *.obj *.gltf *.glb *.stl *.ply);;All files (*)")
+                                              "Scenes (scene.toml *.obj *.gltf *.glb *.stl *.ply *.rad);;All files (*)")
         if path:
             self.open_scene(path)
 

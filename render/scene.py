@@ -8,9 +8,10 @@ Inputs
 ------
 - ``scene.toml``: names the mesh, its units and up axis, an optional site, a default camera and
   per-material reflectance (see :func:`load_scene`).
-- A bare mesh path (OBJ, glTF/GLB, STL, PLY) with ``up`` and ``units`` arguments. glTF/GLB
-  defaults to ``up="y"`` (the glTF specification says +Y is up); every other format refuses to
-  load without an explicit ``up``: the loader never guesses silently. ``units`` defaults to
+- A bare mesh path (OBJ, glTF/GLB, STL, PLY, Radiance ``.rad``) with ``up`` and ``units``
+  arguments. glTF/GLB defaults to ``up="y"`` (the glTF specification says +Y is up), ``.rad`` to
+  ``up="z"`` (Radiance's convention); every other format refuses to load without an explicit
+  ``up``: the loader never guesses silently. ``units`` defaults to
   metres for every format (stated in the load report's notes).
 
 Y-up inputs are rotated on load as glTF defines them: file +Y is up, file -Z is north, file +X
@@ -18,7 +19,8 @@ is east, i.e. ``(x, y, z)_file -> (x, -z, y)_local``.
 
 OBJ files are read by a small reader in this module (faces, ``usemtl``/``o``/``g`` names,
 negative indices), so that errors can name the line and material names survive without an
-``.mtl`` file; glTF/GLB, STL and PLY are read through trimesh.
+``.mtl`` file; glTF/GLB, STL and PLY are read through trimesh; Radiance scene files by
+``render.rad_reader`` (surfaces grouped by material; glass and light sources are openings).
 
 Validation, in order: finite vertices; face indices in range; exact duplicate vertices merged
 (counted); zero-area faces dropped (counted; a mesh left with no face is refused); winding made
@@ -58,7 +60,7 @@ __all__ = [
 #: Metres per file unit.
 UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "ft": 0.3048, "in": 0.0254}
 #: Mesh formats the loader accepts.
-MESH_SUFFIXES = (".obj", ".gltf", ".glb", ".stl", ".ply")
+MESH_SUFFIXES = (".obj", ".gltf", ".glb", ".stl", ".ply", ".rad")
 #: Coordinates farther than this from 0 [m] are shifted to a local origin.
 LARGE_COORDINATE_M = 1.0e4
 #: Default reflectance of a material that scene.toml does not name [-].
@@ -360,7 +362,9 @@ def _read_trimesh(path: Path):
     return np.concatenate(vs), np.concatenate(fs), groups
 
 
-def _read_mesh(path: Path):
+def _read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, float], list[str]]:
+    """Vertices, faces, per-face group names, reflectance per group read from the file, and the
+    reader's notes."""
     if not path.exists():
         raise SceneError(f"{path}: mesh file not found")
     if not path.is_file():
@@ -369,9 +373,15 @@ def _read_mesh(path: Path):
     if suffix not in MESH_SUFFIXES:
         raise SceneError(f"{path}: unsupported mesh format {suffix!r} "
                          f"(supported: {', '.join(MESH_SUFFIXES)})")
-    if suffix == ".obj":
-        return _read_obj(path)
-    return _read_trimesh(path)
+    if suffix == ".rad":
+        from render.rad_reader import RadError, read_rad
+
+        try:
+            rad = read_rad(path)
+        except RadError as exc:
+            raise SceneError(str(exc)) from None
+        return rad.vertices, rad.faces, rad.groups, rad.reflectance, rad.notes
+    return (*(_read_obj(path) if suffix == ".obj" else _read_trimesh(path)), {}, [])
 
 
 # --------------------------------------------------------------------------- validation
@@ -726,6 +736,9 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
         if suffix in (".gltf", ".glb"):
             up = "y"
             notes.append("up axis y (glTF default)")
+        elif suffix == ".rad":
+            up = "z"
+            notes.append("up axis z (Radiance's convention)")
         else:
             raise SceneError(f"{where}: the up axis of a bare {suffix or 'mesh'} file is not "
                              "known; give --up z or --up y (in Python: up='z' or 'y'), or use a "
@@ -736,10 +749,10 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
         units = "m"
         notes.append("units m (default for a bare mesh)")
     scale = _check_units(units, where)
-    v, f, g = _read_mesh(p)
+    v, f, g, reflectance, file_notes = _read_mesh(p)
     return _build(p.stem, p, v, f, g, unit_scale=scale, up_axis=up_axis,
-                  albedo_by_material={}, default_albedo=DEFAULT_ALBEDO, site=None,
-                  camera_spec=None, notes=notes, where=where, mesh_format=suffix, units_defaulted=units_defaulted)
+                  albedo_by_material=reflectance, default_albedo=DEFAULT_ALBEDO, site=None,
+                  camera_spec=None, notes=notes + file_notes, where=where, mesh_format=suffix, units_defaulted=units_defaulted)
 
 
 def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
@@ -818,12 +831,12 @@ def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
     mesh_path = (p.parent / mesh["path"]).resolve() if not Path(mesh["path"]).is_absolute() \
         else Path(mesh["path"])
     try:
-        v, f, g = _read_mesh(mesh_path)
+        v, f, g, reflectance, file_notes = _read_mesh(mesh_path)
     except SceneError as exc:
         raise SceneError(f"{where}: mesh.path: {exc}") from exc
     return _build(name, p, v, f, g, unit_scale=scale, up_axis=up_axis,
-                  albedo_by_material=albedo, default_albedo=default, site=site,
-                  camera_spec=cam, notes=[], where=f"{where} (mesh {mesh_path.name})", mesh_format=mesh_path.suffix)
+                  albedo_by_material={**reflectance, **albedo}, default_albedo=default, site=site,
+                  camera_spec=cam, notes=file_notes, where=f"{where} (mesh {mesh_path.name})", mesh_format=mesh_path.suffix)
 
 
 def scene_from_arrays(vertices, faces, name: str = "arrays", albedo=0.5, *,

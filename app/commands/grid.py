@@ -49,7 +49,7 @@ DEFAULT_PLANE_M = 0.85
 
 
 def add_scene_arguments(parser) -> None:
-    parser.add_argument("scene", metavar="SCENE", help="scene.toml, a folder holding one, or a bare mesh (OBJ, glTF/GLB, STL, PLY)")
+    parser.add_argument("scene", metavar="SCENE", help="scene.toml, a folder holding one, or a bare mesh (OBJ, glTF/GLB, STL, PLY) or Radiance scene file (.rad)")
     parser.add_argument("--up", choices=("z", "y"), help="up axis of a bare mesh (given with a scene.toml: overrides its mesh.up)")
     parser.add_argument("--units", choices=("m", "cm", "mm", "ft", "in"),
                         help="units of a bare mesh (given with a scene.toml: overrides its mesh.units)")
