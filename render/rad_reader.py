@@ -11,14 +11,15 @@ Surfaces become triangles grouped by their modifier's name (the material), so th
 
 - ``polygon``: triangulated by ear clipping in its own plane (``mapbox_earcut``), so concave
   outlines and Radiance's seamed holes keep their shape; the vertex order gives the front.
-- ``ring``, ``cylinder``/``tube``, ``cone``/``cup``, ``sphere``/``bubble``: tessellated with
-  ``SEGMENTS`` sides (a 32-gon's area is 0.6 % under the circle's).
+- ``ring``, ``cylinder``/``tube``, ``cone``/``cup``: tessellated with ``SEGMENTS`` sides (a
+  32-gon's area is 0.6 % under the circle's); ``sphere``/``bubble``: an icosphere of 1280
+  triangles (0.5 % under the sphere's area).
 
 Surfaces whose material lets light through (glass, trans, BSDF, …) or emits it (glow, light,
 illum: a sky, a window's secondary source) are openings here: nothing is drawn for them, and a
 note says how many. The renderer computes direct skylight only (no transmission loss, no
 reflections). ``source`` (a sky or sun) is left out as well: the sky and sun come from the sky
-options. ``instance`` and ``mesh`` (octree and mesh files) are refused with a note.
+options. ``instance`` and ``mesh`` (octree and mesh files) are left out with a note too.
 A material's grey reflectance, for the shaded view, is Radiance's ``bright`` of its RGB
 (0.265 R + 0.670 G + 0.065 B, ``src/common/color.h``).
 """
@@ -29,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sky_models.errors import InputError
+from render.scene import SceneError
 
 SEGMENTS = 32
 #: Material types that let light through or emit it: their surfaces are openings.
@@ -46,10 +47,6 @@ NOT_READ = frozenset({"instance", "mesh"})
 BRIGHT_RGB = (0.265, 0.670, 0.065)
 
 
-class RadError(InputError):
-    """A Radiance scene file that cannot be read; the message names the file and line."""
-
-
 @dataclass
 class RadMesh:
     vertices: np.ndarray                   # (V,3) float64, file coordinates
@@ -64,7 +61,7 @@ def _tokens(path: Path, text: str):
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.split("#", 1)[0]
         if line.lstrip().startswith("!"):
-            raise RadError(f"{path}:{lineno}: inline command {line.strip()!r} is not run by this reader; "
+            raise SceneError(f"{path}:{lineno}: inline command {line.strip()!r} is not run by this reader; "
                            "run it and load its output (e.g. `xform ... > out.rad`)")
         for token in line.split():
             yield lineno, token
@@ -78,16 +75,16 @@ def _primitives(path: Path, text: str):
         try:
             return next(stream)
         except StopIteration:
-            raise RadError(f"{path}:{lineno}: file ends inside a primitive (expected {what})") from None
+            raise SceneError(f"{path}:{lineno}: file ends inside a primitive (expected {what})") from None
 
     def count(what: str, lineno: int) -> int:
         at, token = take(f"the number of {what}", lineno)
         try:
             n = int(token)
         except ValueError:
-            raise RadError(f"{path}:{at}: expected the number of {what}, got {token!r}") from None
+            raise SceneError(f"{path}:{at}: expected the number of {what}, got {token!r}") from None
         if n < 0:
-            raise RadError(f"{path}:{at}: negative number of {what}: {n}")
+            raise SceneError(f"{path}:{at}: negative number of {what}: {n}")
         return n
 
     for lineno, modifier in stream:
@@ -106,9 +103,9 @@ def _primitives(path: Path, text: str):
             try:
                 value = float(token)
             except ValueError:
-                raise RadError(f"{path}:{at}: real argument of {kind} {ident!r} is not a number: {token!r}") from None
+                raise SceneError(f"{path}:{at}: real argument of {kind} {ident!r} is not a number: {token!r}") from None
             if not np.isfinite(value):
-                raise RadError(f"{path}:{at}: real argument of {kind} {ident!r} is not finite: {token!r}")
+                raise SceneError(f"{path}:{at}: real argument of {kind} {ident!r} is not finite: {token!r}")
             reals.append(value)
         yield lineno, modifier, kind, ident, strings, reals
 
@@ -119,7 +116,7 @@ def read_rad(path) -> RadMesh:
     try:
         text = p.read_text(encoding="utf-8", errors="replace")
     except OSError as exc:
-        raise RadError(f"{p}: cannot read scene file ({exc.strerror or exc})") from exc
+        raise SceneError(f"{p}: cannot read scene file ({exc.strerror or exc})") from exc
     materials: dict[str, str] = {}         # identifier → material type
     reflectance: dict[str, float] = {}
     vertices: list[np.ndarray] = []
@@ -180,11 +177,11 @@ def _surface(path: Path, lineno: int, kind: str, ident: str, reals: list[float])
     r = np.asarray(reals, dtype=np.float64)
     if need is None:
         if len(r) < 9 or len(r) % 3:
-            raise RadError(f"{path}:{lineno}: polygon {ident!r} needs 3 reals per vertex and at least 3 vertices, "
+            raise SceneError(f"{path}:{lineno}: polygon {ident!r} needs 3 reals per vertex and at least 3 vertices, "
                            f"got {len(r)} reals")
         return _polygon(r.reshape(-1, 3))
     if len(r) != need:
-        raise RadError(f"{path}:{lineno}: {kind} {ident!r} needs {need} real arguments, got {len(r)}")
+        raise SceneError(f"{path}:{lineno}: {kind} {ident!r} needs {need} real arguments, got {len(r)}")
     inward = kind in ("tube", "cup", "bubble")
     if kind in ("sphere", "bubble"):
         v, f = _sphere(r[:3], abs(r[3]))
@@ -250,5 +247,5 @@ def _frustum(p0: np.ndarray, p1: np.ndarray, r0: float, r1: float, ring: bool = 
 def _sphere(centre: np.ndarray, radius: float):
     import trimesh
 
-    sphere = trimesh.creation.icosphere(subdivisions=2)
+    sphere = trimesh.creation.icosphere(subdivisions=3)
     return np.asarray(sphere.vertices) * radius + centre, np.asarray(sphere.faces, dtype=np.int64)

@@ -374,12 +374,9 @@ def _read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray, list[str], dict[str,
         raise SceneError(f"{path}: unsupported mesh format {suffix!r} "
                          f"(supported: {', '.join(MESH_SUFFIXES)})")
     if suffix == ".rad":
-        from render.rad_reader import RadError, read_rad
+        from render.rad_reader import read_rad   # here: it imports this module's SceneError
 
-        try:
-            rad = read_rad(path)
-        except RadError as exc:
-            raise SceneError(str(exc)) from None
+        rad = read_rad(path)
         return rad.vertices, rad.faces, rad.groups, rad.reflectance, rad.notes
     return (*(_read_obj(path) if suffix == ".obj" else _read_trimesh(path)), {}, [])
 

@@ -83,7 +83,7 @@ wall_mat sphere ball   0 0 4  0 9 1  0.5
     assert a[disc].sum() == pytest.approx(np.pi * (1.0 - 0.25) * polygon, rel=1e-9)
     assert a[column].sum() == pytest.approx(2 * np.pi * 0.25 * 3 * np.sin(np.pi / SEGMENTS) * SEGMENTS / np.pi, rel=1e-9)
     assert a[spire].sum() == pytest.approx(np.pi * 1 * np.hypot(1, 2), rel=0.01)
-    assert a[ball].sum() == pytest.approx(4 * np.pi * 0.25, rel=0.03)
+    assert a[ball].sum() == pytest.approx(4 * np.pi * 0.25, rel=0.012)
     assert (a > 0).all()   # no slivers at the cone's apex
 
 
