@@ -61,6 +61,8 @@ __all__ = [
 UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "ft": 0.3048, "in": 0.0254}
 #: Mesh formats the loader accepts.
 MESH_SUFFIXES = (".obj", ".gltf", ".glb", ".stl", ".ply", ".rad")
+#: Radiance scene files, several of which a scene.toml may list as one mesh (materials first).
+RADIANCE_SUFFIXES = (".rad", ".mat")
 #: Coordinates farther than this from 0 [m] are shifted to a local origin.
 LARGE_COORDINATE_M = 1.0e4
 #: Default reflectance of a material that scene.toml does not name [-].
@@ -362,21 +364,26 @@ def _read_trimesh(path: Path):
     return np.concatenate(vs), np.concatenate(fs), groups
 
 
-def _read_mesh(path: Path) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, float], list[str]]:
+def _read_mesh(paths: list[Path]) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, float], list[str]]:
     """Vertices, faces, per-face group names, reflectance per group read from the file, and the
-    reader's notes."""
-    if not path.exists():
-        raise SceneError(f"{path}: mesh file not found")
-    if not path.is_file():
-        raise SceneError(f"{path}: not a file")
-    suffix = path.suffix.lower()
-    if suffix not in MESH_SUFFIXES:
+    reader's notes, of one mesh file or of Radiance files read as one (materials first)."""
+    for path in paths:
+        if not path.exists():
+            raise SceneError(f"{path}: mesh file not found")
+        if not path.is_file():
+            raise SceneError(f"{path}: not a file")
+    suffixes = [path.suffix.lower() for path in paths]
+    if len(paths) > 1 and not set(suffixes) <= set(RADIANCE_SUFFIXES):
+        raise SceneError(f"{', '.join(map(str, paths))}: only Radiance files ({', '.join(RADIANCE_SUFFIXES)}) "
+                         "are read several as one")
+    path, suffix = paths[-1], suffixes[-1]
+    if suffix not in MESH_SUFFIXES + RADIANCE_SUFFIXES:
         raise SceneError(f"{path}: unsupported mesh format {suffix!r} "
                          f"(supported: {', '.join(MESH_SUFFIXES)})")
-    if suffix == ".rad":
+    if suffix in RADIANCE_SUFFIXES:
         from render.rad_reader import read_rad   # here: it imports this module's SceneError
 
-        rad = read_rad(path)
+        rad = read_rad(paths)
         return rad.vertices, rad.faces, rad.groups, rad.reflectance, rad.notes
     return (*(_read_obj(path) if suffix == ".obj" else _read_trimesh(path)), {}, [])
 
@@ -699,7 +706,8 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
 
         name = "courtyard"                 # optional, default: folder name
         [mesh]
-        path = "courtyard.obj"             # relative to the scene file
+        path = "courtyard.obj"             # relative to the scene file; Radiance files may be
+                                           # listed, materials first: ["m.mat", "model.rad"]
         units = "m"                        # m, cm, mm, ft, in
         up = "z"                           # z or y
         [site]                             # optional
@@ -746,7 +754,7 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
         units = "m"
         notes.append("units m (default for a bare mesh)")
     scale = _check_units(units, where)
-    v, f, g, reflectance, file_notes = _read_mesh(p)
+    v, f, g, reflectance, file_notes = _read_mesh([p])
     return _build(p.stem, p, v, f, g, unit_scale=scale, up_axis=up_axis,
                   albedo_by_material=reflectance, default_albedo=DEFAULT_ALBEDO, site=None,
                   camera_spec=None, notes=notes + file_notes, where=where, mesh_format=suffix, units_defaulted=units_defaulted)
@@ -768,8 +776,9 @@ def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
     for key in ("path", "units", "up"):
         if key not in mesh and not (key == "units" and units) and not (key == "up" and up):
             raise SceneError(f"{where}: missing key mesh.{key}")
-    if not isinstance(mesh["path"], str):
-        raise SceneError(f"{where}: mesh.path must be a string")
+    listed = mesh["path"] if isinstance(mesh["path"], list) else [mesh["path"]]
+    if not listed or not all(isinstance(item, str) for item in listed):
+        raise SceneError(f"{where}: mesh.path must be a string (or a list of Radiance files, materials first)")
     up_axis = _check_up(up if up is not None else mesh["up"], where, "mesh.up")
     scale = _check_units(units if units is not None else mesh["units"], where, "mesh.units")
     name = data.get("name", p.parent.name)
@@ -825,10 +834,10 @@ def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
     if cam is not None and not isinstance(cam, dict):
         raise SceneError(f"{where}: [camera] must be a table")
 
-    mesh_path = (p.parent / mesh["path"]).resolve() if not Path(mesh["path"]).is_absolute() \
-        else Path(mesh["path"])
+    mesh_paths = [Path(item) if Path(item).is_absolute() else (p.parent / item).resolve() for item in listed]
+    mesh_path = mesh_paths[-1]
     try:
-        v, f, g, reflectance, file_notes = _read_mesh(mesh_path)
+        v, f, g, reflectance, file_notes = _read_mesh(mesh_paths)
     except SceneError as exc:
         raise SceneError(f"{where}: mesh.path: {exc}") from exc
     return _build(name, p, v, f, g, unit_scale=scale, up_axis=up_axis,
@@ -953,15 +962,14 @@ def read_probe_table(scene: Scene, path) -> tuple[np.ndarray, np.ndarray, list[s
         raise SceneError(f"{p}: cannot read probe file ({exc})") from exc
     lines = list(_content_lines(text))
     if not lines:
-        raise SceneError(f"{p}: probe file is empty (expected header x,y,z,nx,ny,nz)")
+        raise SceneError(f"{p}: probe file is empty (expected a header x,y,z,nx,ny,nz, or rows of x y z dx dy dz)")
     first_line, first = lines[0]
     delimiter, names, has_header = _probe_layout(first)
     if names is None:
-        raise SceneError(f"{p}:{first_line}: header lacks column(s) "
-                         f"{', '.join(w for w in PROBE_COLUMNS if w not in _lower_fields(first))} "
+        raise SceneError(f"{p}:{first_line}: header lacks column(s) {', '.join(_missing_columns(first))} "
                          f"(expected a header x,y,z,nx,ny,nz, separated by commas, semicolons, tabs or spaces, "
-                         f"or Radiance's rows of x y z dx dy dz without a header)")
-    header = [h.lower() for h in names]
+                         f"or Radiance's rows of x y z dx dy dz without a header)" + _decimal_comma_hint(first))
+    header = [_column_name(h) for h in names]
     cols = [header.index(w) for w in PROBE_COLUMNS]
     data = lines[1:] if has_header else lines
     rows: list[list[float]] = []
@@ -976,11 +984,10 @@ def read_probe_table(scene: Scene, path) -> tuple[np.ndarray, np.ndarray, list[s
         vals = []
         for w, c in zip(PROBE_COLUMNS, cols):
             value = fields[c].strip()
-            try:
-                x = float(value)
-            except ValueError:
-                hint = " (write decimals with a point, not a comma)" if delimiter == ";" and _decimal_comma(value) else ""
-                raise SceneError(f"{p}:{lineno}: column {w} is not a number: {value!r}{hint}") from None
+            x = _number_or_none(value)
+            if x is None:
+                raise SceneError(f"{p}:{lineno}: column {w} is not a number: {value!r}"
+                                 f"{_decimal_comma_hint(value)}")
             if not math.isfinite(x):
                 raise SceneError(f"{p}:{lineno}: column {w} is not finite: {value!r}")
             vals.append(x)
@@ -995,8 +1002,12 @@ def read_probe_table(scene: Scene, path) -> tuple[np.ndarray, np.ndarray, list[s
 
 
 PROBE_COLUMNS = ("x", "y", "z", "nx", "ny", "nz")
-#: The separators a probe file may use, in the order they are tried (None: runs of spaces or tabs).
+#: Other names of the normal's columns: Radiance's direction (rtrace's dx dy dz).
+NORMAL_ALIASES = {"dx": "nx", "dy": "ny", "dz": "nz"}
+#: The separators a header may use, in the order they are tried (None: runs of spaces or tabs).
 PROBE_DELIMITERS = (",", ";", "\t", None)
+#: The separators of a file without a header: rows of numbers, so any run of white space is one.
+ROW_DELIMITERS = (",", ";", None)
 
 
 def _content_lines(text: str):
@@ -1011,33 +1022,49 @@ def _split(line: str, delimiter: str | None) -> list[str]:
     return line.split() if delimiter is None else next(csv.reader([line], delimiter=delimiter))
 
 
-def _lower_fields(line: str) -> set[str]:
-    return {f.strip().lower() for d in PROBE_DELIMITERS for f in _split(line, d)}
+def _column_name(name: str) -> str:
+    lower = name.strip().lower()
+    return NORMAL_ALIASES.get(lower, lower)
 
 
-def _is_number(field: str) -> bool:
+def _number_or_none(field: str) -> float | None:
+    """The field as a float (a typographic minus, U+2212, read as '-'), None if it is not a number."""
     try:
-        float(field)
+        return float(field.replace("\u2212", "-"))
     except ValueError:
-        return False
-    return True
+        return None
 
 
-def _decimal_comma(value: str) -> bool:
-    return "," in value and _is_number(value.replace(",", "."))
+def _decimal_comma_hint(text: str) -> str:
+    """A hint when ``text`` (a value or a whole line) reads as numbers once its commas are points."""
+    if "," not in text:
+        return ""
+    fields = [f for d in (";", None) for f in _split(text.replace(",", "."), d)]
+    if any(_number_or_none(f) is not None for f in fields if "." in f):
+        return " (decimals are written with a point here, not a comma)"
+    return ""
+
+
+def _missing_columns(first: str) -> list[str]:
+    """The probe columns a header lacks, split by the separator that finds the most of them."""
+    found = max(({_column_name(f) for f in _split(first, d)} for d in PROBE_DELIMITERS),
+                key=lambda names: len(names & set(PROBE_COLUMNS)))
+    return [w for w in PROBE_COLUMNS if w not in found]
 
 
 def _probe_layout(first: str) -> tuple[str | None, list[str] | None, bool]:
     """(delimiter, column names, whether the first line is a header) of a probe file, from its
     first line. A line of six or more numbers is data (a Radiance points file): its columns are
     named ``x,y,z,nx,ny,nz``, ``column7``, …; names None when no delimiter gives either."""
-    for delimiter in PROBE_DELIMITERS:
+    for delimiter in ROW_DELIMITERS:
         fields = [f.strip() for f in _split(first, delimiter)]
-        if len(fields) >= len(PROBE_COLUMNS) and all(_is_number(f) for f in fields):
+        while fields and not fields[-1]:
+            fields.pop()   # a trailing separator
+        if len(fields) >= len(PROBE_COLUMNS) and all(_number_or_none(f) is not None for f in fields):
             extra = [f"column{i + 1}" for i in range(len(PROBE_COLUMNS), len(fields))]
             return delimiter, [*PROBE_COLUMNS, *extra], False
     for delimiter in PROBE_DELIMITERS:
         names = [f.strip() for f in _split(first, delimiter)]
-        if set(PROBE_COLUMNS) <= {n.lower() for n in names}:
+        if set(PROBE_COLUMNS) <= {_column_name(n) for n in names}:
             return delimiter, names, True
     return None, None, False

@@ -376,6 +376,21 @@ def test_probe_table_separated_by_semicolons_tabs_or_spaces(tmp_path, text):
     assert [r[-1] for r in rows] == ["a", "b"]
 
 
+def test_points_files_as_radiance_tools_write_them(tmp_path):
+    """rtrace splits on any white space; a header may name the normal dx,dy,dz; a trailing
+    separator and a typographic minus (U+2212) are read."""
+    s = scene_from_arrays(BOX.vertices, BOX.faces)
+    cases = {"tabs then spaces": "0.5\t0.5\t2\t0\t0\t1\n-0.25 0.5 1 -1 0 0\n",
+             "dx header": "X Y Z DX DY DZ\n0.5 0.5 2 0 0 1\n-0.25 0.5 1 -1 0 0\n",
+             "trailing comma": "0.5,0.5,2,0,0,1,\n-0.25,0.5,1,-1,0,0,\n",
+             "minus sign": "0.5;0.5;2;0;0;1\n\u22120.25;0.5;1;\u22121;0;0\n"}
+    for name, text in cases.items():
+        pts, nrm, header, _ = read_probe_table(s, write(tmp_path, "p.pts", text))
+        np.testing.assert_allclose(pts, [[0.5, 0.5, 2], [-0.25, 0.5, 1]], err_msg=name)
+        np.testing.assert_allclose(nrm, [[0, 0, 1], [-1, 0, 0]], err_msg=name)
+    assert header == ["x", "y", "z", "nx", "ny", "nz"]
+
+
 def test_radiance_points_file_without_a_header(tmp_path):
     """rtrace's input (Honeybee's and ClimateStudio's .pts grids): x y z dx dy dz per line."""
     s = load_scene(write(tmp_path, "cm.obj", obj_text(BOX.vertices * 100, BOX.faces)), up="z", units="cm")
@@ -398,7 +413,9 @@ def test_radiance_points_file_without_a_header(tmp_path):
     ("x,y,z,nx,ny,nz\n0,0,0,0,0\n", r"p\.csv:2: expected 6 values, got 5"),
     ("x,y,z,nx,ny,nz\n", r"p\.csv: probe file has a header but no rows"),
     ("", r"p\.csv: probe file is empty"),
-    ("x;y;z;nx;ny;nz\n0,5;0;0;0;0;1\n", r"p\.csv:2: column x is not a number: '0,5' \(write decimals with a point"),
+    ("x;y;z;nx;ny;nz\n0,5;0;0;0;0;1\n", r"p\.csv:2: column x is not a number: '0,5' \(decimals are written with a point"),
+    ("0,5 0 0,8 0 0 1\n", r"p\.csv:1: header lacks .*\(decimals are written with a point"),
+    ("x,y,z;nx;ny;nz\n", r"p\.csv:1: header lacks column\(s\) x, y, z \("),   # split as it finds the most
     ("0 0 0 0 0 1\n0 0 0 0 1\n", r"p\.csv:2: expected 6 values, got 5 \(as on its first line\)"),
     ("0 0 0 0 0\n", r"p\.csv:1: header lacks column\(s\) x, y, z, nx, ny, nz .*Radiance"),
 ])
