@@ -75,6 +75,9 @@ def run(args) -> int:
               f"so {'it reads' if one else 'they read'} 0 lx", file=sys.stderr)
     result = probe_values(settings, scene, points, normals, progress=ProgressLine("probe"),
                           sun_requested=sun_requested_from_args(args), refine_levels=args.refine_levels)
+    # A probe under a finite ground plane still has a sliver of horizon under its edge, which an
+    # element's sample may catch: buried probes read 0 lx, as the note above says.
+    result.illuminance = np.where(np.isin(np.arange(len(points)), buried), 0.0, result.illuminance)
     print(result.plan.format(), file=sys.stderr)
     print_accuracy_notes(result.plan, settings, args, file=sys.stderr, where="probe")
     out_header = [*header, "illuminance_lx"]
