@@ -84,6 +84,14 @@ class RenderSettings:
     # llvmpipe (14 400 sensors: 5.04 s at 2048², 5.05 s at 8192²); its 256 MiB atlas is the size of
     # the probes' sky atlas (16 maps of 2048²), and it is kept within atlas_bytes.
     probe_sun_resolution: int = 8192
+    # The edge refinement's children, at least: their maps are rasterised only in windows around the
+    # probes that refine their parents, so finer texels cost little, and a window's strip of sky
+    # seen at a grazing angle (0.6° between a sill and an overhang) keeps its width. House DF grid
+    # (165 sensors, 2°, llvmpipe, 2026-12-22) against a 0.25° ray cast, mean / worst error: children
+    # at the maps' 1024², 0.22 % / 1.2 %, 70 s; at 2048², 0.13 % / 0.63 %, 72 s; at 4096², 0.11 % /
+    # 0.80 %, 89 s. Behind the house's SE window among 66 probes, against Radiance: 2048² +5.0 %
+    # (CIE 15), 4096² −1.5 %.
+    refine_shadow_resolution: int = 4096
 
     def map_resolution(self, base: int, sparse: bool) -> int:
         """The shadow-map resolution used: ``base``, raised for sparse probe requests."""
@@ -103,7 +111,8 @@ class RenderSettings:
             raise InputError(f"unknown accumulation mode {self.mode!r}; choose one of {', '.join(MODES)}")
         if self.mode == "bits":
             validate_bits(self.bits, self.slices)
-        for name in ("shadow_resolution", "sun_resolution", "probe_shadow_resolution", "probe_sun_resolution"):
+        for name in ("shadow_resolution", "sun_resolution", "probe_shadow_resolution", "probe_sun_resolution",
+                     "refine_shadow_resolution"):
             res = getattr(self, name)
             if not (16 <= res <= 8192) or res & (res - 1):
                 raise InputError(f"{name.replace('_', ' ')} must be a power of two from 16 to 8192, got {res}")
@@ -683,7 +692,7 @@ class Renderer:
         frames = []
         for start in range(0, len(directions), 256):
             frames.append(fit_light_frames(directions[start:start + 256], occluder_points, receivers.points, resolution,
-                                           None if spread is None else spread[start:start + 256]))
+                                           None if spread is None else spread[start:start + 256], SEARCH_TEXELS))
         merged = LightFrames(*(np.concatenate([getattr(f, name) for f in frames]) for name in LightFrames.__dataclass_fields__))
         self._last_fit = (key, merged)
         return merged, merged.needs_map
@@ -827,7 +836,8 @@ class Renderer:
                             hidden_words.bind_to_storage_buffer(4)
                             if search:
                                 partial.bind_to_storage_buffer(2)
-                                _set_uniforms(vis_prog, search_steps=SEARCH_STEPS, search_texels=SEARCH_TEXELS)
+                                _set_uniforms(vis_prog, search_steps=SEARCH_STEPS, search_texels=SEARCH_TEXELS,
+                                              depth_step_share=DEPTH_STEP_SHARE)
                             atlas.use(location=0)
                             receivers.bind(vis_prog)
                             _set_uniforms(vis_prog, shadow_atlas=0,
@@ -1478,12 +1488,13 @@ class Renderer:
         """
         levels = [coarse, *finer]
         resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
+        child_resolution = max(resolution, settings.refine_shadow_resolution)
         arrays = [self._sky_arrays(sky) for sky in levels]  # (directions, vectors) per level
         vectors = [v for _, v in arrays]
         stacked = np.vstack(vectors)
         # The V_k are not in the key: the correction is linear in them, and the pairs refined are
         # chosen by their relative weights, so a sky at another level scales the kept correction.
-        key = _digest("refine", *(d for d, _ in arrays), receivers.key, resolution,
+        key = _digest("refine", *(d for d, _ in arrays), receivers.key, resolution, child_resolution,
                       settings.normal_offset_texels, settings.depth_bias_texels, REFINE_PAIR_LIMIT,
                       REFINE_LEVEL_DILATION)
         kept = self._refinement
@@ -1542,7 +1553,9 @@ class Renderer:
                 state, drawn, found = state_at(level, rows)
                 # state changes between neighbours, and what the blocker search found
                 if level == 0:
-                    edge = partial_view_elements(state) | found
+                    # A strip of sky (a window seen at a grazing angle) crosses several elements,
+                    # and the search finds it in some: their neighbours are refined too.
+                    edge = partial_view_elements(state) | grown(found, EDGE_DILATION)
                     core = partial_view_elements(state, dilation=0) | found
                 else:
                     edge = core = (partial_view_elements(state, dilation=REFINE_LEVEL_DILATION) | found) & drawn
@@ -1579,7 +1592,7 @@ class Renderer:
                 lambda f, message, span=span, level=level: progress(span[0] + (span[1] - span[0]) * f,
                                                                    f"level {level + 1}: {message}"))
             outcome = self._children_visibility(receivers, probes, levels[level], levels[level + 1], pair_probe,
-                                                pair_element, resolution, settings, report, cancel,
+                                                pair_element, child_resolution, settings, report, cancel,
                                                 search=level + 1 < len(finer))
             if isinstance(outcome, str):
                 if level == 0:
@@ -1871,6 +1884,9 @@ OFFSET_NONE_TEXELS = 2.0
 #: taps per receiver and element, over a radius of at most SEARCH_TEXELS texels.
 SEARCH_STEPS = 4
 SEARCH_TEXELS = 16.0
+#: A second blocker in the search whose distance differs from the centre's by this share of it: the
+#: element straddles one blocker's edge, and an opening may lie between the two (visibility.glsl).
+DEPTH_STEP_SHARE = 0.1
 
 
 def widened_arc(arc: tuple[float, float] | None, step: float) -> tuple[float, float] | None:
@@ -1987,18 +2003,20 @@ def partial_view_elements(state: np.ndarray, dilation: int = EDGE_DILATION) -> n
     is marked where its state differs from one of its four neighbours' (azimuth wraps around),
     then the marks grow by ``dilation`` rings.
     """
-    def grow(mark, source):
-        out = mark | np.roll(source, 1, axis=2) | np.roll(source, -1, axis=2)
-        out[:, 1:] |= source[:, :-1]
-        out[:, :-1] |= source[:, 1:]
-        return out
-
     edge = (state != np.roll(state, 1, axis=2)) | (state != np.roll(state, -1, axis=2))
     edge[:, 1:] |= state[:, 1:] != state[:, :-1]
     edge[:, :-1] |= state[:, :-1] != state[:, 1:]
-    for _ in range(dilation):
-        edge = grow(edge, edge)
-    return edge
+    return grown(edge, dilation)
+
+
+def grown(marks: np.ndarray, rings: int = 1) -> np.ndarray:
+    """(P, Nθ, Nφ) marks grown by ``rings`` rings of four neighbours (azimuth wraps around)."""
+    for _ in range(rings):
+        out = marks | np.roll(marks, 1, axis=2) | np.roll(marks, -1, axis=2)
+        out[:, 1:] |= marks[:, :-1]
+        out[:, :-1] |= marks[:, 1:]
+        marks = out
+    return marks
 
 
 def _contributing(normals: np.ndarray, vectors: np.ndarray) -> np.ndarray:

@@ -16,6 +16,8 @@ import numpy as np
 
 # Margin added around the receivers' projection, in texels, to cover the normal offset.
 RECEIVER_MARGIN_TEXELS = 4.0
+#: The coarsest texel [m] to which a frame is widened for its blocker search to reach its cone.
+SEARCH_TEXEL_MOST = 0.01
 
 
 @dataclass(frozen=True)
@@ -78,14 +80,18 @@ def occluder_face_mask(vertices: np.ndarray, faces: np.ndarray, face_normals: np
 
 
 def fit_light_frames(directions: np.ndarray, occluder_points: np.ndarray, receiver_points: np.ndarray,
-                     resolution: int, spread: np.ndarray | None = None) -> LightFrames:
+                     resolution: int, spread: np.ndarray | None = None,
+                     search_texels: float | None = None) -> LightFrames:
     """Fit one orthographic frame per direction to occluders ∩ receivers (see module doc).
 
     ``spread`` (tan of each element's angular radius): an element whose blocker search
     (``visibility.glsl``) can reach an occluder, the farthest an occluder lies above a receiver
     times the spread, gets a map even where its centre cannot be blocked (framed to that reach);
-    every other frame is the one fitted without it, so the values do not change. The search reads
-    what the frame holds: a lone probe's frame is a few centimetres wide, and its search as short.
+    every other frame is the one fitted without it. ``search_texels`` (the search's widest radius
+    in texels): every frame is then at least wide enough that this radius spans that reach, up to
+    texels of ``SEARCH_TEXEL_MOST`` [m]. Without it a lone probe's frame is a few centimetres wide
+    and its 16-texel search a millimetre or two, too short to find a window's strip of sky behind
+    an overhang 7 mm away in the map.
     """
     d = np.asarray(directions, dtype=np.float64)
     d = d / np.linalg.norm(d, axis=1, keepdims=True)
@@ -122,6 +128,8 @@ def fit_light_frames(directions: np.ndarray, occluder_points: np.ndarray, receiv
     needs_map = overlaps & in_front
     # Square texels: grow the shorter side so both axes have the same texel size.
     size = np.maximum(u_hi - u_lo, v_hi - v_lo)
+    if spread is not None and search_texels is not None:
+        size = np.maximum(size, np.minimum(reach / search_texels, SEARCH_TEXEL_MOST) * resolution)
     size = np.where(needs_map, np.maximum(size, 1e-3), 1.0)
     u_mid, v_mid = (u_lo + u_hi) / 2, (v_lo + v_hi) / 2
     u_range = np.stack([u_mid - size / 2, u_mid + size / 2], axis=1)

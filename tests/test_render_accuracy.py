@@ -176,8 +176,11 @@ def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, mo
     renderer._windowed = False
     try:
         monkeypatch.setattr(renderer_module, "partial_view_elements", lambda state, dilation=1: np.ones_like(state))
-        refined = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=finer)
-        half = renderer.render_probes(points, normals, finer[-1], None, RenderSettings(mode="float"))
+        # the children at the maps' own resolution (not raised to refine_shadow_resolution): the
+        # Δ/2 render's
+        same = RenderSettings(mode="float", refine_shadow_resolution=16)
+        refined = renderer.render_probes(points, normals, coarse, None, same, refined=finer)
+        half = renderer.render_probes(points, normals, finer[-1], None, same)
     finally:
         renderer.release()
     np.testing.assert_allclose(refined.illuminance, half.illuminance, rtol=1e-5, atol=1e-3)
@@ -276,10 +279,12 @@ def test_two_level_refinement_equals_an_independent_sum_over_whole_maps(gl_conte
         refined = renderer.render_probes(points, normals, skies[0], None, settings, refined=skies[1:]).sky_illuminance
         receivers = renderer._probe_receivers(points, normals)
         visible = []
-        for sky in skies:        # every element's H at the probes, from whole maps
+        resolution = settings.map_resolution(settings.shadow_resolution, True)
+        for level, sky in enumerate(skies):   # every element's H at the probes, from whole maps (children finer)
             d, v = np.asarray(sky.directions, float), np.asarray(sky.irradiance_vectors, float)
             vis, _ = renderer._visibility(d, np.ones(len(d), bool), receivers,
-                                          settings.map_resolution(settings.shadow_resolution, True), None, None, None)
+                                          resolution if level == 0 else max(resolution, settings.refine_shadow_resolution),
+                                          None, None, None)
             visible.append(renderer._probe_visibility(vis, len(d), count, receivers.texels))
             vis.release()
     finally:
@@ -319,7 +324,7 @@ def test_a_second_level_too_large_to_keep_leaves_the_first(gl_context, monkeypat
     skies = [discretise_sky(model, d, d) for d in (10.0, 5.0, 2.5)]   # 648, 2592, 10368 elements
     monkeypatch.setattr(renderer_module, "partial_view_elements", lambda state, dilation=1: np.ones_like(state))
     # 100 words per probe: the 648 and the 2592 elements' bits fit (21 and 81 words), 10368 do not (324)
-    small = RenderSettings(mode="float", visibility_cache_bytes=4 * len(points) * 100)
+    small = RenderSettings(mode="float", visibility_cache_bytes=4 * len(points) * 100, refine_shadow_resolution=16)
     renderer = Renderer(gl_context, scene)
     try:
         refined = renderer.render_probes(points, normals, skies[0], None, small, refined=skies[1:])
@@ -656,3 +661,29 @@ def test_a_window_lit_room_matches_the_closed_form_at_its_hardest_points(gl_cont
     assert np.all(values[plane][~lit] < 60.0)
     assert np.all(expected[-len(back_wall):] > 10.0)
     np.testing.assert_allclose(values[-len(back_wall):], expected[-len(back_wall):], rtol=0.03)
+
+
+def test_a_lone_probe_sees_a_windows_strip_of_sky_behind_its_overhang(gl_context):
+    """Behind the house's SE window, on the floor, the sky shows only as a strip 0.6° high between
+    the inner sill and the overhang, crossing each 2° element it meets diagonally (a third of it):
+    every element's sample and its neighbours' read hidden, and no parallel ray of an element's
+    map passes the strip. Asked alone (maps a few centimetres wide), it read 15 % low; the blocker
+    search now reaches its cone, counts a step between blockers' depths, and the refinement takes
+    in the neighbours of what it finds. Reference: a 0.25° CPU ray cast of the same sky."""
+    from sky_models.discretisation import discretise_sky
+    from sky_models.registry import create_sky_model
+
+    scene = load_scene(f"{SAMPLES}/house/scene.toml")
+    point = scene.points_to_local(np.array([[2.4, -2.2, 0.01]]))
+    normal = np.array([[0.0, 0.0, 1.0]])
+    model = create_sky_model("cie", cie_type=12, zenith_luminance=8000.0, sun=SunPosition(35.0, 160.0))
+    fine = discretise_sky(model, 0.25, 0.25, stratify_zenith=True)
+    reference = cpu_sky_illuminance(scene, point, normal, fine.directions, fine.irradiance_vectors)
+    levels = [discretise_sky(model, 2.0 / 2 ** k, 2.0 / 2 ** k, stratify_zenith=k > 0) for k in range(3)]
+    renderer = Renderer(gl_context, scene)
+    try:
+        value = renderer.render_probes(point, normal, levels[0], None, RenderSettings(mode="float"),
+                                       refined=levels[1:]).sky_illuminance
+    finally:
+        renderer.release()
+    np.testing.assert_allclose(value, reference, rtol=0.025)   # measured −1.2 %; was −15 %
