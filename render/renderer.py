@@ -33,8 +33,8 @@ from render.context import ensure_current
 from render.plan import EffectPlan
 from render.proximity import clearance_within
 from render.shader_loader import load_compute, load_program
-from render.shadow_maps import (FRAME_BYTES, OCCLUDER_BOXES, LightFrames, azimuth_arc, element_lowest,
-                                fit_light_frames, occluder_boxes, occluder_face_mask, pack_frames)
+from render.shadow_maps import (FRAME_BYTES, OCCLUDER_BOXES, SEARCH_TEXEL_MOST, LightFrames, azimuth_arc,
+                                element_lowest, fit_light_frames, occluder_boxes, occluder_face_mask, pack_frames)
 from sky_models.errors import InputError
 
 MIB = 1 << 20
@@ -89,8 +89,10 @@ class RenderSettings:
     # seen at a grazing angle (0.6° between a sill and an overhang) keeps its width. House DF grid
     # (165 sensors, 2°, llvmpipe, 2026-12-22) against a 0.25° ray cast, mean / worst error: children
     # at the maps' 1024², 0.22 % / 1.2 %, 70 s; at 2048², 0.13 % / 0.63 %, 72 s; at 4096², 0.11 % /
-    # 0.80 %, 89 s. Behind the house's SE window among 66 probes, against Radiance: 2048² +5.0 %
-    # (CIE 15), 4096² −1.5 %.
+    # 0.80 %, 89 s (with a blocker-depth step rule since dropped: 0.10 % / 0.82 %, 83 s, without it).
+    # Behind the house's SE window among 66 probes, against Radiance: 2048² +5.0 % (CIE 15),
+    # 4096² −1.5 %. At levels that search, the texels are set by the search's reach
+    # (fit_light_frames): the finer resolution pays at the last level.
     refine_shadow_resolution: int = 4096
 
     def map_resolution(self, base: int, sparse: bool) -> int:
@@ -707,7 +709,7 @@ class Renderer:
         if wanted is not None:
             key = _digest(key, "wanted", np.array([len(w) for w in wanted]), *wanted)
         if spread is not None:
-            key = _digest(key, "search", spread, SEARCH_STEPS, SEARCH_TEXELS)
+            key = _digest(key, "search", spread, SEARCH_STEPS, SEARCH_TEXELS, SEARCH_TEXEL_MOST)
         return key
 
     def _visibility(self, directions: np.ndarray, contributes: np.ndarray, receivers: _Receivers, resolution: int,
@@ -836,8 +838,7 @@ class Renderer:
                             hidden_words.bind_to_storage_buffer(4)
                             if search:
                                 partial.bind_to_storage_buffer(2)
-                                _set_uniforms(vis_prog, search_steps=SEARCH_STEPS, search_texels=SEARCH_TEXELS,
-                                              depth_step_share=DEPTH_STEP_SHARE)
+                                _set_uniforms(vis_prog, search_steps=SEARCH_STEPS, search_texels=SEARCH_TEXELS)
                             atlas.use(location=0)
                             receivers.bind(vis_prog)
                             _set_uniforms(vis_prog, shadow_atlas=0,
@@ -1555,7 +1556,7 @@ class Renderer:
                 if level == 0:
                     # A strip of sky (a window seen at a grazing angle) crosses several elements,
                     # and the search finds it in some: their neighbours are refined too.
-                    edge = partial_view_elements(state) | grown(found, EDGE_DILATION)
+                    edge = partial_view_elements(state) | grown(found, FOUND_DILATION)
                     core = partial_view_elements(state, dilation=0) | found
                 else:
                     edge = core = (partial_view_elements(state, dilation=REFINE_LEVEL_DILATION) | found) & drawn
@@ -1681,8 +1682,7 @@ class Renderer:
             cached = self._sky_visibility
             resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
             key = self._visibility_key(directions, contributes, receivers, resolution, settings, spread=spread)
-            sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings),
-                                    settings)
+            sky_key = self._sky_key(key, settings)
             level = self._sky_sum.factor(sky_key, vectors) if self._sky_sum is not None else None
             sum_reused = level is not None
             if cached is not None and cached.key == key:
@@ -1823,8 +1823,9 @@ class Renderer:
             sky = np.zeros(texels)
             if len(directions) and contributes.any():
                 resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
-                sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings),
-                                        settings)
+                # The blocker search widens the maps (fit_light_frames): a searched sum is its own.
+                sky_key = self._sky_key(self._visibility_key(directions, contributes, receivers, resolution, settings,
+                                                             spread=spread), settings)
                 level = self._sky_sum.factor(sky_key, vectors) if self._sky_sum is not None else None
                 if level == 1.0:
                     sky, slice_plan = self._sky_sum.values.copy(), self._sky_sum.slice_plan
@@ -1884,9 +1885,6 @@ OFFSET_NONE_TEXELS = 2.0
 #: taps per receiver and element, over a radius of at most SEARCH_TEXELS texels.
 SEARCH_STEPS = 4
 SEARCH_TEXELS = 16.0
-#: A second blocker in the search whose distance differs from the centre's by this share of it: the
-#: element straddles one blocker's edge, and an opening may lie between the two (visibility.glsl).
-DEPTH_STEP_SHARE = 0.1
 
 
 def widened_arc(arc: tuple[float, float] | None, step: float) -> tuple[float, float] | None:
@@ -1978,6 +1976,8 @@ WINDOW_CELL = 256
 #: Rings of neighbours added around the elements whose state differs from a neighbour's: a thin
 #: aperture can cover parts of elements whose centres, and their neighbours', all read hidden.
 EDGE_DILATION = 1
+#: Rings of neighbours added around the elements the blocker search finds seen partly.
+FOUND_DILATION = 1
 
 #: Rings grown around the marks of the second and later levels (inside the refined cells only):
 #: the first level's ring already widened the edge.

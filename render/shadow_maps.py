@@ -87,9 +87,10 @@ def fit_light_frames(directions: np.ndarray, occluder_points: np.ndarray, receiv
     ``spread`` (tan of each element's angular radius): an element whose blocker search
     (``visibility.glsl``) can reach an occluder, the farthest an occluder lies above a receiver
     times the spread, gets a map even where its centre cannot be blocked (framed to that reach);
-    every other frame is the one fitted without it. ``search_texels`` (the search's widest radius
-    in texels): every frame is then at least wide enough that this radius spans that reach, up to
-    texels of ``SEARCH_TEXEL_MOST`` [m]. Without it a lone probe's frame is a few centimetres wide
+    every other frame keeps the window fitted without it. ``search_texels`` (the search's widest
+    radius in texels): every frame is then widened until this radius spans that reach, up to
+    texels of ``SEARCH_TEXEL_MOST`` [m], so a searched request's values are its own (the renderer
+    keys its sums by the search). Without it a lone probe's frame is a few centimetres wide
     and its 16-texel search a millimetre or two, too short to find a window's strip of sky behind
     an overhang 7 mm away in the map.
     """
@@ -117,7 +118,7 @@ def fit_light_frames(directions: np.ndarray, occluder_points: np.ndarray, receiv
     u_lo, u_hi, v_lo, v_hi, overlaps = window(margin)
     if spread is not None:
         # An element whose cone, not only its centre, reaches an occluder gets a map, framed to the
-        # search's reach; the others keep their frame (and their values).
+        # search's reach; the others keep their window (widened below with ``search_texels``).
         reach = np.maximum(0.0, o_d.max(0) - r_d.min(0)) * np.asarray(spread, dtype=np.float64)   # [m]
         wide = window(np.maximum(margin, reach))
         only_cone = wide[4] & ~overlaps

@@ -91,7 +91,6 @@ bool lit(LightFrame f, Lookup l) {
 layout(std430, binding = 2) buffer Partial { uint partial[]; };
 uniform int search_steps;        // taps per side of the centre: (2·steps + 1)² at most
 uniform float search_texels;     // largest search radius [texels]
-uniform float depth_step_share;  // a blocker this share nearer or farther than the centre's: an edge
 
 // Depth in [0, 1] at a texel of the tile; -1 outside the map (unknown).
 float stored_at(LightFrame f, vec2 texel) {
@@ -107,12 +106,8 @@ float stored_at(LightFrame f, vec2 texel) {
 // directions up to tan α = f.tile.w from d. Centre lit: a surface with |o| ≤ s·tan α blocks part
 // of the element. Centre blocked at distance s_c: a texel with |o| ≤ s_c·tan α where nothing lies
 // above the receiver's depth (nothing drawn, or only surfaces behind it) lets part of it through.
-// A texel that only shows a surface deeper than the blocker's, but above the receiver, does not
-// prove an opening (the map cannot tell a hole in a roof from the roof's edge beyond which a wall
-// blocks), but a step in the blockers' distance of depth_step_share of the centre's, within the
-// cone, means the element straddles a blocker's edge: a window's sill and the overhang above it,
-// seen at a grazing angle, leave a strip of sky between them that no parallel ray of the map
-// passes, and the element is marked for its children to measure.
+// (A texel that only shows a surface deeper than the blocker's, but above the receiver, is not
+// counted: the map cannot tell a hole in a roof from the roof's edge beyond which a wall blocks.)
 bool partly_seen(LightFrame f, Lookup l, bool centre_lit) {
     float texel = f.inv_extent.w;
     float spread = f.tile.w;
@@ -135,9 +130,6 @@ bool partly_seen(LightFrame f, Lookup l, bool centre_lit) {
             if (centre_lit) {
                 if (blocks && lateral <= (l.receiver_depth - depth) * spread) return true;
             } else if (!blocks) {
-                return true;
-            } else if (abs(depth - centre_depth) > depth_step_share * reach
-                       && lateral <= (l.receiver_depth - depth) * spread) {
                 return true;
             }
         }
