@@ -87,11 +87,11 @@ class RenderSettings:
     # The edge refinement's children, at least: their maps are rasterised only in windows around the
     # probes that refine their parents, so finer texels cost little, and a window's strip of sky
     # seen at a grazing angle (0.6° between a sill and an overhang) keeps its width. House DF grid
-    # (165 sensors, 2°, llvmpipe, 2026-12-22) against a 0.25° ray cast, mean / worst error: children
-    # at the maps' 1024², 0.22 % / 1.2 %, 70 s; at 2048², 0.13 % / 0.63 %, 72 s; at 4096², 0.11 % /
-    # 0.80 %, 89 s (with a blocker-depth step rule since dropped: 0.10 % / 0.82 %, 83 s, without it).
-    # Behind the house's SE window among 66 probes, against Radiance: 2048² +5.0 % (CIE 15),
-    # 4096² −1.5 %. At levels that search, the texels are set by the search's reach
+    # (165 sensors, 2°, llvmpipe, 2026-12-22) against a 0.25° ray cast, mean / worst error, children
+    # at the maps' 1024²: 0.22 % / 1.2 %, 70 s; at 2048²: 0.13 % / 0.63 %, 72 s; at 4096²: 0.11 % /
+    # 0.80 %, 89 s (measured with a search rule since dropped; 4096² without it: 0.10 % / 0.82 %,
+    # 83 s). Behind the house's SE window among 66 probes, against Radiance (with that rule): +5.0 %
+    # at 2048², −1.5 % at 4096² (CIE 15). At levels that search, the search's reach sets the texels
     # (fit_light_frames): the finer resolution pays at the last level.
     refine_shadow_resolution: int = 4096
 
