@@ -44,6 +44,7 @@ import mapbox_earcut
 import numpy as np
 
 from render.scene import SceneError
+from render.shadow_maps import light_basis
 
 SEGMENTS = 32
 SURFACES = frozenset({"polygon", "ring", "cylinder", "tube", "cone", "cup", "sphere", "bubble"})
@@ -454,9 +455,7 @@ def _polygon_triangles(points: np.ndarray) -> np.ndarray:
     if length == 0.0:   # degenerate: a fan, whose zero-area faces the scene's validation drops and counts
         return np.array([[0, i, i + 1] for i in range(1, len(points) - 1)], dtype=np.int64)
     normal = normal / length
-    u = np.cross([0.0, 0.0, 1.0] if abs(normal[2]) < 0.9 else [1.0, 0.0, 0.0], normal)
-    u /= np.linalg.norm(u)
-    w = np.cross(normal, u)
+    (u,), (w,) = light_basis(normal[None])
     flat = np.stack([(points - points[0]) @ u, (points - points[0]) @ w], axis=1)
     # Nesting depth of each ring (a vertex of it inside how many others): odd depths are holes of
     # the ring of depth one less that holds them.
@@ -500,17 +499,10 @@ def _curved(prim: Primitive) -> tuple[np.ndarray, np.ndarray] | None:
     return v, (f[:, ::-1] if inward != (min(r0, r1) < 0) else f)
 
 
-def _circle_frame(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    axis = axis / np.linalg.norm(axis)
-    u = np.cross([0.0, 0.0, 1.0] if abs(axis[2]) < 0.9 else [1.0, 0.0, 0.0], axis)
-    u /= np.linalg.norm(u)
-    return u, np.cross(axis, u)
-
-
 def _frustum(p0: np.ndarray, axis: np.ndarray, r0: float, r1: float, ring: bool = False):
     """Side of a truncated cone from p0 (radius r0) to p0 + axis (radius r1), facing outwards;
     with ``ring``, the annulus at p0 between radii r0 and r1, facing along the axis."""
-    u, w = _circle_frame(axis)
+    (u,), (w,) = light_basis((axis / np.linalg.norm(axis))[None])
     angle = 2.0 * np.pi * np.arange(SEGMENTS) / SEGMENTS
     rim = np.cos(angle)[:, None] * u + np.sin(angle)[:, None] * w          # (SEGMENTS, 3)
     v = np.vstack([p0 + r0 * rim, (p0 if ring else p0 + axis) + r1 * rim])

@@ -77,7 +77,8 @@ def run(args) -> int:
                           sun_requested=sun_requested_from_args(args), refine_levels=args.refine_levels)
     # A probe under a finite ground plane still has a sliver of horizon under its edge, which an
     # element's sample may catch: buried probes read 0 lx, as the note above says.
-    result.illuminance = np.where(np.isin(np.arange(len(points)), buried), 0.0, result.illuminance)
+    result.illuminance = np.array(result.illuminance, dtype=float)
+    result.illuminance[buried] = 0.0
     print(result.plan.format(), file=sys.stderr)
     print_accuracy_notes(result.plan, settings, args, file=sys.stderr, where="probe")
     out_header = [*header, "illuminance_lx"]
