@@ -16,21 +16,29 @@ from PySide6.QtWidgets import QApplication, QFileDialog
 
 from app.pipeline import build_inputs, export_image, picture_caption, settings_where, sky_label, view_images
 from app.settings import CameraSettings, Settings
-from render.analysis import (DF_NAME, DF_SHORT, compute_grid, grid_statistics, illuminance_quantity, render_picture,
-                             write_grid_csv, write_grid_vtk)
-from render.camera import nearest_distance, view_projection
-from render.export import ExportError, check_target, prepare_folder, write_csv
-from render.false_colour import COLORMAPS, false_colour, resolve_range
-from render.renderer import Renderer, RenderCancelled
+from render.analysis.grids import drop_outdoor, work_plane_grid
+from render.analysis.results import (
+    DF_NAME,
+    DF_SHORT,
+    compute_grid,
+    grid_statistics,
+    illuminance_quantity,
+    render_picture,
+    write_grid_csv,
+    write_grid_vtk,
+)
+from render.gpu.camera import nearest_distance, view_projection
+from render.gpu.renderer import RenderCancelled, Renderer
+from render.output.export import ExportError, check_target, prepare_folder, write_csv
+from render.output.false_colour import COLORMAPS, false_colour, resolve_range
 from render.scene import Camera, load_scene
-from render.sensor_grid import drop_outdoor, work_plane_grid
+from sample_scenes import SAMPLES_DIR
 from sky_models.errors import InputError
 from sky_models.registry import create_sky_model
 from sky_models.sun import day_of_year
 from ui.main_window import MainWindow
 from ui.viewport import OrbitCamera, set_default_gl_format
 
-SAMPLES_DIR = Path(__file__).resolve().parent.parent / "sample_scenes"
 DEFAULT_SCENE = SAMPLES_DIR / "courtyard"
 COARSE_DELTA_DEG = 15.0
 #: [lx] Level of the daylight factor's CIE overcast sky (the factor is a ratio: any level gives it).
@@ -44,10 +52,10 @@ MAX_RECENT = 8
 class GridState:
     """The Analysis panel's last computed grid: what the viewport shows and Export writes."""
 
-    result: object              # render.analysis.GridResult
+    result: object              # render.analysis.results.GridResult
     daylight_factor: bool       # the quantity: DF (sky component) [%] or illuminance [lx]
     values: np.ndarray          # (N,) the quantity's values, in ``statistics.unit``
-    statistics: object          # render.analysis.GridStatistics
+    statistics: object          # render.analysis.results.GridStatistics
     stem: str                   # file stem: "df" or "grid", as ``skylight df/grid --out DIR``
     # DF: the unobstructed horizontal sky illuminance [lx] of the view's sky when it was computed
     # (None: no sky in the view), to show the DF on the image's lux scale.
@@ -547,9 +555,9 @@ class GuiApp:
     def compute_grid(self) -> GridState | None:
         """The Analysis panel's work-plane grid, computed as ``skylight grid`` / ``skylight df`` do.
 
-        The grid comes from ``render.sensor_grid.work_plane_grid`` (the scene's footprint; for the
+        The grid comes from ``render.analysis.grids.work_plane_grid`` (the scene's footprint; for the
         daylight factor without its outdoor sensors, ``drop_outdoor``, as ``skylight df``); it is
-        computed by ``render.analysis.compute_grid`` on the probe renderer with the viewport's
+        computed by ``render.analysis.results.compute_grid`` on the probe renderer with the viewport's
         context current (as a probe click), under the current settings' sky and accuracy, with the
         edge refinement of ``skylight grid``. The daylight factor (sky component) runs no sun pass
         and is always taken under the CIE standard overcast sky (``skylight df``'s default), at the

@@ -7,10 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.settings import Settings
-from render.context import create_headless_context
-from render.export import write_exr, write_png
-from render.false_colour import false_colour, resolve_range, shaded_view, with_caption, with_legend
-from render.renderer import Renderer, RenderResult
+from render.gpu.context import create_headless_context
+from render.gpu.renderer import Renderer, RenderResult
+from render.output.export import write_exr, write_png
+from render.output.false_colour import false_colour, resolve_range, shaded_view, with_caption, with_legend
 from render.scene import Camera
 from sky_models.errors import InputError
 
@@ -74,11 +74,11 @@ IMAGE_FORMATS = ("png", "exr")
 def check_output_path(path, formats=IMAGE_FORMATS) -> None:
     """Refuse an output path before any work: unknown format, missing or unwritable directory.
 
-    The directory checks are those ``render.export.atomic_write`` makes (same messages).
+    The directory checks are those ``render.output.export.atomic_write`` makes (same messages).
     """
     from pathlib import Path
 
-    from render.export import check_target
+    from render.output.export import check_target
 
     suffix = str(path).lower().rsplit(".", 1)[-1] if "." in Path(path).name else ""
     if formats is not None and suffix not in formats:

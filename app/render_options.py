@@ -1,6 +1,6 @@
 """CLI flags shared by ``render``, ``probe`` and ``plan``: scene, settings file, accuracy, display.
 
-Flags build one ``Settings`` object (DESIGN.md §5): start from ``--settings FILE`` (or the
+Flags build one ``Settings`` object (docs/design.md §5): start from ``--settings FILE`` (or the
 defaults), then apply every flag given on the command line.
 """
 from __future__ import annotations
@@ -11,8 +11,8 @@ import time
 from pathlib import Path
 
 from app.settings import Settings
-from render.accumulation import MODES
-from render.false_colour import COLORMAPS
+from render.gpu.accumulation import MODES
+from render.output.false_colour import COLORMAPS
 from sky_models.errors import InputError
 
 
@@ -339,9 +339,8 @@ def apply_sky_arguments(args: argparse.Namespace, settings: Settings, site=None)
             raise InputError("--weather drives only --sky perez")
         if args.date is None or args.hour is None:
             raise InputError("--weather needs --date and --hour")
-        from sky_models.weather import read_weather_hour
-
         from app.sky_options import note_weather_hour
+        from sky_models.weather import read_weather_hour
 
         hour = read_weather_hour(args.weather, args.date, args.hour)
         note_weather_hour(args, hour, site, sun_given=position is not None)

@@ -1,4 +1,4 @@
-"""The one settings model (DESIGN.md §5): sky, sun, discretisation, mode, slices, display.
+"""The one settings model (docs/design.md §5): sky, sun, discretisation, mode, slices, display.
 
 The GUI, the CLI and the tests all drive a ``Settings`` object; it serialises to JSON, so a GUI
 state replays headless (``skylight render SCENE --settings FILE``).
@@ -10,9 +10,9 @@ import math
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
-from render.export import atomic_write
-from render.false_colour import FalseColourSettings
-from render.renderer import RenderSettings
+from render.gpu.renderer import RenderSettings
+from render.output.export import atomic_write
+from render.output.false_colour import FalseColourSettings
 from sky_models.errors import InputError
 
 #: Levels of edge refinement of probes and grids (Renderer.render_probes(refined=...)): at 2°,
@@ -147,7 +147,7 @@ class Settings:
     def load(cls, path) -> "Settings":
         """A settings .json file, or the settings an exported PNG or EXR view carries (by its first
         bytes, whatever its name; an EXR's header only)."""
-        from render.export import image_kind, read_embedded_settings
+        from render.output.export import image_kind, read_embedded_settings
 
         path = Path(path)
         if path.suffix.lower() in (".png", ".exr") or image_kind(path) is not None:

@@ -15,7 +15,6 @@ from sky_models.errors import InputError
 from sky_models.registry import SKY_MODELS, create_sky_model
 from sky_models.sun import SunPosition, day_of_year, parse_time, sun_position_from_site, utc_offset_note
 
-
 #: Δθ [°], Δφ [°], sub-samples per axis
 DEFAULT_DISCRETISATION = (5.0, 5.0, 4)
 

@@ -1,4 +1,4 @@
-"""The effect plan (DESIGN.md §6): which passes a render needs, why, and which it skips, and why."""
+"""The effect plan (docs/design.md §6): which passes a render needs, why, and which it skips, and why."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field

@@ -1,8 +1,8 @@
 """The one interface every sky model implements.
 
 A sky model maps unit direction vectors in the world frame (+X east, +Y north, +Z up;
-DESIGN.md §4) to sky luminance [cd/m²]. Directions below the horizon (``dz < 0``) get 0:
-only the upper hemisphere is sky (DESIGN.md §2). The sun is not part of the sky luminance;
+docs/design.md §4) to sky luminance [cd/m²]. Directions below the horizon (``dz < 0``) get 0:
+only the upper hemisphere is sky (docs/design.md §2). The sun is not part of the sky luminance;
 it is carried separately as :class:`sky_models.sun.Sun`.
 """
 from __future__ import annotations

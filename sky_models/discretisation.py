@@ -1,4 +1,4 @@
-"""Discretisation of the sky dome into Δθ × Δφ sky elements (DESIGN.md §2; the paper's eq. 3).
+"""Discretisation of the sky dome into Δθ × Δφ sky elements (docs/design.md §2; the paper's eq. 3).
 
 Element k spans θ ∈ [θ_lo, θ_hi] (zenith angle) and φ ∈ [φ_lo, φ_hi] (azimuth clockwise from
 north). With ω = (sin θ sin φ, sin θ cos φ, cos θ) and dΩ = sin θ dθ dφ, the closed forms are

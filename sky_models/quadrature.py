@@ -15,7 +15,7 @@ import numpy as np
 
 
 def unit_directions(theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """Unit vectors at zenith angle ``theta`` and azimuth ``phi`` [rad] (DESIGN.md §4: x east,
+    """Unit vectors at zenith angle ``theta`` and azimuth ``phi`` [rad] (docs/design.md §4: x east,
     y north, z up; azimuth clockwise from north)."""
     s = np.sin(theta)
     return np.stack([s * np.sin(phi), s * np.cos(phi), np.cos(theta)], axis=-1)

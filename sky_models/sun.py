@@ -29,7 +29,7 @@ def check_finite(name: str, value, unit: str = "") -> float:
 
 @dataclass(frozen=True)
 class SunPosition:
-    """Sun position in the world frame (DESIGN.md §4).
+    """Sun position in the world frame (docs/design.md §4).
 
     Parameters
     ----------
@@ -73,7 +73,7 @@ class SunPosition:
 
 @dataclass(frozen=True)
 class Sun:
-    """The sun as one directional light (DESIGN.md §2).
+    """The sun as one directional light (docs/design.md §2).
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """Uniform sky: the same luminance L in every direction above the horizon.
 
-Its unobstructed horizontal illuminance is ∫ L cos θ dΩ = π·L (DESIGN.md §2).
+Its unobstructed horizontal illuminance is ∫ L cos θ dΩ = π·L (docs/design.md §2).
 """
 from __future__ import annotations
 

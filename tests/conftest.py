@@ -12,7 +12,7 @@ import pytest
 
 @pytest.fixture(scope="session")
 def gl_context():
-    from render.context import GLContextError, create_headless_context
+    from render.gpu.context import GLContextError, create_headless_context
 
     try:
         ctx = create_headless_context()
@@ -27,7 +27,7 @@ def gl_context():
 @pytest.fixture
 def ctx(gl_context):
     """The session context, current, asserting no GL error before and after the test."""
-    from render.context import ensure_current
+    from render.gpu.context import ensure_current
 
     ensure_current(gl_context)
     assert gl_context.error == "GL_NO_ERROR"
@@ -38,8 +38,8 @@ def ctx(gl_context):
 @pytest.fixture(scope="module")
 def courtyard(gl_context):
     """(scene, renderer) of the courtyard sample, one renderer per test module (a module may
-    define its own ``courtyard``: tests/test_sensor_grid.py does, without GL)."""
-    from render.renderer import Renderer
+    define its own ``courtyard``: tests/render/analysis/test_grids.py does, without GL)."""
+    from render.gpu.renderer import Renderer
     from render.scene import load_scene
 
     scene = load_scene("sample_scenes/courtyard/scene.toml")

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from PySide6.QtCore import Qt
 from PySide6.QtGui import QAction, QKeySequence
-from PySide6.QtWidgets import (QDockWidget, QLabel, QMainWindow, QMessageBox, QProgressBar, QPushButton, QScrollArea)
+from PySide6.QtWidgets import QDockWidget, QLabel, QMainWindow, QMessageBox, QProgressBar, QPushButton, QScrollArea
 
 from ui.panels.accuracy import AccuracyPanel
 from ui.panels.analysis import AnalysisPanel
@@ -17,7 +17,6 @@ from ui.panels.probes import ProbesPanel
 from ui.panels.sky import SkyPanel
 from ui.panels.sun import SunPanel
 from ui.viewport import Viewport
-
 
 #: Default and least width of the side docks [px]: at 1280 px the render gets over half the window.
 DOCK_WIDTH = 290

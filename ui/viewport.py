@@ -16,7 +16,7 @@ from PySide6.QtGui import QSurfaceFormat
 from PySide6.QtOpenGLWidgets import QOpenGLWidget
 from PySide6.QtWidgets import QLabel
 
-from render.context import wrap_current_context
+from render.gpu.context import wrap_current_context
 
 SHADER = Path(__file__).with_name("shaders") / "present.glsl"
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import platform
 import os
+import platform
 import sys
 import time
 from pathlib import Path
@@ -66,8 +66,8 @@ def _log(message: str) -> None:
 
 
 def run(args) -> int:
-    from render import benchmark as bm
-    from render.context import create_headless_context
+    from render.gpu.context import create_headless_context
+    from render.validation import benchmark as bm
 
     out = Path(args.out)
     config = bm.BenchConfig.make(args.quick)
@@ -97,7 +97,7 @@ def run(args) -> int:
     if not args.no_radiance:
         _log("Radiance side by side:")
         try:
-            from render.radiance_compare import compare
+            from render.validation.radiance_compare import compare
 
             radiance = compare(ctx, bm.LUMINANCE, deltas=(15.0, 10.0, 5.0) if config.quick else (15.0, 10.0, 5.0, 2.5, 1.0),
                                ambient_divisions=(256, 1024) if config.quick else (256, 1024, 4096),

@@ -1,6 +1,6 @@
 """``skylight grid SCENE --plane HEIGHT --spacing S --out DIR``: illuminance on a sensor grid.
 
-The grid (see :mod:`render.sensor_grid` for every convention):
+The grid (see :mod:`render.analysis.grids` for every convention):
 
 - a horizontal work plane ``--plane`` metres above ground level (the scene's lowest z), or above
   the ``--face`` boundary's plane; boundary: ``--face INDEX|MATERIAL``, ``--rect XMIN YMIN XMAX
@@ -16,7 +16,7 @@ The grid (see :mod:`render.sensor_grid` for every convention):
 ``--list-faces`` prints the model's planar face groups (face index, material, orientation as a
 compass direction and azimuth, area, centroid in world metres) and exits.
 
-Outdoor sensors (render.sensor_grid.classify_sensors: nothing above, or outside the walls as
+Outdoor sensors (render.analysis.grids.classify_sensors: nothing above, or outside the walls as
 under an overhang): ``grid`` keeps them and prints how many there are; ``df`` (an interior
 measure) drops them, and sensors inside walls that are not closed solids, unless
 ``--include-outdoor``; a grid with no indoor sensor at all (courtyard, open ground) is kept whole.
@@ -38,10 +38,17 @@ import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from app.render_options import (
+    ProgressLine,
+    add_accuracy_arguments,
+    add_refine_arguments,
+    add_sky_and_scene_defaults,
+    apply_analysis_discretisation,
+    print_scene_notes,
+    sun_not_drawn_note,
+    use_analysis_discretisation,
+)
 from app.settings import REFINE_OFF
-from app.render_options import (ProgressLine, add_accuracy_arguments, add_refine_arguments, add_sky_and_scene_defaults,
-                                apply_analysis_discretisation, print_scene_notes, sun_not_drawn_note,
-                                use_analysis_discretisation)
 from sky_models.errors import InputError
 
 #: Default work-plane height [m] (EN 17037's reference plane 0.85 m above the floor).
@@ -113,7 +120,7 @@ def add_parser(subparsers) -> None:
 
 def make_grid(args, scene):
     """The SensorGrid the flags describe."""
-    from render.sensor_grid import facade_grid, work_plane_grid
+    from render.analysis.grids import facade_grid, work_plane_grid
 
     if args.facade is not None:
         if args.plane is not None:
@@ -127,14 +134,14 @@ def make_grid(args, scene):
 
 
 def _out_dir(path) -> Path | None:
-    from render.export import prepare_folder
+    from render.output.export import prepare_folder
 
     return None if path is None else prepare_folder(path, f"--out {path}")
 
 
 def render_settings_from_args(args):
     """RenderSettings with the accuracy flags given on the command line."""
-    from render.renderer import RenderSettings
+    from render.gpu.renderer import RenderSettings
 
     changes = {attr: getattr(args, attr) for attr in ("mode", "slices", "bits", "shadow_resolution", "sun_resolution")
                if getattr(args, attr, None) is not None}
@@ -161,9 +168,15 @@ def sky_inputs_from_args(args, *, with_sun: bool = True, site=None) -> AnalysisI
     sun and discretisation flags (``settings`` None); the children are the skies at Δ/2, Δ/4, … of
     the edge refinement (``--refine-levels``, none with ``--no-refine``). ``site`` (the scene's
     ``Site``) is the place for --time alone."""
-    from app.settings import REFINE_LEVELS, halved_skies
     from app.pipeline import sky_label, where_and_when
-    from app.sky_options import SUN_POSITION_NEEDED, discretisation_from_args, site_from_args, sky_from_args, sun_from_args
+    from app.settings import REFINE_LEVELS, halved_skies
+    from app.sky_options import (
+        SUN_POSITION_NEEDED,
+        discretisation_from_args,
+        site_from_args,
+        sky_from_args,
+        sun_from_args,
+    )
     from sky_models.discretisation import discretise_sky
     from sky_models.sun import Sun
 
@@ -221,17 +234,27 @@ def settings_inputs_from_args(args, scene, *, with_sun: bool = True) -> Analysis
 
 def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = True) -> int:
     """Shared body of ``grid`` and ``df``: render the grid, print the table, write the files."""
-    from render.analysis import (DF_NAME, DF_TITLE, ILLUMINANCE_TITLE, PictureError, compute_grid, format_statistics, grid_statistics,
-                                 illuminance_quantity, render_picture, surface_samples, write_grid_csv, write_grid_vtk,
-                                 write_surface_vtk)
-    from render.context import create_headless_context
-    from render.export import check_target
-    from render.renderer import Renderer
-    from render.scene import load_scene
-
-    from render.sensor_grid import classify_sensors, drop_outdoor, format_face_groups
-
     from app.pipeline import picture_caption
+    from render.analysis.grids import classify_sensors, drop_outdoor, format_face_groups
+    from render.analysis.results import (
+        DF_NAME,
+        DF_TITLE,
+        ILLUMINANCE_TITLE,
+        PictureError,
+        compute_grid,
+        format_statistics,
+        grid_statistics,
+        illuminance_quantity,
+        render_picture,
+        surface_samples,
+        write_grid_csv,
+        write_grid_vtk,
+        write_surface_vtk,
+    )
+    from render.gpu.context import create_headless_context
+    from render.gpu.renderer import Renderer
+    from render.output.export import check_target
+    from render.scene import load_scene
 
     apply_analysis_discretisation(args)
     scene = load_scene(args.scene, up=args.up, units=args.units)

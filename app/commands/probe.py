@@ -5,11 +5,18 @@ import sys
 
 import numpy as np
 
+from app.render_options import (
+    ProgressLine,
+    add_accuracy_arguments,
+    add_refine_arguments,
+    add_scene_arguments,
+    add_sky_and_scene_defaults,
+    apply_analysis_discretisation,
+    load_scene_from_args,
+    settings_from_args,
+    use_analysis_discretisation,
+)
 from app.settings import REFINE_OFF
-from app.render_options import (ProgressLine, add_accuracy_arguments, add_refine_arguments, add_scene_arguments,
-                                add_sky_and_scene_defaults,
-                                apply_analysis_discretisation, load_scene_from_args, settings_from_args,
-                                use_analysis_discretisation)
 
 
 def add_parser(subparsers) -> None:
@@ -53,9 +60,9 @@ def run(args) -> int:
 
     from app.pipeline import check_output_path
     from app.render_options import print_accuracy_notes, print_sky_and_sun, sun_requested_from_args
-    from render.export import write_csv
+    from render.analysis.grids import buried_probes
+    from render.output.export import write_csv
     from render.scene import read_probe_table
-    from render.sensor_grid import buried_probes
 
     apply_analysis_discretisation(args)
 

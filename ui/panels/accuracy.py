@@ -10,7 +10,7 @@ from __future__ import annotations
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QSizePolicy, QSpinBox, QWidget
 
-from render.accumulation import validate_bits
+from render.gpu.accumulation import validate_bits
 from sky_models.discretisation import element_steps
 from sky_models.errors import InputError
 
@@ -95,7 +95,7 @@ class AccuracyPanel(QWidget):
         for m in MODES:
             self.mode.addItem(m, m)
             self.mode.setItemData(self.mode.count() - 1, MODE_TIPS[m], 3)  # Qt.ToolTipRole
-        self.mode.setToolTip("Accumulation mode (DESIGN.md §3)")
+        self.mode.setToolTip("Accumulation mode (docs/design.md §3)")
         form.addRow("Mode", self.mode)
         self.slices = SliceSpinBox(lambda: self.bits.value()); self.slices.setRange(1, 8)   # validate_bits
         self.slices.setToolTip("Bit-decomposition slices S (bits mode); the arrows give the S that split B")

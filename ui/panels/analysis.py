@@ -1,15 +1,24 @@
 """Analysis panel: a work-plane sensor grid, its statistics, export and clear.
 
-Widgets only (DESIGN.md §5): the panel holds the grid parameters and shows what the app
-computed. ``app.gui`` builds the grid (``render.sensor_grid``), computes it on the viewport's
+Widgets only (docs/design.md §5): the panel holds the grid parameters and shows what the app
+computed. ``app.gui`` builds the grid (``render.analysis.grids``), computes it on the viewport's
 renderer and answers the signals; the panel never touches the scene or the renderer.
 """
 from __future__ import annotations
 
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtGui import QFontDatabase
-from PySide6.QtWidgets import (QComboBox, QDoubleSpinBox, QFileDialog, QFormLayout, QHBoxLayout, QLabel, QPushButton,
-                               QSizePolicy, QWidget)
+from PySide6.QtWidgets import (
+    QComboBox,
+    QDoubleSpinBox,
+    QFileDialog,
+    QFormLayout,
+    QHBoxLayout,
+    QLabel,
+    QPushButton,
+    QSizePolicy,
+    QWidget,
+)
 
 #: (key, label, unit, default target) of each quantity.
 STALE = "⚠ out of date: the sky, sun or accuracy changed since (Compute grid again)"

@@ -2,12 +2,11 @@
 from __future__ import annotations
 
 from PySide6.QtCore import QDateTime, Qt, QTimeZone
-from PySide6.QtWidgets import (QCheckBox, QComboBox, QDateTimeEdit, QDoubleSpinBox, QFormLayout, QLabel, QWidget)
+from PySide6.QtWidgets import QCheckBox, QComboBox, QDateTimeEdit, QDoubleSpinBox, QFormLayout, QLabel, QWidget
 
 from sky_models.registry import sky_depends_on_sun
 from sky_models.sun import parse_time, sun_position_from_site, utc_offset_note
 from ui.panels.common import SliderSpin
-
 
 DEFAULT_TIME = "2026-06-21T12:00:00+01:00"
 

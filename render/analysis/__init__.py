@@ -1,0 +1,1 @@
+"""Sensor grids (work planes, facades), their statistics, files and pictures."""

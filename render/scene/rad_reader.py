@@ -1,0 +1,524 @@
+"""Radiance scene descriptions (``.rad``, ``.mat``) read as triangle meshes.
+
+A Radiance scene file is a list of primitives, each ``modifier type identifier`` followed by its
+string, integer and real arguments, every list led by its count (Radiance reference manual,
+"Scene Description", ``ray/doc/ray.html``; Ward Larson & Shakespeare, *Rendering with Radiance*,
+1998, ch. 1). Where a primitive may start, ``#`` starts a comment to the end of the line and ``!``
+a command line; a quoted word is one argument. Several files are read as one, in order, as
+``oconv materials.mat model.rad`` reads them; a later definition of a name replaces the earlier
+for the primitives after it.
+
+Surfaces become triangles grouped by their material's name: the first material along the chain of
+modifiers (a texture or pattern passes to its own modifier, as obj2rad's ``T-nor`` does), so that a
+scene.toml's ``[materials]`` and ``grid --facade MATERIAL`` address them as in an OBJ:
+
+- ``polygon``: triangles and quads directly (a quad split along the diagonal inside it), larger
+  polygons by ear clipping in their own plane (``mapbox_earcut``). A polygon that returns to one of
+  its vertices is a seamed outline: it is cut there into rings, and a ring inside an odd number of
+  others is a hole, as Radiance's crossing count makes it whichever way it is drawn.
+- ``ring``, ``cylinder``/``tube``, ``cone``/``cup``: tessellated with ``SEGMENTS`` sides (a
+  32-gon's area is 0.6 % under the circle's); ``sphere``/``bubble``: an icosphere of 1280
+  triangles (0.5 % under the sphere's area). A negative radius turns the surface inside out.
+
+What is not drawn, each counted in a note: surfaces whose material lets light through or emits
+it (glass, trans with a transmission, BSDF, glow, light, an ``illum`` without an opaque alternate
+material) are openings; the renderer computes direct skylight only (no transmission loss, no
+reflections). Surfaces modified by ``void`` are invisible in Radiance and left out, as are
+``antimatter`` surfaces (the volumes they cut are not cut), ``source`` primitives and
+``!gensky``/``!gendaylit`` lines (the sky and sun come from the sky options), and degenerate
+curved surfaces (zero radius or axis), which Radiance skips with a warning. Mixtures are read as
+opaque. Other commands, octree ``instance`` and ``mesh`` primitives and unknown types are refused:
+leaving their geometry out would overstate the daylight.
+
+A material's grey reflectance, for the shaded view, is Radiance's ``bright`` of its RGB
+(0.265 R + 0.670 G + 0.065 B, ``src/common/color.h``).
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mapbox_earcut
+import numpy as np
+
+from render.scene.geometry import orthonormal_basis
+from render.scene.model import SceneError
+
+SEGMENTS = 32
+SURFACES = frozenset({"polygon", "ring", "cylinder", "tube", "cone", "cup", "sphere", "bubble"})
+REFUSED_SURFACES = frozenset({"instance", "mesh"})
+#: Radiance's material types (``src/common/otypes.h``).
+MATERIALS = frozenset({
+    "light", "illum", "glow", "spotlight", "mirror", "trans", "trans2", "metal", "plastic", "metal2",
+    "plastic2", "dielectric", "interface", "glass", "plasfunc", "metfunc", "transfunc", "plasdata",
+    "metdata", "transdata", "BRTDfunc", "BSDF", "aBSDF", "antimatter", "mist", "prism1", "prism2",
+    "ashik2", "WGMDfunc",
+})
+#: Textures and patterns: a surface they modify takes its material from their own modifier.
+PATTERNS = frozenset({
+    "texfunc", "texdata", "colorfunc", "brightfunc", "colordata", "brightdata", "colorpict",
+    "colortext", "brighttext", "spectrum", "specfile", "specfunc", "specdata", "specpict",
+})
+MIXTURES = frozenset({"mixfunc", "mixdata", "mixpict", "mixtext"})
+#: Materials that let light through or emit it: their surfaces are openings.
+OPENING_MATERIALS = frozenset({
+    "glass", "dielectric", "interface", "trans", "trans2", "transfunc", "transdata", "BSDF", "aBSDF",
+    "BRTDfunc", "prism1", "prism2", "mist", "glow", "light", "illum", "spotlight",
+})
+#: Materials whose first three reals are an RGB (diffuse) reflectance.
+REFLECTANCE_MATERIALS = frozenset({"plastic", "metal", "plastic2", "metal2", "plasfunc", "metfunc",
+                                   "plasdata", "metdata", "mirror", "trans", "ashik2"})
+#: Commands whose output is a sky or a sun, which come from the sky options here.
+SKY_COMMANDS = frozenset({"gensky", "gendaylit", "genskyvec", "gensdaymtx"})
+BRIGHT_RGB = (0.265, 0.670, 0.065)
+REAL_COUNTS = {"ring": 8, "cylinder": 7, "tube": 7, "cone": 8, "cup": 8, "sphere": 4, "bubble": 4}
+WORD = re.compile(r'"[^"]*"|\S+')
+KNOWN_TYPES = SURFACES | REFUSED_SURFACES | MATERIALS | PATTERNS | MIXTURES | {"source"}
+
+
+@dataclass
+class RadMesh:
+    vertices: np.ndarray                   # (V,3) float64, file coordinates
+    faces: np.ndarray                      # (F,3) int64
+    groups: list[str]                      # per face: its material's name
+    reflectance: dict[str, float] = field(default_factory=dict)   # material → grey reflectance
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Primitive:
+    where: str                             # "file:line"
+    modifier: str
+    kind: str
+    ident: str
+    strings: tuple[str, ...] = ()
+    reals: tuple[float, ...] = ()
+    original: str | None = None            # what an alias names
+
+
+class _Words:
+    """The words of Radiance files with their lines; comments and command lines are taken only
+    where a primitive may start (``at_start``), as Radiance's ``readobj`` takes them."""
+
+    def __init__(self, paths: list[Path], texts: list[str]):
+        self._lines: list[tuple[Path, int, str]] = []
+        self._words: list[str] = []
+        self._line_of: list[int] = []
+        for p, text in zip(paths, texts):
+            for lineno, line in enumerate(text.splitlines(), start=1):
+                if '"' in line:
+                    words = [w[1:-1] if w.startswith('"') else w for w in WORD.findall(line)]
+                else:
+                    words = line.split()
+                self._words.extend(words)
+                self._line_of.extend([len(self._lines)] * len(words))
+                self._lines.append((p, lineno, line))
+        self._next = 0
+
+    @property
+    def index(self) -> int:
+        """The next word's index."""
+        return self._next
+
+    def where(self, index: int | None = None) -> str:
+        """"file:line" of a word (the next one by default, or the last line at the end)."""
+        i = self._next if index is None else index
+        p, lineno, _ = self._lines[self._line_of[min(i, len(self._words) - 1)]]
+        return f"{p}:{lineno}"
+
+    def take(self, n: int, what: str, where: str) -> list[str]:
+        """The next ``n`` words."""
+        if self._next + n > len(self._words):
+            raise SceneError(f"{where}: file ends inside a primitive (expected {what})")
+        words = self._words[self._next:self._next + n]
+        self._next += n
+        return words
+
+    def at_start(self) -> tuple[str, str, str] | None:
+        """(place, first word, command) of the next primitive, comments skipped; None at the end.
+        A command line comes back as the word "!" and the rest of its line."""
+        while self._next < len(self._words):
+            word, line = self._words[self._next], self._line_of[self._next]
+            where = self.where()
+            if word[0] in "#!":
+                text = self._lines[line][2]
+                while self._next < len(self._words) and self._line_of[self._next] == line:
+                    self._next += 1     # the rest of the line is the comment or the command
+                if word[0] == "!":
+                    return where, "!", text[text.index("!") + 1:].strip()
+                continue
+            self._next += 1
+            return where, word, ""
+        return None
+
+
+def _primitives(words: _Words, notes: dict):
+    """Each primitive in file order; sky commands counted in ``notes``, other commands refused."""
+    while (start := words.at_start()) is not None:
+        where, modifier, command = start
+        if modifier == "!":
+            program = Path(command.split()[0]).name if command.split() else ""
+            if program in SKY_COMMANDS:
+                notes.setdefault("sky", []).append(program)
+                continue
+            raise SceneError(f"{where}: inline command '!{command}' is not run by this reader; run it and load "
+                             "its output (e.g. `xform ... > out.rad`)")
+        kind, ident = words.take(2, "a primitive type and an identifier", where)
+        if kind == "alias":
+            yield Primitive(where, modifier, kind, ident, original=words.take(1, "the aliased identifier", where)[0])
+            continue
+        if kind not in KNOWN_TYPES:
+            raise SceneError(f"{where}: unknown primitive type {kind!r} (of {ident!r})")
+        strings = tuple(words.take(_count(words, "string", where), "string arguments", where))
+        words.take(_count(words, "integer", where), "integer arguments", where)
+        n = _count(words, "real", where)
+        first = words.index
+        tokens = words.take(n, "real arguments", where)
+        try:
+            reals = tuple(map(float, tokens))
+        except ValueError:
+            at, bad = next((i, t) for i, t in enumerate(tokens) if not _is_float(t))
+            raise SceneError(f"{words.where(first + at)}: real argument of {kind} {ident!r} is not a number: "
+                             f"{bad!r}") from None
+        if not all(map(math.isfinite, reals)):
+            at, bad = next((i, t) for i, (t, r) in enumerate(zip(tokens, reals)) if not math.isfinite(r))
+            raise SceneError(f"{words.where(first + at)}: real argument of {kind} {ident!r} is not finite: {bad!r}")
+        yield Primitive(where, modifier, kind, ident, strings, reals)
+
+
+def _is_float(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def _count(words: _Words, what: str, where: str) -> int:
+    at = words.index
+    token = words.take(1, f"the number of {what} arguments", where)[0]
+    try:
+        n = int(token)
+    except ValueError:
+        raise SceneError(f"{words.where(at)}: expected the number of {what} arguments, got {token!r}") from None
+    if n < 0:
+        raise SceneError(f"{words.where(at)}: negative number of {what} arguments: {n}")
+    return n
+
+
+def _material(defined: dict[str, Primitive], modifier: str) -> tuple[str, Primitive | None]:
+    """The material a surface with this modifier is drawn with, along the chain through textures,
+    patterns and aliases: (its name, its primitive), the name an alias's where one is on the way
+    (the name the file gives it); (name, None) for ``void`` or a name these files do not define."""
+    name, seen, label = modifier, set(), None
+    while name != "void" and name in defined and name not in seen:
+        seen.add(name)
+        prim = defined[name]
+        if prim.kind == "alias":
+            label = label or name
+            name = prim.original
+        elif prim.kind in PATTERNS:
+            name = prim.modifier
+        else:
+            return label or name, prim
+    return label or name, None
+
+
+def _classify(defined: dict[str, Primitive], modifier: str) -> tuple[str, str, Primitive | None]:
+    """(what the surface is, its group's name, its material): what is "opaque", "void",
+    "undefined", "antimatter", "mixture" (drawn, opaque) or an opening material's type."""
+    name, material = _material(defined, modifier)
+    if material is None:
+        return ("void" if name == "void" else "undefined"), name, None
+    kind = material.kind
+    if kind == "illum" and material.strings and material.strings[0] != "void":
+        # An illum is its alternate material to everything but the light it sends.
+        what, alternate, alternate_material = _classify(defined, material.strings[0])
+        if what in ("opaque", "undefined", "mixture"):
+            return what, alternate, alternate_material
+        return what, name, material
+    if kind == "trans" and len(material.reals) >= 6 and material.reals[5] == 0.0:
+        return "opaque", name, material       # trans with no transmission: a diffuse reflector
+    if kind in OPENING_MATERIALS or kind == "antimatter":
+        return kind, name, material
+    return ("mixture" if kind in MIXTURES else "opaque"), name, material
+
+
+def _grey(material: Primitive | None) -> float | None:
+    """Radiance's ``bright`` of a material's RGB reflectance, where its type has one."""
+    if material is None or material.kind not in REFLECTANCE_MATERIALS or len(material.reals) < 3:
+        return None
+    return float(np.clip(np.dot(BRIGHT_RGB, material.reals[:3]), 0.0, 1.0))
+
+
+def read_rad(paths) -> RadMesh:
+    """Read Radiance scene files' surfaces as triangles, the files in order as one (see the module doc)."""
+    files = [Path(p) for p in (paths if isinstance(paths, (list, tuple)) else [paths])]
+    texts = []
+    for p in files:
+        try:
+            texts.append(p.read_text(encoding="utf-8", errors="replace"))
+        except OSError as exc:
+            raise SceneError(f"{p}: cannot read scene file ({exc.strerror or exc})") from exc
+    defined: dict[str, Primitive] = {}
+    polygons: list[tuple[np.ndarray, str]] = []
+    curved: list[tuple[np.ndarray, np.ndarray, str]] = []
+    counts: dict = {}
+    undefined: set[str] = set()
+    reflectance: dict[str, float] = {}
+    greys: dict[int, tuple] = {}   # each definition's grey, once (kept with it: ids are not reused)
+
+    def count(key):
+        counts[key] = counts.get(key, 0) + 1
+
+    for prim in _primitives(_Words(files, texts), counts):
+        if prim.kind not in SURFACES:
+            if prim.kind in REFUSED_SURFACES:
+                raise SceneError(f"{prim.where}: {prim.kind} {prim.ident!r} refers to another file (an octree or a "
+                                 "Radiance mesh), which this reader does not read; leaving it out would overstate "
+                                 "the daylight: convert it to polygons (e.g. obj2rad) and load those")
+            if prim.kind == "source":
+                count("source")
+            else:
+                defined[prim.ident] = prim
+            continue
+        what, material, definition = _classify(defined, prim.modifier)
+        if what not in ("opaque", "undefined", "mixture"):
+            count(what)
+            continue
+        if definition is not None:
+            if id(definition) not in greys:
+                greys[id(definition)] = (definition, _grey(definition))
+            if (grey := greys[id(definition)][1]) is not None:
+                reflectance[material] = grey
+        if what == "undefined":
+            undefined.add(material)
+        elif what == "mixture":
+            count("mixture")
+        if prim.kind == "polygon":
+            polygons.append((_polygon_points(prim), material))
+            continue
+        surface = _curved(prim)
+        if surface is None:
+            count("degenerate")
+        else:
+            curved.append((*surface, material))
+    notes = _notes(counts, undefined)
+    vertices, faces, groups = _triangulate(polygons, curved)
+    if not len(faces):
+        raise SceneError(f"{', '.join(map(str, files))}: no opaque surface to draw"
+                         + (f" ({'; '.join(notes)})" if notes else ""))
+    drawn = set(groups)
+    return RadMesh(vertices, faces, groups, {k: v for k, v in reflectance.items() if k in drawn}, notes)
+
+
+def _notes(counts: dict, undefined: set[str]) -> list[str]:
+    notes = []
+    openings = {k: n for k, n in counts.items() if k in OPENING_MATERIALS}
+    if openings:
+        listed = ", ".join(f"{n} {m}" for m, n in sorted(openings.items()))
+        notes.append(f"surfaces that let light through or emit it are openings ({listed}): "
+                     "no transmission loss is applied")
+    if undefined:
+        names = sorted(undefined)
+        notes.append(f"modifier(s) not defined in these files, read as opaque: {', '.join(names[:8])}"
+                     + (", …" if len(names) > 8 else "") + " (a separate materials file is read with the model "
+                     "when scene.toml's mesh.path lists both, materials first)")
+    left_out = [(counts.get("void", 0), "surfaces modified by void (invisible in Radiance)"),
+                (counts.get("antimatter", 0), "antimatter surfaces (the volumes they cut are not cut)"),
+                (counts.get("degenerate", 0), "degenerate curved surfaces (zero radius or axis)"),
+                (counts.get("source", 0), "source primitives (the sky and sun come from the sky options)"),
+                (len(counts.get("sky", [])), "sky commands (" + ", ".join(sorted(set(counts.get("sky", []))))
+                 + "; the sky and sun come from the sky options)")]
+    listed = [f"{n} {what}" for n, what in left_out if n]
+    if listed:
+        notes.append("left out: " + "; ".join(listed))
+    if counts.get("mixture"):
+        notes.append(f"{counts['mixture']} surfaces with a mixture of materials are read as opaque")
+    return notes
+
+
+def _polygon_points(prim: Primitive) -> np.ndarray:
+    r = prim.reals
+    if len(r) < 9 or len(r) % 3:
+        raise SceneError(f"{prim.where}: polygon {prim.ident!r} needs 3 reals per vertex and at least 3 vertices, "
+                         f"got {len(r)} reals")
+    return np.asarray(r, dtype=np.float64).reshape(-1, 3)
+
+
+def _triangulate(polygons: list, curved: list) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Every surface's vertices and triangles, in file order of kind: triangles and quads in one
+    vectorised pass, the other polygons one by one, then the curved surfaces."""
+    vertices, faces, groups = [], [], []
+    offset = 0
+
+    def add(v, f, names):
+        nonlocal offset
+        vertices.append(v)
+        faces.append(f + offset)
+        groups.extend(names)
+        offset += len(v)
+
+    by_size: dict[int, list[int]] = {}
+    for i, (points, _) in enumerate(polygons):
+        by_size.setdefault(len(points) if len(points) <= 4 else 0, []).append(i)
+    general = by_size.get(0, [])
+    for size in (3, 4):
+        idx = np.array(by_size.get(size, []), dtype=np.int64)
+        if not len(idx):
+            continue
+        stacked = np.stack([polygons[i][0] for i in idx])                  # (P, size, 3)
+        pairs = [(a, b) for a in range(size) for b in range(a + 1, size)]
+        repeated = np.any([(stacked[:, a] == stacked[:, b]).all(axis=1) for a, b in pairs], axis=0)
+        general.extend(idx[repeated].tolist())                              # a seam or a closing vertex
+        idx, stacked = idx[~repeated], stacked[~repeated]
+        f = np.arange(3 * len(idx)).reshape(-1, 3) if size == 3 else _quad_triangles(stacked)
+        add(stacked.reshape(-1, 3), f, [polygons[i][1] for i in idx for _ in range(size - 2)])
+    for i in sorted(general):
+        points, name = polygons[i]
+        f = _polygon_triangles(points)
+        add(points, f, [name] * len(f))
+    for v, f, name in curved:
+        add(v, f, [name] * len(f))
+    if not vertices:
+        return np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), []
+    return np.concatenate(vertices), np.concatenate(faces).astype(np.int64), groups
+
+
+def _newell(points: np.ndarray) -> np.ndarray:
+    """Twice the vector area of a closed outline (Newell's method), about its first point so that
+    far-off coordinates keep their precision."""
+    p = points - points[..., :1, :]
+    return np.cross(p, np.roll(p, -1, axis=-2)).sum(axis=-2)
+
+
+def _quad_triangles(quads: np.ndarray) -> np.ndarray:
+    """(2Q,3) triangles of (Q,4,3) quads: split along AC where both halves face the quad's way
+    (a convex quad, or a dart whose reflex corner is A or C), else along BD (the diagonal through
+    the reflex corner is the one inside)."""
+    normal = _newell(quads)
+    a, b, c, d = (quads[:, i] - quads[:, 0] for i in range(4))
+    ac_ok = (np.einsum("ij,ij->i", np.cross(b - a, c - a), normal) > 0) & \
+            (np.einsum("ij,ij->i", np.cross(c - a, d - a), normal) > 0)
+    base = 4 * np.arange(len(quads))[:, None]
+    along_ac = np.array([[0, 1, 2], [0, 2, 3]])
+    along_bd = np.array([[0, 1, 3], [1, 2, 3]])
+    f = np.where(ac_ok[:, None, None], along_ac[None], along_bd[None]) + base[:, :, None]
+    return f.reshape(-1, 3)
+
+
+def _rings(points: np.ndarray) -> list[np.ndarray]:
+    """The vertex indices of the simple rings of a seamed outline: the walk is cut wherever it
+    comes back to a vertex it passed (a seam's two ends); pieces of fewer than 3 vertices (the
+    seams themselves) are dropped."""
+    keys = [tuple(p) for p in points]
+    path: list[int] = []
+    seen: dict = {}
+    rings = []
+    for i, key in enumerate(keys + [keys[0]]):
+        if key in seen:
+            start = seen[key]
+            ring = path[start:]
+            for j in ring[1:]:
+                seen.pop(keys[j], None)
+            del path[start + 1:]
+            if len(ring) >= 3:
+                rings.append(np.array(ring))
+            continue
+        seen[key] = len(path)
+        path.append(i)
+    return rings
+
+
+def _inside(point: np.ndarray, ring: np.ndarray) -> bool:
+    """Whether a 2-D point is inside a 2-D ring (crossing count, as Radiance's ``inface``)."""
+    x, y = ring[:, 0], ring[:, 1]
+    x2, y2 = np.roll(x, -1), np.roll(y, -1)
+    crosses = (y > point[1]) != (y2 > point[1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        at = x + (point[1] - y) * (x2 - x) / (y2 - y)
+    return bool(np.count_nonzero(crosses & (point[0] < at)) % 2)
+
+
+def _polygon_triangles(points: np.ndarray) -> np.ndarray:
+    """Triangles (indices into ``points``) of a planar polygon, seamed holes left open, each facing
+    along the outline's Newell normal (its vertex order, as Radiance reads it)."""
+    rings = _rings(points)
+    if not rings:
+        return np.zeros((0, 3), dtype=np.int64)
+    areas = [_newell(points[r]) for r in rings]
+    outer = int(np.argmax([np.linalg.norm(a) for a in areas]))
+    normal = areas[outer]
+    length = float(np.linalg.norm(normal))
+    if length == 0.0:   # degenerate: a fan, whose zero-area faces the scene's validation drops and counts
+        return np.array([[0, i, i + 1] for i in range(1, len(points) - 1)], dtype=np.int64)
+    normal = normal / length
+    (u,), (w,) = orthonormal_basis(normal[None])
+    flat = np.stack([(points - points[0]) @ u, (points - points[0]) @ w], axis=1)
+    # Nesting depth of each ring (a vertex of it inside how many others): odd depths are holes of
+    # the ring of depth one less that holds them.
+    depth = [sum(_inside(flat[r[0]], flat[s]) for j, s in enumerate(rings) if j != i) for i, r in enumerate(rings)]
+    triangles = []
+    for i, ring in enumerate(rings):
+        if depth[i] % 2:
+            continue
+        holes = [s for j, s in enumerate(rings) if depth[j] == depth[i] + 1 and _inside(flat[s[0]], flat[ring])]
+        order = np.concatenate([ring, *holes])
+        ends = np.cumsum([len(ring), *(len(h) for h in holes)]).astype(np.uint32)
+        tri = np.asarray(mapbox_earcut.triangulate_float64(flat[order], ends), dtype=np.int64).reshape(-1, 3)
+        triangles.append(order[tri])
+    tri = np.concatenate(triangles) if triangles else np.zeros((0, 3), dtype=np.int64)
+    a, b, c = points[tri[:, 0]], points[tri[:, 1]], points[tri[:, 2]]
+    backwards = np.cross(b - a, c - a) @ normal < 0
+    tri[backwards] = tri[backwards][:, ::-1]
+    return tri
+
+
+def _curved(prim: Primitive) -> tuple[np.ndarray, np.ndarray] | None:
+    """Vertices and triangles of a ring, cylinder, cone or sphere (and their inward twins); None
+    for a degenerate one (zero radius or axis), which Radiance skips with a warning."""
+    need = REAL_COUNTS[prim.kind]
+    r = np.asarray(prim.reals, dtype=np.float64)
+    if len(r) != need:
+        raise SceneError(f"{prim.where}: {prim.kind} {prim.ident!r} needs {need} real arguments, got {len(r)}")
+    inward = prim.kind in ("tube", "cup", "bubble")
+    if prim.kind in ("sphere", "bubble"):
+        if r[3] == 0.0:
+            return None
+        v, f = _sphere(r[:3], abs(r[3]))
+        return v, (f[:, ::-1] if inward != (r[3] < 0) else f)
+    axis = r[3:6] if prim.kind == "ring" else r[3:6] - r[:3]
+    r0, r1 = r[6], (r[6] if prim.kind in ("cylinder", "tube") else r[7])
+    if not np.linalg.norm(axis) > 0.0 or (r0 == 0.0 and r1 == 0.0) or (prim.kind == "ring" and r0 == r1):
+        return None
+    if prim.kind != "ring" and r0 * r1 < 0.0:
+        raise SceneError(f"{prim.where}: {prim.kind} {prim.ident!r} has radii of both signs ({r0:g}, {r1:g})")
+    v, f = _frustum(r[:3], axis, abs(r0), abs(r1), ring=prim.kind == "ring")
+    return v, (f[:, ::-1] if inward != (min(r0, r1) < 0) else f)
+
+
+def _frustum(p0: np.ndarray, axis: np.ndarray, r0: float, r1: float, ring: bool = False):
+    """Side of a truncated cone from p0 (radius r0) to p0 + axis (radius r1), facing outwards;
+    with ``ring``, the annulus at p0 between radii r0 and r1, facing along the axis."""
+    (u,), (w,) = orthonormal_basis((axis / np.linalg.norm(axis))[None])
+    angle = 2.0 * np.pi * np.arange(SEGMENTS) / SEGMENTS
+    rim = np.cos(angle)[:, None] * u + np.sin(angle)[:, None] * w          # (SEGMENTS, 3)
+    v = np.vstack([p0 + r0 * rim, (p0 if ring else p0 + axis) + r1 * rim])
+    i = np.arange(SEGMENTS)
+    j = (i + 1) % SEGMENTS
+    f = np.vstack([np.stack([i, j, j + SEGMENTS], axis=1), np.stack([i, j + SEGMENTS, i + SEGMENTS], axis=1)])
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    f = f[np.linalg.norm(np.cross(b - a, c - a), axis=1) > 1e-12 * max(r0, r1) ** 2]   # a cone's apex: no slivers
+    # Every triangle winds the same way: turn them all if the first faces away from where it should.
+    a, b, c = v[f[0]]
+    facing = axis if ring else rim[0] + rim[1]
+    return v, (f if np.cross(b - a, c - a) @ facing > 0 else f[:, ::-1])
+
+
+def _sphere(centre: np.ndarray, radius: float):
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    return np.asarray(sphere.vertices) * radius + centre, np.asarray(sphere.faces, dtype=np.int64)

@@ -1,0 +1,20 @@
+"""Settings and waits shared by the GUI tests (the ``make_gui`` fixture is in tests/app/conftest.py)."""
+from __future__ import annotations
+
+from app.settings import Settings
+
+#: How long a GUI test waits for a render [ms].
+TIMEOUT_MS = 60000
+
+
+def small_settings(**accuracy) -> Settings:
+    s = Settings()
+    s.accuracy.dtheta_deg = s.accuracy.dphi_deg = 15.0
+    s.accuracy.shadow_resolution = 256
+    s.accuracy.sun_resolution = 512
+    for k, v in accuracy.items():
+        setattr(s.accuracy, k, v)
+    s.display.width, s.display.height = 160, 120
+    return s
+
+
