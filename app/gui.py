@@ -406,7 +406,8 @@ class GuiApp:
             rs = settings.render_settings()
             width, height = settings.display.width, settings.display.height
             self.viewport.make_current()
-            plan = self.renderer.plan_image(inputs.camera, width, height, inputs.elements, inputs.sun, rs)
+            request = self.renderer.image_request(inputs.camera, width, height, inputs.elements, inputs.sun, rs)
+            plan = request.effects   # shown while it runs: the plan the render follows
             passes = sum(p.count for p in plan.passes)
             w.accuracy_panel.show_plan(plan, passes, warn=not coarse)   # the preview's Δ is not the settings'
             notes = self.scene.report.notes
@@ -414,8 +415,7 @@ class GuiApp:
                                     + "".join(f"  - {note}\n" for note in notes) + "\n" if notes else "")
                                    + plan.format())
             w.show_message("Rendering (coarse preview)…" if coarse else "Rendering…")
-            result = self.renderer.render_image(inputs.camera, width, height, inputs.elements, inputs.sun, rs,
-                                                progress=self._progress, cancel=lambda: self.cancel_requested)
+            result = self.renderer.run(request, progress=self._progress, cancel=lambda: self.cancel_requested)
         except RenderCancelled:
             w.show_message("Render cancelled")
             return None

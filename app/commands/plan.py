@@ -1,17 +1,9 @@
 """``skylight plan SCENE``: the effect plan (passes run and skipped, with reasons) without rendering."""
 from __future__ import annotations
 
-from app.render_options import (
-    ANALYSIS_DELTA_DEG,
-    add_accuracy_arguments,
-    add_display_arguments,
-    add_refine_arguments,
-    add_scene_arguments,
-    add_sky_and_scene_defaults,
-    apply_analysis_discretisation,
-    load_scene_from_args,
-    settings_from_args,
-)
+from app.render_options import (ANALYSIS_DELTA_DEG, add_accuracy_arguments, add_display_arguments, add_refine_arguments,
+                                add_scene_arguments, add_sky_and_scene_defaults, apply_analysis_discretisation,
+                                load_scene_from_args, settings_from_args)
 from app.settings import REFINE_OFF
 
 
@@ -53,7 +45,7 @@ def run(args) -> int:
             if not levels and inputs.elements is not None:
                 plan.skip("edge refinement", 1, REFINE_OFF)
             elif levels and inputs.elements is not None:
-                from render.gpu.renderer import REFINE_PAIR_LIMIT
+                from render.gpu.refinement import REFINE_PAIR_LIMIT
 
                 plan.run("edge refinement", levels,
                          "levels (Δ/2, Δ/4, …) of the elements each probe sees partly, drawn after the render: "

@@ -83,12 +83,19 @@ def naive8_warning(largest_units: float, scale: float, n: int) -> str:
             "loses light. Use bits or float.")
 
 
+#: Slices S a `bits` sum accepts (two RGBA8 targets hold 8) and fixed-point bits B (float32 keeps 24).
+SLICES_RANGE = (1, 8)
+BITS_RANGE = (2, 24)
+
+
 def validate_bits(total_bits: int, slices: int) -> int:
     """Check B and S; return the slice width b = B/S."""
-    if not (1 <= slices <= 8):
-        raise InputError(f"slices must be between 1 and 8 (two RGBA8 targets), got {slices}")
-    if not (2 <= total_bits <= 24):
-        raise InputError(f"total bits must be between 2 and 24 (float32 keeps 24), got {total_bits}")
+    if not (SLICES_RANGE[0] <= slices <= SLICES_RANGE[1]):
+        raise InputError(f"slices must be between {SLICES_RANGE[0]} and {SLICES_RANGE[1]} (two RGBA8 targets), "
+                         f"got {slices}")
+    if not (BITS_RANGE[0] <= total_bits <= BITS_RANGE[1]):
+        raise InputError(f"total bits must be between {BITS_RANGE[0]} and {BITS_RANGE[1]} (float32 keeps 24), "
+                         f"got {total_bits}")
     if total_bits % slices:
         raise InputError(f"{total_bits} bits do not split into {slices} equal slices")
     b = total_bits // slices

@@ -229,7 +229,7 @@ class StraightforwardLoop:
             passes += 2
         out = np.frombuffer(target.read(), "f4").reshape(h, w, 4)[::-1, :, 0].copy()
         # Bind framebuffer 0 before releasing the bound one: moderngl would rebind the deleted
-        # framebuffer when the next is created (GL_INVALID_OPERATION; see Renderer._park).
+        # framebuffer when the next is created (GL_INVALID_OPERATION; see Gpu.park).
         ctx.detect_framebuffer(0).use()
         for obj in (quad, vao, buf, shadow_fbo, depth, fbo, target, tex_p, tex_n):
             obj.release()

@@ -313,7 +313,7 @@ def test_each_run_takes_the_receivers_that_reach_its_threshold(gl_context):
     exactly; each run's prefix of its segment is exactly the receivers whose ceiling + margin
     reaches its threshold, segments start on 256-byte boundaries, and the records carry the
     ceilings the shader compares."""
-    from render.gpu.renderer import _ReceiverQueue
+    from render.gpu.receiver_queue import ReceiverQueue
 
     rng = np.random.default_rng(5)
     receivers = 1000
@@ -323,12 +323,12 @@ def test_each_run_takes_the_receivers_that_reach_its_threshold(gl_context):
     thresholds = rng.random(len(wedge)).astype(np.float32)
     thresholds[1] = ceilings[0, 17] + np.float32(1e-6)     # ties: the receiver is needed
     thresholds[3] = ceilings[2, 99] + np.float32(1e-6)
-    queue = _ReceiverQueue(gl_context, texel, ceilings, wedge, thresholds)
+    queue = ReceiverQueue(gl_context, texel, ceilings, wedge, thresholds)
     try:
         records = np.frombuffer(queue.buffer.read(), dtype=np.uint32).reshape(-1, 2)
         for run, row in enumerate(wedge):
             first, count = queue.runs[run]
-            assert first % _ReceiverQueue.ALIGN == 0
+            assert first % ReceiverQueue.ALIGN == 0
             with_margin = ceilings[row] + np.float32(1e-6)
             expected = set(texel[with_margin >= thresholds[run]].tolist())
             assert set(records[first:first + count, 0].tolist()) == expected, f"run {run}"
@@ -340,16 +340,16 @@ def test_each_run_takes_the_receivers_that_reach_its_threshold(gl_context):
 
 
 def test_arcs_share_segments_within_the_memory_cap():
-    from render.gpu.renderer import _ReceiverQueue
+    from render.gpu.receiver_queue import ReceiverQueue
 
     arcs = [(0.0, 0.5), None, (0.0, 0.5), (1.0, 1.4), None]
-    distinct, wedge = _ReceiverQueue.wedges(arcs, receivers=1000)
+    distinct, wedge = ReceiverQueue.wedges(arcs, receivers=1000)
     # widened to the coarsest grid that leaves them at most 15 % wider in all: 5° (1.571 rad of
     # 1.4, 12 % more; 10° would be 25 % more), the full-circle runs left as they are
     assert np.degrees(distinct).tolist() == [pytest.approx([0.0, 30.0]), pytest.approx([55.0, 85.0])]
     assert wedge == [0, 2, 0, 1, 2]
     # room for the full circle and one arc only: the other arc's runs share the full circle
-    distinct, wedge = _ReceiverQueue.wedges(arcs, receivers=_ReceiverQueue.SEGMENT_BYTES // 16)
+    distinct, wedge = ReceiverQueue.wedges(arcs, receivers=ReceiverQueue.SEGMENT_BYTES // 16)
     assert distinct == [(0.0, 0.5)] and wedge == [0, 1, 0, 1, 1]
 
 
@@ -357,7 +357,7 @@ def test_receivers_beyond_one_storage_block_are_sliced_with_the_same_bits(gl_con
     """With storage blocks of 64 KiB for the queue, the ceilings are computed in slices of
     receivers and each run's receivers are bound in windows of 8192 records: the image is the one
     of 128 MiB blocks, bit for bit."""
-    from render.gpu.renderer import _ReceiverQueue
+    from render.gpu.receiver_queue import ReceiverQueue
     from render.scene import load_scene
 
     scene = load_scene("sample_scenes/courtyard/scene.toml")
@@ -365,7 +365,7 @@ def test_receivers_beyond_one_storage_block_are_sliced_with_the_same_bits(gl_con
     settings = RenderSettings(mode="bits", shadow_resolution=256)
     images = []
     for limit in (128 << 20, 64 << 10):
-        monkeypatch.setattr(_ReceiverQueue, "BLOCK_BYTES", limit)
+        monkeypatch.setattr(ReceiverQueue, "BLOCK_BYTES", limit)
         renderer = Renderer(gl_context, scene)
         try:
             res = renderer.render_image(scene.camera, 128, 128, sky, None, settings)
@@ -380,7 +380,7 @@ def test_arcs_sampled_inside_their_columns_are_widened_to_shared_ones():
     """Runs of the same columns sampled at different azimuths (stratified samples) have arcs that
     all differ; where they outnumber the segments, each is widened out to a grid, where they
     coincide again, and still holds every azimuth it held."""
-    from render.gpu.renderer import _ReceiverQueue
+    from render.gpu.receiver_queue import ReceiverQueue
 
     rng = np.random.default_rng(3)
     step = np.radians(5.0)
@@ -390,9 +390,9 @@ def test_arcs_sampled_inside_their_columns_are_widened_to_shared_ones():
             jitter = rng.uniform(0.05, 0.95, 16)
             phi = (first + np.arange(16) + jitter) * step
             arcs.append((float(phi.min()), float(phi.max())))
-    assert len(set(arcs)) == len(arcs) > _ReceiverQueue.MAX_WEDGES
-    for receivers, most in ((1000, _ReceiverQueue.MAX_WEDGES), (_ReceiverQueue.SEGMENT_BYTES // 88, 10)):
-        distinct, wedge = _ReceiverQueue.wedges(arcs, receivers=receivers)
+    assert len(set(arcs)) == len(arcs) > ReceiverQueue.MAX_WEDGES
+    for receivers, most in ((1000, ReceiverQueue.MAX_WEDGES), (ReceiverQueue.SEGMENT_BYTES // 88, 10)):
+        distinct, wedge = ReceiverQueue.wedges(arcs, receivers=receivers)
         assert len(distinct) <= most
         for arc, w in zip(arcs, wedge):
             assert w < len(distinct)                # none falls back to the full circle

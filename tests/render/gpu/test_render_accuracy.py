@@ -9,6 +9,7 @@ from render.scene import load_probe_points, load_scene
 from render.validation.cpu_reference import cpu_sky_illuminance
 from sky_models.errors import InputError
 from sky_models.sun import SunPosition
+from tests.support.probes import courtyard_probes, courtyard_sensors
 from tests.support.skies import uniform_sky
 
 SAMPLES = "sample_scenes"
@@ -110,7 +111,7 @@ def test_sparse_probe_windows_equal_full_maps(gl_context):
                             ("fine", RenderSettings(mode="float"))):
         renderer = Renderer(gl_context, scene, settings)
         if label == "windows, a draw each":
-            renderer._windowed = False      # as on a GL without storage blocks in vertex shaders
+            renderer.occluders.use_windowed = False      # as on a GL without storage blocks in vertex shaders
         try:
             result = renderer.render_probes(points, normals, sky, None, settings)
         finally:
@@ -140,42 +141,27 @@ def test_open_vertical_facade_under_the_cie_overcast_sky_is_the_closed_form(open
     np.testing.assert_allclose(result.illuminance, 1000.0 * (2.0 / 3.0) * (np.pi / 4.0 + 2.0 / 3.0), rtol=2e-4)
 
 
-def _courtyard_probes():
-    scene = load_scene(f"{SAMPLES}/courtyard/scene.toml")
-    points, normals = load_probe_points(scene, f"{SAMPLES}/courtyard/probes.csv")
-    return scene, points, normals
-
-
-def _courtyard_sensors():
-    """More sensors than the sparse-probe limit (16): the court's work plane and two facades."""
-    from render.analysis.grids import work_plane_grid
-
-    scene = load_scene(f"{SAMPLES}/courtyard/scene.toml")
-    grid = work_plane_grid(scene, 0.8, 2.5)
-    points, normals = load_probe_points(scene, f"{SAMPLES}/courtyard/probes.csv")
-    return scene, np.vstack([grid.points, points]), np.vstack([grid.normals, normals])
-
-
 @pytest.mark.parametrize("probes, levels", [("sparse", 1), ("dense", 1), ("sparse", 2), ("dense", 2)])
+@pytest.mark.slow
 def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, monkeypatch, probes, levels):
     """With every element marked, the refined probes equal a render at Δ/2 (two levels: Δ/4): the
     children, their maps (rasterised only around the probes that need them) and the correction
     are right whatever the edge test picks, for a few probes and for more than the sparse limit.
     The windows are drawn one by one: all in one instanced draw they round a few depths otherwise
     (``test_windows_of_the_refined_pairs_equal_whole_tiles`` bounds that)."""
-    import render.gpu.renderer as renderer_module
+    import render.gpu.refinement as refinement_module
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 
-    scene, points, normals = _courtyard_probes() if probes == "sparse" else _courtyard_sensors()
+    scene, points, normals = courtyard_probes() if probes == "sparse" else courtyard_sensors()
     assert (len(points) <= RenderSettings().sparse_probe_limit) == (probes == "sparse")
     model = create_sky_model("cie", cie_type=12, zenith_luminance=3000.0, sun=SunPosition(35.0, 135.0))
     coarse = discretise_sky(model, 10.0, 10.0)
     finer = [discretise_sky(model, 10.0 / 2 ** level, 10.0 / 2 ** level) for level in range(1, levels + 1)]
     renderer = Renderer(gl_context, scene)
-    renderer._windowed = False
+    renderer.occluders.use_windowed = False
     try:
-        monkeypatch.setattr(renderer_module, "partial_view_elements", lambda state, dilation=1: np.ones_like(state))
+        monkeypatch.setattr(refinement_module, "partial_view_elements", lambda state, dilation=1: np.ones_like(state))
         # the children at the maps' own resolution (not raised to refine_shadow_resolution): the
         # Δ/2 render's
         same = RenderSettings(mode="float", refine_shadow_resolution=16)
@@ -189,15 +175,17 @@ def test_edge_refinement_of_every_element_is_the_half_size_render(gl_context, mo
 
 
 @pytest.mark.parametrize("probes", ["sparse", "dense"])
+@pytest.mark.slow
 def test_windows_of_the_refined_pairs_equal_whole_tiles(gl_context, monkeypatch, probes):
     """A random half of the pairs marked: each child's map drawn only around the probes that
     refine its parent gives exactly what whole tiles give (no probe reads another's stale texels,
     and each child's probe list is its own)."""
-    import render.gpu.renderer as renderer_module
+    import render.gpu.refinement as refinement_module
+    import render.gpu.visibility as visibility_module
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 
-    scene, points, normals = _courtyard_probes() if probes == "sparse" else _courtyard_sensors()
+    scene, points, normals = courtyard_probes() if probes == "sparse" else courtyard_sensors()
     model = create_sky_model("cie", cie_type=12, zenith_luminance=3000.0, sun=SunPosition(35.0, 135.0))
     coarse, fine = discretise_sky(model, 10.0, 10.0), discretise_sky(model, 5.0, 5.0)
     marks = {}
@@ -207,14 +195,14 @@ def test_windows_of_the_refined_pairs_equal_whole_tiles(gl_context, monkeypatch,
             marks[state.shape] = np.random.default_rng(7).random(state.shape) < 0.5
         return marks[state.shape].copy()
 
-    monkeypatch.setattr(renderer_module, "partial_view_elements", random_marks)
+    monkeypatch.setattr(refinement_module, "partial_view_elements", random_marks)
     values = {}
     for label, limit, instanced in (("windows", float("inf"), True), ("windows, a draw each", float("inf"), False),
                                     ("tiles", 0.0, False)):
-        monkeypatch.setattr(renderer_module, "window_limit", lambda triangles, resolution, limit=limit: limit)
+        monkeypatch.setattr(visibility_module, "window_limit", lambda triangles, resolution, limit=limit: limit)
         renderer = Renderer(gl_context, scene)
         if not instanced:
-            renderer._windowed = False      # as on a GL without storage blocks in vertex shaders
+            renderer.occluders.use_windowed = False      # as on a GL without storage blocks in vertex shaders
         try:
             result = renderer.render_probes(points, normals, coarse, None, RenderSettings(
                 mode="float", shadow_resolution=512, probe_shadow_resolution=512), refined=fine)
@@ -239,7 +227,7 @@ def test_refinement_is_left_out_when_the_visibility_is_not_kept(courtyard):
     from sky_models.registry import create_sky_model
 
     _, renderer = courtyard
-    _, points, normals = _courtyard_sensors()
+    _, points, normals = courtyard_sensors()
     model = create_sky_model("cie-overcast", diffuse_illuminance=10000.0)
     coarse, fine = discretise_sky(model, 10.0, 10.0), discretise_sky(model, 5.0, 5.0)
     small = RenderSettings(mode="float", visibility_cache_bytes=1024)
@@ -253,39 +241,40 @@ def test_two_level_refinement_equals_an_independent_sum_over_whole_maps(gl_conte
     """Random first-level marks, the real second-level marks: the correction equals one formed here
     from every element's visibility at Δ, Δ/2 and Δ/4 (whole maps, no windows, no pairs), with this
     test's own neighbour test and child layout (child (2i+a, 2j+b) of parent (i, j))."""
-    import render.gpu.renderer as renderer_module
-    from render.gpu.renderer import EDGE_DILATION, element_grid
+    import render.gpu.refinement as refinement_module
+    from render.gpu.refinement import EDGE_DILATION, element_grid
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 
-    scene, points, normals = _courtyard_probes()
+    scene, points, normals = courtyard_probes()
     count = len(points)
     model = create_sky_model("cie", cie_type=12, zenith_luminance=3000.0, sun=SunPosition(35.0, 135.0))
     skies = [discretise_sky(model, d, d) for d in (10.0, 5.0, 2.5)]
     grids = [element_grid(sky) for sky in skies]
     first_marks = np.random.default_rng(3).random((count,) + grids[0].shape) < 0.3
-    real = renderer_module.partial_view_elements
+    real = refinement_module.partial_view_elements
 
     def marks(state, dilation=EDGE_DILATION):
         return first_marks[:len(state)].copy() if state.shape[1:] == grids[0].shape else real(state, dilation)
 
-    monkeypatch.setattr(renderer_module, "partial_view_elements", marks)
+    monkeypatch.setattr(refinement_module, "partial_view_elements", marks)
     # the first level's marks are these alone: a zero cone gives the blocker search nothing to find
-    monkeypatch.setattr(renderer_module, "element_spread", lambda sky: np.zeros(len(sky.directions)))
+    monkeypatch.setattr(refinement_module, "element_spread", lambda sky: np.zeros(len(sky.directions)))
     settings = RenderSettings(mode="float")
     renderer = Renderer(gl_context, scene)
     try:
         plain = renderer.render_probes(points, normals, skies[0], None, settings).sky_illuminance
         refined = renderer.render_probes(points, normals, skies[0], None, settings, refined=skies[1:]).sky_illuminance
-        receivers = renderer._probe_receivers(points, normals)
+        receivers = renderer.prepare_probes(points, normals, settings)
         visible = []
         resolution = settings.map_resolution(settings.shadow_resolution, True)
         for level, sky in enumerate(skies):   # every element's H at the probes, from whole maps (children finer)
-            d, v = np.asarray(sky.directions, float), np.asarray(sky.irradiance_vectors, float)
-            vis, _ = renderer._visibility(d, np.ones(len(d), bool), receivers,
-                                          resolution if level == 0 else max(resolution, settings.refine_shadow_resolution),
-                                          None, None, None)
-            visible.append(renderer._probe_visibility(vis, len(d), count, receivers.texels))
+            d = np.asarray(sky.directions, float)
+            vis, _ = renderer.visibility.compute(
+                d, np.ones(len(d), bool), receivers,
+                resolution if level == 0 else max(resolution, settings.refine_shadow_resolution), settings,
+                None, None, None)
+            visible.append(vis.at_probes(len(d), count, receivers.texels))
             vis.release()
     finally:
         renderer.release()
@@ -315,14 +304,14 @@ def test_two_level_refinement_equals_an_independent_sum_over_whole_maps(gl_conte
 def test_a_second_level_too_large_to_keep_leaves_the_first(gl_context, monkeypatch):
     """The children's visibility of level 2 does not fit visibility_cache_bytes, level 1's does:
     level 1 stands (everything marked: the Δ/2 render) and the plan says level 2 was left out."""
-    import render.gpu.renderer as renderer_module
+    import render.gpu.refinement as refinement_module
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 
-    scene, points, normals = _courtyard_probes()
+    scene, points, normals = courtyard_probes()
     model = create_sky_model("cie-overcast", diffuse_illuminance=10000.0)
     skies = [discretise_sky(model, d, d) for d in (10.0, 5.0, 2.5)]   # 648, 2592, 10368 elements
-    monkeypatch.setattr(renderer_module, "partial_view_elements", lambda state, dilation=1: np.ones_like(state))
+    monkeypatch.setattr(refinement_module, "partial_view_elements", lambda state, dilation=1: np.ones_like(state))
     # 100 words per probe: the 648 and the 2592 elements' bits fit (21 and 81 words), 10368 do not (324)
     small = RenderSettings(mode="float", visibility_cache_bytes=4 * len(points) * 100, refine_shadow_resolution=16)
     renderer = Renderer(gl_context, scene)
@@ -335,40 +324,55 @@ def test_a_second_level_too_large_to_keep_leaves_the_first(gl_context, monkeypat
     np.testing.assert_allclose(refined.illuminance, half.illuminance, rtol=1e-5, atol=1e-3)
 
 
-def test_refinement_over_the_pair_limit_refines_the_largest_terms(gl_context, monkeypatch):
-    """Past REFINE_PAIR_LIMIT the pairs likeliest to be wrong are refined: the plan says so, and the
-    error against a 1° CPU ray cast lies between the plain and the fully refined one."""
-    import render.gpu.renderer as renderer_module
+@pytest.mark.slow
+def test_refinement_over_the_pair_limit_refines_the_likeliest_pairs_first(gl_context, monkeypatch):
+    """Past REFINE_PAIR_LIMIT the pairs likeliest to be wrong are refined first: the plan says so,
+    and against a 1° CPU ray cast on the house's 1 m work plane grid a quarter of the pairs chosen
+    by ``likeliest_pairs`` removes most of what all of them remove, far more than a random quarter
+    (measured: 76 %; random quarters 19, 7 and 35 %). A random ranking fails this test."""
+    import render.gpu.refinement as refinement_module
+    from render.analysis.grids import work_plane_grid
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 
-    scene, points, normals = _courtyard_sensors()
+    scene = load_scene(f"{SAMPLES}/house/scene.toml")
+    grid = work_plane_grid(scene, 0.85, 1.0)
+    points, normals = grid.points, grid.normals
     model = create_sky_model("cie-overcast", diffuse_illuminance=10000.0)
     reference_sky = discretise_sky(model, 1.0, 1.0)
     reference = cpu_sky_illuminance(scene, points, normals, reference_sky.directions, reference_sky.irradiance_vectors)
     coarse, fine = discretise_sky(model, 5.0, 5.0), discretise_sky(model, 2.5, 2.5)
+    settings = RenderSettings(mode="float")
+    ranked = refinement_module.likeliest_pairs
     renderer = Renderer(gl_context, scene)
     try:
-        plain = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float")).illuminance
-        full = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=fine)
+        plain = renderer.render_probes(points, normals, coarse, None, settings).illuminance
+        full = renderer.render_probes(points, normals, coarse, None, settings, refined=fine)
         pairs = int(full.plan.format().split(" probe × element pairs")[0].split()[-1])
-        monkeypatch.setattr(renderer_module, "REFINE_PAIR_LIMIT", pairs // 4)
-        limited = renderer.render_probes(points, normals, coarse, None, RenderSettings(mode="float"), refined=fine)
+        monkeypatch.setattr(refinement_module, "REFINE_PAIR_LIMIT", pairs // 4)
+        limited = {}
+        for label, choose in [("ranked", ranked)] + [
+                (f"random {seed}", lambda weight, core, limit, rng=np.random.default_rng(seed):
+                    np.sort(rng.choice(len(weight), limit, replace=False))) for seed in (1, 2)]:
+            monkeypatch.setattr(refinement_module, "likeliest_pairs", choose)
+            renderer.invalidate_visibility()          # the kept correction is the last ranking's
+            limited[label] = renderer.render_probes(points, normals, coarse, None, settings, refined=fine)
     finally:
         renderer.release()
-    assert f"the {pairs // 4} of {pairs} pairs likeliest to change" in limited.plan.format()
+    assert f"the {pairs // 4} of {pairs} pairs likeliest to change" in limited["ranked"].plan.format()
     lit = reference > 100.0
-    error = {name: np.mean(np.abs(values[lit] / reference[lit] - 1.0))
-             for name, values in (("plain", plain), ("full", full.illuminance), ("limited", limited.illuminance))}
-    assert error["full"] < error["limited"] < error["plain"], error
-    # a quarter of the pairs, the likeliest to change first, remove a good part of the error
-    # (measured: 31 % of what all the pairs remove while probes had a normal offset, 22 % since;
-    # three random quarters, through renderer.likeliest_pairs, removed 15, 25 and 21 %, and the
-    # smallest terms first 43 %: the ranking is no better than chance here; on the house's 1 m work
-    # plane grid, 56 sensors, it removes 59 %, random quarters 0 and 39 %, the smallest first 0 %)
-    assert error["plain"] - error["limited"] > 0.15 * (error["plain"] - error["full"]), error
+
+    def error(values):
+        return np.mean(np.abs(values[lit] / reference[lit] - 1.0))
+
+    removed = {label: (error(plain) - error(result.illuminance)) / (error(plain) - error(full.illuminance))
+               for label, result in limited.items()}
+    assert error(full.illuminance) < error(limited["ranked"].illuminance) < error(plain), removed
+    assert removed["ranked"] > 0.6, removed
+    assert removed["ranked"] > max(removed["random 1"], removed["random 2"]) + 0.25, removed
 
 
+@pytest.mark.slow
 def test_edge_refinement_comes_close_to_the_finer_renders(gl_context):
     """5° probes in the courtyard against a 0.5° CPU ray cast: refining the elements a probe may see
     partly removes most of the coarse error, about as a 2.5° render does; a second level (the
@@ -376,7 +380,7 @@ def test_edge_refinement_comes_close_to_the_finer_renders(gl_context):
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 
-    scene, points, normals = _courtyard_probes()
+    scene, points, normals = courtyard_probes()
     model = create_sky_model("cie-overcast", diffuse_illuminance=10000.0)
     reference_sky = discretise_sky(model, 0.5, 0.5)
     reference = cpu_sky_illuminance(scene, points, normals, reference_sky.directions, reference_sky.irradiance_vectors)
@@ -401,7 +405,7 @@ def test_edge_refinement_comes_close_to_the_finer_renders(gl_context):
 
 
 def test_refinement_needs_half_size_elements():
-    from render.gpu.renderer import nested_children
+    from render.gpu.refinement import nested_children
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 
@@ -411,7 +415,7 @@ def test_refinement_needs_half_size_elements():
 
 
 def test_children_lie_inside_their_parents():
-    from render.gpu.renderer import nested_children
+    from render.gpu.refinement import nested_children
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 
@@ -425,7 +429,7 @@ def test_children_lie_inside_their_parents():
 
 
 def test_partial_view_elements_marks_both_sides_of_a_change_and_grows():
-    from render.gpu.renderer import partial_view_elements
+    from render.gpu.refinement import partial_view_elements
 
     state = np.zeros((1, 6, 12), dtype=bool)
     state[0, :3, :] = True                              # visible above ring 3 all around
@@ -442,7 +446,7 @@ def test_refinement_is_kept_for_a_sun_change_and_counts_its_maps(gl_context):
     from sky_models.registry import create_sky_model
     from sky_models.sun import Sun
 
-    scene, points, normals = _courtyard_probes()
+    scene, points, normals = courtyard_probes()
     model = create_sky_model("cie-overcast", diffuse_illuminance=10000.0)
     coarse, fine = discretise_sky(model, 10.0, 10.0), discretise_sky(model, 5.0, 5.0)
     renderer = Renderer(gl_context, scene)
@@ -501,7 +505,7 @@ def test_blocker_search_finds_apertures_and_obstacles_between_element_centres(gl
     1.6° hole) come within 40 % of what the hole lets in (the beam takes away) by a 0.25° CPU ray
     cast; with the search's cone set to zero, refinement leaves most of it missed. With the app's
     stratified samples the search's result is as good."""
-    import render.gpu.renderer as renderer_module
+    import render.gpu.refinement as refinement_module
     import sky_models.discretisation as discretisation
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
@@ -534,7 +538,7 @@ def test_blocker_search_finds_apertures_and_obstacles_between_element_centres(gl
     values = {}
     for label in ("searched", "unsearched"):
         if label == "unsearched":
-            monkeypatch.setattr(renderer_module, "element_spread", lambda sky: np.zeros(len(sky.directions)))
+            monkeypatch.setattr(refinement_module, "element_spread", lambda sky: np.zeros(len(sky.directions)))
         renderer = Renderer(gl_context, scene)
         try:
             values["plain", label] = renderer.render_probes(points, normals, coarse, None, settings).illuminance[0]
@@ -626,6 +630,7 @@ def test_polygon_view_is_the_rectangle_view_of_the_courtyard_form():
     assert _polygon_view(point, square) == pytest.approx(rectangle_view(point[None, :2], 10.0, 10.0, 3.0)[0], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_a_window_lit_room_matches_the_closed_form_at_its_hardest_points(gl_context):
     """Work-plane probes (0.8 m) in a room lit by one window in a thick wall, uniform sky, at the
     analysis default (Δ = 2°, two refinement levels, the children as the app makes them): within
@@ -663,6 +668,7 @@ def test_a_window_lit_room_matches_the_closed_form_at_its_hardest_points(gl_cont
     np.testing.assert_allclose(values[-len(back_wall):], expected[-len(back_wall):], rtol=0.03)
 
 
+@pytest.mark.slow
 def test_a_lone_probe_sees_a_windows_strip_of_sky_behind_its_overhang(gl_context):
     """Behind the house's SE window, on the floor, the sky shows only as a strip 0.6° high between
     the inner sill and the overhang, crossing each 2° element it meets diagonally (a third of it):

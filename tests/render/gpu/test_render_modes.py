@@ -8,6 +8,8 @@ import pytest
 
 from render.gpu.accumulation import exact_bits_sum, plan_accumulation, slice_digit_bounds
 from render.gpu.renderer import Renderer, RenderSettings
+from render.gpu.summation import Summation, word_boxes
+from render.gpu.visibility import VisibilityPass
 from render.scene import load_scene, scene_from_arrays
 from sky_models.sun import SunPosition
 from tests.support.skies import uniform_sky, vector_solid_angles
@@ -66,7 +68,7 @@ def test_hidden_word_flags_mark_exactly_the_words_with_a_hidden_element(courtyar
     scene, renderer = courtyard
     renderer.render_image(scene.camera, 64, 48, _gradient_sky(2.5), None, RenderSettings(mode="float", shadow_resolution=256))
     texels = 64 * 48
-    chunks = renderer._sky_visibility.chunks
+    chunks = renderer.sky_visibility.chunks
     assert [len(c.elements) for c in chunks] == [4096, 1088]
     flagged_words = 0
     for chunk in chunks:
@@ -90,7 +92,7 @@ def test_word_boxes_keep_every_vector_in_front():
     """A receiver that passes a word's box test has n·V_k ≥ 0 for every element of the word; the
     test is exact for axis-aligned normals (floors, roofs, walls facing N/E/S/W)."""
     sky = _gradient_sky(5.0)
-    sums, low, high = Renderer._word_boxes(sky.irradiance_vectors, np.arange(len(sky.irradiance_vectors)))
+    sums, low, high = word_boxes(sky.irradiance_vectors, np.arange(len(sky.irradiance_vectors)))
     rng = np.random.default_rng(7)
     random_normals = rng.normal(size=(4000, 3))
     axis_normals = np.array([[0, 0, 1], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, -1]], float)
@@ -115,7 +117,7 @@ def test_word_boxes_keep_every_vector_in_front():
 def test_compact_order_makes_each_word_a_small_patch(delta):
     """Runs of 32 elements in the summation order span at most 8Δ × 8Δ (4 rings × 8 steps, or 8 × 4)
     wherever whole bands of rings fill them; in ring order they span up to 32 azimuth steps."""
-    from render.gpu.renderer import compact_order
+    from render.gpu.visibility import compact_order
 
     sky = uniform_sky(L, delta)
     every = np.arange(len(sky.directions))
@@ -236,7 +238,7 @@ def test_sky_only_change_reuses_visibility_and_equals_a_fresh_render(gl_context,
 
 
 def test_level_factor_finds_only_a_positive_common_factor():
-    from render.gpu.renderer import level_factor
+    from render.gpu.kept_sums import level_factor
 
     v = _gradient_sky(10.0).irradiance_vectors
     assert level_factor(v, v) == 1.0
@@ -269,7 +271,7 @@ def test_bits_groups_are_planned_in_summation_order(gl_context, bits, slices):
     sky = uniform_sky(1000.0, 10.0)
     try:
         # Bright where the wall can block (the shadow-mapped elements), faint elsewhere.
-        _, mapped = renderer._fit(sky.directions, renderer._probe_receivers(points, normals), 256)
+        _, mapped = renderer.visibility.fit(sky.directions, renderer.prepare_probes(points, normals), 256)
         assert 0 < mapped.sum() < len(mapped)
         sky.irradiance_vectors = sky.irradiance_vectors * np.where(mapped, 1.0, 5e-4)[:, None]
         result = renderer.render_probes(points, normals, sky, None,
@@ -301,9 +303,9 @@ def test_downward_wound_ground_is_not_an_occluder(gl_context):
 def test_streamed_visibility_equals_cached(gl_context, courtyard, mode, monkeypatch):
     """Visibility too large for the cache is streamed chunk by chunk into the summation: the same
     result, nothing kept (the next render draws its shadow maps again)."""
-    import render.gpu.renderer as renderer_module
+    import render.gpu.visibility as visibility_module
 
-    monkeypatch.setattr(renderer_module, "SSBO_LIMIT_BYTES", 4 * 40 * 32)   # chunks of 32 elements: 11 at 10°
+    monkeypatch.setattr(visibility_module, "SSBO_LIMIT_BYTES", 4 * 40 * 32)   # chunks of 32 elements: 11 at 10°
     scene, renderer = courtyard
     sky = _gradient_sky(10.0)
     cached = RenderSettings(mode=mode, shadow_resolution=256)
@@ -388,9 +390,9 @@ def test_a_sky_level_change_scales_the_edge_refinement_too(gl_context):
     the correction is scaled (the plan says so), and the values are 1.7× the first ones."""
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
-    from tests.render.gpu.test_render_accuracy import _courtyard_probes
+    from tests.support.probes import courtyard_probes
 
-    scene, points, normals = _courtyard_probes()
+    scene, points, normals = courtyard_probes()
     skies = {}
     for level in (1.0, 1.7):
         model = create_sky_model("cie", cie_type=12, zenith_luminance=3000.0 * level, sun=SunPosition(35.0, 135.0))
@@ -487,19 +489,19 @@ def test_cancel_releases_everything(gl_context, courtyard, monkeypatch):
     released with the summation, a cancelled rebuild's with the rebuild."""
     import moderngl
 
-    import render.gpu.renderer as renderer_module
+    import render.gpu.visibility as visibility_module
     from render.gpu.renderer import RenderCancelled
 
-    monkeypatch.setattr(renderer_module, "SSBO_LIMIT_BYTES", 4 * 40 * 32 * 2)   # chunks of 64 elements
+    monkeypatch.setattr(visibility_module, "SSBO_LIMIT_BYTES", 4 * 40 * 32 * 2)   # chunks of 64 elements
     made = []
-    chunks_of = Renderer._visibility_chunks
+    chunks_of = VisibilityPass.chunks
 
     def recorded(self, *args, **kwargs):
         for chunk in chunks_of(self, *args, **kwargs):
             made.append(chunk)
             yield chunk
 
-    monkeypatch.setattr(Renderer, "_visibility_chunks", recorded)
+    monkeypatch.setattr(VisibilityPass, "chunks", recorded)
     scene, renderer = courtyard
     calls = []
 
@@ -527,7 +529,7 @@ def test_cancel_releases_everything(gl_context, courtyard, monkeypatch):
                                           cancel=cancel_after(after))
                 held += bool(made)
                 # Only complete bits stay, as the renderer's cache (a cancel in the summation keeps them).
-                cache = renderer._sky_visibility
+                cache = renderer.sky_visibility
                 cached = [id(c) for c in cache.chunks] if cache is not None and cache.key is not None else []
                 left = [c for c in made if not isinstance(c.buffer.mglo, moderngl.InvalidObject) and id(c) not in cached]
                 assert not left, f"{mode}, {budget} B cache, cancel #{after + 1} of {checks}: {len(left)} chunks leaked"
@@ -579,10 +581,10 @@ def test_bits_groups_end_at_segment_boundaries_and_share_passes():
 def test_bits_over_several_segments_equals_the_exact_integer_sum(gl_context, monkeypatch):
     """A 256² image at 5° in chunks of 128 elements (as a 512² image's limit would be if SSBOs
     held 16 MiB): several visibility segments, groups summed 8 per pass, still bit-exact."""
-    import render.gpu.renderer as renderer_module
-    from render.gpu.renderer import segment_lengths
+    import render.gpu.visibility as visibility_module
+    from render.gpu.visibility import segment_lengths
 
-    monkeypatch.setattr(renderer_module, "SSBO_LIMIT_BYTES", 4 * 4 * 256 * 256)   # 4 words per texel
+    monkeypatch.setattr(visibility_module, "SSBO_LIMIT_BYTES", 4 * 4 * 256 * 256)   # 4 words per texel
 
     scene = load_scene("sample_scenes/courtyard/scene.toml")
     renderer = Renderer(gl_context, scene)
@@ -590,7 +592,7 @@ def test_bits_over_several_segments_equals_the_exact_integer_sum(gl_context, mon
         sky = _gradient_sky(5.0)
         settings = RenderSettings(mode="bits", slices=4, bits=16, shadow_resolution=128)
         result = renderer.render_image(scene.camera, 256, 256, sky, None, settings)
-        vis = renderer._sky_visibility
+        vis = renderer.sky_visibility
         segments = segment_lengths(len(vis.mapped), len(vis.always_visible), 256 * 256)
         assert len(segments) >= 3
         plan = result.slice_plan
@@ -603,7 +605,7 @@ def test_bits_over_several_segments_equals_the_exact_integer_sum(gl_context, mon
 
 
 def test_normal_classes_tabulate_the_commonest_normals_bit_for_bit():
-    from render.gpu.renderer import normal_classes
+    from render.gpu.receivers import normal_classes
 
     up, tilted = [0.0, 0.0, 1.0], [0.6, 0.0, 0.8]
     next_to_up = [0.0, np.nextafter(np.float32(0), np.float32(1)), 1.0]   # one ulp away: its own class
@@ -636,7 +638,8 @@ def test_bits_with_table_and_loop_normals_equals_the_exact_integer_sum(gl_contex
     """Probes with 120 distinct normals (more than the table's 64) around the court's walls: those
     in the table read tabulated slices, the rest form theirs in the loop; every value is the
     planner's integer sum of the GPU's own f_k."""
-    from render.gpu.renderer import TABLE_NORMALS, normal_classes
+    from render.gpu.receivers import normal_classes
+    from render.gpu.resources import TABLE_NORMALS
 
     scene = load_scene("sample_scenes/courtyard/scene.toml")
     renderer = Renderer(gl_context, scene)
@@ -646,7 +649,7 @@ def test_bits_with_table_and_loop_normals_equals_the_exact_integer_sum(gl_contex
         sky = _gradient_sky(5.0)
         result = renderer.render_probes(points, normals, sky, None,
                                         RenderSettings(mode="bits", bits=16, slices=slices, shadow_resolution=256))
-        receivers = renderer._receivers
+        receivers = renderer.receivers
         _, classes = normal_classes(receivers.host_position, receivers.host_normal)
         _, contributions = renderer.element_contributions()
     finally:
@@ -663,12 +666,12 @@ def test_bits_with_table_and_loop_normals_equals_the_exact_integer_sum(gl_contex
 def test_tabulated_normals_are_summed_from_the_table(gl_context, monkeypatch):
     """With the table zeroed, the tabulated probes read 0 and the others still get the exact sum:
     the table path is the one that runs for them (both paths give the same integers otherwise)."""
-    from render.gpu.renderer import normal_classes
+    from render.gpu.receivers import normal_classes
 
     scene = load_scene("sample_scenes/courtyard/scene.toml")
     renderer = Renderer(gl_context, scene)
     points, normals = _mixed_normal_probes(scene)
-    real_table = Renderer._slice_table
+    real_table = Summation.slice_table
 
     def zeroed_table(self, table_normals, count, groups, plan):
         table = real_table(self, table_normals, count, groups, plan)
@@ -676,11 +679,11 @@ def test_tabulated_normals_are_summed_from_the_table(gl_context, monkeypatch):
             table.write(bytes(16 * table.width * table.height))   # RGBA32UI texels
         return table
 
-    monkeypatch.setattr(Renderer, "_slice_table", zeroed_table)
+    monkeypatch.setattr(Summation, "slice_table", zeroed_table)
     try:
         result = renderer.render_probes(points, normals, _gradient_sky(5.0), None,
                                         RenderSettings(mode="bits", bits=16, slices=4, shadow_resolution=256))
-        receivers = renderer._receivers
+        receivers = renderer.receivers
         _, classes = normal_classes(receivers.host_position, receivers.host_normal)
         _, contributions = renderer.element_contributions()
     finally:
@@ -695,15 +698,15 @@ def test_tabulated_normals_are_summed_from_the_table(gl_context, monkeypatch):
 def test_float_bound_holds_over_many_segments(gl_context, monkeypatch):
     """Chunks of 32 elements (the smallest: an SSBO limit of one word per texel): 254 segments at 2°. The Kahan compensation is
     carried from segment to segment, so the stated bound still holds."""
-    import render.gpu.renderer as renderer_module
+    import render.gpu.visibility as visibility_module
 
-    monkeypatch.setattr(renderer_module, "SSBO_LIMIT_BYTES", 4 * 64 * 48)   # one word per texel
+    monkeypatch.setattr(visibility_module, "SSBO_LIMIT_BYTES", 4 * 64 * 48)   # one word per texel
     scene = load_scene("sample_scenes/pavilion/scene.toml")
     renderer = Renderer(gl_context, scene)
     try:
         result = renderer.render_image(scene.camera, 64, 48, uniform_sky(L, 2.0), None,
                                        RenderSettings(mode="float", shadow_resolution=128))
-        vis = renderer._sky_visibility
+        vis = renderer.sky_visibility
         assert len(vis.chunks) > 100
         _, contributions = renderer.element_contributions()
         exact = contributions.astype(np.float64).sum(axis=0).reshape(48, 64)[::-1]
@@ -719,8 +722,8 @@ def test_float_with_table_and_loop_normals_is_within_its_bound_and_reads_the_tab
     to the whole-segment sums made of them), exactly the tabulated probes rise, by 1000 lx per word
     the table counts as seen: all the segment's words, less the flagged ones mostly hidden, which
     take their (raised) word sum off again — an integer ≥ 0, ≥ 1 for most probes."""
-    import render.gpu.renderer as renderer_module
-    from render.gpu.renderer import normal_classes
+    import render.gpu.summation as summation_module
+    from render.gpu.receivers import normal_classes
 
     scene = load_scene("sample_scenes/courtyard/scene.toml")
     points, normals = _mixed_normal_probes(scene)
@@ -730,10 +733,10 @@ def test_float_with_table_and_loop_normals_is_within_its_bound_and_reads_the_tab
     try:
         result = renderer.render_probes(points, normals, sky, None, settings)
         _, contributions = renderer.element_contributions()
-        receivers = renderer._receivers
+        receivers = renderer.receivers
         _, classes = normal_classes(receivers.host_position, receivers.host_normal)
-        real = renderer_module.class_word_sums
-        monkeypatch.setattr(renderer_module, "class_word_sums", lambda *a: real(*a) + 1000.0)
+        real = summation_module.class_word_sums
+        monkeypatch.setattr(summation_module, "class_word_sums", lambda *a: real(*a) + 1000.0)
         renderer.invalidate_visibility()
         raised = renderer.render_probes(points, normals, sky, None, settings)
     finally:
