@@ -57,7 +57,7 @@ def apply_analysis_discretisation(args: argparse.Namespace) -> None:
 
 def add_refine_arguments(parser) -> None:
     """``--refine-levels N`` / ``--no-refine`` of probe, grid, df and plan --points (dest ``refine_levels``)."""
-    from app.settings import MAX_REFINE_LEVELS, REFINE_LEVELS
+    from render.gpu.refinement import MAX_REFINE_LEVELS, REFINE_LEVELS
 
     def levels(text: str) -> int:
         try:

@@ -6,20 +6,16 @@ state replays headless (``skylight render SCENE --settings FILE``).
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
-from render.gpu.renderer import RenderSettings
+from render.gpu.refinement import MAX_REFINE_LEVELS, REFINE_LEVELS
+from render.gpu.settings import RenderSettings
 from render.output.export import atomic_write
 from render.output.false_colour import FalseColourSettings
+from sky_models.discretisation import DEFAULT_DELTA_DEG, DEFAULT_SUBSAMPLES, check_step
 from sky_models.errors import InputError
 
-#: Levels of edge refinement of probes and grids (Renderer.render_probes(refined=...)): at 2°,
-#: against a 0.25° ray cast, the house's DF grid is 2.9 % off on average unrefined, 1.9 % with one
-#: level (Δ/2), 1.0 % with two (Δ/2 then Δ/4), for about 1.5× then 2.5× the time.
-REFINE_LEVELS = 2
-MAX_REFINE_LEVELS = 3
 REFINE_OFF = "off (--no-refine, or refine_levels 0 in the settings)"   # the plan's line when levels are 0
 
 
@@ -58,16 +54,17 @@ class SunSettings:
 
 @dataclass
 class AccuracySettings:
-    dtheta_deg: float = 5.0
-    dphi_deg: float = 5.0
-    subsamples: int = 4
-    mode: str = "bits"
-    # 8 slices of 2 bits: the same s·Σq_k as the paper's 4 of 4 bits (the result does not depend on S),
-    # in fewer passes (85 elements per group, 4 groups per pass, against 17 and 8).
-    slices: int = 8
-    bits: int = 16
-    shadow_resolution: int = 1024
-    sun_resolution: int = 2048
+    """Discretisation and the renderer's accuracy settings; the defaults are the ones defined with
+    them (``sky_models.discretisation``, ``RenderSettings``, ``render.gpu.refinement``)."""
+
+    dtheta_deg: float = DEFAULT_DELTA_DEG
+    dphi_deg: float = DEFAULT_DELTA_DEG
+    subsamples: int = DEFAULT_SUBSAMPLES
+    mode: str = RenderSettings.mode
+    slices: int = RenderSettings.slices
+    bits: int = RenderSettings.bits
+    shadow_resolution: int = RenderSettings.shadow_resolution
+    sun_resolution: int = RenderSettings.sun_resolution
     refine_levels: int = REFINE_LEVELS       # edge refinement of probes and grids (0: none)
 
 
@@ -191,10 +188,11 @@ class Settings:
 
             parse_time(self.sun.local_time)
         acc = self.accuracy
-        for name in ("dtheta_deg", "dphi_deg"):
+        for name, total in (("dtheta_deg", 90.0), ("dphi_deg", 360.0)):
             value = getattr(acc, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise InputError(f"{name.replace('_deg', '')} must be a positive number of degrees, got {value!r}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise InputError(f"{name.replace('_deg', '')} must be a number of degrees, got {json.dumps(value)}")
+            check_step(name.replace("_deg", ""), value, total)
         levels = acc.refine_levels
         if isinstance(levels, bool) or not isinstance(levels, int) or not 0 <= levels <= MAX_REFINE_LEVELS:
             raise InputError(f"refine_levels must be an integer from 0 to {MAX_REFINE_LEVELS}, got {json.dumps(levels)}")

@@ -11,12 +11,13 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from sky_models.discretisation import DEFAULT_DELTA_DEG, DEFAULT_SUBSAMPLES
 from sky_models.errors import InputError
 from sky_models.registry import SKY_MODELS, create_sky_model
 from sky_models.sun import SunPosition, day_of_year, parse_time, sun_position_from_site, utc_offset_note
 
 #: Δθ [°], Δφ [°], sub-samples per axis
-DEFAULT_DISCRETISATION = (5.0, 5.0, 4)
+DEFAULT_DISCRETISATION = (DEFAULT_DELTA_DEG, DEFAULT_DELTA_DEG, DEFAULT_SUBSAMPLES)
 
 _METAVARS = {"cd/m²": "CDM2", "lx": "LUX", "W/m²": "W/M2", "cm": "CM", "°C": "DEGC"}
 

@@ -43,7 +43,15 @@ def element_steps(total: float, smallest: float, largest: float, decimals: int =
     return sorted(steps)
 
 
-def _check_step(name: str, value, total: float) -> float:
+#: The sky elements' size Δθ = Δφ by default [°], and the luminance sub-samples per axis in each.
+DEFAULT_DELTA_DEG = 5.0
+DEFAULT_SUBSAMPLES = 4
+#: The element sizes offered interactively [°] (any Δ that divides 90° or 360° is accepted).
+DELTA_RANGE_DEG = (0.5, 45.0)
+
+
+def check_step(name: str, value, total: float) -> float:
+    """The element size ``value`` [°] if it is finite, positive and divides ``total`` [°]."""
     v = check_finite(name, value, "°")
     if v <= 0:
         raise InputError(f"{name} must be > 0°, got {v}°")
@@ -157,8 +165,8 @@ def element_geometry(dtheta_deg: float, dphi_deg: float, stratify_zenith: bool =
     vector_solid_angles : ndarray (N, 3) [sr]
     directions : ndarray (N, 3)
     """
-    dtheta_deg = _check_step("Δθ", dtheta_deg, 90.0)
-    dphi_deg = _check_step("Δφ", dphi_deg, 360.0)
+    dtheta_deg = check_step("Δθ", dtheta_deg, 90.0)
+    dphi_deg = check_step("Δφ", dphi_deg, 360.0)
     nt = int(round(90.0 / dtheta_deg))
     npf = int(round(360.0 / dphi_deg))
     t_edges = np.radians(np.linspace(0.0, 90.0, nt + 1))
@@ -248,7 +256,7 @@ def _element_integrals(model: SkyModel, tb: np.ndarray, pb: np.ndarray, s: int):
 
 
 def discretise_sky(model: SkyModel, dtheta_deg: float, dphi_deg: float,
-                   subsamples: int = 4, stratify_zenith: bool = False) -> SkyElements:
+                   subsamples: int = DEFAULT_SUBSAMPLES, stratify_zenith: bool = False) -> SkyElements:
     """Cut the sky into Δθ × Δφ elements and average the model's luminance over each.
 
     The mean luminance of an element is the plain average over an s × s sub-grid uniform in

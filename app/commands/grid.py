@@ -139,22 +139,11 @@ def _out_dir(path) -> Path | None:
     return None if path is None else prepare_folder(path, f"--out {path}")
 
 
-def render_settings_from_args(args):
-    """RenderSettings with the accuracy flags given on the command line."""
-    from render.gpu.renderer import RenderSettings
-
-    changes = {attr: getattr(args, attr) for attr in ("mode", "slices", "bits", "shadow_resolution", "sun_resolution")
-               if getattr(args, attr, None) is not None}
-    settings = replace(RenderSettings(), **changes)
-    settings.validate()
-    return settings
-
-
 @dataclass(frozen=True)
 class AnalysisInputs:
     """What ``grid``/``df`` compute with, and what the picture's caption says of it."""
 
-    settings: object        # RenderSettings (None from the flags alone: render_settings_from_args)
+    settings: object        # RenderSettings
     elements: object        # SkyElements, or None (--sky none)
     refined: object         # the edge refinement's skies at Δ/2, Δ/4, …, or None
     sun: object             # the direct sun asked for (Sun), or None
@@ -163,63 +152,16 @@ class AnalysisInputs:
     where: str = ""         # the time and place the sun came from (app.pipeline.where_and_when)
 
 
-def sky_inputs_from_args(args, *, with_sun: bool = True, site=None) -> AnalysisInputs:
-    """The sky model, its elements, their Δ/2 children or None, the sun and the labels from the sky,
-    sun and discretisation flags (``settings`` None); the children are the skies at Δ/2, Δ/4, … of
-    the edge refinement (``--refine-levels``, none with ``--no-refine``). ``site`` (the scene's
-    ``Site``) is the place for --time alone."""
-    from app.pipeline import sky_label, where_and_when
-    from app.settings import REFINE_LEVELS, halved_skies
-    from app.sky_options import (
-        SUN_POSITION_NEEDED,
-        discretisation_from_args,
-        site_from_args,
-        sky_from_args,
-        sun_from_args,
-    )
-    from sky_models.discretisation import discretise_sky
-    from sky_models.sun import Sun
-
-    if args.sky is None:
-        raise InputError("give a sky model with --sky (or a settings file with --settings FILE)")
-    if getattr(args, "elevation", None) is None:
-        args.elevation = 0.0
-    model = sky_from_args(args, site)
-    opts = discretisation_from_args(args)
-    elements = discretise_sky(model, opts.dtheta_deg, opts.dphi_deg, subsamples=opts.subsamples) if model else None
-    levels = getattr(args, "refine_levels", None)
-    refined = halved_skies(model, opts.dtheta_deg, opts.dphi_deg, opts.subsamples,
-                           REFINE_LEVELS if levels is None else levels)
-    sun = None
-    if with_sun and not getattr(args, "no_sun", False):
-        sun = model.sun if model is not None else None
-        if sun is None:
-            position = sun_from_args(args, site)
-            if position is None and args.sun_illuminance is not None:
-                raise InputError(f"a direct sun (--sun-illuminance) {SUN_POSITION_NEEDED}")
-            sun = Sun(position, args.sun_illuminance) if position is not None else None
-    label = sky_label(model, opts.dtheta_deg, opts.dphi_deg)
-    if elements is None and (sun is None or not sun.direct_normal_illuminance):
-        raise InputError("nothing to compute: no sky (--sky none) and no sun with a direct normal illuminance")
-    place = site_from_args(args, site)
-    where = where_and_when(place[3], place[0], place[1]) if place is not None else ""
-    if place is None and getattr(args, "weather", None) is not None and args.sun_altitude is None:
-        from sky_models.weather import read_weather_hour
-
-        hour = read_weather_hour(args.weather, args.date, args.hour)     # the sun's time and place: the file's
-        where = where_and_when(hour.when.isoformat(), hour.latitude_deg, hour.longitude_deg)
-    return AnalysisInputs(None, elements, refined, sun, label, model, where)
-
-
 def settings_inputs_from_args(args, scene, *, with_sun: bool = True) -> AnalysisInputs:
     """The render settings, sky elements, their Δ/2 children or None, the sun and the labels from
-    ``--settings FILE`` with the given flags applied."""
+    ``--settings FILE`` (or the defaults) with the given flags applied: the path every command
+    takes (``settings_from_args``, ``build_inputs``)."""
     from app.pipeline import build_inputs, settings_where, sky_label
-    from app.render_options import settings_from_args
+    from app.render_options import settings_from_args, sun_requested_from_args
     from app.sky_options import print_model_notes
 
     settings = settings_from_args(args, scene)      # the scene's [site]: --time alone, the place note
-    inputs = build_inputs(settings, scene)
+    inputs = build_inputs(settings, scene, sun_requested_from_args(args))
     print_model_notes(inputs.model)
     sun = inputs.sun if with_sun else None
     acc = settings.accuracy
@@ -276,12 +218,9 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
             print(f"{stem}: note: {outdoor} of {len(grid)} sensors are outdoors (open sky above, or outside the walls, "
                   "e.g. under an overhang); they are kept" + ("" if daylight_factor else
                                                             " (skylight df drops them)"), file=sys.stderr)
-    if getattr(args, "settings", None):
-        inputs = settings_inputs_from_args(args, scene, with_sun=with_sun)
-    else:
-        render_settings = render_settings_from_args(args)
-        inputs = replace(sky_inputs_from_args(args, with_sun=with_sun, site=getattr(scene, "site", None)),
-                         settings=render_settings)
+    if args.sky is None and not getattr(args, "settings", None):
+        raise InputError("give a sky model with --sky (or a settings file with --settings FILE)")
+    inputs = settings_inputs_from_args(args, scene, with_sun=with_sun)
     settings, elements, refined, sun = inputs.settings, inputs.elements, inputs.refined, inputs.sun
     if daylight_factor and elements is None:
         raise InputError("the daylight factor needs a sky (not --sky none)")

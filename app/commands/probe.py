@@ -5,17 +5,9 @@ import sys
 
 import numpy as np
 
-from app.render_options import (
-    ProgressLine,
-    add_accuracy_arguments,
-    add_refine_arguments,
-    add_scene_arguments,
-    add_sky_and_scene_defaults,
-    apply_analysis_discretisation,
-    load_scene_from_args,
-    settings_from_args,
-    use_analysis_discretisation,
-)
+from app.render_options import (ProgressLine, add_accuracy_arguments, add_refine_arguments, add_scene_arguments,
+                                add_sky_and_scene_defaults, apply_analysis_discretisation, load_scene_from_args,
+                                settings_from_args, use_analysis_discretisation)
 from app.settings import REFINE_OFF
 
 

@@ -1,15 +1,8 @@
 """``skylight render SCENE --out FILE.png|FILE.exr``: an illuminance image of the scene's view."""
 from __future__ import annotations
 
-from app.render_options import (
-    ProgressLine,
-    add_accuracy_arguments,
-    add_display_arguments,
-    add_scene_arguments,
-    add_sky_and_scene_defaults,
-    load_scene_from_args,
-    settings_from_args,
-)
+from app.render_options import (ProgressLine, add_accuracy_arguments, add_display_arguments, add_scene_arguments,
+                                add_sky_and_scene_defaults, load_scene_from_args, settings_from_args)
 
 
 def add_parser(subparsers) -> None:

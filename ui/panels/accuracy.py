@@ -10,11 +10,10 @@ from __future__ import annotations
 from PySide6.QtCore import Qt
 from PySide6.QtWidgets import QComboBox, QDoubleSpinBox, QFormLayout, QLabel, QSizePolicy, QSpinBox, QWidget
 
-from render.gpu.accumulation import validate_bits
-from sky_models.discretisation import element_steps
+from render.gpu.accumulation import BITS_RANGE, MODES, SLICES_RANGE, validate_bits
+from render.gpu.refinement import MAX_REFINE_LEVELS
+from sky_models.discretisation import DELTA_RANGE_DEG, element_steps
 from sky_models.errors import InputError
-
-MODES = ("float", "naive8", "accum", "bits")
 
 
 def _splits(total_bits: int, slices: int) -> bool:
@@ -97,9 +96,9 @@ class AccuracyPanel(QWidget):
             self.mode.setItemData(self.mode.count() - 1, MODE_TIPS[m], 3)  # Qt.ToolTipRole
         self.mode.setToolTip("Accumulation mode (docs/design.md §3)")
         form.addRow("Mode", self.mode)
-        self.slices = SliceSpinBox(lambda: self.bits.value()); self.slices.setRange(1, 8)   # validate_bits
+        self.slices = SliceSpinBox(lambda: self.bits.value()); self.slices.setRange(*SLICES_RANGE)
         self.slices.setToolTip("Bit-decomposition slices S (bits mode); the arrows give the S that split B")
-        self.bits = QSpinBox(); self.bits.setRange(2, 24)
+        self.bits = QSpinBox(); self.bits.setRange(*BITS_RANGE)
         self.bits.setToolTip("Fixed-point bits B (bits mode)")
         self.shadow = QComboBox()
         for r in (128, 256, 512, 1024, 2048):
@@ -111,7 +110,7 @@ class AccuracyPanel(QWidget):
         self.slice_hint.setStyleSheet("color: palette(mid)")
         form.addRow(self.slice_hint)
         form.addRow("Shadow maps", self.shadow)
-        self.refine = QSpinBox(); self.refine.setRange(0, 3)          # app.settings.MAX_REFINE_LEVELS
+        self.refine = QSpinBox(); self.refine.setRange(0, MAX_REFINE_LEVELS)
         self.refine.setSpecialValueText("off")
         self.refine.setToolTip("Edge refinement of probe clicks and grids: each sky element a sensor sees partly "
                                "(e.g. at a window's edge) is replaced by its four Δ/2 children, those still on an "
@@ -139,7 +138,7 @@ class AccuracyPanel(QWidget):
     @staticmethod
     def _angle(total_deg: float, tip: str) -> QDoubleSpinBox:
         box = StepSpinBox(total_deg)
-        box.setRange(0.5, 45.0)
+        box.setRange(*DELTA_RANGE_DEG)
         box.setDecimals(2)
         box.setSingleStep(1.0)
         box.setSuffix(" °")
