@@ -313,13 +313,13 @@ def test_an_impossible_display_range_is_reported_until_it_is_mended(make_gui, qt
 
 def test_cancel_stops_a_render(make_gui, qtbot):
     gui = make_gui()
-    progress = gui._progress
+    progress = gui.scheduler.progress
 
     def cancel_on_first(fraction, message):
         gui.window.cancel_button.click()
         progress(fraction, message)
 
-    gui._progress = cancel_on_first
+    gui.scheduler.progress = cancel_on_first
     gui.viewport.makeCurrent()
     gui.renderer.invalidate_visibility()                      # so that shadow maps are drawn (with progress)
     gui.viewport.doneCurrent()
