@@ -158,6 +158,26 @@ class GuiApp:
     def _context_ready(self) -> None:
         QTimer.singleShot(0, lambda: self.files.open_scene(self._scene_to_load))
 
+    # ------------------------------------------------------------ renderers
+    def make_renderer(self, scene) -> Renderer:
+        """The one place the GUI builds a ``Renderer``: ``scene`` on the viewport's GL context (the
+        caller makes it current) with the settings' ``render_settings()``."""
+        return Renderer(self.viewport.ctx, scene, self.settings.render_settings())
+
+    def ensure_probe_renderer(self) -> Renderer:
+        """The renderer of probe clicks and grids (beside the image's), built on first use; the
+        viewport's context current."""
+        if self.probe_renderer is None:
+            self.probe_renderer = self.make_renderer(self.scene)
+        return self.probe_renderer
+
+    def release_renderers(self) -> None:
+        """Release both renderers' GL objects (the viewport's context current) and forget them."""
+        for r in (self.renderer, self.probe_renderer):
+            if r is not None:
+                r.release()
+        self.renderer = self.probe_renderer = None
+
     # ------------------------------------------------------------ edits
     def edited(self, section: str, live: bool) -> None:
         """A panel (or the camera, or loaded settings: ``section``) edited the settings; ``live``
@@ -224,9 +244,7 @@ class GuiApp:
         self.scheduler.timer.stop()
         if self.viewport.ctx is not None:
             self.viewport.make_current()
-            for r in (self.renderer, self.probe_renderer):
-                if r is not None:
-                    r.release()
+            self.release_renderers()
             self.viewport.doneCurrent()
         self.renderer = self.probe_renderer = None
         self.viewport.release_gl()

@@ -14,7 +14,6 @@ from PySide6.QtWidgets import QFileDialog
 
 from app.pipeline import export_image
 from app.settings import Settings
-from render.gpu.renderer import Renderer
 from render.scene import load_scene
 from sample_scenes import SAMPLES_DIR
 
@@ -88,11 +87,8 @@ class FileActions:
             return False
         app.viewport.make_current()
         try:
-            for r in (app.renderer, app.probe_renderer):
-                if r is not None:
-                    r.release()
-            app.renderer = app.probe_renderer = None
-            app.renderer = Renderer(app.viewport.ctx, scene, app.settings.render_settings())
+            app.release_renderers()
+            app.renderer = app.make_renderer(scene)
         except Exception as exc:  # noqa: BLE001
             app.window.show_error("Cannot prepare the scene for rendering", str(exc))
             return False

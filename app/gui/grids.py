@@ -26,7 +26,7 @@ from render.analysis.results import (
     write_grid_vtk,
 )
 from render.gpu.camera import nearest_distance, view_projection
-from render.gpu.renderer import RenderCancelled, Renderer
+from render.gpu.renderer import RenderCancelled
 from render.output.export import ExportError, check_target, prepare_folder
 from render.output.false_colour import false_colour, resolve_range
 from render.scene import Camera
@@ -124,10 +124,9 @@ class AnalysisGrid:
                 rs = settings.render_settings()
                 w.show_message(f"Computing grid: {grid.describe()}…")
                 app.viewport.make_current()
-                if app.probe_renderer is None:
-                    app.probe_renderer = Renderer(app.viewport.ctx, app.scene, rs)
+                renderer = app.ensure_probe_renderer()
                 refined = settings.refined_sky_elements(model) if elements is not None else None
-                result = compute_grid(app.probe_renderer, grid, elements, sun, rs, progress=scheduler.progress,
+                result = compute_grid(renderer, grid, elements, sun, rs, progress=scheduler.progress,
                                       cancel=lambda: scheduler.cancel_requested, refined=refined)
                 if df:
                     if result.daylight_factor is None:

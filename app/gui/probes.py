@@ -10,7 +10,6 @@ import numpy as np
 from PySide6.QtWidgets import QFileDialog
 
 from app.pipeline import build_inputs
-from render.gpu.renderer import Renderer
 from render.output.export import write_csv
 
 
@@ -37,11 +36,10 @@ class Probes:
         try:
             inputs = build_inputs(app.settings, app.scene)
             app.viewport.make_current()
-            if app.probe_renderer is None:
-                app.probe_renderer = Renderer(app.viewport.ctx, app.scene, app.settings.render_settings())
+            renderer = app.ensure_probe_renderer()
             refined = app.settings.refined_sky_elements(inputs.model) if inputs.elements is not None else None
-            probe = app.probe_renderer.render_probes(point[None], normal[None], inputs.elements, inputs.sun,
-                                                     app.settings.render_settings(), refined=refined)
+            probe = renderer.render_probes(point[None], normal[None], inputs.elements, inputs.sun,
+                                           app.settings.render_settings(), refined=refined)
         except Exception as exc:  # noqa: BLE001
             self.last_probe = None
             app.window.show_error("Probe failed", str(exc), modal=False)
