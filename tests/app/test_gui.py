@@ -254,10 +254,11 @@ def test_export_equals_skylight_render(make_gui, qtbot, tmp_path):
 def test_camera_keys_and_home(make_gui, qtbot):
     gui = make_gui()
     before = gui.last_result.illuminance.copy()
+    mask_before = gui.last_result.mask.copy()
     gui.viewport.setFocus()
     qtbot.keyClick(gui.viewport, Qt.Key.Key_Right)
     moved = settle(qtbot, gui)
-    assert not np.array_equal(moved.mask, gui.last_result.mask) or not np.allclose(moved.illuminance, before)
+    assert not np.array_equal(moved.mask, mask_before) or not np.allclose(moved.illuminance, before)
     qtbot.keyClick(gui.viewport, Qt.Key.Key_Home)
     home = settle(qtbot, gui)
     assert gui.settings.camera is None
