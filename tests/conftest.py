@@ -1,13 +1,30 @@
 """Shared fixtures: one EGL context for the session, checked for GL errors around each test.
 
-GL tests skip only where no context can be made; with SKYLIGHT_REQUIRE_GL=1 (set by `make test`
-and CI) such a skip becomes a failure, so a broken GL install never passes silently.
+Without a GL context the GL tests fail, so a broken GL install never passes silently; on a machine
+known to have none, SKYLIGHT_ALLOW_NO_GL=1 turns those failures into skips (SKYLIGHT_REQUIRE_GL=1,
+set by `make test` and CI, never allows them).
 """
 from __future__ import annotations
 
 import os
 
 import pytest
+
+GL_FIXTURES = {"gl_context", "ctx"}
+QT_FIXTURES = {"qtbot", "qapp", "make_gui"}
+
+
+def pytest_collection_modifyitems(items):
+    """Mark what each test needs, from the fixtures it uses (directly or through others): ``gl``
+    (an OpenGL context) and ``qt`` (Qt widgets). ``slow`` is marked by hand on the tests that take
+    ten seconds or more on two llvmpipe cores. ``make test`` runs them all; a quick subset:
+    ``pytest -m "not slow"``; the GPU or the widget tests alone: ``-m gl``, ``-m qt``."""
+    for item in items:
+        used = set(getattr(item, "fixturenames", ()))
+        if used & GL_FIXTURES:
+            item.add_marker(pytest.mark.gl)
+        if used & QT_FIXTURES:
+            item.add_marker(pytest.mark.qt)
 
 
 @pytest.fixture(scope="session")
@@ -17,9 +34,9 @@ def gl_context():
     try:
         ctx = create_headless_context()
     except GLContextError as exc:
-        if os.environ.get("SKYLIGHT_REQUIRE_GL") == "1":
-            pytest.fail(f"SKYLIGHT_REQUIRE_GL=1 but no GL context: {exc}")
-        pytest.skip(f"no GL context: {exc}")
+        if os.environ.get("SKYLIGHT_ALLOW_NO_GL") == "1" and os.environ.get("SKYLIGHT_REQUIRE_GL") != "1":
+            pytest.skip(f"no GL context (SKYLIGHT_ALLOW_NO_GL=1): {exc}")
+        pytest.fail(f"no GL context: {exc} (set SKYLIGHT_ALLOW_NO_GL=1 to skip the GL tests instead)")
     yield ctx
     ctx.release()
 

@@ -182,6 +182,7 @@ def test_grid_sun_needs_a_position_and_time_alone_uses_the_scene_site(gl_context
     assert len(_read_csv(tmp_path / "b" / "grid.csv")) > 0
 
 
+@pytest.mark.slow
 def test_df_in_the_house_keeps_only_the_room(gl_context, tmp_path, capsys):
     out = tmp_path / "h"
     rc = main(["df", f"{SAMPLES}/house/scene.toml", "--plane", "0.8", "--spacing", "0.5", *COARSE,
@@ -260,6 +261,7 @@ def test_analysis_commands_default_to_two_degree_elements(gl_context, tmp_path, 
     assert "Δθ 5° × Δφ 5°" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_df_refines_the_elements_a_sensor_sees_partly(gl_context, tmp_path, capsys):
     """The house's 165 room sensors at 5°: the edge refinement (plan line; not with --no-refine)
     brings the DF closer to a 1° CPU ray cast of the same sky, on average, at the 90th percentile

@@ -69,6 +69,7 @@ def test_open_ground_daylight_factor_is_100_percent(make_gui, qtbot):
     assert "No grid" in gui.window.analysis_panel.statistics.text()
 
 
+@pytest.mark.slow
 def test_courtyard_grid_equals_headless_compute_grid(make_gui, qtbot, gl_context):
     from app.pipeline import build_inputs, view_images
     from render.analysis.grids import work_plane_grid
@@ -127,6 +128,7 @@ def test_courtyard_grid_equals_headless_compute_grid(make_gui, qtbot, gl_context
     np.testing.assert_array_equal(gui.viewport.image[rows, cols], expected)
 
 
+@pytest.mark.slow
 def test_the_daylight_factor_is_taken_under_the_cie_overcast_sky_whatever_the_view_shows(make_gui, qtbot, gl_context):
     """The view under a uniform sky: the Analysis panel's daylight factor is still the CIE overcast
     sky's (the headless compute_grid under cie-overcast), not the uniform sky's ratio, which is
@@ -165,6 +167,7 @@ def test_the_daylight_factor_is_taken_under_the_cie_overcast_sky_whatever_the_vi
     np.testing.assert_allclose(state.overlay_lux(), state.values / 100.0 * state.view_unobstructed, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_the_daylight_factor_does_not_need_the_views_sky_to_work(make_gui, qtbot):
     """A Perez view at midnight cannot render (its sun is below the horizon); the daylight factor,
     under its own overcast sky, is computed all the same (its dots then take the overcast lux)."""
@@ -190,6 +193,7 @@ def test_the_daylight_factor_does_not_need_the_views_sky_to_work(make_gui, qtbot
     (0.85, 0.0, "spacing must be > 0 m, got 0 m"),
     (50.0, 5.0, "is above the model's top"),
 ])
+@pytest.mark.slow
 def test_bad_grid_shows_an_error_and_the_window_survives(make_gui, qtbot, height, spacing, message):
     gui = make_gui()
     assert compute(qtbot, gui, height=height, spacing=spacing)
@@ -201,6 +205,7 @@ def test_bad_grid_shows_an_error_and_the_window_survives(make_gui, qtbot, height
     assert len(gui.grid_state.grid) == 16
 
 
+@pytest.mark.slow
 def test_export_writes_the_files_of_skylight_df(make_gui, qtbot, tmp_path):
     from app.cli import main
 
@@ -259,6 +264,7 @@ def test_a_sensor_nearer_than_any_geometry_is_still_in_view(make_gui):
     assert 0 <= cols[0] < 160 and 0 <= rows[0] < 120
 
 
+@pytest.mark.slow
 def test_a_grid_goes_out_of_date_when_its_inputs_change(make_gui, qtbot):
     """After a sky, sun or accuracy edit the read-out says its values are the old inputs' and
     offers no export; a camera move does not (the grid does not depend on it); computing again

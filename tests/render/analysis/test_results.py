@@ -43,32 +43,20 @@ def cie_overcast(dtheta: float, zenith_luminance: float = 3000.0):
 
 
 @pytest.fixture(scope="module")
-def own_ctx(gl_context):
-    """A context of this module's own (the session's gl_context decides skip/fail without GL).
+def courtyard_run(gl_context):
+    from render.gpu.context import ensure_current
 
-    Known renderer issue (render/renderer.py, not this module's code): after a Renderer has run
-    and been released on a context, a plain draw on that context (tests/render/gpu/test_gl_smoke.py) raises
-    GL_INVALID_OPERATION: some GL state is left bound. Reported; this module's renders use their
-    own context so that the session context stays clean for the tests after it.
-    """
-    from render.gpu.context import create_headless_context, ensure_current
-
-    ctx = create_headless_context()
-    yield ctx
-    ctx.release()
     ensure_current(gl_context)
-
-
-@pytest.fixture(scope="module")
-def courtyard_run(own_ctx):
+    assert gl_context.error == "GL_NO_ERROR"
     scene = load_scene(f"{SAMPLES}/courtyard/scene.toml")
     grid = work_plane_grid(scene, 0.8, 4.0)
     sky = cie_overcast(15.0)
-    renderer = Renderer(own_ctx, scene)
+    renderer = Renderer(gl_context, scene)
     try:
         result = compute_grid(renderer, grid, sky, None, RenderSettings(mode="float"))
     finally:
         renderer.release()
+    assert gl_context.error == "GL_NO_ERROR"
     return scene, grid, sky, result
 
 
@@ -84,10 +72,10 @@ def test_statistics_closed_form():
 
 
 @pytest.mark.parametrize("mode", ["float", "bits"])
-def test_open_ground_daylight_factor_is_100_percent(own_ctx, mode):
+def test_open_ground_daylight_factor_is_100_percent(ctx, mode):
     scene = load_scene(f"{SAMPLES}/open_ground/scene.toml")
     grid = work_plane_grid(scene, 0.8, 40.0)
-    renderer = Renderer(own_ctx, scene)
+    renderer = Renderer(ctx, scene)
     try:
         result = compute_grid(renderer, grid, cie_overcast(10.0), None, RenderSettings(mode=mode))
     finally:
@@ -133,13 +121,13 @@ def test_vtk_and_csv_round_trip(courtyard_run, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["grid.csv", "grid.vtk", "grid.vtp"]
 
 
-def test_surface_vtk_per_corner_illuminance(own_ctx, tmp_path):
+def test_surface_vtk_per_corner_illuminance(ctx, tmp_path):
     import pyvista as pv
 
     scene = load_scene(f"{SAMPLES}/courtyard/scene.toml")
     sky = cie_overcast(15.0)
     points, normals = surface_samples(scene)
-    renderer = Renderer(own_ctx, scene)
+    renderer = Renderer(ctx, scene)
     try:
         e = renderer.render_probes(points, normals, sky, None, RenderSettings(mode="float")).illuminance
     finally:

@@ -277,11 +277,7 @@ def test_degenerate_geometry(gl_context):
     extra = np.array([[8, 9, 9], [0, 0, 1], [10, 11, 2]])  # zero-area faces (repeated index, collinear)
     v = np.vstack([v, [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [1.0, 0.0, 1.0]]])
     f = np.vstack([f, extra])
-    try:
-        scene = scene_from_arrays(v, f, name="degenerate")
-    except InputError as exc:   # a clear refusal is acceptable; a crash is not
-        assert str(exc)
-        return
+    scene = scene_from_arrays(v, f, name="degenerate")   # repaired with notes, not refused
     assert scene.report.zero_area_faces_dropped == 3 and scene.report.duplicate_vertices_merged == 4
     world = np.array([[0.0, 0.0, 0.01], [5.0, 0.0, 0.01], [0.0, 0.0, 1.5]])
     pts = scene.points_to_local(world)
@@ -305,7 +301,9 @@ def test_sun_at_and_below_horizon(ground, altitude):
     res = ground.render_probes(pts, nrm, uniform_sky(L, 15.0), sun, RenderSettings(mode="bits"))
     np.testing.assert_allclose(_finite(res.illuminance), np.pi * L, rtol=1e-3)
     assert np.all(res.sun_illuminance == 0.0)
-    assert any("horizon" in str(p) for p in res.plan.skipped) if hasattr(res.plan, "skipped") else True
+    sun_skips = [p for p in res.plan.skipped if p.name == "sun"]
+    assert len(sun_skips) == 1 and "below the horizon" in sun_skips[0].reason, res.plan.format()
+    assert not res.plan.includes("sun")
     if altitude < 0.0:
         with pytest.raises(InputError, match="horizon"):
             create_sky_model("cie", cie_type=12, diffuse_illuminance=10000.0, sun=SunPosition(altitude, 180.0))

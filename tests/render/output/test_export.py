@@ -205,18 +205,60 @@ def test_regular_file_as_directory_raises_for_root_too(tmp_path):
     assert _listing(tmp_path) == ["afile"] and afile.read_text() == "I am a file"
 
 
-@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0,
-                    reason="root ignores directory permissions")
-def test_read_only_directory_raises(tmp_path):
-    ro = tmp_path / "ro"
+NOBODY = 65534   # the unprivileged user and group of Debian and most Linux systems
+
+
+def _message_as_nobody(action) -> str:
+    """Run ``action`` in a forked child as user nobody; its exception as "Type: message", or "no error"."""
+    read_end, write_end = os.pipe()
+    pid = os.fork()
+    if pid == 0:   # the child: drop root, try, report, exit without running the parent's cleanup
+        os.close(read_end)
+        try:
+            os.setgid(NOBODY)
+            os.setuid(NOBODY)
+            action()
+            message = "no error"
+        except BaseException as exc:  # noqa: BLE001 - reported to the parent
+            message = f"{type(exc).__name__}: {exc}"
+        os.write(write_end, message.encode())
+        os._exit(0)
+    os.close(write_end)
+    data = b""
+    while chunk := os.read(read_end, 4096):
+        data += chunk
+    os.close(read_end)
+    os.waitpid(pid, 0)
+    return data.decode()
+
+
+def test_read_only_directory_raises():
+    """A directory the user may not write into is refused before anything is written. Root passes
+    permission bits (and CI runs as root): there the write is tried as user nobody, in a child."""
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    base = Path(tempfile.mkdtemp(prefix="skylight-ro-"))   # /tmp: nobody may reach it
+    base.chmod(0o755)
+    ro = base / "ro"
     ro.mkdir()
-    ro.chmod(0o500)
+    ro.chmod(0o555)
     try:
-        with pytest.raises(ExportError, match="not writable"):
+        def write():
             write_csv(ro / "t.csv", ["a"], [[1]])
+
+        if hasattr(os, "geteuid") and os.geteuid() == 0:
+            outcome = _message_as_nobody(write)
+        else:
+            with pytest.raises(ExportError) as info:
+                write()
+            outcome = f"ExportError: {info.value}"
+        assert outcome.startswith("ExportError: ") and f"directory {ro} is not writable" in outcome, outcome
         assert _listing(ro) == []
     finally:
-        ro.chmod(0o700)
+        ro.chmod(0o755)
+        shutil.rmtree(base)
 
 
 def test_target_that_is_a_directory_raises(tmp_path):

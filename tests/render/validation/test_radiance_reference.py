@@ -17,7 +17,7 @@ import re
 import numpy as np
 import pytest
 
-from render.gpu.renderer import RenderSettings
+from render.gpu.settings import RenderSettings
 from render.scene import load_scene
 from render.validation.radiance_compare import run_rtrace, run_sky_generator, sky_as_glow, sky_luminance
 from sky_models.discretisation import discretise_sky
@@ -76,8 +76,11 @@ def test_uniform_glow_sky_on_the_courtyard_is_the_closed_form():
     expected = closed_form_courtyard(world[:, :2], luminance)
     radiance, seconds = run_rtrace(scene.vertices[scene.faces], scene.points_to_local(world), normals,
                                    radiance_uniform_sky(luminance), 4096, repeatable=True)
+    # The grid spans the court, so a constant answer (or the wrong one at the walls) cannot pass,
+    # and Radiance's is its own: Monte Carlo noise, not a copy of the closed form.
+    assert np.ptp(expected) > 0.2 * expected.max()
     np.testing.assert_allclose(radiance, expected, rtol=0.02)
-    assert seconds > 0
+    assert not np.allclose(radiance, expected, rtol=1e-6, atol=0.0)
 
 
 def test_cie_overcast_sky_is_gensky_cloudy_sky():
