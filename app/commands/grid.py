@@ -120,7 +120,7 @@ def add_parser(subparsers) -> None:
 
 def make_grid(args, scene):
     """The SensorGrid the flags describe."""
-    from render.analysis.grids import facade_grid, work_plane_grid
+    from render.analysis.placement import facade_grid, work_plane_grid
 
     if args.facade is not None:
         if args.plane is not None:
@@ -177,7 +177,8 @@ def settings_inputs_from_args(args, scene, *, with_sun: bool = True) -> Analysis
 def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = True) -> int:
     """Shared body of ``grid`` and ``df``: render the grid, print the table, write the files."""
     from app.pipeline import picture_caption
-    from render.analysis.grids import classify_sensors, drop_outdoor, format_face_groups
+    from render.analysis.faces import format_face_groups
+    from render.analysis.outdoor import classify_sensors, drop_outdoor
     from render.analysis.results import (
         DF_NAME,
         DF_TITLE,

@@ -1,7 +1,7 @@
 """The Analysis panel's work-plane grid: computed as ``skylight grid`` / ``skylight df`` do, drawn
 as dots on the shown image, exported as their ``--out DIR`` files.
 
-The grid is ``render.analysis.grids.work_plane_grid`` (``drop_outdoor`` for the daylight factor)
+The grid is ``render.analysis.placement.work_plane_grid`` (``drop_outdoor`` for the daylight factor)
 computed by ``render.analysis.results.compute_grid``; the dots are placed with the renderer's
 view-projection (``render.gpu.camera.view_projection``).
 """
@@ -14,7 +14,8 @@ import numpy as np
 
 from app.pipeline import build_inputs, picture_caption, settings_where, sky_label
 from app.settings import Settings
-from render.analysis.grids import drop_outdoor, work_plane_grid
+from render.analysis.outdoor import drop_outdoor
+from render.analysis.placement import work_plane_grid
 from render.analysis.results import (
     DF_NAME,
     DF_SHORT,
@@ -84,7 +85,7 @@ class AnalysisGrid:
     def compute(self) -> GridState | None:
         """The Analysis panel's work-plane grid, computed as ``skylight grid`` / ``skylight df`` do.
 
-        The grid comes from ``render.analysis.grids.work_plane_grid`` (the scene's footprint; for the
+        The grid comes from ``render.analysis.placement.work_plane_grid`` (the scene's footprint; for the
         daylight factor without its outdoor sensors, ``drop_outdoor``, as ``skylight df``); it is
         computed by ``render.analysis.results.compute_grid`` on the probe renderer with the viewport's
         context current (as a probe click), under the current settings' sky and accuracy, with the

@@ -72,7 +72,7 @@ def test_open_ground_daylight_factor_is_100_percent(make_gui, qtbot):
 @pytest.mark.slow
 def test_courtyard_grid_equals_headless_compute_grid(make_gui, qtbot, gl_context):
     from app.pipeline import build_inputs, view_images
-    from render.analysis.grids import work_plane_grid
+    from render.analysis.placement import work_plane_grid
     from render.analysis.results import compute_grid
     from render.gpu.renderer import Renderer
     from render.output.false_colour import false_colour, resolve_range
@@ -134,7 +134,8 @@ def test_the_daylight_factor_is_taken_under_the_cie_overcast_sky_whatever_the_vi
     sky's (the headless compute_grid under cie-overcast), not the uniform sky's ratio, which is
     smaller in the court (a uniform sky is brighter low down, where the court's walls cut it off)."""
     from app.pipeline import build_inputs
-    from render.analysis.grids import drop_outdoor, work_plane_grid
+    from render.analysis.outdoor import drop_outdoor
+    from render.analysis.placement import work_plane_grid
     from render.analysis.results import compute_grid
     from render.gpu.renderer import Renderer
     from sky_models.registry import create_sky_model

@@ -17,7 +17,7 @@ def courtyard_probes():
 
 def courtyard_sensors():
     """More sensors than the sparse-probe limit (16): the court's work plane and two facades."""
-    from render.analysis.grids import work_plane_grid
+    from render.analysis.placement import work_plane_grid
 
     scene = load_scene(f"{SAMPLES}/courtyard/scene.toml")
     grid = work_plane_grid(scene, 0.8, 2.5)

@@ -4,7 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from render.analysis.grids import GridError, facade_grid, face_groups, inside_solids, work_plane_grid
+from render.analysis.faces import face_groups
+from render.analysis.grids import GridError
+from render.analysis.placement import facade_grid, work_plane_grid
+from render.analysis.solids import inside_solids
 from render.scene import load_scene, scene_from_arrays
 
 SAMPLES = "sample_scenes"
@@ -198,7 +201,7 @@ def test_facade_on_walls_in_several_planes_all_inside_solids_lists_the_groups():
 
 
 def test_facade_by_material_and_direction():
-    from render.analysis.grids import face_groups, format_face_groups
+    from render.analysis.faces import face_groups, format_face_groups
 
     scene = load_scene(f"{SAMPLES}/street_canyon/scene.toml")
     grid = facade_grid(scene, "walls:S", 2.0)  # both rows' south ends lie in the plane y = -60 m
@@ -220,7 +223,7 @@ def test_facade_by_material_and_direction():
 
 
 def test_house_interior_grid_drops_outdoor_and_in_wall_sensors():
-    from render.analysis.grids import classify_sensors, drop_outdoor
+    from render.analysis.outdoor import classify_sensors, drop_outdoor
 
     scene = load_scene(f"{SAMPLES}/house/scene.toml")
     grid = work_plane_grid(scene, 0.8, 0.5)
@@ -243,7 +246,7 @@ def test_house_interior_grid_drops_outdoor_and_in_wall_sensors():
 
 @pytest.mark.parametrize("name", ["courtyard", "open_ground"])
 def test_grid_without_a_roof_is_kept_whole(name):
-    from render.analysis.grids import drop_outdoor
+    from render.analysis.outdoor import drop_outdoor
 
     scene = load_scene(f"{SAMPLES}/{name}/scene.toml")
     grid = work_plane_grid(scene, 0.8, 5.0 if name == "courtyard" else 50.0)

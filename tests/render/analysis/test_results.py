@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from render.analysis.grids import work_plane_grid
+from render.analysis.placement import work_plane_grid
 from render.analysis.results import (
     DF_NAME,
     PictureError,

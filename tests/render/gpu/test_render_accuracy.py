@@ -331,7 +331,7 @@ def test_refinement_over_the_pair_limit_refines_the_likeliest_pairs_first(gl_con
     by ``likeliest_pairs`` removes most of what all of them remove, far more than a random quarter
     (measured: 76 %; random quarters 19, 7 and 35 %). A random ranking fails this test."""
     import render.gpu.refinement as refinement_module
-    from render.analysis.grids import work_plane_grid
+    from render.analysis.placement import work_plane_grid
     from sky_models.discretisation import discretise_sky
     from sky_models.registry import create_sky_model
 

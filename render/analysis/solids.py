@@ -1,0 +1,181 @@
+"""The model's geometry as a sensor grid meets it (no GL): ground level and footprint, closed
+solids (points inside them, buried probes), the distance to walls, and the tolerances these share.
+
+Conventions (ground faces, the footprint, what counts as inside a solid): :mod:`render.analysis.grids`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+__all__ = [
+    "ground_level",
+    "footprint",
+    "inside_solids",
+    "buried_probes",
+    "wall_distance",
+]
+
+
+#: |n_z| above which a face counts as horizontal.
+HORIZONTAL_NZ = 0.999
+#: Tolerance for "at the same height" / "in the same plane" [m].
+PLANE_TOL_M = 1e-3
+#: Points this close to (or on) a closed solid's surface count as inside it [m].
+SURFACE_TOL_M = 1e-3
+_SHIFTS = SURFACE_TOL_M * np.array([[0, 0, 0], [1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+
+
+def ground_level(scene) -> float:
+    """Local z of the scene's ground level: its lowest vertex [m]."""
+    return float(scene.bounds[0, 2])
+
+
+def _ground_faces(scene) -> np.ndarray:
+    z = np.asarray(scene.vertices)[np.asarray(scene.faces)][:, :, 2]  # (F, 3)
+    flat = np.abs(np.asarray(scene.face_normals)[:, 2]) > HORIZONTAL_NZ
+    return flat & (np.abs(z - ground_level(scene)).max(axis=1) <= PLANE_TOL_M)
+
+
+def _top(scene) -> float | None:
+    """Highest z of the non-ground geometry [m], or None for a ground-only scene."""
+    other = ~_ground_faces(scene)
+    if not other.any():
+        return None
+    return float(np.asarray(scene.vertices)[np.asarray(scene.faces)[other]][:, :, 2].max())
+
+
+def footprint(scene) -> tuple[float, float, float, float]:
+    """Default boundary, local frame: XY bounding rectangle of the non-ground faces (else all)."""
+    other = ~_ground_faces(scene)
+    tri = np.asarray(scene.vertices)[np.asarray(scene.faces)[other] if other.any() else np.asarray(scene.faces)]
+    lo, hi = tri.reshape(-1, 3).min(axis=0), tri.reshape(-1, 3).max(axis=0)
+    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+
+def _inside_triangles_2d(p: np.ndarray, tri: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Whether 2D points (N,2) lie inside any of the 2D triangles (K,3,2) (edges included)."""
+    inside = np.zeros(len(p), dtype=bool)
+    for start in range(0, len(tri), 256):
+        t = tri[start:start + 256]
+        a, b, c = t[:, 0], t[:, 1], t[:, 2]                       # (k,2)
+        def cross(o, e, q):  # noqa: E306 - z of (e-o)×(q-o), q: (N,1,2) against (k,2)
+            return (e[..., 0] - o[..., 0]) * (q[..., 1] - o[..., 1]) - (e[..., 1] - o[..., 1]) * (q[..., 0] - o[..., 0])
+        q = p[:, None, :]
+        area = cross(a, b, c)                                       # (k,)
+        sign = np.where(area >= 0, 1.0, -1.0)
+        scale = tol * np.maximum(np.abs(area), 1e-30)
+        w0 = sign * cross(a, b, q) >= -scale
+        w1 = sign * cross(b, c, q) >= -scale
+        w2 = sign * cross(c, a, q) >= -scale
+        ok = w0 & w1 & w2 & (np.abs(area) > 0)
+        inside |= ok.any(axis=1)
+    return inside
+
+
+def _edge_adjacency(faces: np.ndarray):
+    """(unique edge id per face edge (F,3), edge use counts, face pairs sharing a 2-use edge)."""
+    f = np.asarray(faces, dtype=np.int64)
+    edges = np.sort(np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1).reshape(-1, 2), axis=1)
+    _, inv, counts = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
+    inv = inv.reshape(-1)
+    face_of = np.repeat(np.arange(len(f)), 3)
+    two = counts[inv] == 2
+    order = np.argsort(inv[two], kind="stable")
+    pairs = face_of[two][order].reshape(-1, 2)
+    return inv.reshape(-1, 3), counts, pairs
+
+
+def _closed_components(scene) -> list[np.ndarray]:
+    """Face index arrays of the scene's closed (each edge used by exactly two faces) components."""
+    faces = np.asarray(scene.faces)
+    edge_ids, counts, pairs = _edge_adjacency(faces)
+    n = len(faces)
+    adj = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    ncomp, labels = connected_components(adj, directed=False)
+    open_face = (counts[edge_ids] != 2).any(axis=1)
+    closed = np.ones(ncomp, dtype=bool)
+    closed[np.unique(labels[open_face])] = False
+    return [np.flatnonzero(labels == c) for c in np.flatnonzero(closed)]
+
+
+def inside_solids(scene, points) -> np.ndarray:
+    """Whether each point (local frame) lies inside, or within 1 mm of, a closed component of the scene.
+
+    Parameters
+    ----------
+    scene : Scene
+    points : array_like (N, 3)
+        Local frame [m].
+
+    Returns
+    -------
+    ndarray (N,) bool
+    """
+    import trimesh
+
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    inside = np.zeros(len(p), dtype=bool)
+    if len(p) == 0:
+        return inside
+    vertices = np.asarray(scene.vertices, dtype=np.float64)
+    faces = np.asarray(scene.faces)
+    for comp in _closed_components(scene):
+        tri = vertices[faces[comp]].reshape(-1, 3)
+        lo, hi = tri.min(axis=0), tri.max(axis=0)
+        cand = np.flatnonzero(~inside & np.all((p >= lo - 1e-9) & (p <= hi + 1e-9), axis=1))
+        if len(cand) == 0:
+            continue
+        mesh = trimesh.Trimesh(vertices=vertices, faces=faces[comp], process=False, validate=False)
+        hit = np.zeros(len(cand), dtype=bool)
+        for shift in _SHIFTS:  # also points within SURFACE_TOL_M of the solid's walls (on a wall)
+            hit |= mesh.contains(p[cand] + shift)
+        inside[cand] = hit
+    return inside
+
+
+#: How far along its normal a probe is tested for lying inside a solid [m]: past the surface
+#: tolerance, so a probe on a wall's face (normal outwards) is not inside the wall.
+BURIED_PROBE_OFFSET_M = 5.0 * SURFACE_TOL_M
+
+
+def buried_probes(scene, points, normals) -> np.ndarray:
+    """Whether each probe (point and normal, local frame) lies inside a closed solid (tested
+    ``BURIED_PROBE_OFFSET_M`` along its normal, so a probe on a face looking out is not) or under
+    the ground plane (below it and within its outline). Such a probe sees no sky, so its 0 lx is
+    the geometry's, not the light's."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    ground = _ground_faces(scene)
+    below = np.zeros(len(p), dtype=bool)
+    if ground.any():
+        low = p[:, 2] < ground_level(scene) - SURFACE_TOL_M
+        if low.any():
+            outline = np.asarray(scene.vertices)[np.asarray(scene.faces)[ground]][:, :, :2]
+            below[low] = _inside_triangles_2d(p[low, :2], outline)
+    return below | inside_solids(scene, p + BURIED_PROBE_OFFSET_M * n)
+
+
+def wall_distance(scene, points, cap: float = math.inf) -> np.ndarray:
+    """Distance [m] from each point to the nearest wall: the scene's non-horizontal faces (trimesh's
+    closest point on a triangle); at a work plane crossing vertical walls, the horizontal distance.
+    ``inf`` where the scene has no wall. With a finite ``cap``, only walls within ``cap`` of a
+    point are measured (an rtree query: memory and time stay small beside detailed geometry), and
+    the distance is ``cap`` where none is."""
+    import trimesh
+
+    from render.scene.geometry import clearance_within
+
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    walls = np.abs(np.asarray(scene.face_normals)[:, 2]) <= HORIZONTAL_NZ
+    if not walls.any() or len(p) == 0:
+        return np.full(len(p), np.inf)
+    mesh = trimesh.Trimesh(vertices=np.asarray(scene.vertices, dtype=np.float64),
+                           faces=np.asarray(scene.faces)[walls], process=False, validate=False)
+    if math.isfinite(cap):
+        return clearance_within(mesh, p, cap)
+    return np.asarray(trimesh.proximity.closest_point(mesh, p)[1], dtype=np.float64)
