@@ -9,8 +9,12 @@ import numpy as np
 from app.settings import Settings
 from render.gpu.context import create_headless_context
 from render.gpu.renderer import Renderer, RenderResult
+from render.output.caption import with_caption
+from render.output.colour_scale import resolve_range
 from render.output.export import write_exr, write_png
-from render.output.false_colour import false_colour, resolve_range, shaded_view, with_caption, with_legend
+from render.output.false_colour import false_colour
+from render.output.legend import with_legend
+from render.output.shaded_view import shaded_view
 from render.scene import Camera
 from sky_models.errors import InputError
 

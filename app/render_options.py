@@ -12,7 +12,7 @@ from pathlib import Path
 
 from app.settings import Settings
 from render.gpu.accumulation import MODES
-from render.output.false_colour import COLORMAPS
+from render.output.colour_scale import COLORMAPS
 from sky_models.errors import InputError
 
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 from render.gpu.refinement import MAX_REFINE_LEVELS, REFINE_LEVELS
 from render.gpu.settings import RenderSettings
+from render.output.colour_scale import FalseColourSettings
 from render.output.export import atomic_write
-from render.output.false_colour import FalseColourSettings
 from sky_models.discretisation import DEFAULT_DELTA_DEG, DEFAULT_SUBSAMPLES, check_step
 from sky_models.errors import InputError
 

@@ -21,7 +21,7 @@ from app.gui.probes import Probes
 from app.gui.render_scheduler import RenderScheduler
 from app.settings import CameraSettings, Settings
 from render.gpu.renderer import Renderer
-from render.output.false_colour import COLORMAPS
+from render.output.colour_scale import COLORMAPS
 from sample_scenes import SAMPLES_DIR
 from sky_models.errors import InputError
 from sky_models.sun import day_of_year

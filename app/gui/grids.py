@@ -29,7 +29,8 @@ from render.analysis.results import (
 from render.gpu.camera import nearest_distance, view_projection
 from render.gpu.renderer import RenderCancelled
 from render.output.export import ExportError, check_target, prepare_folder
-from render.output.false_colour import false_colour, resolve_range
+from render.output.colour_scale import resolve_range
+from render.output.false_colour import false_colour
 from render.scene import Camera
 from sky_models.errors import InputError
 from sky_models.registry import create_sky_model

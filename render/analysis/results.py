@@ -36,8 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from render.output.caption import with_caption
 from render.output.export import ExportError, atomic_path, write_csv, write_png
-from render.output.false_colour import with_caption
 from sky_models.errors import InputError
 
 __all__ = [

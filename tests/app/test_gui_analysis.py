@@ -75,7 +75,8 @@ def test_courtyard_grid_equals_headless_compute_grid(make_gui, qtbot, gl_context
     from render.analysis.placement import work_plane_grid
     from render.analysis.results import compute_grid
     from render.gpu.renderer import Renderer
-    from render.output.false_colour import false_colour, resolve_range
+    from render.output.colour_scale import resolve_range
+    from render.output.false_colour import false_colour
 
     gui = make_gui()
     shown_before = gui.viewport.image.copy()

@@ -12,20 +12,18 @@ import matplotlib
 import numpy as np
 import pytest
 
-from render.output.false_colour import (
+from render.output.colour_scale import (
     COLORMAPS,
     FalseColourSettings,
     auto_range,
     clipped_ends,
-    contour_levels,
-    false_colour,
-    legend_image,
-    legend_width,
     lux_to_unit,
     resolve_range,
-    shaded_view,
-    with_legend,
 )
+from render.output.false_colour import false_colour
+from render.output.legend import legend_image, legend_width, with_legend
+from render.output.nice_values import contour_levels
+from render.output.shaded_view import shaded_view
 from sky_models.errors import InputError
 
 
@@ -522,7 +520,7 @@ def test_shaded_view_rejects_mismatched_albedo():
 def test_caption_band_wraps_its_lines_to_the_image_width():
     """Text under a picture wraps at spaces; it never runs off the right edge; the picture's own rows
     stay as they were; no lines, no band."""
-    from render.output.false_colour import CAPTION_MIN_WIDTH, with_caption
+    from render.output.caption import CAPTION_MIN_WIDTH, with_caption
 
     text = " ".join(f"word{i}" for i in range(40))                 # ≈ 40 words of 6 characters
     narrow_view = np.full((100, 340, 3), 7, np.uint8)
