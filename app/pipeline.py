@@ -11,8 +11,8 @@ from render.gpu.context import create_headless_context
 from render.gpu.renderer import Renderer, RenderResult
 from render.output.caption import with_caption
 from render.output.colour_scale import resolve_range
-from render.output.export import write_exr, write_png
 from render.output.false_colour import false_colour
+from render.output.image_files import write_exr, write_png
 from render.output.legend import with_legend
 from render.output.shaded_view import shaded_view
 from render.scene import Camera
@@ -78,11 +78,11 @@ IMAGE_FORMATS = ("png", "exr")
 def check_output_path(path, formats=IMAGE_FORMATS) -> None:
     """Refuse an output path before any work: unknown format, missing or unwritable directory.
 
-    The directory checks are those ``render.output.export.atomic_write`` makes (same messages).
+    The directory checks are those ``render.output.atomic_files.atomic_write`` makes (same messages).
     """
     from pathlib import Path
 
-    from render.output.export import check_target
+    from render.output.atomic_files import check_target
 
     suffix = str(path).lower().rsplit(".", 1)[-1] if "." in Path(path).name else ""
     if formats is not None and suffix not in formats:

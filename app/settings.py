@@ -11,8 +11,8 @@ from pathlib import Path
 
 from render.gpu.refinement import MAX_REFINE_LEVELS, REFINE_LEVELS
 from render.gpu.settings import RenderSettings
+from render.output.atomic_files import atomic_write
 from render.output.colour_scale import FalseColourSettings
-from render.output.export import atomic_write
 from sky_models.discretisation import DEFAULT_DELTA_DEG, DEFAULT_SUBSAMPLES, check_step
 from sky_models.errors import InputError
 
@@ -144,7 +144,7 @@ class Settings:
     def load(cls, path) -> "Settings":
         """A settings .json file, or the settings an exported PNG or EXR view carries (by its first
         bytes, whatever its name; an EXR's header only)."""
-        from render.output.export import image_kind, read_embedded_settings
+        from render.output.image_files import image_kind, read_embedded_settings
 
         path = Path(path)
         if path.suffix.lower() in (".png", ".exr") or image_kind(path) is not None:

@@ -134,7 +134,7 @@ def make_grid(args, scene):
 
 
 def _out_dir(path) -> Path | None:
-    from render.output.export import prepare_folder
+    from render.output.atomic_files import prepare_folder
 
     return None if path is None else prepare_folder(path, f"--out {path}")
 
@@ -196,7 +196,7 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     )
     from render.gpu.context import create_headless_context
     from render.gpu.renderer import Renderer
-    from render.output.export import check_target
+    from render.output.atomic_files import check_target
     from render.scene import load_scene
 
     apply_analysis_discretisation(args)

@@ -53,7 +53,7 @@ def run(args) -> int:
     from app.pipeline import check_output_path
     from app.render_options import print_accuracy_notes, print_sky_and_sun, sun_requested_from_args
     from render.analysis.solids import buried_probes
-    from render.output.export import write_csv
+    from render.output.csv_files import write_csv
     from render.scene import read_probe_table
 
     apply_analysis_discretisation(args)

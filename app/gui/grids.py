@@ -28,7 +28,7 @@ from render.analysis.results import (
 )
 from render.gpu.camera import nearest_distance, view_projection
 from render.gpu.renderer import RenderCancelled
-from render.output.export import ExportError, check_target, prepare_folder
+from render.output.atomic_files import ExportError, check_target, prepare_folder
 from render.output.colour_scale import resolve_range
 from render.output.false_colour import false_colour
 from render.scene import Camera

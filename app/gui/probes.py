@@ -10,7 +10,7 @@ import numpy as np
 from PySide6.QtWidgets import QFileDialog
 
 from app.pipeline import build_inputs
-from render.output.export import write_csv
+from render.output.csv_files import write_csv
 
 
 class Probes:

@@ -24,7 +24,7 @@ Files
   through an EGL render window where VTK's build has one (no X display needed), else VTK's
   default window (OSMesa, or an X display such as ``xvfb-run``). Without a usable off-screen
   OpenGL it raises :class:`PictureError`; the CSV and VTK writers need no GL.
-Every file is written through :func:`render.output.export.atomic_path`: a failure leaves nothing
+Every file is written through :func:`render.output.atomic_files.atomic_path`: a failure leaves nothing
 half-written.
 """
 from __future__ import annotations
@@ -36,8 +36,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from render.output.atomic_files import ExportError, atomic_path
 from render.output.caption import with_caption
-from render.output.export import ExportError, atomic_path, write_csv, write_png
+from render.output.csv_files import write_csv
+from render.output.image_files import write_png
 from sky_models.errors import InputError
 
 __all__ = [

@@ -9,7 +9,7 @@ Inputs are the renderer's read-back arrays, already flipped so that row 0 is the
 The other image products: :mod:`render.output.colour_scale` (settings, range, mapping),
 :mod:`render.output.legend`, :mod:`render.output.caption`, :mod:`render.output.shaded_view`.
 Nothing here imports Qt or GL; the GUI shows the uint8 arrays, the CLI and
-:mod:`render.output.export` write them. A contour's light or dark colour follows the map
+:mod:`render.output.image_files` write them. A contour's light or dark colour follows the map
 colour's Rec. 709 luma (ITU-R BT.709 weights 0.2126, 0.7152, 0.0722).
 """
 from __future__ import annotations

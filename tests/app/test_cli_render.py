@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from app.cli import main
-from render.output.export import read_exr
+from render.output.image_files import read_exr
 from sky_models.errors import InputError
 
 OPEN = "sample_scenes/open_ground"
@@ -346,7 +346,7 @@ def test_a_time_without_offset_is_the_clock_time_of_the_scene_sites_zone(tmp_pat
 
 def test_render_time_with_explicit_site_and_with_the_scene_site(tmp_path, capsys, gl_context):
     """--elevation unset no longer reaches the sun as None; --time alone uses the scene's [site]."""
-    from render.output.export import read_exr_channels
+    from render.output.image_files import read_exr_channels
 
     small = ["--width", "32", "--height", "24", *FAST]
     out = tmp_path / "x.exr"

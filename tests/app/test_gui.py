@@ -216,7 +216,7 @@ def test_accuracy_panel_sets_the_probe_clicks_refinement_levels(make_gui, qtbot)
 
 def test_export_equals_skylight_render(make_gui, qtbot, tmp_path):
     from app.cli import main
-    from render.output.export import read_exr
+    from render.output.image_files import read_exr
 
     gui = make_gui()
     gui.viewport.setFocus()

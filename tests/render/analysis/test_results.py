@@ -21,7 +21,7 @@ from render.analysis.results import (
     write_surface_vtk,
 )
 from render.gpu.renderer import Renderer, RenderSettings
-from render.output.export import ExportError
+from render.output.atomic_files import ExportError
 from render.scene import load_scene
 from render.validation.cpu_reference import cpu_sky_illuminance
 from sky_models.errors import InputError

@@ -10,7 +10,9 @@ import OpenEXR
 import pytest
 from PIL import Image
 
-from render.output.export import ExportError, atomic_write, read_exr, read_exr_channels, write_csv, write_exr, write_png
+from render.output.atomic_files import ExportError, atomic_write
+from render.output.csv_files import write_csv
+from render.output.image_files import read_exr, read_exr_channels, write_exr, write_png
 from sky_models.errors import InputError
 
 SETTINGS = {

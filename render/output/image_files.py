@@ -1,217 +1,34 @@
-"""Atomic file exports: PNG (display images), OpenEXR (float illuminance and linear view), CSV.
+"""Image files (no GL): PNG for display images (with text chunks, e.g. the settings JSON),
+single-part scanline OpenEXR for the float illuminance and the linear view (ZIP compression, the
+render settings in a header attribute), and reading them and their embedded settings back.
 
-Every writer goes through :func:`atomic_write` / :func:`atomic_path`: the data is written to a
-temporary file in the target's directory, flushed and fsynced, then renamed over the target with
-``os.replace``. A failure at any point removes the temporary file and leaves an existing target
-untouched; a missing or unwritable directory is reported before anything is written.
+Every file is written through :func:`render.output.atomic_files.atomic_write` / ``atomic_path``.
 """
 from __future__ import annotations
 
-import csv
 import json
-import math
-import numbers
 import os
-import tempfile
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Mapping
 from pathlib import Path
-from typing import IO
 
 import numpy as np
 
+from render.output.atomic_files import ExportError, atomic_path, atomic_write
 from sky_models.errors import InputError
 
 __all__ = [
     "EXR_SETTINGS_ATTRIBUTE",
-    "ExportError",
-    "atomic_path",
-    "atomic_write",
     "read_exr",
     "read_exr_channels",
-    "write_csv",
     "write_exr",
     "write_png",
 ]
+
 
 #: EXR header attribute holding the render settings as a JSON string.
 EXR_SETTINGS_ATTRIBUTE = "skylight_settings"
 #: EXR channels written by :func:`write_exr`; extra channels may not reuse these names.
 EXR_CHANNELS = ("illuminance", "R", "G", "B")
-
-
-class ExportError(InputError):
-    """A file could not be written (or read back): the message names the path and the reason."""
-
-
-def _file_mode(path: Path) -> int:
-    """Permission bits for the result: those of the file it replaces, else 0o666 less the umask
-    (mkstemp makes 0o600)."""
-    try:
-        return os.stat(path).st_mode & 0o7777
-    except OSError:
-        pass
-    try:
-        with open("/proc/self/status", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return 0o666 & ~int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    return 0o644
-
-
-def prepare_folder(path, label: str | None = None) -> Path:
-    """The output folder ``path``, created if missing; ``ExportError`` (named ``label``, default the
-    path) when a file is in its place or it cannot be created."""
-    out = Path(path)
-    label = label or str(out)
-    if out.exists() and not out.is_dir():
-        raise ExportError(f"{label}: exists and is not a folder")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ExportError(f"{label}: cannot create the folder ({exc.strerror or exc})") from None
-    return out
-
-
-def check_target(path: Path) -> None:
-    """Refuse a path that cannot be written (clear message, nothing left behind): a missing or
-    unwritable directory, a directory in its place, or a filesystem that takes no files there
-    (/proc, read-only mounts: a test file is created and removed; root passes permission bits)."""
-    path = Path(path)
-    parent = path.parent
-    if not parent.exists():
-        raise ExportError(f"cannot write {path}: directory {parent} does not exist")
-    if not parent.is_dir():
-        raise ExportError(f"cannot write {path}: {parent} is not a directory")
-    if path.is_dir():
-        raise ExportError(f"cannot write {path}: it is a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ExportError(f"cannot write {path}: directory {parent} is not writable")
-    try:
-        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".check")
-    except OSError as exc:   # e.g. /proc: "No such file or directory" for a folder that exists
-        raise ExportError(f"cannot write {path}: directory {parent} takes no new files "
-                          f"({exc.strerror or exc})") from None
-    os.close(fd)
-    _remove_quietly(Path(probe))
-
-
-def _remove_quietly(tmp: Path) -> None:
-    try:
-        tmp.unlink()
-    except FileNotFoundError:
-        pass
-    except OSError:  # pragma: no cover - nothing more we can do
-        pass
-
-
-def _fsync_dir(directory: Path) -> None:
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. platforms without directory fds
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
-
-
-@contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it over ``path`` when the block succeeds.
-
-    For libraries that insist on a file name (OpenEXR). The caller writes the temporary file
-    and closes it inside the block; it is then fsynced and renamed.
-
-    Parameters
-    ----------
-    path : str or PathLike
-        The final file.
-
-    Yields
-    ------
-    Path
-        The temporary file (already created, empty) in the same directory.
-
-    Raises
-    ------
-    ExportError
-        The directory is missing, not a directory or not writable (before anything is
-        written), or an OS error while writing or renaming. Any other exception from the block
-        propagates unchanged; in every failure the temporary file is removed and an existing
-        target is left as it was.
-    """
-    path = Path(path)
-    check_target(path)
-    try:
-        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise ExportError(f"cannot write {path}: {exc.strerror or exc}") from exc
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        try:
-            yield tmp
-            os.chmod(tmp, _file_mode(path))
-            fd = os.open(tmp, os.O_RDONLY)
-            try:
-                os.fsync(fd)
-            finally:
-                os.close(fd)
-            os.replace(tmp, path)
-        except OSError as exc:
-            raise ExportError(f"cannot write {path}: {exc.strerror or exc}") from exc
-    except BaseException:
-        _remove_quietly(tmp)
-        raise
-    _fsync_dir(path.parent)
-
-
-@contextmanager
-def atomic_write(
-    path: str | os.PathLike,
-    mode: str = "wb",
-    *,
-    encoding: str | None = None,
-    newline: str | None = None,
-) -> Iterator[IO]:
-    """Open a temporary file beside ``path`` for writing; replace ``path`` with it on success.
-
-    Parameters
-    ----------
-    path : str or PathLike
-        The final file.
-    mode : {"wb", "w", "wt"}
-        Binary or text.
-    encoding, newline : str, optional
-        For text mode, as for :func:`open` (encoding defaults to UTF-8).
-
-    Yields
-    ------
-    file object
-        Open on the temporary file (its ``name`` is the temporary path).
-
-    Raises
-    ------
-    ExportError
-        As for :func:`atomic_path`; the target is untouched on any failure.
-    InputError
-        An unsupported mode.
-    """
-    if mode not in ("wb", "w", "wt"):
-        raise InputError(f"atomic_write mode must be 'wb', 'w' or 'wt', got {mode!r}")
-    if "b" not in mode and encoding is None:
-        encoding = "utf-8"
-    with atomic_path(path) as tmp:
-        kwargs = {} if "b" in mode else {"encoding": encoding, "newline": newline}
-        with open(tmp, mode, **kwargs) as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
 
 
 # --- PNG ---------------------------------------------------------------------------------------
@@ -468,83 +285,3 @@ def read_embedded_settings(path: str | os.PathLike) -> dict:
         return json.loads(raw)
     except json.JSONDecodeError as exc:
         raise ExportError(f"{path}: its Skylight settings are not JSON ({exc.msg})") from None
-
-
-# --- CSV ---------------------------------------------------------------------------------------
-
-
-def _cell(v, float_format: str) -> str:
-    if isinstance(v, str):
-        return v
-    if isinstance(v, (bool, np.bool_)):
-        return "true" if v else "false"
-    if isinstance(v, numbers.Integral):
-        return str(int(v))
-    if isinstance(v, numbers.Real):
-        f = float(v)
-        if math.isnan(f):
-            return "nan"
-        if math.isinf(f):
-            return "inf" if f > 0 else "-inf"
-        return float_format % f
-    if v is None:
-        return ""
-    raise InputError(f"CSV cell must be a number, str, bool or None, got {type(v).__name__}")
-
-
-def write_csv(
-    path: str | os.PathLike,
-    header: list[str],
-    rows: np.ndarray | list,
-    float_format: str = "%.6g",
-) -> Path:
-    """Write a table as CSV (comma separated, ``\\n`` line ends, UTF-8, one header row).
-
-    Parameters
-    ----------
-    path : str or PathLike
-    header : list of str
-        Column names; put units in brackets, e.g. ``"E [lx]"``.
-    rows : ndarray, shape (N, len(header)), or list of sequences
-        Numbers (floats written with ``float_format``; NaN as ``nan``), strings, bools, None.
-    float_format : str
-        printf-style format for floats.
-
-    Returns
-    -------
-    Path
-        ``path``.
-
-    Raises
-    ------
-    InputError
-        A row of the wrong length, an unsupported cell or a bad format.
-    ExportError
-        The file cannot be written.
-    """
-    header = [str(h) for h in header]
-    if not header:
-        raise InputError(f"CSV header must name at least one column (for {path})")
-    try:
-        float_format % 1.0
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"float_format {float_format!r} does not format a float") from exc
-    if isinstance(rows, np.ndarray):
-        if rows.ndim == 1 and rows.size == 0:
-            rows = rows.reshape(0, len(header))
-        if rows.ndim != 2:
-            raise InputError(f"CSV rows must be a 2-D array, got shape {rows.shape} (for {path})")
-        rows = rows.tolist()
-    table = []
-    for i, row in enumerate(rows):
-        row = list(row)
-        if len(row) != len(header):
-            raise InputError(
-                f"CSV row {i} has {len(row)} cells, the header has {len(header)} (for {path})"
-            )
-        table.append([_cell(v, float_format) for v in row])
-    with atomic_write(path, "w", newline="") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
-        writer.writerow(header)
-        writer.writerows(table)
-    return Path(path)
