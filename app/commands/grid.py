@@ -178,22 +178,10 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     """Shared body of ``grid`` and ``df``: render the grid, print the table, write the files."""
     from app.pipeline import picture_caption
     from render.analysis.faces import format_face_groups
+    from render.analysis.grid_files import surface_samples, write_grid_csv, write_grid_vtk, write_surface_vtk
+    from render.analysis.grid_picture import DF_TITLE, ILLUMINANCE_TITLE, PictureError, render_picture
     from render.analysis.outdoor import classify_sensors, drop_outdoor
-    from render.analysis.results import (
-        DF_NAME,
-        DF_TITLE,
-        ILLUMINANCE_TITLE,
-        PictureError,
-        compute_grid,
-        format_statistics,
-        grid_statistics,
-        illuminance_quantity,
-        render_picture,
-        surface_samples,
-        write_grid_csv,
-        write_grid_vtk,
-        write_surface_vtk,
-    )
+    from render.analysis.results import DF_NAME, compute_grid, format_statistics, grid_statistics, illuminance_quantity
     from render.gpu.context import create_headless_context
     from render.gpu.renderer import Renderer
     from render.output.atomic_files import check_target

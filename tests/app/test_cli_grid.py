@@ -312,7 +312,7 @@ def test_grid_refuses_an_unwritable_output_before_rendering(gl_context, tmp_path
 
 
 def test_a_failed_grid_export_removes_the_files_it_wrote(gl_context, tmp_path, capsys, monkeypatch):
-    import render.analysis.results as analysis
+    import render.analysis.grid_picture as analysis
 
     def broken_picture(path, *args, **kwargs):
         raise analysis.PictureError("no room for the picture")

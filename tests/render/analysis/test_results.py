@@ -8,18 +8,10 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from render.analysis.grid_files import surface_samples, write_grid_csv, write_grid_vtk, write_surface_vtk
+from render.analysis.grid_picture import PictureError, render_picture
 from render.analysis.placement import work_plane_grid
-from render.analysis.results import (
-    DF_NAME,
-    PictureError,
-    compute_grid,
-    grid_statistics,
-    render_picture,
-    surface_samples,
-    write_grid_csv,
-    write_grid_vtk,
-    write_surface_vtk,
-)
+from render.analysis.results import DF_NAME, compute_grid, grid_statistics
 from render.gpu.renderer import Renderer, RenderSettings
 from render.output.atomic_files import ExportError
 from render.scene import load_scene
@@ -155,7 +147,7 @@ def test_picture_has_the_grid_in_colour(courtyard_run, tmp_path):
 def test_picture_failure_is_clear_and_leaves_no_file(courtyard_run, tmp_path, monkeypatch):
     import sys
 
-    from render.analysis import results as analysis
+    from render.analysis import grid_picture as analysis
 
     scene, grid, _, result = courtyard_run
     # a worker that fails as VTK does without any OpenGL
@@ -178,7 +170,7 @@ def test_gl_context_survives_the_picture(gl_context, courtyard_run, tmp_path):
 
 
 def test_scalar_bar_labels_are_plain_numbers():
-    from render.analysis.results import DF_TITLE, ILLUMINANCE_TITLE, _bar_format
+    from render.analysis.grid_picture import DF_TITLE, ILLUMINANCE_TITLE, _bar_format
 
     assert ILLUMINANCE_TITLE == "Illuminance [lx]" and DF_TITLE == "Daylight factor (sky component) [%]"
     assert _bar_format(0.0, 50800.0) % 50800.0 == "50800"
@@ -192,7 +184,7 @@ def test_scalar_bar_labels_are_plain_numbers():
     (-6.7e-4, 68240.0, (0.0, 80000.0, 5)),   # a float sum's −0.00067 lx where no sky is seen: 0, not −20 000
 ])
 def test_picture_scalar_bar_labels_are_round_numbers(lo, hi, expected):
-    from render.analysis.results import nice_bar_range
+    from render.analysis.grid_picture import nice_bar_range
 
     low, high, labels = nice_bar_range(lo, hi)
     assert (low, high, labels) == pytest.approx(expected)
@@ -202,7 +194,7 @@ def test_picture_scalar_bar_labels_are_round_numbers(lo, hi, expected):
 def test_picture_frames_the_grid_and_the_model_around_it():
     """The frame: the grid's box widened by a quarter of its side, up to the model's height there
     (a roof 3 m up over the grid; a far tower outside the frame does not count)."""
-    from render.analysis.results import picture_bounds
+    from render.analysis.grid_picture import picture_bounds
 
     grid = np.array([[0.0, 0.0, 0.8], [8.0, 4.0, 0.8]])
     model = np.array([[1.0, 1.0, 0.0], [7.0, 3.0, 3.0], [100.0, 100.0, 50.0]])
