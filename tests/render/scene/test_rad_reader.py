@@ -7,7 +7,8 @@ import pytest
 
 from app.cli import main
 from render.scene import SceneError, load_scene
-from render.scene.rad_reader import SEGMENTS, read_rad
+from render.scene.rad_reader import read_rad
+from render.scene.rad_tessellation import SEGMENTS
 
 MATERIALS = """\
 # materials
