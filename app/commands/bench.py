@@ -68,6 +68,9 @@ def _log(message: str) -> None:
 def run(args) -> int:
     from render.gpu.context import create_headless_context
     from render.validation import benchmark as bm
+    from render.validation.bench_report import COLUMNS, draw_chart, format_report, speed_goals, write_csv
+    from render.validation.bench_skies import LUMINANCE
+    from render.validation.paper_and_update_paths import paper_and_update_paths
 
     out = Path(args.out)
     config = bm.BenchConfig.make(args.quick)
@@ -92,30 +95,30 @@ def run(args) -> int:
     _log("sweep:")
     rows, checks = bm.sweep(ctx, config, log=_log)
     _log("paper's experiment, then the update paths on its renderer:")
-    paper, paths = bm.paper_and_update_paths(ctx, config, log=_log)
+    paper, paths = paper_and_update_paths(ctx, config, log=_log)
     radiance = None
     if not args.no_radiance:
         _log("Radiance side by side:")
         try:
             from render.validation.radiance_compare import compare
 
-            radiance = compare(ctx, bm.LUMINANCE, deltas=(15.0, 10.0, 5.0) if config.quick else (15.0, 10.0, 5.0, 2.5, 1.0),
+            radiance = compare(ctx, LUMINANCE, deltas=(15.0, 10.0, 5.0) if config.quick else (15.0, 10.0, 5.0, 2.5, 1.0),
                                ambient_divisions=(256, 1024) if config.quick else (256, 1024, 4096),
                                modes=("float",) if config.quick else ("float", "bits"),
                                resolutions=(256, 512) if config.quick else (256, 512, 1024), log=_log)
         except RuntimeError as exc:
             _log(f"  skipped: {exc}")
-    goals = bm.speed_goals(rows, paper, paths, radiance)
+    goals = speed_goals(rows, paper, paths, radiance)
     ctx.release()
 
-    bm.write_csv(rows, out / "bench.csv", bm.COLUMNS)
-    bm.draw_chart(rows, out / "bench.png", f"skylight bench{' --quick' if config.quick else ''}: {label}")
+    write_csv(rows, out / "bench.csv", COLUMNS)
+    draw_chart(rows, out / "bench.png", f"skylight bench{' --quick' if config.quick else ''}: {label}")
     report = {"machine": label, "quick": config.quick, "config": bm.asdict(config), "reference_checks": checks,
               "paper": paper, "update_paths": paths, "radiance": radiance, "goals": goals,
               "seconds": time.perf_counter() - t0}
     (out / "bench.json").write_text(json.dumps(report, indent=2, default=str))
     print()
-    print(bm.format_report(rows, checks, paper, paths, radiance, goals, label))
+    print(format_report(rows, checks, paper, paths, radiance, goals, label))
     print(f"\nwrote {out / 'bench.csv'}, {out / 'bench.png'}, {out / 'bench.json'} "
           f"({time.perf_counter() - t0:.0f} s in all)")
     return 0

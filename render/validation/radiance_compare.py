@@ -182,7 +182,7 @@ def compare(ctx, luminance: float, deltas=(15.0, 10.0, 5.0, 2.5), ambient_divisi
             modes=("float", "bits"), resolutions=(256, 512, 1024), log=print) -> dict:
     """Our grid (each mode, Δ and shadow-map resolution) against Radiance (two runs each -ad), both
     vs the closed form; the match is our fastest setting at or below Radiance's finest error."""
-    from render.validation.benchmark import uniform_sky
+    from render.validation.bench_skies import uniform_sky
 
     root = SAMPLES_DIR / "courtyard" / "scene.toml"
     scene = load_scene(root)

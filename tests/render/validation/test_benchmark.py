@@ -11,7 +11,9 @@ import pytest
 from render.gpu.renderer import Renderer, RenderSettings
 from render.scene import load_scene
 from render.validation import benchmark as bm
+from render.validation.bench_report import speed_goals
 from render.validation.cpu_reference import cpu_sky_illuminance
+from render.validation.straightforward_loop import StraightforwardLoop
 from tests.support.skies import uniform_sky
 
 L = 10000.0 / np.pi
@@ -30,7 +32,7 @@ def test_straightforward_loop_on_open_ground_is_pi_l(ctx):
     gl_context = ctx   # asserts no GL error is left behind
     scene = load_scene("sample_scenes/open_ground/scene.toml")
     frame = _receivers(gl_context, scene)
-    loop = bm.StraightforwardLoop(gl_context, scene)
+    loop = StraightforwardLoop(gl_context, scene)
     try:
         image, stats = loop.render(frame.positions, frame.normals, frame.mask, uniform_sky(L, 10.0), 256)
     finally:
@@ -44,7 +46,7 @@ def test_straightforward_loop_matches_the_cpu_ray_cast_in_the_courtyard(gl_conte
     scene = load_scene("sample_scenes/courtyard/scene.toml")
     frame = _receivers(gl_context, scene)
     sky = uniform_sky(L, 10.0)
-    loop = bm.StraightforwardLoop(gl_context, scene)
+    loop = StraightforwardLoop(gl_context, scene)
     try:
         image, _ = loop.render(frame.positions, frame.normals, frame.mask, sky, 1024)
     finally:
@@ -64,7 +66,7 @@ def test_speed_goals_say_by_how_much_a_goal_is_missed():
     paths = {"size": 512, "full_bits_s": 8.0, "full_float_s": float("nan"), "baseline_s": 4.0,
              "sky_change_s": 0.8, "sky_change_float_s": 0.2, "sun_change_s": 0.1, "sun_move_s": 0.5,
              "default_slices": 8, "full_default_s": 6.0, "sky_change_default_s": 0.4}
-    goals = {g["goal"]: g for g in bm.speed_goals([], paper, paths, {"speed_ratio": 1.5})}
+    goals = {g["goal"]: g for g in speed_goals([], paper, paths, {"speed_ratio": 1.5})}
     # the app's default arithmetic against its own full frame
     default = goals["sky change with visibility reused vs full frame, app default (bits S=8)"]
     assert default["measured"] == pytest.approx(15.0) and "missed by 1.33×" in default["note"]
@@ -78,7 +80,7 @@ def test_speed_goals_say_by_how_much_a_goal_is_missed():
     # the float summation against its own kind of full frame, where one was timed
     own = "sky change (float summation) with visibility reused vs full float frame"
     assert own not in goals
-    timed = {g["goal"]: g for g in bm.speed_goals([], paper, {**paths, "full_float_s": 3.0}, None)}
+    timed = {g["goal"]: g for g in speed_goals([], paper, {**paths, "full_float_s": 3.0}, None)}
     assert timed[own]["measured"] == pytest.approx(15.0) and "missed by 1.33×" in timed[own]["note"]
 
 
