@@ -113,7 +113,7 @@ def run(args) -> int:
 
     write_csv(rows, out / "bench.csv", COLUMNS)
     draw_chart(rows, out / "bench.png", f"skylight bench{' --quick' if config.quick else ''}: {label}")
-    report = {"machine": label, "quick": config.quick, "config": bm.asdict(config), "reference_checks": checks,
+    report = {"machine": label, "quick": config.quick, "config": dataclasses.asdict(config), "reference_checks": checks,
               "paper": paper, "update_paths": paths, "radiance": radiance, "goals": goals,
               "seconds": time.perf_counter() - t0}
     (out / "bench.json").write_text(json.dumps(report, indent=2, default=str))
