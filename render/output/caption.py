@@ -6,8 +6,7 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw
 
-from render.output.legend import LEGEND_FONT_PER_HEIGHT, LEGEND_MIN_FONT, _font
-from sky_models.errors import InputError
+from render.output.legend import LEGEND_FONT_PER_HEIGHT, LEGEND_MIN_FONT, _check_image, _font, _text_colour
 
 __all__ = [
     "CAPTION_MIN_WIDTH",
@@ -55,8 +54,7 @@ def with_caption(rgb: np.ndarray, lines, background=(40, 40, 40), font_size: int
         ``background`` to its right); ``rgb`` itself where ``lines`` is empty.
     """
     rgb = np.asarray(rgb)
-    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-        raise InputError(f"image must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
+    _check_image(rgb)
     lines = [str(t) for t in lines if str(t)]
     if not lines:
         return rgb
@@ -74,7 +72,7 @@ def with_caption(rgb: np.ndarray, lines, background=(40, 40, 40), font_size: int
     step = (size * 5) // 4
     band = Image.new("RGB", (width, 2 * pad + step * len(rows)), tuple(int(c) for c in background))
     draw = ImageDraw.Draw(band)
-    fg = (20, 20, 20) if sum(background) / 3 > 128 else (230, 230, 230)
+    fg = _text_colour(background)
     for i, row in enumerate(rows):
         draw.text((pad, pad + i * step), row, fill=fg, font=font)
     return np.concatenate([rgb, np.asarray(band, dtype=np.uint8)], axis=0)

@@ -1,6 +1,7 @@
 """The legend of a false-colour image (no GL): a vertical colour bar with the title
 "Illuminance [lx]", both range ends and nice ticks labelled, clipped ends marked, appended at the
-image's right edge; and the text font the legend and the caption share (matplotlib's DejaVu Sans).
+image's right edge; and what the legend and the caption share: the text font (matplotlib's DejaVu
+Sans), the text colour for a background, the check of an image.
 """
 from __future__ import annotations
 
@@ -45,6 +46,17 @@ def _font(size: int):
         return ImageFont.load_default(size=size)
     except TypeError:  # Pillow < 10.1: bitmap font of fixed size
         return ImageFont.load_default()
+
+
+def _text_colour(background) -> tuple[int, int, int]:
+    """Dark text on a light background (mean of its sRGB values above 128), light text on a dark one."""
+    return (20, 20, 20) if sum(background) / 3 > 128 else (230, 230, 230)
+
+
+def _check_image(rgb: np.ndarray) -> None:
+    """Refuse an image that is not uint8 (H, W, 3)."""
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise InputError(f"image must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
 
 
 #: Legend font size relative to the legend height [px per px], and its least size [px].
@@ -122,7 +134,7 @@ def legend_image(settings: FalseColourSettings, height: int, width: int | None =
     height, width = int(height), int(width)
     below, above = (bool(c) for c in clip)
     bg = tuple(settings.background)
-    fg = (20, 20, 20) if sum(bg) / 3 > 128 else (230, 230, 230)
+    fg = _text_colour(bg)
     img = Image.new("RGB", (width, height), bg)
     draw = ImageDraw.Draw(img)
 
@@ -209,7 +221,6 @@ def with_legend(rgb: np.ndarray, settings: FalseColourSettings, width: int | Non
     if clip is None:
         clip = getattr(rgb, "clipped", (False, False))
     rgb = np.asarray(rgb)
-    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-        raise InputError(f"image must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
+    _check_image(rgb)
     legend = legend_image(settings, rgb.shape[0], width, clip)
     return np.concatenate([rgb, legend], axis=1)
