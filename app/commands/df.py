@@ -13,11 +13,11 @@ above ``--target``, default 2 %); with ``--out DIR`` writes ``df.csv``, ``df.vtp
 
 The daylight factor is an interior measure: by default a work-plane grid keeps only its indoor
 sensors (a ray straight up meets the model, and most horizontal rays meet walls:
-render.analysis.grids.classify_sensors), drops the others and sensors inside walls, and says how
+render.analysis.outdoor.classify_sensors), drops the others and sensors inside walls, and says how
 many ("dropped 34 sensors with open sky above or outside the walls (outdoors); use
 --include-outdoor to keep them"). A grid with no indoor sensor (a courtyard, open ground: no roof)
 is kept whole, and the output says so. ``--include-outdoor`` keeps every sensor but those inside
-closed solids or on a wall (``render.analysis.grids.work_plane_grid``).
+closed solids or on a wall (``render.analysis.placement.work_plane_grid``).
 """
 from __future__ import annotations
 

@@ -16,7 +16,7 @@ The grid (see :mod:`render.analysis.grids` for every convention):
 ``--list-faces`` prints the model's planar face groups (face index, material, orientation as a
 compass direction and azimuth, area, centroid in world metres) and exits.
 
-Outdoor sensors (render.analysis.grids.classify_sensors: nothing above, or outside the walls as
+Outdoor sensors (render.analysis.outdoor.classify_sensors: nothing above, or outside the walls as
 under an overhang): ``grid`` keeps them and prints how many there are; ``df`` (an interior
 measure) drops them, and sensors inside walls that are not closed solids, unless
 ``--include-outdoor``; a grid with no indoor sensor at all (courtyard, open ground) is kept whole.

@@ -14,10 +14,10 @@ import numpy as np
 
 from app.pipeline import build_inputs, picture_caption, settings_where, sky_label
 from app.settings import Settings
-from render.analysis.outdoor import drop_outdoor
-from render.analysis.placement import work_plane_grid
 from render.analysis.grid_files import write_grid_csv, write_grid_vtk
 from render.analysis.grid_picture import render_picture
+from render.analysis.outdoor import drop_outdoor
+from render.analysis.placement import work_plane_grid
 from render.analysis.results import DF_NAME, DF_SHORT, compute_grid, grid_statistics, illuminance_quantity
 from render.gpu.camera import nearest_distance, view_projection
 from render.gpu.renderer import RenderCancelled

@@ -13,7 +13,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from render.analysis.grids import GridError
-from render.analysis.solids import HORIZONTAL_NZ, PLANE_TOL_M, _edge_adjacency
+from render.analysis.solids import HORIZONTAL_NZ, PLANE_TOL_M, edge_adjacency
 
 __all__ = [
     "FaceGroup",
@@ -88,7 +88,7 @@ def _group_labels(scene) -> np.ndarray:
     faces = np.asarray(scene.faces)
     normals = np.asarray(scene.face_normals, dtype=np.float64)
     vertices = np.asarray(scene.vertices, dtype=np.float64)
-    _, _, pairs = _edge_adjacency(faces)
+    _, _, pairs = edge_adjacency(faces)
     a, b = pairs[:, 0], pairs[:, 1]
     d_a = np.einsum("ij,ij->i", normals[a], vertices[faces[a, 0]])
     off = np.abs(np.einsum("ikj,ij->ik", vertices[faces[b]], normals[a]) - d_a[:, None]).max(axis=1)
@@ -144,7 +144,7 @@ def _parse_direction(text: str) -> float:
     return v % 360.0
 
 
-def _list_candidates(scene, groups, limit: int = 20) -> str:
+def list_face_candidates(scene, groups, limit: int = 20) -> str:
     biggest = sorted(groups, key=lambda g: -g.area)[:limit]
     more = f"\n  ... and {len(groups) - limit} more (skylight grid SCENE --list-faces)" if len(groups) > limit else ""
     return "\n".join(f"  {g.describe(scene.origin)}" for g in sorted(biggest, key=lambda g: g.index)) + more
@@ -159,7 +159,7 @@ def _coplanar_region(scene, face: int) -> np.ndarray:
     n0 = normals[face]
     d0 = float(n0 @ vertices[faces[face, 0]])
     same = (normals @ n0 > 1.0 - 1e-6) & (np.abs(vertices[faces].reshape(-1, 3) @ n0 - d0).reshape(-1, 3).max(axis=1) <= PLANE_TOL_M)
-    _, _, pairs = _edge_adjacency(faces)
+    _, _, pairs = edge_adjacency(faces)
     keep = same[pairs[:, 0]] & same[pairs[:, 1]]
     pairs = pairs[keep]
     n = len(faces)

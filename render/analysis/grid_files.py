@@ -32,7 +32,7 @@ __all__ = [
 ]
 
 
-def _check_arrays(grid, arrays: dict) -> dict[str, np.ndarray]:
+def check_grid_arrays(grid, arrays: dict) -> dict[str, np.ndarray]:
     out = {}
     for name, values in arrays.items():
         v = np.asarray(values, dtype=np.float64).ravel()
@@ -44,7 +44,7 @@ def _check_arrays(grid, arrays: dict) -> dict[str, np.ndarray]:
 
 def write_grid_csv(path, scene, grid, arrays: dict):
     """CSV: ``x,y,z,nx,ny,nz`` (scene file coordinates) then one column per array."""
-    arrays = _check_arrays(grid, arrays)
+    arrays = check_grid_arrays(grid, arrays)
     pts = scene.points_from_local(grid.points)
     # directions: rotate back to the file frame (no translation or scaling)
     nrm = scene.points_from_local(grid.normals + 0.0) - scene.points_from_local(np.zeros((1, 3)))
@@ -57,7 +57,7 @@ def grid_polydata(scene, grid, arrays: dict):
     """pyvista PolyData of the sensors in the world frame with the arrays as point data."""
     import pyvista as pv
 
-    arrays = _check_arrays(grid, arrays)
+    arrays = check_grid_arrays(grid, arrays)
     mesh = pv.PolyData(np.asarray(grid.points, dtype=np.float64) + np.asarray(scene.origin, dtype=np.float64))
     mesh.point_data["normals"] = np.asarray(grid.normals, dtype=np.float64)
     for name, values in arrays.items():

@@ -17,7 +17,7 @@ import sys
 
 import numpy as np
 
-from render.analysis.grid_files import _check_arrays
+from render.analysis.grid_files import check_grid_arrays
 from render.output.atomic_files import ExportError
 from render.output.caption import with_caption
 from render.output.image_files import write_png
@@ -86,7 +86,7 @@ def picture_bounds(grid_points: np.ndarray, model_points: np.ndarray, margin: fl
     return [float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]), float(lo[2]), float(hi[2])]
 
 
-def _bar_format(lo: float, hi: float) -> str:
+def scalar_bar_format(lo: float, hi: float) -> str:
     """Plain (not scientific) scalar-bar labels: ``%.0f`` for spans of 50 or more, else 1 or 2 decimals."""
     span = abs(hi - lo)
     return "%.0f" if span >= 50.0 else "%.1f" if span >= 5.0 else "%.2f"
@@ -137,7 +137,7 @@ def render_picture(path, scene, grid, values, *, title: str = ILLUMINANCE_TITLE,
     import tempfile
     from pathlib import Path
 
-    values = _check_arrays(grid, {"values": values})["values"]
+    values = check_grid_arrays(grid, {"values": values})["values"]
     lo, hi = (float(values.min()), float(values.max())) if clim is None else (float(clim[0]), float(clim[1]))
     if not hi > lo:
         lo, hi = lo - 0.5, hi + 0.5
@@ -155,7 +155,7 @@ def render_picture(path, scene, grid, values, *, title: str = ILLUMINANCE_TITLE,
                  tile_points=corners, tile_cells=cells, values=values, clim=np.array([lo, hi]),
                  camera=np.array([*cam.position, *cam.target, *cam.up, cam.fov_deg], np.float64),
                  window=np.array([int(window_size[0]), int(window_size[1])]), title=np.array(title),
-                 cmap=np.array(cmap), fmt=np.array(fmt or _bar_format(lo, hi)), labels=np.array(labels))
+                 cmap=np.array(cmap), fmt=np.array(fmt or scalar_bar_format(lo, hi)), labels=np.array(labels))
         try:
             proc = subprocess.run(_picture_command(inputs, output), env=env, capture_output=True, text=True,
                                   timeout=PICTURE_TIMEOUT_S)

@@ -139,8 +139,8 @@ class SensorGrid:
             dropped += f", {self.excluded_margin} within {self.wall_margin:g} m of a wall dropped"
         if self.excluded_outdoor:
             dropped += f", {self.excluded_outdoor} outdoors dropped"
-        return f"{_plural(len(self), 'sensor')}, {where}, spacing {self.spacing:g} m, boundary: {self.boundary}{dropped}"
+        return f"{plural(len(self), 'sensor')}, {where}, spacing {self.spacing:g} m, boundary: {self.boundary}{dropped}"
 
 
-def _plural(n: int, word: str) -> str:
+def plural(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"

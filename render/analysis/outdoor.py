@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from render.analysis.grids import SensorGrid, _plural
+from render.analysis.grids import SensorGrid, plural
 from render.analysis.solids import _SHIFTS
 
 __all__ = [
@@ -89,17 +89,17 @@ def drop_outdoor(scene, grid: SensorGrid) -> tuple[SensorGrid, int, str]:
     notes = []
     ns = int(solid.sum())
     if ns:
-        notes.append(f"dropped {_plural(ns, 'sensor')} inside walls (within the thickness of a wall or another solid part)")
+        notes.append(f"dropped {plural(ns, 'sensor')} inside walls (within the thickness of a wall or another solid part)")
     n = int(out.sum())
     if n == 0:
         notes.append("all sensors are indoors (under a roof, within walls)")
     elif n == len(grid) - ns:
         notes.append(f"no sensor is indoors (none under a roof within walls, e.g. no roof at all): kept all "
-                     f"{_plural(n, 'sensor')} as an outdoor grid")
+                     f"{plural(n, 'sensor')} as an outdoor grid")
         out = np.zeros_like(out)
         n = 0
     else:
-        notes.append(f"dropped {_plural(n, 'sensor')} with open sky above or outside the walls (outdoors); "
+        notes.append(f"dropped {plural(n, 'sensor')} with open sky above or outside the walls (outdoors); "
                      "use --include-outdoor to keep them")
     if n == 0 and ns == 0:
         return grid, 0, notes[-1]

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from render.analysis.faces import _list_candidates, face_groups, select_faces
+from render.analysis.faces import face_groups, list_face_candidates, select_faces
 from render.analysis.grids import ON_WALL_M, GridError, SensorGrid
 from render.analysis.outdoor import classify_sensors
 from render.analysis.solids import (
@@ -219,7 +219,7 @@ def facade_grid(scene, face, spacing: float, *, offset: float = 0.01) -> SensorG
     inside = inside_solids(scene, points) | classify_sensors(scene, points)[1]
     if inside.all():
         raise GridError(f"every sensor on the {len(groups)} planar polygons of {boundary} lies inside a solid; pick "
-                        f"one by face index (--facade INDEX):\n{_list_candidates(scene, groups)}")
+                        f"one by face index (--facade INDEX):\n{list_face_candidates(scene, groups)}")
     owner = np.repeat([g.index for g, _, _ in parts], [len(p) for _, p, _ in parts])
     kept = np.unique(owner[~inside])
     listed = ", ".join(str(i) for i in kept[:12]) + (", …" if len(kept) > 12 else "")

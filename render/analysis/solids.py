@@ -76,7 +76,7 @@ def _inside_triangles_2d(p: np.ndarray, tri: np.ndarray, tol: float = 1e-9) -> n
     return inside
 
 
-def _edge_adjacency(faces: np.ndarray):
+def edge_adjacency(faces: np.ndarray):
     """(unique edge id per face edge (F,3), edge use counts, face pairs sharing a 2-use edge)."""
     f = np.asarray(faces, dtype=np.int64)
     edges = np.sort(np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1).reshape(-1, 2), axis=1)
@@ -92,7 +92,7 @@ def _edge_adjacency(faces: np.ndarray):
 def _closed_components(scene) -> list[np.ndarray]:
     """Face index arrays of the scene's closed (each edge used by exactly two faces) components."""
     faces = np.asarray(scene.faces)
-    edge_ids, counts, pairs = _edge_adjacency(faces)
+    edge_ids, counts, pairs = edge_adjacency(faces)
     n = len(faces)
     adj = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     ncomp, labels = connected_components(adj, directed=False)

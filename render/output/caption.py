@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from PIL import Image, ImageDraw
 
-from render.output.legend import LEGEND_FONT_PER_HEIGHT, LEGEND_MIN_FONT, _check_image, _font, _text_colour
+from render.output.legend import LEGEND_FONT_PER_HEIGHT, LEGEND_MIN_FONT, check_rgb_image, legend_font, text_colour_for
 
 __all__ = [
     "CAPTION_MIN_WIDTH",
@@ -54,7 +54,7 @@ def with_caption(rgb: np.ndarray, lines, background=(40, 40, 40), font_size: int
         ``background`` to its right); ``rgb`` itself where ``lines`` is empty.
     """
     rgb = np.asarray(rgb)
-    _check_image(rgb)
+    check_rgb_image(rgb)
     lines = [str(t) for t in lines if str(t)]
     if not lines:
         return rgb
@@ -65,14 +65,14 @@ def with_caption(rgb: np.ndarray, lines, background=(40, 40, 40), font_size: int
         wider[:, :rgb.shape[1]] = rgb
         rgb = wider
     size = int(font_size) if font_size else max(LEGEND_MIN_FONT, int(round(height * LEGEND_FONT_PER_HEIGHT)))
-    font = _font(size)
+    font = legend_font(size)
     draw = ImageDraw.Draw(Image.new("RGB", (1, 1)))
     pad = max(2, size // 2)
     rows = [row for text in lines for row in _wrap(text, font, draw, width - 2 * pad)]
     step = (size * 5) // 4
     band = Image.new("RGB", (width, 2 * pad + step * len(rows)), tuple(int(c) for c in background))
     draw = ImageDraw.Draw(band)
-    fg = _text_colour(background)
+    fg = text_colour_for(background)
     for i, row in enumerate(rows):
         draw.text((pad, pad + i * step), row, fill=fg, font=font)
     return np.concatenate([rgb, np.asarray(band, dtype=np.uint8)], axis=0)

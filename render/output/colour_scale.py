@@ -34,7 +34,7 @@ AUTO_PERCENTILES: tuple[float, float] = (1.0, 99.0)
 LOG_AUTO_DECADES = 4
 
 
-def _check_range(lux_range, log: bool) -> tuple[float, float]:
+def check_lux_range(lux_range, log: bool) -> tuple[float, float]:
     try:
         lo, hi = (float(v) for v in lux_range)
     except (TypeError, ValueError) as exc:
@@ -86,9 +86,9 @@ class FalseColourSettings:
                 f"unknown colormap {self.colormap!r}; choose one of {', '.join(COLORMAPS)}"
             )
         if self.lux_range is not None:
-            object.__setattr__(self, "lux_range", _check_range(self.lux_range, bool(self.log)))
+            object.__setattr__(self, "lux_range", check_lux_range(self.lux_range, bool(self.log)))
         object.__setattr__(self, "log", bool(self.log))
-        if not _is_whole(self.contours):
+        if not is_whole_number(self.contours):
             raise InputError(f"contours must be a whole number, got {self.contours!r}")
         if self.contours < 0:
             raise InputError(f"contours must be >= 0, got {self.contours}")
@@ -97,19 +97,19 @@ class FalseColourSettings:
             bg = tuple(self.background)
         except TypeError:
             bg = ()
-        if len(bg) != 3 or not all(_is_whole(c) and 0 <= c <= 255 for c in bg):
+        if len(bg) != 3 or not all(is_whole_number(c) and 0 <= c <= 255 for c in bg):
             raise InputError(f"background must be three integers 0-255, got {self.background!r}")
         object.__setattr__(self, "background", tuple(int(c) for c in bg))
 
 
-def _is_whole(v) -> bool:
+def is_whole_number(v) -> bool:
     """A real number with an integer value (not bool, not str)."""
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
         return False
     return math.isfinite(float(v)) and float(v) == int(v)
 
 
-def _valid(E: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def valid_pixels(E: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     E = np.asarray(E)
     mask = np.asarray(mask)
     if E.ndim != 2:
@@ -142,7 +142,7 @@ def auto_range(E: np.ndarray, mask: np.ndarray, log: bool = False) -> tuple[floa
         Always lo < hi [lx]. A constant image is widened by 10 % around its value
         ((0, 1) for a constant 0). No usable pixel: (0, 1), or (1, 10) for a log scale.
     """
-    E, valid = _valid(E, mask)
+    E, valid = valid_pixels(E, mask)
     values = E[valid].astype(np.float64)
     if log:
         values = values[values > 0.0]
@@ -210,7 +210,7 @@ def lux_to_unit(E: np.ndarray, lux_range: tuple[float, float], log: bool) -> np.
     InputError
         For an invalid range.
     """
-    lo, hi = _check_range(lux_range, log)
+    lo, hi = check_lux_range(lux_range, log)
     E = np.asarray(E, dtype=np.float64)
     with np.errstate(divide="ignore", invalid="ignore"):
         if log:
@@ -221,14 +221,14 @@ def lux_to_unit(E: np.ndarray, lux_range: tuple[float, float], log: bool) -> np.
     return np.clip(u, 0.0, 1.0)
 
 
-def _require_range(settings: FalseColourSettings) -> tuple[float, float]:
+def require_lux_range(settings: FalseColourSettings) -> tuple[float, float]:
     if not isinstance(settings, FalseColourSettings):
         raise InputError(f"settings must be FalseColourSettings, got {type(settings).__name__}")
     if settings.lux_range is None:
         raise InputError(
             "the legend needs a resolved lux_range; use resolve_range(settings, E, mask) first"
         )
-    return _check_range(settings.lux_range, settings.log)
+    return check_lux_range(settings.lux_range, settings.log)
 
 
 def clipped_ends(E: np.ndarray, mask: np.ndarray, settings: FalseColourSettings) -> tuple[bool, bool]:
@@ -237,8 +237,8 @@ def clipped_ends(E: np.ndarray, mask: np.ndarray, settings: FalseColourSettings)
     On a log scale a value <= 0 counts as below lo. Pass the result to :func:`legend_image`
     / :func:`with_legend` as ``clip`` to mark the clipped ends.
     """
-    lo, hi = _require_range(settings)
-    E, valid = _valid(E, mask)
+    lo, hi = require_lux_range(settings)
+    E, valid = valid_pixels(E, mask)
     values = E[valid]
     if values.size == 0:
         return False, False

@@ -19,11 +19,11 @@ import numpy as np
 
 from render.output.colour_scale import (
     FalseColourSettings,
-    _check_range,
-    _valid,
+    check_lux_range,
     clipped_ends,
     lux_to_unit,
     resolve_range,
+    valid_pixels,
 )
 from render.output.nice_values import contour_levels
 from sky_models.errors import InputError
@@ -95,9 +95,9 @@ def false_colour(E: np.ndarray, mask: np.ndarray, settings: FalseColourSettings)
     """
     if not isinstance(settings, FalseColourSettings):
         raise InputError(f"settings must be FalseColourSettings, got {type(settings).__name__}")
-    E, valid = _valid(E, mask)
+    E, valid = valid_pixels(E, mask)
     settings = resolve_range(settings, E, mask)
-    lo, hi = _check_range(settings.lux_range, settings.log)
+    lo, hi = check_lux_range(settings.lux_range, settings.log)
     u = lux_to_unit(np.where(valid, E, lo), (lo, hi), settings.log)
     cmap = matplotlib.colormaps[settings.colormap]
     rgb = np.ascontiguousarray(cmap(u, bytes=True)[..., :3])

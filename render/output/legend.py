@@ -13,8 +13,8 @@ import matplotlib
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from render.output.colour_scale import FalseColourSettings, _is_whole, _require_range, lux_to_unit
-from render.output.nice_values import _nice_linear, _nice_log
+from render.output.colour_scale import FalseColourSettings, is_whole_number, lux_to_unit, require_lux_range
+from render.output.nice_values import nice_linear_values, nice_log_values
 from sky_models.errors import InputError
 
 __all__ = [
@@ -37,7 +37,7 @@ _FONT_FILE = Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSans.tt
 
 
 @lru_cache(maxsize=32)
-def _font(size: int):
+def legend_font(size: int):
     try:
         return ImageFont.truetype(str(_FONT_FILE), size)
     except OSError:   # no such file: Pillow's own font (Latin only)
@@ -48,12 +48,12 @@ def _font(size: int):
         return ImageFont.load_default()
 
 
-def _text_colour(background) -> tuple[int, int, int]:
+def text_colour_for(background) -> tuple[int, int, int]:
     """Dark text on a light background (mean of its sRGB values above 128), light text on a dark one."""
     return (20, 20, 20) if sum(background) / 3 > 128 else (230, 230, 230)
 
 
-def _check_image(rgb: np.ndarray) -> None:
+def check_rgb_image(rgb: np.ndarray) -> None:
     """Refuse an image that is not uint8 (H, W, 3)."""
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
         raise InputError(f"image must be uint8 (H, W, 3), got {rgb.dtype} {rgb.shape}")
@@ -77,11 +77,11 @@ def _legend_font_size(height: int) -> int:
 
 def legend_width(height: int) -> int:
     """The default width of a legend ``height`` px tall [px]: it grows with the font size."""
-    if not _is_whole(height) or height < 1:
+    if not is_whole_number(height) or height < 1:
         raise InputError(f"legend size must be whole numbers >= 1 px, got height {height}")
     size = _legend_font_size(int(height))
     draw = ImageDraw.Draw(Image.new("RGB", (1, 1)))
-    font = _font(size)
+    font = legend_font(size)
     title = draw.textlength(_LEGEND_TITLE, font=font)
     label = 6 + max(8, size) + LEGEND_TEXT_OFFSET + draw.textlength("> 99.9k", font=font)  # bar, tick, widest end label
     return int(math.ceil(max(title, label) + 8))
@@ -126,23 +126,23 @@ def legend_image(settings: FalseColourSettings, height: int, width: int | None =
     InputError
         For an unresolved or invalid range, or a size < 1 px.
     """
-    lo, hi = _require_range(settings)
-    if width is None and _is_whole(height) and height >= 1:
+    lo, hi = require_lux_range(settings)
+    if width is None and is_whole_number(height) and height >= 1:
         width = legend_width(int(height))
-    if not (_is_whole(height) and _is_whole(width)) or height < 1 or width < 1:
+    if not (is_whole_number(height) and is_whole_number(width)) or height < 1 or width < 1:
         raise InputError(f"legend size must be whole numbers >= 1 px, got {height} x {width}")
     height, width = int(height), int(width)
     below, above = (bool(c) for c in clip)
     bg = tuple(settings.background)
-    fg = _text_colour(bg)
+    fg = text_colour_for(bg)
     img = Image.new("RGB", (width, height), bg)
     draw = ImageDraw.Draw(img)
 
     size = _legend_font_size(height)
-    font = _font(size)
+    font = legend_font(size)
     while size > 6 and draw.textlength(_LEGEND_TITLE, font=font) > width - 4:
         size -= 1
-        font = _font(size)
+        font = legend_font(size)
     pad = max(2, size // 2)
     bar_w = max(8, min(size, width // 5))
     bar_x0 = 6
@@ -190,7 +190,7 @@ def legend_image(settings: FalseColourSettings, height: int, width: int | None =
     label(top, ("> " if above else "") + _format_end(hi))
     label(bottom, ("< " if below else "") + _format_end(lo))
     max_ticks = max(0, min(8, n // (2 * size)))
-    ticks = (_nice_log if settings.log else _nice_linear)(lo, hi, max_ticks, inclusive=False)
+    ticks = (nice_log_values if settings.log else nice_linear_values)(lo, hi, max_ticks, inclusive=False)
     for v in ticks:
         u = float(lux_to_unit(v, (lo, hi), settings.log))
         y = int(round(bottom - u * (bottom - top)))
@@ -221,6 +221,6 @@ def with_legend(rgb: np.ndarray, settings: FalseColourSettings, width: int | Non
     if clip is None:
         clip = getattr(rgb, "clipped", (False, False))
     rgb = np.asarray(rgb)
-    _check_image(rgb)
+    check_rgb_image(rgb)
     legend = legend_image(settings, rgb.shape[0], width, clip)
     return np.concatenate([rgb, legend], axis=1)

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from render.output.colour_scale import _check_range, _is_whole
+from render.output.colour_scale import check_lux_range, is_whole_number
 from sky_models.errors import InputError
 
 __all__ = [
@@ -24,7 +24,7 @@ def _clean(vals: np.ndarray) -> np.ndarray:
     return np.array([float(f"{v:.12g}") for v in np.asarray(vals, dtype=np.float64)])
 
 
-def _nice_linear(lo: float, hi: float, max_count: int, inclusive: bool) -> np.ndarray:
+def nice_linear_values(lo: float, hi: float, max_count: int, inclusive: bool) -> np.ndarray:
     """Multiples of the finest nice step (1, 2, 2.5, 5 x 10^k) giving <= max_count values."""
     if max_count <= 0 or hi <= lo:
         return np.empty(0)
@@ -46,7 +46,7 @@ def _nice_linear(lo: float, hi: float, max_count: int, inclusive: bool) -> np.nd
     return np.empty(0)  # pragma: no cover - k0 + 3 always fits
 
 
-def _nice_log(lo: float, hi: float, max_count: int, inclusive: bool) -> np.ndarray:
+def nice_log_values(lo: float, hi: float, max_count: int, inclusive: bool) -> np.ndarray:
     """1-2-5 (or coarser) values per decade; every n-th decade when even decades are too many."""
     if max_count <= 0 or hi <= lo or lo <= 0:
         return np.empty(0)
@@ -74,7 +74,7 @@ def _nice_log(lo: float, hi: float, max_count: int, inclusive: bool) -> np.ndarr
                 break
             n += 1
     if best.size < min(2, max_count):  # narrow range (under a decade): round linear values
-        lin = _nice_linear(lo, hi, max_count, inclusive)
+        lin = nice_linear_values(lo, hi, max_count, inclusive)
         if lin.size > best.size:
             return lin
     return best
@@ -103,11 +103,11 @@ def contour_levels(lux_range: tuple[float, float], log: bool, count: int) -> np.
     InputError
         For an invalid range or a negative count.
     """
-    lo, hi = _check_range(lux_range, log)
-    if not _is_whole(count) or count < 0:
+    lo, hi = check_lux_range(lux_range, log)
+    if not is_whole_number(count) or count < 0:
         raise InputError(f"contour count must be a whole number >= 0, got {count!r}")
     if count == 0:
         return np.empty(0)
     if log:
-        return _nice_log(lo, hi, int(count), inclusive=False)
-    return _nice_linear(lo, hi, int(count), inclusive=False)
+        return nice_log_values(lo, hi, int(count), inclusive=False)
+    return nice_linear_values(lo, hi, int(count), inclusive=False)

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from render.output.colour_scale import _valid
+from render.output.colour_scale import valid_pixels
 from sky_models.errors import InputError
 
 __all__ = [
@@ -62,7 +62,7 @@ def shaded_view(
     InputError
         Mismatched shapes or an exposure that is not a finite number > 0.
     """
-    E, valid = _valid(E, mask)
+    E, valid = valid_pixels(E, mask)
     albedo = np.asarray(albedo, dtype=np.float32)
     try:
         albedo = np.broadcast_to(albedo, E.shape)

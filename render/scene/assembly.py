@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.scene.face_winding import _orient_faces
+from render.scene.face_winding import orient_faces
 from render.scene.model import FILE_TO_LOCAL, Camera, LoadReport, Scene, SceneError, Site, choose_origin
 
 #: A bare mesh wider than this [m] in the default units gets a note: a model in millimetres read
@@ -57,7 +57,7 @@ def _file_notes(used_file: np.ndarray, unit_scale: float, mesh_format: str, unit
     return notes
 
 
-def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
+def build_scene(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
            groups: list[str], *, unit_scale: float, up_axis: str,
            albedo_by_material: dict[str, float], default_albedo: float,
            site: Site | None, camera_spec: dict | None, notes: list[str],
@@ -119,7 +119,7 @@ def _build(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
     local = local[used]
     faces = remap[faces]
 
-    faces, n_fixed, face_closed = _orient_faces(local, faces)
+    faces, n_fixed, face_closed = orient_faces(local, faces)
     if n_fixed:
         notes.append(f"flipped {n_fixed} face(s) to make normals consistent / outward")
     if np.any(origin != 0):
@@ -188,13 +188,13 @@ def _camera_from_spec(scene: Scene, spec: dict, where: str) -> Camera:
         if np.linalg.norm(u) == 0:
             raise SceneError(f"{where}: camera.up must not be zero")
         up = scene.directions_to_local(u)
-    fov = _number(spec.get("fov_deg", 50.0), where, "camera.fov_deg")
+    fov = config_number(spec.get("fov_deg", 50.0), where, "camera.fov_deg")
     if not 1.0 <= fov <= 170.0:
         raise SceneError(f"{where}: camera.fov_deg must be in [1, 170] °, got {fov}")
     return Camera(pos, tgt, up, fov)
 
 
-def _number(value, where: str, key: str) -> float:
+def config_number(value, where: str, key: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise SceneError(f"{where}: {key} must be a number, got {value!r}")
     if not math.isfinite(value):

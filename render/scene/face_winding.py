@@ -9,7 +9,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 
-def _orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+def orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
     """Make winding consistent per edge-connected component; orient closed components outward.
 
     Returns the new faces, the number of faces flipped relative to the input, and per face

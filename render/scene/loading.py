@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 import tomllib
 
-from render.scene.assembly import _build, _number
-from render.scene.mesh_readers import _read_mesh
+from render.scene.assembly import build_scene, config_number
+from render.scene.mesh_readers import read_mesh_files
 from render.scene.model import FILE_TO_LOCAL, UNITS, Camera, Scene, SceneError, Site
 
 #: Default reflectance of a material that scene.toml does not name [-].
@@ -127,8 +127,8 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
         units = "m"
         notes.append("units m (default for a bare mesh)")
     scale = _check_units(units, where)
-    v, f, g, reflectance, file_notes = _read_mesh([p])
-    return _build(p.stem, p, v, f, g, unit_scale=scale, up_axis=up_axis,
+    v, f, g, reflectance, file_notes = read_mesh_files([p])
+    return build_scene(p.stem, p, v, f, g, unit_scale=scale, up_axis=up_axis,
                   albedo_by_material=reflectance, default_albedo=DEFAULT_ALBEDO, site=None,
                   camera_spec=None, notes=notes + file_notes, where=where, mesh_format=suffix, units_defaulted=units_defaulted)
 
@@ -166,9 +166,9 @@ def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
         for key in ("latitude", "longitude", "timezone"):
             if key not in s:
                 raise SceneError(f"{where}: missing key site.{key}")
-        lat = _number(s["latitude"], where, "site.latitude")
-        lon = _number(s["longitude"], where, "site.longitude")
-        elev = _number(s.get("elevation", 0.0), where, "site.elevation")
+        lat = config_number(s["latitude"], where, "site.latitude")
+        lon = config_number(s["longitude"], where, "site.longitude")
+        elev = config_number(s.get("elevation", 0.0), where, "site.elevation")
         if not -90.0 <= lat <= 90.0:
             raise SceneError(f"{where}: site.latitude must be in [-90, 90] °, got {lat}")
         if not -180.0 <= lon <= 180.0:
@@ -197,7 +197,7 @@ def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
                 raise SceneError(f"{where}: missing key {key}.reflectance")
             val = val["reflectance"]
             key += ".reflectance"
-        r = _number(val, where, key)
+        r = config_number(val, where, key)
         if not 0.0 <= r <= 1.0:
             raise SceneError(f"{where}: {key} must be in [0, 1], got {r}")
         albedo[mname] = r
@@ -210,10 +210,10 @@ def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
     mesh_paths = [Path(item) if Path(item).is_absolute() else (p.parent / item).resolve() for item in listed]
     mesh_path = mesh_paths[-1]
     try:
-        v, f, g, reflectance, file_notes = _read_mesh(mesh_paths)
+        v, f, g, reflectance, file_notes = read_mesh_files(mesh_paths)
     except SceneError as exc:
         raise SceneError(f"{where}: mesh.path: {exc}") from exc
-    return _build(name, p, v, f, g, unit_scale=scale, up_axis=up_axis,
+    return build_scene(name, p, v, f, g, unit_scale=scale, up_axis=up_axis,
                   albedo_by_material={**reflectance, **albedo}, default_albedo=default, site=site,
                   camera_spec=cam, notes=file_notes, where=f"{where} (mesh {mesh_path.name})", mesh_format=mesh_path.suffix)
 
@@ -275,7 +275,7 @@ def scene_from_arrays(vertices, faces, name: str = "arrays", albedo=0.5, *,
     for k, r in list(amap.items()) + [("default", default)]:
         if not 0.0 <= r <= 1.0:
             raise SceneError(f"{where}: albedo {k} must be in [0, 1], got {r}")
-    scene = _build(name, Path(where), v, f, groups, unit_scale=_check_units(units, where),
+    scene = build_scene(name, Path(where), v, f, groups, unit_scale=_check_units(units, where),
                    up_axis=_check_up(up, where), albedo_by_material=amap,
                    default_albedo=default, site=site, camera_spec=None, notes=[], where=where)
     return replace(scene, camera=camera) if camera is not None else scene

@@ -119,7 +119,7 @@ def _read_trimesh(path: Path):
     return np.concatenate(vs), np.concatenate(fs), groups
 
 
-def _read_mesh(paths: list[Path]) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, float], list[str]]:
+def read_mesh_files(paths: list[Path]) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, float], list[str]]:
     """Vertices, faces, per-face group names, reflectance per group read from the file, and the
     reader's notes, of one mesh file or of Radiance files read as one (materials first)."""
     for path in paths:

@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from render.scene.model import SceneError
-from render.scene.rad_tessellation import _frustum, _sphere, _triangulate
+from render.scene.rad_tessellation import tessellate_frustum, tessellate_sphere, triangulate_surfaces
 
 SURFACES = frozenset({"polygon", "ring", "cylinder", "tube", "cone", "cup", "sphere", "bubble"})
 REFUSED_SURFACES = frozenset({"instance", "mesh"})
@@ -308,7 +308,7 @@ def read_rad(paths) -> RadMesh:
         else:
             curved.append((*surface, material))
     notes = _notes(counts, undefined)
-    vertices, faces, groups = _triangulate(polygons, curved)
+    vertices, faces, groups = triangulate_surfaces(polygons, curved)
     if not len(faces):
         raise SceneError(f"{', '.join(map(str, files))}: no opaque surface to draw"
                          + (f" ({'; '.join(notes)})" if notes else ""))
@@ -361,7 +361,7 @@ def _curved(prim: Primitive) -> tuple[np.ndarray, np.ndarray] | None:
     if prim.kind in ("sphere", "bubble"):
         if r[3] == 0.0:
             return None
-        v, f = _sphere(r[:3], abs(r[3]))
+        v, f = tessellate_sphere(r[:3], abs(r[3]))
         return v, (f[:, ::-1] if inward != (r[3] < 0) else f)
     axis = r[3:6] if prim.kind == "ring" else r[3:6] - r[:3]
     r0, r1 = r[6], (r[6] if prim.kind in ("cylinder", "tube") else r[7])
@@ -369,5 +369,5 @@ def _curved(prim: Primitive) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     if prim.kind != "ring" and r0 * r1 < 0.0:
         raise SceneError(f"{prim.where}: {prim.kind} {prim.ident!r} has radii of both signs ({r0:g}, {r1:g})")
-    v, f = _frustum(r[:3], axis, abs(r0), abs(r1), ring=prim.kind == "ring")
+    v, f = tessellate_frustum(r[:3], axis, abs(r0), abs(r1), ring=prim.kind == "ring")
     return v, (f[:, ::-1] if inward != (min(r0, r1) < 0) else f)

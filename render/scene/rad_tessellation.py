@@ -19,7 +19,7 @@ from render.scene.geometry import orthonormal_basis
 SEGMENTS = 32
 
 
-def _triangulate(polygons: list, curved: list) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def triangulate_surfaces(polygons: list, curved: list) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Every surface's vertices and triangles, in file order of kind: triangles and quads in one
     vectorised pass, the other polygons one by one, then the curved surfaces."""
     vertices, faces, groups = [], [], []
@@ -147,7 +147,7 @@ def _polygon_triangles(points: np.ndarray) -> np.ndarray:
     return tri
 
 
-def _frustum(p0: np.ndarray, axis: np.ndarray, r0: float, r1: float, ring: bool = False):
+def tessellate_frustum(p0: np.ndarray, axis: np.ndarray, r0: float, r1: float, ring: bool = False):
     """Side of a truncated cone from p0 (radius r0) to p0 + axis (radius r1), facing outwards;
     with ``ring``, the annulus at p0 between radii r0 and r1, facing along the axis."""
     (u,), (w,) = orthonormal_basis((axis / np.linalg.norm(axis))[None])
@@ -165,7 +165,7 @@ def _frustum(p0: np.ndarray, axis: np.ndarray, r0: float, r1: float, ring: bool 
     return v, (f if np.cross(b - a, c - a) @ facing > 0 else f[:, ::-1])
 
 
-def _sphere(centre: np.ndarray, radius: float):
+def tessellate_sphere(centre: np.ndarray, radius: float):
     import trimesh
 
     sphere = trimesh.creation.icosphere(subdivisions=3)

@@ -124,7 +124,7 @@ def errors(values: np.ndarray, reference: np.ndarray, peak: float) -> dict:
             "mean_diff_255": float(np.abs(to_255(values, peak) - to_255(reference, peak)).mean())}
 
 
-def _timed_frames(renderer: Renderer, camera, size: int, sky, settings: RenderSettings, repeats: int):
+def timed_frames(renderer: Renderer, camera, size: int, sky, settings: RenderSettings, repeats: int):
     times, result = [], None
     for _ in range(repeats):
         renderer.invalidate_visibility()
@@ -269,10 +269,10 @@ def estimate_full_seconds(ctx, config: BenchConfig) -> float:
     per_element, per_map = {}, {}
     try:
         for res_px in (256, 1024):     # per-map cost = a + b·res² (compute per receiver, raster per texel)
-            res, times = _timed_frames(r, scene.camera, config.size, sky, RenderSettings(mode="float", shadow_resolution=res_px), 1)
+            res, times = timed_frames(r, scene.camera, config.size, sky, RenderSettings(mode="float", shadow_resolution=res_px), 1)
             per_map[res_px] = res.stats.seconds.get("visibility", times[0]) / max(1, res.stats.shadow_maps_drawn)
         for mode, slices in dict.fromkeys(config.modes):
-            res_m, times_m = _timed_frames(r, scene.camera, config.size, sky, _settings(mode, slices, 256), 1)
+            res_m, times_m = timed_frames(r, scene.camera, config.size, sky, _settings(mode, slices, 256), 1)
             per_element[(mode, slices)] = res_m.stats.seconds.get("summation", times_m[0]) / k15
     finally:
         r.release()

@@ -16,7 +16,7 @@ import numpy as np
 from render.gpu.renderer import Renderer, RenderSettings
 from render.scene import load_scene
 from render.validation.bench_skies import HORIZONTAL_LUX, LUMINANCE, overcast_sky, uniform_sky
-from render.validation.benchmark import SAMPLES, BenchConfig, Log, _timed_frames, to_255
+from render.validation.benchmark import SAMPLES, BenchConfig, Log, timed_frames, to_255
 from render.validation.straightforward_loop import StraightforwardLoop
 from sky_models.sun import Sun, SunPosition
 
@@ -41,10 +41,10 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         # Untimed frames first (float, then bits): the renderer's first compiles its programs and
         # builds its receivers, which would weigh on one timed frame alone.
         for warm in (RenderSettings(mode="float", shadow_resolution=512), bits):
-            _timed_frames(renderer, scene.camera, size, sky, warm, 1)
+            timed_frames(renderer, scene.camera, size, sky, warm, 1)
         runs = []
         for mode in ("bits", "accum", "bits"):
-            res, times = _timed_frames(renderer, scene.camera, size, sky, RenderSettings(mode=mode, bits=16, slices=4,
+            res, times = timed_frames(renderer, scene.camera, size, sky, RenderSettings(mode=mode, bits=16, slices=4,
                                                                                          shadow_resolution=512), 1)
             runs.append((mode, res, times[0]))
             log(f"  paper row: {mode} {times[0]:.2f} s ({res.stats.element_passes} passes, "
@@ -102,13 +102,13 @@ def paper_and_update_paths(ctx, config: BenchConfig, scene_name: str = "courtyar
         t_sun_move = time.perf_counter() - t
         # A full float frame (visibility redrawn), the straightforward loop's own kind of frame, just
         # before and just after the loop (their mean is the frame's time, as for bits above).
-        ffull, float_before = _timed_frames(renderer, scene.camera, size, sky, fsettings, 1)
+        ffull, float_before = timed_frames(renderer, scene.camera, size, sky, fsettings, 1)
         loop = StraightforwardLoop(ctx, scene)
         try:
             base, bstats = loop.render(ffull.positions, ffull.normals, ffull.mask, sky, 512)
         finally:
             loop.release()
-        _, float_after = _timed_frames(renderer, scene.camera, size, sky, fsettings, 1)
+        _, float_after = timed_frames(renderer, scene.camera, size, sky, fsettings, 1)
         float_runs = float_before + float_after
         t_full_float = float(np.mean(float_runs))
         # The coarse preview last: its 256² maps and 128² receivers would make the next 512²

@@ -1,7 +1,7 @@
 """Analysis panel: a work-plane sensor grid, its statistics, export and clear.
 
 Widgets only (docs/design.md §5): the panel holds the grid parameters and shows what the app
-computed. ``app.gui`` builds the grid (``render.analysis.grids``), computes it on the viewport's
+computed. ``app.gui`` builds the grid (``render.analysis.placement``), computes it on the viewport's
 renderer and answers the signals; the panel never touches the scene or the renderer.
 """
 from __future__ import annotations

@@ -170,11 +170,11 @@ def test_gl_context_survives_the_picture(gl_context, courtyard_run, tmp_path):
 
 
 def test_scalar_bar_labels_are_plain_numbers():
-    from render.analysis.grid_picture import DF_TITLE, ILLUMINANCE_TITLE, _bar_format
+    from render.analysis.grid_picture import DF_TITLE, ILLUMINANCE_TITLE, scalar_bar_format
 
     assert ILLUMINANCE_TITLE == "Illuminance [lx]" and DF_TITLE == "Daylight factor (sky component) [%]"
-    assert _bar_format(0.0, 50800.0) % 50800.0 == "50800"
-    assert _bar_format(0.0, 21.0) == "%.1f" and _bar_format(0.0, 2.0) == "%.2f"
+    assert scalar_bar_format(0.0, 50800.0) % 50800.0 == "50800"
+    assert scalar_bar_format(0.0, 21.0) == "%.1f" and scalar_bar_format(0.0, 2.0) == "%.2f"
 
 
 @pytest.mark.parametrize("lo, hi, expected", [
