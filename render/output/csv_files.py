@@ -56,17 +56,8 @@ def write_csv(
     float_format : str
         printf-style format for floats.
 
-    Returns
-    -------
-    Path
-        ``path``.
-
-    Raises
-    ------
-    InputError
-        A row of the wrong length, an unsupported cell or a bad format.
-    ExportError
-        The file cannot be written.
+    Returns ``path``. Raises InputError for a row of the wrong length, an unsupported cell or a
+    bad format, and ExportError where the file cannot be written (nothing is left behind).
     """
     header = [str(h) for h in header]
     if not header:

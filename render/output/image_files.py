@@ -48,17 +48,8 @@ def write_png(
         Stored as PNG text chunks (tEXt, or iTXt for non-Latin-1 text), e.g. the settings JSON.
         Keys are 1-79 Latin-1 characters.
 
-    Returns
-    -------
-    Path
-        ``path``.
-
-    Raises
-    ------
-    InputError
-        Wrong dtype or shape, or invalid metadata.
-    ExportError
-        The file cannot be written.
+    Returns ``path``. Raises InputError for wrong dtype or shape, or invalid metadata, and
+    ExportError where the file cannot be written (nothing is left behind).
     """
     from PIL import Image
     from PIL.PngImagePlugin import PngInfo
@@ -122,17 +113,9 @@ def write_exr(
     extra_channels : mapping of str to ndarray (H, W), optional
         More FLOAT channels (e.g. a sky-component ratio); names may not clash with the above.
 
-    Returns
-    -------
-    Path
-        ``path``.
-
-    Raises
-    ------
-    InputError
-        Wrong shapes or dtypes, clashing channel names, settings that are not JSON.
-    ExportError
-        The file cannot be written.
+    Returns ``path``. Raises InputError for wrong shapes or dtypes, clashing channel names,
+    settings that are not JSON, and ExportError where the file cannot be written (nothing is
+    left behind).
     """
     import OpenEXR
 
