@@ -17,8 +17,6 @@ def uniform_sky(luminance: float, dtheta_deg: float, dphi_deg: float | None = No
     """Uniform sky elements in closed form: the app's visibility directions and V_k = L ∫_k ω dΩ
     [lx] (``sky_models.discretisation.element_geometry``), without evaluating a sky model."""
     dphi_deg = dphi_deg or dtheta_deg
-    check_delta(dtheta_deg)
-    check_delta(dphi_deg, 360.0)
     _, _, _, vectors, directions = element_geometry(dtheta_deg, dphi_deg)
     return SimpleNamespace(directions=directions, irradiance_vectors=luminance * vectors)
 
@@ -31,9 +29,3 @@ def overcast_sky(horizontal_lux: float, delta_deg: float):
 
     return discretise_sky(create_sky_model("cie-overcast", diffuse_illuminance=horizontal_lux), delta_deg, delta_deg)
 
-
-def check_delta(delta_deg: float, span: float = 90.0) -> None:
-    """Refuse a Δ that does not divide ``span`` evenly (the last element would be cut short)."""
-    n = span / float(delta_deg)
-    if not (np.isfinite(n) and n >= 1 and abs(n - round(n)) < 1e-9):
-        raise ValueError(f"Δ = {delta_deg}° does not divide {span:g}° evenly; choose a divisor such as 15, 10, 5, 2.5 or 1")

@@ -30,10 +30,13 @@ from typing import Callable
 import numpy as np
 
 from render.gpu.renderer import Renderer, RenderSettings
+from render.gpu.settings import RESOLUTION_RANGE
 from render.scene import load_probe_points, load_scene
-from render.validation.bench_skies import HORIZONTAL_LUX, LUMINANCE, check_delta, uniform_sky
+from render.validation.bench_skies import HORIZONTAL_LUX, LUMINANCE, uniform_sky
 from render.validation.cpu_reference import cpu_sky_illuminance
 from sample_scenes import SAMPLES_DIR
+from sky_models.discretisation import check_step
+from sky_models.errors import InputError
 
 SAMPLES = SAMPLES_DIR
 
@@ -76,12 +79,13 @@ def config_problem(config: BenchConfig) -> str | None:
         if delta < MIN_SWEEP_DELTA:
             return f"Δ = {delta:g}° is finer than the sweep's {MIN_SWEEP_DELTA:g}° ({_elements(delta)} elements)"
         try:
-            check_delta(delta)
-        except ValueError as exc:
+            check_step("Δ", delta, 90.0)   # the discretisation's own check (elements of Δθ = Δφ = Δ)
+        except InputError as exc:
             return str(exc)
+    low, high = RESOLUTION_RANGE
     for res in config.shadow_resolutions:
-        if not (16 <= res <= 8192) or res & (res - 1):
-            return f"shadow-map resolution must be a power of two from 16 to 8192, got {res}"
+        if not (low <= res <= high) or res & (res - 1):
+            return f"shadow-map resolution must be a power of two from {low} to {high}, got {res}"
     if config.repeats < 1:
         return f"repeats must be at least 1, got {config.repeats}"
     return None

@@ -85,7 +85,7 @@ def test_speed_goals_say_by_how_much_a_goal_is_missed():
 
 
 @pytest.mark.parametrize("options, message", [
-    (["--deltas", "7"], "does not divide 90° evenly"),
+    (["--deltas", "7"], "Δ = 7° does not divide 90°"),
     (["--deltas", "five"], "comma-separated numbers"),
     (["--resolutions", "300"], "power of two"),
     (["--scenes", "atrium,nowhere"], "unknown sample scene 'nowhere'"),
