@@ -380,3 +380,31 @@ def test_grid_with_a_settings_file_takes_the_scenes_site_and_prints_the_skys_not
     with Image.open(tmp_path / "c" / "grid.png") as picture:
         assert "at 2001-06-21T12:30:00-07:00, latitude 39.7420°, longitude -105.1790°" in picture.text["skylight_caption"]
     assert capsys.readouterr().err.count("note: the place of the weather file tiny_site.epw") == 1
+
+
+def test_grid_places_the_sun_from_the_scenes_site_and_its_elevation():
+    """--time alone places the sun at the scene's [site], its elevation included (the canyon's
+    New York site at 10 m; 15:00 there on 21 June is 19:00 UTC), as render, probe and plan do:
+    grid and df once set an unset elevation to 0 m, 1.2e-5° off in altitude."""
+    from datetime import datetime, timezone
+
+    from app.cli import build_parser
+    from app.commands.grid import settings_inputs_from_args
+    from app.render_options import apply_analysis_discretisation
+    from render.scene import load_scene
+    from sky_models.sun import sun_position_from_site
+
+    parser, _ = build_parser()
+    args = parser.parse_args(["grid", f"{SAMPLES}/street_canyon", "--spacing", "2", "--sky", "cie",
+                              "--cie-type", "12", "--time", "2024-06-21T15:00"])
+    apply_analysis_discretisation(args)
+    scene = load_scene(args.scene)
+    assert scene.site.elevation_m == 10.0
+    sun = settings_inputs_from_args(args, scene).model.sun.position
+    expected = sun_position_from_site(scene.site.latitude_deg, scene.site.longitude_deg, 10.0,
+                                      datetime(2024, 6, 21, 19, 0, tzinfo=timezone.utc))
+    at_sea_level = sun_position_from_site(scene.site.latitude_deg, scene.site.longitude_deg, 0.0,
+                                          datetime(2024, 6, 21, 19, 0, tzinfo=timezone.utc))
+    assert abs(expected.altitude_deg - at_sea_level.altitude_deg) > 5e-6   # the test can tell them apart
+    assert sun.altitude_deg == pytest.approx(expected.altitude_deg, abs=1e-9)
+    assert sun.azimuth_deg == pytest.approx(expected.azimuth_deg, abs=1e-9)
