@@ -30,6 +30,7 @@ import tomllib
 from render.scene.assembly import build_scene, config_number
 from render.scene.mesh_readers import read_mesh_files
 from render.scene.model import FILE_TO_LOCAL, UNITS, Camera, Scene, SceneError, Site
+from render.scene.rad_tessellation import CHORDAL_ERROR_M
 
 #: Default reflectance of a material that scene.toml does not name [-].
 DEFAULT_ALBEDO = 0.5
@@ -127,7 +128,7 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
         units = "m"
         notes.append("units m (default for a bare mesh)")
     scale = _check_units(units, where)
-    v, f, g, reflectance, file_notes = read_mesh_files([p])
+    v, f, g, reflectance, file_notes = read_mesh_files([p], metres_per_unit=scale)
     return build_scene(p.stem, p, v, f, g, unit_scale=scale, up_axis=up_axis,
                   albedo_by_material=reflectance, default_albedo=DEFAULT_ALBEDO, site=None,
                   camera_spec=None, notes=notes + file_notes, where=where, mesh_format=suffix, units_defaulted=units_defaulted)
@@ -154,6 +155,9 @@ def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
         raise SceneError(f"{where}: mesh.path must be a string (or a list of Radiance files, materials first)")
     up_axis = _check_up(up if up is not None else mesh["up"], where, "mesh.up")
     scale = _check_units(units if units is not None else mesh["units"], where, "mesh.units")
+    chordal_error = config_number(mesh.get("chordal_error", CHORDAL_ERROR_M), where, "mesh.chordal_error")
+    if not chordal_error > 0.0:
+        raise SceneError(f"{where}: mesh.chordal_error must be > 0 m, got {chordal_error:g} m")
     name = data.get("name", p.parent.name)
     if not isinstance(name, str):
         raise SceneError(f"{where}: name must be a string")
@@ -210,7 +214,7 @@ def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
     mesh_paths = [Path(item) if Path(item).is_absolute() else (p.parent / item).resolve() for item in listed]
     mesh_path = mesh_paths[-1]
     try:
-        v, f, g, reflectance, file_notes = read_mesh_files(mesh_paths)
+        v, f, g, reflectance, file_notes = read_mesh_files(mesh_paths, chordal_error, scale)
     except SceneError as exc:
         raise SceneError(f"{where}: mesh.path: {exc}") from exc
     return build_scene(name, p, v, f, g, unit_scale=scale, up_axis=up_axis,

@@ -15,6 +15,7 @@ import numpy as np
 
 from render.scene.model import SceneError
 from render.scene.rad_reader import read_rad
+from render.scene.rad_tessellation import CHORDAL_ERROR_M
 
 #: Mesh formats the loader accepts.
 MESH_SUFFIXES = (".obj", ".gltf", ".glb", ".stl", ".ply", ".rad")
@@ -119,9 +120,11 @@ def _read_trimesh(path: Path):
     return np.concatenate(vs), np.concatenate(fs), groups
 
 
-def read_mesh_files(paths: list[Path]) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, float], list[str]]:
+def read_mesh_files(paths: list[Path], chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: float = 1.0
+                    ) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, float], list[str]]:
     """Vertices, faces, per-face group names, reflectance per group read from the file, and the
-    reader's notes, of one mesh file or of Radiance files read as one (materials first)."""
+    reader's notes, of one mesh file or of Radiance files read as one (materials first; their
+    curved surfaces within ``chordal_error_m`` [m], the files' lengths ``metres_per_unit`` m)."""
     for path in paths:
         if not path.exists():
             raise SceneError(f"{path}: mesh file not found")
@@ -136,6 +139,6 @@ def read_mesh_files(paths: list[Path]) -> tuple[np.ndarray, np.ndarray, list[str
         raise SceneError(f"{path}: unsupported mesh format {suffix!r} "
                          f"(supported: {', '.join(MESH_SUFFIXES)})")
     if suffix in RADIANCE_SUFFIXES:
-        rad = read_rad(paths)
+        rad = read_rad(paths, chordal_error_m, metres_per_unit)
         return rad.vertices, rad.faces, rad.groups, rad.reflectance, rad.notes
     return (*(_read_obj(path) if suffix == ".obj" else _read_trimesh(path)), {}, [])

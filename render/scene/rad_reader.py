@@ -16,9 +16,10 @@ scene.toml's ``[materials]`` and ``grid --facade MATERIAL`` address them as in a
   polygons by ear clipping in their own plane (``mapbox_earcut``). A polygon that returns to one of
   its vertices is a seamed outline: it is cut there into rings, and a ring inside an odd number of
   others is a hole, as Radiance's crossing count makes it whichever way it is drawn.
-- ``ring``, ``cylinder``/``tube``, ``cone``/``cup``: tessellated with ``SEGMENTS`` sides (a
-  32-gon's area is 0.6 % under the circle's); ``sphere``/``bubble``: an icosphere of 1280
-  triangles (0.5 % under the sphere's area). A negative radius turns the surface inside out.
+- ``ring``, ``cylinder``/``tube``, ``cone``/``cup``, ``sphere``/``bubble``: tessellated to a
+  chordal error (``rad_tessellation``: 5 mm by default, scene.toml's mesh.chordal_error), so that
+  a small surface costs few triangles (a 2 cm sphere 20, a 0.5 m one 1280); a note gives the
+  triangles made. A negative radius turns the surface inside out.
 
 What is not drawn, each counted in a note: surfaces whose material lets light through or emits
 it (glass, trans with a transmission, BSDF, glow, light, an ``illum`` without an opaque alternate
@@ -47,7 +48,14 @@ from pathlib import Path
 import numpy as np
 
 from render.scene.model import SceneError
-from render.scene.rad_tessellation import tessellate_frustum, tessellate_sphere, triangulate_surfaces
+from render.scene.rad_tessellation import (
+    CHORDAL_ERROR_M,
+    circle_segments,
+    sphere_subdivisions,
+    tessellate_frustum,
+    tessellate_sphere,
+    triangulate_surfaces,
+)
 
 SURFACES = frozenset({"polygon", "ring", "cylinder", "tube", "cone", "cup", "sphere", "bubble"})
 REFUSED_SURFACES = frozenset({"instance", "mesh"})
@@ -255,8 +263,11 @@ def _grey(material: Primitive | None) -> float | None:
     return float(np.clip(np.dot(BRIGHT_RGB, material.reals[:3]), 0.0, 1.0))
 
 
-def read_rad(paths) -> RadMesh:
-    """Read Radiance scene files' surfaces as triangles, the files in order as one (see the module doc)."""
+def read_rad(paths, chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: float = 1.0) -> RadMesh:
+    """Read Radiance scene files' surfaces as triangles, the files in order as one (see the module
+    doc); curved surfaces within ``chordal_error_m`` [m] of their triangles, the files' lengths
+    being ``metres_per_unit`` metres."""
+    tolerance = float(chordal_error_m) / float(metres_per_unit)   # in the files' units
     files = [Path(p) for p in (paths if isinstance(paths, (list, tuple)) else [paths])]
     texts = []
     for p in files:
@@ -302,12 +313,16 @@ def read_rad(paths) -> RadMesh:
         if prim.kind == "polygon":
             polygons.append((_polygon_points(prim), material))
             continue
-        surface = _curved(prim)
+        surface = _curved(prim, tolerance)
         if surface is None:
             count("degenerate")
         else:
             curved.append((*surface, material))
     notes = _notes(counts, undefined)
+    if curved:
+        triangles = sum(len(f) for _, f, _ in curved)
+        notes.append(f"{len(curved)} curved surfaces tessellated to within {chordal_error_m * 1000:g} mm "
+                     f"(mesh.chordal_error): {triangles} triangles")
     vertices, faces, groups = triangulate_surfaces(polygons, curved)
     if not len(faces):
         raise SceneError(f"{', '.join(map(str, files))}: no opaque surface to draw"
@@ -350,9 +365,10 @@ def _polygon_points(prim: Primitive) -> np.ndarray:
     return np.asarray(r, dtype=np.float64).reshape(-1, 3)
 
 
-def _curved(prim: Primitive) -> tuple[np.ndarray, np.ndarray] | None:
-    """Vertices and triangles of a ring, cylinder, cone or sphere (and their inward twins); None
-    for a degenerate one (zero radius or axis), which Radiance skips with a warning."""
+def _curved(prim: Primitive, tolerance: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """Vertices and triangles of a ring, cylinder, cone or sphere (and their inward twins), within
+    ``tolerance`` (the file's units) of the surface; None for a degenerate one (zero radius or
+    axis), which Radiance skips with a warning."""
     need = REAL_COUNTS[prim.kind]
     r = np.asarray(prim.reals, dtype=np.float64)
     if len(r) != need:
@@ -361,7 +377,7 @@ def _curved(prim: Primitive) -> tuple[np.ndarray, np.ndarray] | None:
     if prim.kind in ("sphere", "bubble"):
         if r[3] == 0.0:
             return None
-        v, f = tessellate_sphere(r[:3], abs(r[3]))
+        v, f = tessellate_sphere(r[:3], abs(r[3]), sphere_subdivisions(abs(r[3]), tolerance))
         return v, (f[:, ::-1] if inward != (r[3] < 0) else f)
     axis = r[3:6] if prim.kind == "ring" else r[3:6] - r[:3]
     r0, r1 = r[6], (r[6] if prim.kind in ("cylinder", "tube") else r[7])
@@ -369,5 +385,6 @@ def _curved(prim: Primitive) -> tuple[np.ndarray, np.ndarray] | None:
         return None
     if prim.kind != "ring" and r0 * r1 < 0.0:
         raise SceneError(f"{prim.where}: {prim.kind} {prim.ident!r} has radii of both signs ({r0:g}, {r1:g})")
-    v, f = tessellate_frustum(r[:3], axis, abs(r0), abs(r1), ring=prim.kind == "ring")
+    v, f = tessellate_frustum(r[:3], axis, abs(r0), abs(r1), ring=prim.kind == "ring",
+                              segments=circle_segments(max(abs(r0), abs(r1)), tolerance))
     return v, (f[:, ::-1] if inward != (min(r0, r1) < 0) else f)

@@ -6,8 +6,11 @@ curved surfaces' tessellations, for :mod:`render.scene.rad_reader`.
   ring inside an odd number of others (crossing count, as Radiance's ``inface``) is a hole. Each
   triangle faces along the outline's normal by Newell's method (its vertex order, as Radiance
   reads it).
-- Rings, cylinders and cones: ``SEGMENTS`` sides; spheres: trimesh's icosphere (3 subdivisions,
-  1280 triangles).
+- Rings, cylinders and cones: a regular polygon of n sides, the fewest whose chordal error
+  r·(1 − cos(π/n)) is at most the tolerance (``CHORDAL_ERROR_M`` by default), from
+  ``MIN_SEGMENTS`` to ``MAX_SEGMENTS``; spheres: trimesh's icosphere at the fewest subdivisions
+  whose faces lie within the tolerance of the sphere (20 triangles for a 2 cm knob, 1280 for a
+  0.5 m ball), at most ``MAX_SPHERE_SUBDIVISIONS``.
 """
 from __future__ import annotations
 
@@ -16,7 +19,52 @@ import numpy as np
 
 from render.scene.geometry import orthonormal_basis
 
-SEGMENTS = 32
+#: Largest distance [m] between a curved surface and its triangles, by default (scene.toml's
+#: mesh.chordal_error): a 0.25 m column gets 16 sides, a 1 m one 32, a 5 cm rail 8.
+CHORDAL_ERROR_M = 0.005
+MIN_SEGMENTS = 8
+MAX_SEGMENTS = 128
+MAX_SPHERE_SUBDIVISIONS = 4      # 5120 triangles
+
+
+def circle_segments(radius: float, tolerance: float) -> int:
+    """Sides n of the regular polygon inscribed in a circle of ``radius`` whose chordal error
+    r·(1 − cos(π/n)) is at most ``tolerance`` (same units), within MIN_SEGMENTS..MAX_SEGMENTS."""
+    ratio = float(tolerance) / float(radius) if radius > 0 else 1.0
+    if ratio >= 1.0:
+        return MIN_SEGMENTS
+    n = int(np.ceil(np.pi / np.arccos(1.0 - ratio) - 1e-9))
+    return int(min(MAX_SEGMENTS, max(MIN_SEGMENTS, n)))
+
+
+def _icosphere(subdivisions: int):
+    import trimesh
+
+    return trimesh.creation.icosphere(subdivisions=subdivisions)
+
+
+_SPHERE_DEPTH: dict[int, float] = {}
+
+
+def icosphere_depth(subdivisions: int) -> float:
+    """Largest depth of the unit icosphere's faces below the unit sphere: 1 − the least distance of
+    a face's plane from the centre (its chordal error per unit radius)."""
+    if subdivisions not in _SPHERE_DEPTH:
+        sphere = _icosphere(subdivisions)
+        v, f = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+        n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        _SPHERE_DEPTH[subdivisions] = float(1.0 - np.abs(np.einsum("ij,ij->i", n, v[f[:, 0]])).min())
+    return _SPHERE_DEPTH[subdivisions]
+
+
+def sphere_subdivisions(radius: float, tolerance: float) -> int:
+    """The fewest icosphere subdivisions whose faces lie within ``tolerance`` of a sphere of
+    ``radius`` (same units), at most MAX_SPHERE_SUBDIVISIONS."""
+    for level in range(MAX_SPHERE_SUBDIVISIONS + 1):
+        if radius * icosphere_depth(level) <= tolerance:
+            return level
+    return MAX_SPHERE_SUBDIVISIONS
 
 
 def triangulate_surfaces(polygons: list, curved: list) -> tuple[np.ndarray, np.ndarray, list[str]]:
@@ -147,16 +195,18 @@ def _polygon_triangles(points: np.ndarray) -> np.ndarray:
     return tri
 
 
-def tessellate_frustum(p0: np.ndarray, axis: np.ndarray, r0: float, r1: float, ring: bool = False):
+def tessellate_frustum(p0: np.ndarray, axis: np.ndarray, r0: float, r1: float, ring: bool = False,
+                       segments: int = 32):
     """Side of a truncated cone from p0 (radius r0) to p0 + axis (radius r1), facing outwards;
-    with ``ring``, the annulus at p0 between radii r0 and r1, facing along the axis."""
+    with ``ring``, the annulus at p0 between radii r0 and r1, facing along the axis; ``segments``
+    sides (``circle_segments``)."""
     (u,), (w,) = orthonormal_basis((axis / np.linalg.norm(axis))[None])
-    angle = 2.0 * np.pi * np.arange(SEGMENTS) / SEGMENTS
-    rim = np.cos(angle)[:, None] * u + np.sin(angle)[:, None] * w          # (SEGMENTS, 3)
+    angle = 2.0 * np.pi * np.arange(segments) / segments
+    rim = np.cos(angle)[:, None] * u + np.sin(angle)[:, None] * w          # (segments, 3)
     v = np.vstack([p0 + r0 * rim, (p0 if ring else p0 + axis) + r1 * rim])
-    i = np.arange(SEGMENTS)
-    j = (i + 1) % SEGMENTS
-    f = np.vstack([np.stack([i, j, j + SEGMENTS], axis=1), np.stack([i, j + SEGMENTS, i + SEGMENTS], axis=1)])
+    i = np.arange(segments)
+    j = (i + 1) % segments
+    f = np.vstack([np.stack([i, j, j + segments], axis=1), np.stack([i, j + segments, i + segments], axis=1)])
     a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
     f = f[np.linalg.norm(np.cross(b - a, c - a), axis=1) > 1e-12 * max(r0, r1) ** 2]   # a cone's apex: no slivers
     # Every triangle winds the same way: turn them all if the first faces away from where it should.
@@ -165,8 +215,7 @@ def tessellate_frustum(p0: np.ndarray, axis: np.ndarray, r0: float, r1: float, r
     return v, (f if np.cross(b - a, c - a) @ facing > 0 else f[:, ::-1])
 
 
-def tessellate_sphere(centre: np.ndarray, radius: float):
-    import trimesh
-
-    sphere = trimesh.creation.icosphere(subdivisions=3)
+def tessellate_sphere(centre: np.ndarray, radius: float, subdivisions: int = 3):
+    """An icosphere of ``subdivisions`` (``sphere_subdivisions``) around ``centre``, facing out."""
+    sphere = _icosphere(subdivisions)
     return np.asarray(sphere.vertices) * radius + centre, np.asarray(sphere.faces, dtype=np.int64)

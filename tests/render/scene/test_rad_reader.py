@@ -8,7 +8,7 @@ import pytest
 from app.cli import main
 from render.scene import SceneError, load_scene
 from render.scene.rad_reader import read_rad
-from render.scene.rad_tessellation import SEGMENTS
+from render.scene.rad_tessellation import CHORDAL_ERROR_M
 
 MATERIALS = """\
 # materials
@@ -76,13 +76,18 @@ wall_mat cone spire   0 0 8  9 0 0  9 0 2  1 0
 wall_mat sphere ball   0 0 4  0 9 1  0.5
 """
     mesh = read_rad(write(tmp_path, text))
-    polygon = np.sin(2 * np.pi / SEGMENTS) * SEGMENTS / (2 * np.pi)   # inscribed 32-gon / circle
+
+    def sides(radius):   # the fewest sides whose chord stays within 5 mm of the circle
+        return max(8, int(np.ceil(np.pi / np.arccos(1.0 - 0.005 / radius))))
+
+    assert (sides(1.0), sides(0.25)) == (32, 16) and CHORDAL_ERROR_M == 0.005
+    polygon = np.sin(2 * np.pi / sides(1.0)) * sides(1.0) / (2 * np.pi)   # inscribed 32-gon / circle
     a = areas(mesh)
     v = mesh.vertices[mesh.faces].mean(axis=1)
     disc, column = np.abs(v[:, 2]) < 1e-9, (np.abs(v[:, 0] - 5) < 0.3) & (np.abs(v[:, 1]) < 0.3)
     spire, ball = np.abs(v[:, 0] - 9) < 1.1, np.abs(v[:, 1] - 9) < 0.6
     assert a[disc].sum() == pytest.approx(np.pi * (1.0 - 0.25) * polygon, rel=1e-9)
-    assert a[column].sum() == pytest.approx(2 * np.pi * 0.25 * 3 * np.sin(np.pi / SEGMENTS) * SEGMENTS / np.pi, rel=1e-9)
+    assert a[column].sum() == pytest.approx(2 * 0.25 * 3 * np.sin(np.pi / sides(0.25)) * sides(0.25), rel=1e-9)
     assert a[spire].sum() == pytest.approx(np.pi * 1 * np.hypot(1, 2), rel=0.01)
     assert a[ball].sum() == pytest.approx(4 * np.pi * 0.25, rel=0.012)
     assert (a > 0).all()   # no slivers at the cone's apex
@@ -282,3 +287,61 @@ def test_probe_under_a_roof_light_matches_the_view_factor(tmp_path, gl_context):
     off = np.pi * 1000 * (corner_view_factor(1.75, 1.25, 3) + corner_view_factor(1.75, 0.25, 3)
                           - corner_view_factor(0.25, 1.25, 3) - corner_view_factor(0.25, 0.25, 3))
     np.testing.assert_allclose(lux, [centre, off], rtol=0.005)   # measured: 0.03 %, 0.06 %
+
+
+def test_curved_surfaces_cost_triangles_by_their_size_within_the_chordal_error(tmp_path):
+    """A curved surface is cut into as few triangles as keep it within the chordal error (5 mm
+    by default): every rim chord's midpoint and every sphere face lies within it of the true
+    surface, a small sphere costs tens of triangles, a large one more, and the note says how many."""
+    text = MATERIALS + """
+wall_mat sphere knob   0 0 4  0 0 1  0.02
+wall_mat sphere ball   0 0 4  5 0 1  0.5
+wall_mat cylinder rail   0 0 7  0 5 0  4 5 0  0.05
+wall_mat cylinder column   0 0 7  9 0 0  9 0 3  1.0
+"""
+    mesh = read_rad(write(tmp_path, text))
+    v, f = mesh.vertices, mesh.faces
+    centre = v[f].mean(axis=1)
+    knob, ball = np.linalg.norm(centre - [0, 0, 1], axis=1) < 0.1, np.linalg.norm(centre - [5, 0, 1], axis=1) < 0.6
+    rail, column = np.abs(centre[:, 1] - 5) < 0.1, np.abs(centre[:, 0] - 9) < 1.1
+    assert knob.sum() == 20 and ball.sum() == 1280        # icosphere levels 0 and 3
+    for mask, c, r in ((knob, [0, 0, 1], 0.02), (ball, [5, 0, 1], 0.5)):
+        a, b, d = (v[f[mask, i]] for i in range(3))
+        n = np.cross(b - a, d - a)
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        depth = r - np.abs(np.einsum("ij,ij->i", n, a - np.asarray(c, float)))   # face plane below the sphere
+        assert depth.max() <= 0.005 + 1e-12
+    for mask, axis_xy, r, expected_sides in ((rail, None, 0.05, 8), (column, (9.0, 0.0), 1.0, 32)):
+        edges = np.concatenate([f[mask][:, [0, 1]], f[mask][:, [1, 2]], f[mask][:, [2, 0]]])
+        a, b = v[edges[:, 0]], v[edges[:, 1]]
+        if axis_xy is None:       # the rail runs along x at y = 5, z = 0
+            off = np.stack([(a + b)[:, 1] / 2 - 5, (a + b)[:, 2] / 2], axis=1)
+            along = np.abs(a[:, 0] - b[:, 0]) < 1e-9
+        else:                     # the column stands along z
+            off = (a + b)[:, :2] / 2 - np.asarray(axis_xy)
+            along = np.abs(a[:, 2] - b[:, 2]) < 1e-9
+        rim = along & (np.linalg.norm(a - b, axis=1) < 2 * r)
+        assert (r - np.linalg.norm(off[rim], axis=1)).max() <= 0.005 + 1e-12
+        assert mask.sum() == 2 * expected_sides
+    assert "4 curved surfaces tessellated to within 5 mm (mesh.chordal_error): " f"{len(f)} triangles" in mesh.notes
+    finer = read_rad(write(tmp_path, text), chordal_error_m=0.001)
+    assert len(finer.faces) > len(f)
+
+
+def test_scene_toml_sets_the_chordal_error_in_metres_whatever_the_files_units(tmp_path):
+    """mesh.chordal_error is in metres: a 2 ft (0.61 m) sphere in a file in feet is cut as a
+    0.61 m sphere is; a coarser error costs fewer triangles, and a bad one is refused."""
+    write(tmp_path, MATERIALS + "wall_mat sphere ball  0 0 4  0 0 3  2\n", name="ball.rad")
+
+    def faces(extra, units="ft"):
+        toml = write(tmp_path, f'[mesh]\npath = "ball.rad"\nunits = "{units}"\nup = "z"\n{extra}', name="scene.toml")
+        return len(load_scene(toml).faces)
+
+    radius_m = 2 * 0.3048
+    level = next(s for s in range(5) if radius_m * [0.20535, 0.06583, 0.01775, 0.00453, 0.00114][s] <= 0.005)
+    assert faces("") == 20 * 4 ** level == 1280
+    assert faces("chordal_error = 0.05\n") == 80 < faces("")
+    assert faces("", units="m") == 5120            # a 2 m sphere
+    for bad in ("0", "-1", '"fine"'):
+        with pytest.raises(SceneError, match="chordal_error"):
+            faces(f"chordal_error = {bad}\n")
