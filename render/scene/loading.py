@@ -28,7 +28,7 @@ import numpy as np
 import tomllib
 
 from render.scene.assembly import build_scene, config_number
-from render.scene.mesh_readers import read_mesh_files
+from render.scene.mesh_readers import MESH_SUFFIXES, mesh_format, read_mesh_files
 from render.scene.model import FILE_TO_LOCAL, UNITS, Camera, Scene, SceneError, Site
 from render.scene.rad_tessellation import CHORDAL_ERROR_M
 
@@ -105,12 +105,18 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
     if p.suffix.lower() == ".toml":
         return _load_scene_toml(p, up, units)
     where = str(p)
-    suffix = p.suffix.lower()
+    suffix = mesh_format(p)
     notes: list[str] = []
+    if suffix and not p.suffix:
+        notes.append("read as a Radiance scene by its content (no file extension)")
     if not p.exists():  # a missing file is reported as such, before any complaint about --up
         if not suffix:
             raise SceneError(f"{where}: no such scene folder or file")
         raise SceneError(f"{where}: mesh file not found")
+    if not suffix and p.is_file():
+        raise SceneError(f"{where}: no file extension, and the file does not read as a Radiance scene (no line "
+                         "'modifier type identifier' of a known type first); give it its format's extension "
+                         f"({', '.join(MESH_SUFFIXES)})")
     if up is None:
         if suffix in (".gltf", ".glb"):
             up = "y"

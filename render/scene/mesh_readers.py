@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from render.scene.model import SceneError
-from render.scene.rad_reader import read_rad
+from render.scene.rad_reader import is_radiance_text, read_rad
 from render.scene.rad_tessellation import CHORDAL_ERROR_M
 
 #: Mesh formats the loader accepts.
@@ -120,6 +120,15 @@ def _read_trimesh(path: Path):
     return np.concatenate(vs), np.concatenate(fs), groups
 
 
+def mesh_format(path: Path) -> str:
+    """The format of a mesh file by its suffix (lower case), or ".rad" for a file without one that
+    reads as a Radiance scene (``is_radiance_text``)."""
+    suffix = Path(path).suffix.lower()
+    if not suffix and Path(path).is_file() and is_radiance_text(path):
+        return ".rad"
+    return suffix
+
+
 def read_mesh_files(paths: list[Path], chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: float = 1.0
                     ) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, float], list[str]]:
     """Vertices, faces, per-face group names, reflectance per group read from the file, and the
@@ -130,7 +139,7 @@ def read_mesh_files(paths: list[Path], chordal_error_m: float = CHORDAL_ERROR_M,
             raise SceneError(f"{path}: mesh file not found")
         if not path.is_file():
             raise SceneError(f"{path}: not a file")
-    suffixes = [path.suffix.lower() for path in paths]
+    suffixes = [mesh_format(path) for path in paths]
     if len(paths) > 1 and not set(suffixes) <= set(RADIANCE_SUFFIXES):
         raise SceneError(f"{', '.join(map(str, paths))}: only Radiance files ({', '.join(RADIANCE_SUFFIXES)}) "
                          "are read several as one")

@@ -72,6 +72,31 @@ PATTERNS = frozenset({
     "colortext", "brighttext", "spectrum", "specfile", "specfunc", "specdata", "specpict",
 })
 MIXTURES = frozenset({"mixfunc", "mixdata", "mixpict", "mixtext"})
+#: The primitive types a Radiance scene may start with (after comments and commands).
+PRIMITIVE_TYPES = SURFACES | REFUSED_SURFACES | MATERIALS | PATTERNS | MIXTURES | {"source", "alias"}
+
+
+def is_radiance_text(path, sample_bytes: int = 65536) -> bool:
+    """Whether a file reads as a Radiance scene: text whose first line that is neither a comment
+    (``#``) nor a command (``!``, itself Radiance's) is ``modifier type identifier`` of a known
+    type. For files named without an extension (``cabin``, ``furniture``: the usual naming)."""
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(sample_bytes)
+    except OSError:
+        return False
+    if b"\0" in head:
+        return False
+    for line in head.decode("utf-8", errors="replace").splitlines():
+        words = line.split("#", 1)[0].split()
+        if not words:
+            continue
+        if words[0].startswith("!"):
+            return True
+        return len(words) >= 3 and words[1] in PRIMITIVE_TYPES
+    return False
+
+
 #: Materials that let light through or emit it: their surfaces are openings.
 OPENING_MATERIALS = frozenset({
     "glass", "dielectric", "interface", "trans", "trans2", "transfunc", "transdata", "BSDF", "aBSDF",
@@ -321,7 +346,8 @@ def read_rad(paths, chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: f
     notes = _notes(counts, undefined)
     if curved:
         triangles = sum(len(f) for _, f, _ in curved)
-        notes.append(f"{len(curved)} curved surfaces tessellated to within {chordal_error_m * 1000:g} mm "
+        notes.append(f"{len(curved)} curved surface{'s' if len(curved) != 1 else ''} tessellated to within "
+                     f"{chordal_error_m * 1000:g} mm "
                      f"(mesh.chordal_error): {triangles} triangles")
     vertices, faces, groups = triangulate_surfaces(polygons, curved)
     if not len(faces):

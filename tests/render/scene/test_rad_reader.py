@@ -345,3 +345,22 @@ def test_scene_toml_sets_the_chordal_error_in_metres_whatever_the_files_units(tm
     for bad in ("0", "-1", '"fine"'):
         with pytest.raises(SceneError, match="chordal_error"):
             faces(f"chordal_error = {bad}\n")
+
+
+def test_a_radiance_file_without_an_extension_is_read_by_its_content(tmp_path):
+    """Radiance models are usually named without an extension (``cabin``, ``furniture``): such a
+    file is read as Radiance when its first line that is not a comment or a command is
+    ``modifier type identifier``, alone or in scene.toml's list; another file without an extension
+    is refused with the reason, not with a question about its up axis."""
+    write(tmp_path, MATERIALS, name="materials")
+    write(tmp_path, "# a cabin\n\nwall_mat polygon floor 0 0 12  0 0 0 1 0 0 1 1 0 0 1 0\n", name="cabin")
+    scene = load_scene(tmp_path / "cabin")
+    assert len(scene.faces) == 2 and "read as a Radiance scene by its content" in " ".join(scene.report.notes)
+    toml = write(tmp_path, '[mesh]\npath = ["materials", "cabin"]\nunits = "m"\nup = "z"\n', name="scene.toml")
+    assert np.allclose(load_scene(toml).face_albedo, 0.5)       # the materials file's grey
+    write(tmp_path, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", name="mystery")
+    with pytest.raises(SceneError, match="no file extension, and the file does not read as a Radiance scene"):
+        load_scene(tmp_path / "mystery")
+    (tmp_path / "blob").write_bytes(b"\x00\x01polygon floor\n")
+    with pytest.raises(SceneError, match="no file extension"):
+        load_scene(tmp_path / "blob")
