@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import math
 import re
+import shlex
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -190,7 +191,8 @@ class _Words:
 
 
 def _primitives(words: _Words, notes: dict):
-    """Each primitive in file order; sky commands counted in ``notes``, other commands refused."""
+    """Each primitive in file order; sky commands counted in ``notes``, the others listed there
+    (``read_rad`` refuses them all at once)."""
     while (start := words.at_start()) is not None:
         where, modifier, command = start
         if modifier == "!":
@@ -198,8 +200,8 @@ def _primitives(words: _Words, notes: dict):
             if program in SKY_COMMANDS:
                 notes.setdefault("sky", []).append(program)
                 continue
-            raise SceneError(f"{where}: inline command '!{command}' is not run by this reader; run it and load "
-                             "its output (e.g. `xform ... > out.rad`)")
+            notes.setdefault("commands", []).append(f"{where}: !{command}")
+            continue
         kind, ident = words.take(2, "a primitive type and an identifier", where)
         if kind == "alias":
             yield Primitive(where, modifier, kind, ident, original=words.take(1, "the aliased identifier", where)[0])
@@ -343,6 +345,12 @@ def read_rad(paths, chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: f
             count("degenerate")
         else:
             curved.append((*surface, material))
+    if counts.get("commands"):
+        listed = counts["commands"]
+        names = " ".join(shlex.quote(p.name) for p in files)
+        raise SceneError(f"{len(listed)} inline command{'s' if len(listed) != 1 else ''} that this reader does not "
+                         "run:\n  " + "\n  ".join(listed) + "\nexpand them with Radiance's xform, which runs them: "
+                         f"`cd {shlex.quote(str(files[-1].parent))} && xform {names} > flat.rad`, and load flat.rad")
     notes = _notes(counts, undefined)
     if curved:
         triangles = sum(len(f) for _, f, _ in curved)

@@ -232,7 +232,7 @@ undefined_mat polygon far
 
 
 @pytest.mark.parametrize("text, match", [
-    ("!xform -t 1 0 0 room.rad\n", r"scene\.rad:1: inline command '!xform -t 1 0 0 room\.rad' is not run"),
+    ("!xform -t 1 0 0 room.rad\n", r"1 inline command that this reader does not run:\n  .*scene\.rad:1: !xform -t 1 0 0 room\.rad"),
     ("void plastic m\n0\n0\n5 .5 .5 .5 0 0\nm polygon p\n0\n0\n8 0 0 0 1 0 0 1 1\n",
      r"scene\.rad:5: polygon 'p' needs 3 reals per vertex and at least 3 vertices, got 8"),
     ("void plastic m\n0\n0\n5 .5 .5 .5 0\n", r"scene\.rad:1: file ends inside a primitive \(expected real arguments\)"),
@@ -364,3 +364,19 @@ def test_a_radiance_file_without_an_extension_is_read_by_its_content(tmp_path):
     (tmp_path / "blob").write_bytes(b"\x00\x01polygon floor\n")
     with pytest.raises(SceneError, match="no file extension"):
         load_scene(tmp_path / "blob")
+
+
+def test_every_inline_command_is_listed_in_one_refusal_with_the_xform_line(tmp_path):
+    """A model whose inline commands were not expanded is refused once, with every command (file
+    and line) and the xform command line that expands them, not one command per attempt; sky
+    commands are still left out with a note."""
+    write(tmp_path, MATERIALS, name="materials")
+    write(tmp_path, "!genbox wall_mat box 1 1 1\nwall_mat polygon floor 0 0 12  0 0 0 1 0 0 1 1 0 0 1 0\n"
+                    "!gensky 6 21 12 +s\n!xform -t 2 0 0 chair.rad\n", name="cabin")
+    with pytest.raises(SceneError) as info:
+        read_rad([tmp_path / "materials", tmp_path / "cabin"])
+    message = str(info.value)
+    assert message.startswith("2 inline commands that this reader does not run:")
+    assert "cabin:1: !genbox wall_mat box 1 1 1" in message and "cabin:4: !xform -t 2 0 0 chair.rad" in message
+    assert "gensky" not in message
+    assert f"`cd {tmp_path} && xform materials cabin > flat.rad`" in message
