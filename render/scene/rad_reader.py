@@ -263,6 +263,27 @@ def _material(defined: dict[str, Primitive], modifier: str) -> tuple[str, Primit
     return label or name, None
 
 
+def _patterns(defined: dict[str, Primitive], modifier: str) -> list[str]:
+    """The types of the textures and patterns that modify a surface: on the way from its modifier
+    to its material (obj2rad's ``T-nor``) and on that material's own modifiers (``void brightfunc
+    dirt`` / ``dirt plastic wall``)."""
+    name, seen, found, material_seen = modifier, set(), [], False
+    while name != "void" and name in defined and name not in seen:
+        seen.add(name)
+        prim = defined[name]
+        if prim.kind == "alias":
+            name = prim.original
+            continue
+        if prim.kind in PATTERNS:
+            found.append(prim.kind)
+        elif material_seen:
+            break              # a modifier of the material's modifiers that is not a pattern
+        else:
+            material_seen = True
+        name = prim.modifier
+    return found
+
+
 def _classify(defined: dict[str, Primitive], modifier: str) -> tuple[str, str, Primitive | None]:
     """(what the surface is, its group's name, its material): what is "opaque", "void",
     "undefined", "antimatter", "mixture" (drawn, opaque) or an opening material's type."""
@@ -337,6 +358,10 @@ def read_rad(paths, chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: f
             undefined.add(material)
         elif what == "mixture":
             count("mixture")
+        for kind in _patterns(defined, prim.modifier):
+            counts.setdefault("patterns", {})[kind] = counts.get("patterns", {}).get(kind, 0) + 1
+        if definition is not None and definition.kind in ("mirror", "metal", "metal2") and what == "opaque":
+            count(definition.kind)
         if prim.kind == "polygon":
             polygons.append((_polygon_points(prim), material))
             continue
@@ -388,6 +413,15 @@ def _notes(counts: dict, undefined: set[str]) -> list[str]:
         notes.append("left out: " + "; ".join(listed))
     if counts.get("mixture"):
         notes.append(f"{counts['mixture']} surfaces with a mixture of materials are read as opaque")
+    if counts.get("patterns"):
+        kinds = ", ".join(f"{kind} ×{n}" for kind, n in sorted(counts["patterns"].items()))
+        notes.append(f"textures and patterns ignored ({kinds}): their surfaces take their material's plain "
+                     "reflectance")
+    specular = [(counts.get(kind, 0), kind) for kind in ("mirror", "metal", "metal2")]
+    if any(n for n, _ in specular):
+        listed = ", ".join(f"{n} {kind}" for n, kind in specular if n)
+        notes.append(f"specular surfaces read as diffuse and opaque ({listed}): no mirror reflection (direct "
+                     "skylight only)")
     return notes
 
 

@@ -380,3 +380,45 @@ def test_every_inline_command_is_listed_in_one_refusal_with_the_xform_line(tmp_p
     assert "cabin:1: !genbox wall_mat box 1 1 1" in message and "cabin:4: !xform -t 2 0 0 chair.rad" in message
     assert "gensky" not in message
     assert f"`cd {tmp_path} && xform materials cabin > flat.rad`" in message
+
+
+def test_ignored_material_features_are_named_in_the_notes(tmp_path):
+    """Patterns and textures (ignored: the plain material's reflectance is used) and mirrors and
+    metals (read as diffuse, opaque) are named in the loader's notes, counted by type."""
+    text = MATERIALS + """
+void brightfunc dirt
+2 dirt dirt.cal
+0
+0
+dirt plastic dirty_wall
+0
+0
+5 .5 .5 .5 0 0
+void colorpict photo
+7 red green blue photo.hdr . frac(Lu) frac(Lv)
+0
+0
+photo plastic poster
+0
+0
+5 .4 .4 .4 0 0
+void mirror silver
+0
+0
+3 .9 .9 .9
+dirty_wall polygon a 0 0 12  0 0 0 1 0 0 1 1 0 0 1 0
+dirty_wall polygon b 0 0 12  2 0 0 3 0 0 3 1 0 2 1 0
+poster polygon c 0 0 12  4 0 0 5 0 0 5 1 0 4 1 0
+silver polygon d 0 0 12  6 0 0 7 0 0 7 1 0 6 1 0
+wall_mat texfunc bumps
+4 dx dy dz bump.cal
+0
+0
+bumps polygon e 0 0 12  8 0 0 9 0 0 9 1 0 8 1 0
+"""
+    notes = " ".join(read_rad(write(tmp_path, text)).notes)
+    assert "textures and patterns ignored (brightfunc ×2, colorpict ×1, texfunc ×1)" in notes
+    assert "specular surfaces read as diffuse and opaque (1 mirror)" in notes
+    plain = " ".join(read_rad(write(tmp_path, MATERIALS + "wall_mat polygon a 0 0 12  0 0 0 1 0 0 1 1 0 0 1 0\n",
+                                    name="plain.rad")).notes)
+    assert "textures" not in plain and "specular" not in plain
