@@ -80,6 +80,9 @@ class FileActions:
     def open_scene(self, path) -> bool:
         app = self.app
         path = Path(path)
+        if app.scheduler.busy:     # its renderers are running (events run in the render's progress)
+            app.window.show_message("Busy: open the scene when the render has finished")
+            return False
         try:
             scene = load_scene(path)
         except Exception as exc:  # noqa: BLE001 - shown, the app keeps the old scene

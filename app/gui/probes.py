@@ -27,6 +27,9 @@ class Probes:
         result = app.scheduler.last_result
         if result is None or app.scene is None:
             return None
+        if app.scheduler.busy:     # a render or grid is running on the renderers (events run in its progress)
+            app.window.show_message("Busy: click again when the render has finished")
+            return None
         if not result.mask[row, col]:
             self.missed()
             return None

@@ -64,6 +64,7 @@ class KeptState:
     sky_sum: KeptSum | None = None
     sun_sum: KeptSum | None = None
     refinement: object = None      # refinement.Refinement: the last edge refinement (kept, or scaled)
+    sky_vectors: np.ndarray | None = None   # the last rendered sky's V_k [lx] (kept with its bits)
 
     def keep_sky_visibility(self, vis: Visibility) -> None:
         """Keep ``vis`` as the sky's bits if it can be kept (streamed bits are consumed)."""
@@ -77,3 +78,4 @@ class KeptState:
         self.sky_visibility = self.sun_visibility = None
         self.sky_sum = self.sun_sum = None
         self.refinement = None
+        self.sky_vectors = None

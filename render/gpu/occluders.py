@@ -32,9 +32,7 @@ class Occluders:
         self.points = np.zeros((0, 3))      # (3·faces, 3) the occluders' vertices
         self.boxes = np.zeros((0, 2, 3))    # occluder_boxes of them
         self.solid_vertices = 0             # vertices of faces of closed solids, drawn first
-        #: Whether to draw sparse probes' windows with shadow_depth.glsl's instanced variant
-        #: (needs storage blocks in vertex shaders, which GL 4.3 does not promise).
-        self.use_windowed = True
+        self._use_windowed = True
         self._windowed = None
 
     def prepare(self, receiver_points: np.ndarray) -> Occluders:
@@ -60,6 +58,18 @@ class Occluders:
         self.boxes = occluder_boxes(occluding)
         self.key = key
         return self
+
+    @property
+    def use_windowed(self) -> bool:
+        """Whether sparse probes' windows are drawn with shadow_depth.glsl's instanced variant
+        (needs storage blocks in vertex shaders, which GL 4.3 does not promise)."""
+        return self._use_windowed
+
+    @use_windowed.setter
+    def use_windowed(self, value: bool) -> None:
+        if bool(value) != self._use_windowed:
+            self._use_windowed = bool(value)
+            self._release_buffers()     # the next prepare builds the vertex arrays for it
 
     @property
     def triangle_count(self) -> int:

@@ -1,4 +1,4 @@
-"""Load GLSL programs from ``render/shaders/*.glsl``.
+"""Load GLSL programs from ``render/gpu/shaders/*.glsl``.
 
 One program per file, its stages split by ``#if defined VERTEX_SHADER`` / ``FRAGMENT_SHADER`` /
 ``COMPUTE_SHADER`` (the moderngl-window convention); defines are prepended after ``#version``.

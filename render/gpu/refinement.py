@@ -56,7 +56,7 @@ class EdgeRefinement:
         return element_spread(sky_elements)
 
     def correct(self, kept: KeptState, receivers: Receivers, probes: int, coarse, finer: list,
-                settings: RenderSettings, progress, cancel) -> Refinement:
+                settings: RenderSettings, progress, cancel, visibility_key: str | None = None) -> Refinement:
         """Σ over each probe's edge elements of (its children's terms − its own term) [lx], level by level.
 
         ``finer``: the sky at Δ/2, Δ/4, …: level 1 replaces each edge element of the coarse sky by
@@ -65,7 +65,8 @@ class EdgeRefinement:
         rasterised only around the probes that refine its parent, so the cost grows with the
         probe × element pairs refined (at most REFINE_PAIR_LIMIT per level, the likeliest to
         change), not with probes × the union of their edges. The correction is kept for the same
-        sky and probes (a sun change redraws no map).
+        sky and probes (a sun change redraws no map). ``visibility_key``: the coarse sky's, as the
+        request plan made it (the render just kept those bits, with the blocker search).
         """
         levels = [coarse, *finer]
         resolution = settings.map_resolution(settings.shadow_resolution, receivers.sparse)
@@ -95,7 +96,7 @@ class EdgeRefinement:
             return Refinement(key, np.zeros(probes), 0, skipped=too_big)
         # The render just kept these bits (or drew nothing because its sum was kept: drawn now).
         vis, _ = self.visibility.compute(coarse_d, contributes, receivers, resolution, settings, kept.sky_visibility, None,
-                                         cancel, spread=element_spread(coarse))
+                                         cancel, spread=element_spread(coarse), key=visibility_key)
         kept.keep_sky_visibility(vis)
         if not vis.cacheable:
             vis.release()
@@ -223,14 +224,12 @@ class EdgeRefinement:
             fine_vis.release()
 
 
-
 def element_spread(sky_elements) -> np.ndarray | None:
     """tan of each element's angular radius (its blocker search's cone), at most tan 45°; None for
     a set of elements without bounds (directions and vectors only: no search)."""
     if sky_elements is None or not hasattr(sky_elements, "angular_radius"):
         return None
     return np.tan(np.minimum(sky_elements.angular_radius(), np.pi / 4))
-
 
 
 #: Rings of neighbours added around the elements whose state differs from a neighbour's: a thin
@@ -277,7 +276,6 @@ def grown(marks: np.ndarray, rings: int = 1) -> np.ndarray:
         out[:, :-1] |= marks[:, 1:]
         marks = out
     return marks
-
 
 
 def element_grid(elements) -> np.ndarray:

@@ -67,7 +67,7 @@ class Renderer:
         self.refinement = EdgeRefinement(self.visibility)
         self.kept = KeptState()
         self._generation = 0          # counts changes of the kept state: a request is planned against one
-        self._last_vectors = np.zeros((0, 3))
+        self._running = False         # a request is running (its progress callback may run events)
 
     # ---------------------------------------------------------------- state
     @property
@@ -178,14 +178,24 @@ class Renderer:
         """Run a planned request (once, and before any other request runs on this renderer)."""
         if request.consumed:
             raise RuntimeError("this render request has already run: plan another")
+        if self._running:
+            raise RuntimeError("a render request is already running on this renderer")
         if request.generation != self._generation or request.receivers is not self.receivers:
-            raise RuntimeError("this render request was planned before another request ran: plan it again")
+            raise RuntimeError("this render request was planned before another request ran, or before the "
+                               "renderer's kept state was invalidated or released: plan it again")
         request.consumed = True
+        self._running = True
+        try:
+            return self._run(request, progress, cancel, started)
+        finally:
+            self._running = False
+
+    def _run(self, request: RenderRequest, progress, cancel, started) -> RenderResult:
         ensure_current(self.ctx)
         t0 = time.perf_counter() if started is None else started
         self._generation += 1
         main_progress = progress
-        if request.refined and progress is not None:  # the render, then the refinement: one bar from 0 to 1
+        if request.refined is not None and progress is not None:  # the render, then the refinement: one bar
             main_progress = lambda f, message: progress(0.7 * f, message)  # noqa: E731
         result = self._components(request, main_progress, cancel)
         if request.probes is not None:
@@ -193,7 +203,7 @@ class Renderer:
             result.illuminance = result.illuminance[:n]
             result.sky_illuminance = result.sky_illuminance[:n]
             result.sun_illuminance = result.sun_illuminance[:n]
-            if request.refined:
+            if request.refined is not None:
                 self._refine(request, result, progress, cancel)
         else:
             self._as_image(request, result)
@@ -205,9 +215,9 @@ class Renderer:
         receivers, stats = request.receivers, RenderStats()
         sky = np.zeros(receivers.texels)
         slice_plan = request.sky.slice_plan if request.sky is not None else None
-        self._last_vectors = request.sky.vectors if request.sky is not None else np.zeros((0, 3))
         part = request.sky
         if part is not None and part.contributes.any():
+            self.kept.sky_vectors = part.vectors     # the last render's sky (element_contributions)
             kept = self.kept
             if part.level == 1.0:
                 sky, slice_plan = kept.sky_sum.values.copy(), kept.sky_sum.slice_plan
@@ -283,7 +293,8 @@ class Renderer:
         report = None if progress is None else (
             lambda f, message: progress(0.7 + 0.3 * f, f"edge refinement: {message}"))
         refinement = self.refinement.correct(self.kept, request.receivers, request.probes, request.sky_elements,
-                                             request.refined, request.settings, report, cancel)
+                                             request.refined, request.settings, report, cancel,
+                                             visibility_key=request.sky.visibility_key)
         _describe_refinement(result.plan, refinement)
         result.sky_illuminance = result.sky_illuminance + refinement.correction
         result.illuminance = result.illuminance + refinement.correction
@@ -332,9 +343,9 @@ class Renderer:
         """
         ensure_current(self.ctx)
         vis, receivers = self.kept.sky_visibility, self.receivers
-        if vis is None or receivers is None or not vis.cacheable:
+        if vis is None or vis.key is None or receivers is None or not vis.cacheable:
             raise RuntimeError("render first: no cached visibility")
-        return self.summation.element_contributions(vis, self._last_vectors, receivers)
+        return self.summation.element_contributions(vis, self.kept.sky_vectors, receivers)
 
 
 def _describe_refinement(plan: EffectPlan, refinement: Refinement) -> None:

@@ -42,7 +42,7 @@ class ShadowAtlas:
         return self._atlas
 
     def draw(self, fbo, vao, matrices: np.ndarray, batch: np.ndarray, origins: np.ndarray, resolution: int,
-                          windows: list | None = None):
+             windows: list | None = None):
         """Depth of the occluders for each element of the batch into its tile.
 
         One instanced draw for the batch: the vertex shader places instance i in tile i and clips
@@ -196,10 +196,8 @@ def window_limit(triangles: int, resolution: int) -> float:
     return 1.0 + FILL_SECONDS_PER_TEXEL * resolution ** 2 / draw
 
 
-
-
+#: Side of the texel blocks in which sparse probes' windows are merged [texels].
 WINDOW_CELL = 256
-
 
 
 def tiles_per_batch(resolution: int, maps: int, atlas_bytes: int) -> int:

@@ -22,7 +22,7 @@ layout(std430, binding = 1) buffer Visibility { uint visibility[]; };
 layout(std430, binding = 4) buffer HiddenWords { uint hidden_words[]; };
 // A receiver's texel index and the sine of its occluder ceiling (occluder_ceiling.glsl): no
 // occluder is seen above that elevation, so an element whose lowest direction lies above it is seen.
-// Bound to the run's receivers: a window of the request's queue (Renderer._visibility_chunks).
+// Bound to the run's receivers: a window of the request's queue (VisibilityPass.chunks).
 struct Receiver { uint texel; float ceiling; };
 layout(std430, binding = 3) readonly buffer Queue { Receiver queue[]; };
 
@@ -43,7 +43,7 @@ uniform bool probe_clearance;
 
 // The share of the normal offset a receiver at this clearance needs in a map of this texel size
 // [m]: all of it on (or within a texel of) a surface, none from two texels away
-// (Renderer's OFFSET_FULL_TEXELS, OFFSET_NONE_TEXELS).
+// (OFFSET_FULL_TEXELS, OFFSET_NONE_TEXELS: render/gpu/resources.py).
 float offset_share(float clearance, float texel) {
     return clamp((OFFSET_NONE_TEXELS - clearance / texel) / (OFFSET_NONE_TEXELS - OFFSET_FULL_TEXELS), 0.0, 1.0);
 }

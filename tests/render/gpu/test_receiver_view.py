@@ -1,6 +1,6 @@
 """The camera receivers are the first surface along each pixel's ray (checked by an independent
 CPU ray cast through the same pixel centres): no face behind another shows through it, which
-the G-buffer's depth precision decides (render/camera.py, near plane fitted to the nearest geometry)."""
+the G-buffer's depth precision decides (render/gpu/camera.py, near plane fitted to the nearest geometry)."""
 from __future__ import annotations
 
 import numpy as np

@@ -72,7 +72,7 @@ def view(request, gl_context):
     renderer = Renderer(gl_context, scene)
     try:
         result = renderer.render_image(scene.camera, WIDTH, HEIGHT, sky, sun)
-        # the last visibility pass is the sun's (Renderer._render: sky, then sun)
+        # the last visibility pass is the sun's (Renderer.run: sky, then sun)
         sun_texel = renderer.last_max_texel_size
     finally:
         renderer.release()
