@@ -1,6 +1,8 @@
 """Settings and waits shared by the GUI tests (the ``make_gui`` fixture is in tests/app/conftest.py)."""
 from __future__ import annotations
 
+import numpy as np
+
 from app.settings import Settings
 
 #: How long a GUI test waits for a render [ms].
@@ -18,3 +20,16 @@ def small_settings(**accuracy) -> Settings:
     return s
 
 
+
+
+def settle(qtbot, gui):
+    """Wait for the fine render of every edit; fail at once on an error shown in the window."""
+    errors = gui.window.error_count
+    qtbot.waitUntil(lambda: gui.up_to_date() or (gui.window.error_count > errors and not gui.busy), timeout=TIMEOUT_MS)
+    assert gui.window.error_count == errors, gui.window.last_error
+    return gui.last_result
+
+
+def lit(result) -> np.ndarray:
+    """The illuminance [lx] of the pixels that show geometry."""
+    return result.illuminance[result.mask]

@@ -25,3 +25,11 @@ def uniform_sky(luminance: float, dtheta_deg: float, dphi_deg: float | None = No
     w = vector_solid_angles(dtheta_deg, dphi_deg or dtheta_deg)
     return SimpleNamespace(directions=w / np.linalg.norm(w, axis=1, keepdims=True),
                            irradiance_vectors=luminance * w)
+
+
+def gradient_sky(delta: float, luminance: float = 10000.0 / np.pi):
+    """A sky whose luminance varies 50× over the dome, so contributions span many magnitudes."""
+    sky = uniform_sky(luminance, delta)
+    weight = 0.1 + 4.9 * np.clip(sky.directions[:, 2], 0, 1) ** 2 * (1 + sky.directions[:, 0]) / 2
+    sky.irradiance_vectors = sky.irradiance_vectors * weight[:, None]
+    return sky
