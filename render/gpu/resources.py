@@ -12,7 +12,6 @@ import hashlib
 import moderngl
 import numpy as np
 
-from render.gpu.context import ensure_current
 from render.gpu.light_frames import OCCLUDER_BOXES
 from render.gpu.programs import load_compute, load_program
 
@@ -88,9 +87,6 @@ class Gpu:
         if self._parking is None:
             self._parking = self.ctx.detect_framebuffer(0)
         self._parking.use()
-
-    def make_current(self) -> None:
-        ensure_current(self.ctx)
 
     def dispatch(self, program, size: tuple[int, int]) -> None:
         """Run a compute shader over the receivers, then make its storage writes visible.
