@@ -60,7 +60,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.exit(2, f"skylight {args.command}: error: unrecognized arguments: {' '.join(extras)} "
                        f"(see skylight {args.command} --help)\n")
     try:
-        return int(args.handler(args) or 0)
+        if not getattr(args, "verbose", False):
+            return int(args.handler(args) or 0)
+        from render.stages import recording
+
+        with recording() as log:
+            try:
+                return int(args.handler(args) or 0)
+            finally:
+                print("where the time went (--verbose):\n" + log.format(), file=sys.stderr)
     except KeyboardInterrupt:
         print("skylight: cancelled", file=sys.stderr)
         return 130

@@ -84,6 +84,8 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--units", choices=("m", "cm", "mm", "ft", "in"),
                         help="units of a bare mesh (given with a scene.toml: overrides its mesh.units; probe files are read in the same units)")
     parser.add_argument("--settings", metavar="FILE", help="JSON settings file (as saved by the GUI); flags override it")
+    parser.add_argument("--verbose", action="store_true",
+                        help="at the end, print a table of where the time and memory went, stage by stage (stderr)")
 
 
 def add_accuracy_arguments(parser: argparse.ArgumentParser) -> None:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from render.scene.geometry import orthonormal_basis
+from render.stages import stage
 
 # Margin added around the receivers' projection, in texels, to cover the normal offset.
 RECEIVER_MARGIN_TEXELS = 4.0
@@ -176,6 +177,8 @@ BOX_PIECES_MOST = 1 << 16
 #: A box is cut where that leaves the least total volume if that saves at least a tenth of it,
 #: else halved along its longest side.
 SPLIT_GAIN_LEAST = 0.9
+#: Groups of more pieces than this choose their cut on a sample of this many (O(n) per split).
+SPLIT_SAMPLE = 1 << 15
 
 
 def triangle_pieces(triangles: np.ndarray, longest: float, most: int = BOX_PIECES_MOST) -> np.ndarray:
@@ -199,6 +202,7 @@ def triangle_pieces(triangles: np.ndarray, longest: float, most: int = BOX_PIECE
     return tri
 
 
+@stage("occluders: boxes")
 def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.ndarray:
     """(B ≤ count, 2, 3) axis-aligned boxes (lower, upper corner) that together hold the triangles.
 
@@ -215,9 +219,11 @@ def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.nda
     tri = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
     if len(tri) == 0:
         return np.zeros((0, 2, 3))
-    extent = float(np.max(tri.reshape(-1, 3).max(0) - tri.reshape(-1, 3).min(0)))
+    flat = tri.reshape(-1, 3)
+    extent = float(np.max(flat.max(0) - flat.min(0)))
     tri = triangle_pieces(tri, extent * BOX_PIECE_SHARE)
-    lo, hi = tri.min(axis=1), tri.max(axis=1)
+    lo = np.minimum(np.minimum(tri[:, 0], tri[:, 1]), tri[:, 2])   # (faster than a reduction over axis 1)
+    hi = np.maximum(np.maximum(tri[:, 0], tri[:, 1]), tri[:, 2])
     centre = (lo + hi) / 2
     pad = 1e-3 * float(np.max(hi.max(0) - lo.min(0))) + 1e-9   # flat boxes still have a size
     def volume(extent_lo, extent_hi):
@@ -228,19 +234,31 @@ def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.nda
 
     groups = [np.arange(len(tri))]
     volumes = [group_volume(groups[0])]
+    sampler = np.random.default_rng(0)      # the same boxes every run
     while len(groups) < count:
         largest = int(np.argmax(volumes))
         if volumes[largest] < 0:
             break   # every box holds one triangle
         group, best = groups[largest], None
+        # A large group's cut is chosen on a sample of its pieces; every piece then goes to the
+        # side of the cut its centre is on, so the boxes still hold every piece.
+        chosen = group if len(group) <= SPLIT_SAMPLE else np.sort(sampler.choice(group, SPLIT_SAMPLE, replace=False))
         for axis in range(3):
-            order = group[np.argsort(centre[group, axis], kind="stable")]
+            order = chosen[np.argsort(centre[chosen, axis], kind="stable")]
             before = volume(np.minimum.accumulate(lo[order], 0), np.maximum.accumulate(hi[order], 0))
             after = volume(np.minimum.accumulate(lo[order][::-1], 0), np.maximum.accumulate(hi[order][::-1], 0))[::-1]
             total = before[:-1] + after[1:]
             cut = int(np.argmin(total))
             if best is None or total[cut] < best[0]:
-                best = (total[cut], order[:cut + 1], order[cut + 1:])
+                best = (total[cut], order[:cut + 1], order[cut + 1:], axis, centre[order[cut], axis])
+        if chosen is not group:
+            below = centre[group, best[3]] <= best[4]
+            if below.all() or not below.any():
+                best = (np.inf,)            # no parting on this sample: halve below
+            else:
+                best = (float(volume(lo[group[below]].min(0), hi[group[below]].max(0))
+                              + volume(lo[group[~below]].min(0), hi[group[~below]].max(0))),
+                        group[below], group[~below])
         if best[0] > SPLIT_GAIN_LEAST * volumes[largest]:
             # No cut saves volume (a ring of blocks: each half still spans the whole box); halve
             # the pieces along the box's longest side instead, so that the next cuts can.

@@ -13,6 +13,8 @@ import numpy as np
 from render.gpu.light_frames import OCCLUDER_BOXES, occluder_boxes, occluder_face_mask
 from render.gpu.receivers import Receivers
 from render.gpu.resources import MAX_WEDGES, SSBO_LIMIT_BYTES, Gpu, digest, set_uniforms
+from render.scene.geometry import extreme_points
+from render.stages import stage
 
 #: What one dispatch binds: a run's window of the receiver queue, a slice of ceilings.
 BLOCK_BYTES = SSBO_LIMIT_BYTES
@@ -29,12 +31,14 @@ class Occluders:
         self.buffer: moderngl.Buffer | None = None
         self.vao: moderngl.VertexArray | None = None
         self.windowed_vao: moderngl.VertexArray | None = None
-        self.points = np.zeros((0, 3))      # (3·faces, 3) the occluders' vertices
+        self.points = np.zeros((0, 3))      # (P,3) the occluders' extreme points (their hull's vertices)
+        self.face_count = 0                 # occluding faces
         self.boxes = np.zeros((0, 2, 3))    # occluder_boxes of them
         self.solid_vertices = 0             # vertices of faces of closed solids, drawn first
         self._use_windowed = True
         self._windowed = None
 
+    @stage("occluders: select and upload")
     def prepare(self, receiver_points: np.ndarray) -> Occluders:
         """Upload the faces that can occlude these receivers (kept when they are the same ones)."""
         scene = self.scene
@@ -54,7 +58,9 @@ class Occluders:
         self.windowed_vao = None if windowed is None else \
             ctx.vertex_array(windowed[1], [(self.buffer, "3f", "in_position")])
         occluding = self.triangles[mask]
-        self.points = occluding.reshape(-1, 3)
+        # The light frames need only each axis's extremes: the hull's vertices give the same.
+        self.points = extreme_points(scene.vertices[np.unique(scene.faces[mask])]) if mask.any() else np.zeros((0, 3))
+        self.face_count = int(mask.sum())
         self.boxes = occluder_boxes(occluding)
         self.key = key
         return self
@@ -73,7 +79,7 @@ class Occluders:
 
     @property
     def triangle_count(self) -> int:
-        return len(self.points) // 3
+        return self.face_count
 
     def windowed_programs(self):
         """(clear, draw) programs of shadow_depth.glsl's windowed variant, or None where the GL
@@ -106,6 +112,7 @@ class Occluders:
         if total > solid:
             vao.render(moderngl.TRIANGLES, vertices=total - solid, first=solid, instances=instances)
 
+    @stage("occluder ceilings")
     def ceilings(self, receivers: Receivers, texel: np.ndarray, offset: float, grow: float, arcs: list,
                  keep_behind: bool = False, clear_beyond: float | None = None) -> np.ndarray:
         """(len(arcs) + 1, len(texel)) float32 occluder ceilings (``occluder_ceiling.glsl``) of

@@ -16,6 +16,7 @@ import trimesh
 from render.gpu.camera import gl_matrix_bytes, nearest_distance, view_projection
 from render.gpu.resources import MAX_TEXTURE, TABLE_NORMALS, Gpu, digest, set_uniforms
 from render.scene.geometry import clearance_within
+from render.stages import stage
 from sky_models.errors import InputError
 
 
@@ -73,6 +74,7 @@ class Receivers:
 class SceneMesh:
     """The scene's triangles on the GPU (for the G-buffer) and on the host (for distances)."""
 
+    @stage("scene mesh upload")
     def __init__(self, gpu: Gpu, scene):
         self.scene = scene
         self.triangles = scene.vertices[scene.faces]                           # (F,3,3) local metres
@@ -119,6 +121,7 @@ class ReceiverBuffers:
         self.current = receivers
         return receivers
 
+    @stage("receivers: camera view (G-buffer)")
     def image(self, camera, width: int, height: int) -> Receivers:
         """The G-buffer of the camera view (``gbuffer.glsl``)."""
         if width < 1 or height < 1 or width > MAX_TEXTURE or height > MAX_TEXTURE:
@@ -156,6 +159,7 @@ class ReceiverBuffers:
         return self._keep(Receivers(position, normal, (width, height), key, fit_points(points),
                                     distinct_normals(normals), int(hit.sum()), host_pos, host_nrm))
 
+    @stage("receivers: probes")
     def probes(self, points, normals, sparse_limit: int) -> Receivers:
         """Probe points (local metres) with their normals (normalised here); ``sparse_limit``: up to
         this many probes, maps are rasterised only around them."""

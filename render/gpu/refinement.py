@@ -19,6 +19,7 @@ from render.gpu.request import sky_arrays
 from render.gpu.resources import digest
 from render.gpu.settings import RenderSettings
 from render.gpu.visibility import VisibilityPass, visibility_bytes
+from render.stages import stage
 from sky_models.errors import InputError
 
 #: Levels of edge refinement of probes and grids by default (``Renderer.render_probes(refined=...)``):
@@ -55,6 +56,7 @@ class EdgeRefinement:
         """The blocker search's cones of a sky to be refined (``element_spread``)."""
         return element_spread(sky_elements)
 
+    @stage("edge refinement")
     def correct(self, kept: KeptState, receivers: Receivers, probes: int, coarse, finer: list,
                 settings: RenderSettings, progress, cancel, visibility_key: str | None = None) -> Refinement:
         """Σ over each probe's edge elements of (its children's terms − its own term) [lx], level by level.

@@ -19,6 +19,7 @@ from render.gpu.receivers import Receivers
 from render.gpu.resources import MAX_ELEMENTS, SLICE_TABLE_UNIT, TABLE_NORMALS, Gpu, set_uniforms
 from render.gpu.results import RenderCancelled, RenderStats
 from render.gpu.visibility import Visibility
+from render.stages import stage
 
 
 class Summation:
@@ -27,6 +28,7 @@ class Summation:
     def __init__(self, gpu: Gpu):
         self.gpu = gpu
 
+    @stage("summation")
     def float_sum(self, vis: Visibility, vectors: np.ndarray, receivers: Receivers) -> np.ndarray:
         """E [lx] per receiver texel in float32 (``sum_float.glsl``), as float64 ≥ 0."""
         texels = receivers.texels
@@ -72,6 +74,7 @@ class Summation:
             for buffer in (out, compensation, dummy):
                 buffer.release()
 
+    @stage("summation")
     def quantised_sum(self, vis: Visibility, vectors: np.ndarray, receivers: Receivers, plan: SlicePlan,
                       stats: RenderStats, cancel) -> np.ndarray:
         """E [lx] per receiver texel by the 8-bit passes of ``plan.mode`` (``element_pass.glsl``)."""

@@ -41,6 +41,8 @@ from render.gpu.resources import (
 from render.gpu.results import RenderCancelled
 from render.gpu.settings import RenderSettings
 from render.gpu.shadow_maps import PROBE_WINDOW_TEXELS, ShadowAtlas, probe_windows, tiles_per_batch, window_limit
+from render.scene.geometry import extreme_points
+from render.stages import stage
 
 
 @dataclass
@@ -145,6 +147,7 @@ class VisibilityPass:
         self._last_fit: tuple | None = None
         self.last_max_texel_size = 0.0   # [m] largest shadow-map texel of the last visibility pass
 
+    @stage("light frames: fit")
     def fit(self, directions: np.ndarray, receivers: Receivers, resolution: int,
             spread: np.ndarray | None = None) -> tuple[LightFrames, np.ndarray]:
         """The light frames of ``directions`` fitted to these receivers (the last fit is kept: the
@@ -154,9 +157,10 @@ class VisibilityPass:
         if self._last_fit is not None and self._last_fit[0] == key:
             return self._last_fit[1], self._last_fit[1].needs_map
         occluder_points = self.occluders.prepare(receivers.points).points
+        receiver_points = extreme_points(receivers.points)   # the same extremes (fit_light_frames)
         frames = []
         for start in range(0, len(directions), 256):
-            frames.append(fit_light_frames(directions[start:start + 256], occluder_points, receivers.points, resolution,
+            frames.append(fit_light_frames(directions[start:start + 256], occluder_points, receiver_points, resolution,
                                            None if spread is None else spread[start:start + 256], SEARCH_TEXELS))
         merged = LightFrames(*(np.concatenate([getattr(f, name) for f in frames]) for name in LightFrames.__dataclass_fields__))
         self._last_fit = (key, merged)
@@ -282,7 +286,8 @@ class VisibilityPass:
                             windows = probe_windows(frames, batch, origins, receivers.points, resolution,
                                                      None if wanted is None else [wanted[k] for k in batch], most,
                                                      window)
-                        self.atlas.draw(fbo, vao, matrices, batch, origins, resolution, windows)
+                        with stage("shadow maps: draw", finish=ctx.finish):
+                            self.atlas.draw(fbo, vao, matrices, batch, origins, resolution, windows)
                         packed = pack_frames(frames, batch, resolution, origins, None if spread is None else spread[batch],
                                              lowest[batch])
                         frame_buffer = ctx.buffer(packed + bytes(FRAME_BYTES * MAX_BATCH - len(packed)))
@@ -306,7 +311,8 @@ class VisibilityPass:
                                     queue.buffer.bind_to_storage_buffer(3, offset=at, size=8 * count)
                                     set_uniforms(vis_prog, queue_length=count, slot_count=s1 - s0, first_slot=s0,
                                                   first_frame=s0 - b0)
-                                    self.gpu.dispatch_linear(vis_prog, count)
+                                    with stage("visibility bits", finish=ctx.finish):
+                                        self.gpu.dispatch_linear(vis_prog, count)
                                 next_run += 1
                         finally:
                             frame_buffer.release()

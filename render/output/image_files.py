@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from render.output.atomic_files import ExportError, atomic_path, atomic_write
+from render.stages import stage
 from sky_models.errors import InputError
 
 __all__ = [
@@ -34,6 +35,7 @@ EXR_CHANNELS = ("illuminance", "R", "G", "B")
 # --- PNG ---------------------------------------------------------------------------------------
 
 
+@stage("write image")
 def write_png(
     path: str | os.PathLike, rgb_uint8: np.ndarray, metadata: Mapping[str, str] | None = None
 ) -> Path:
@@ -90,6 +92,7 @@ def _as_float32_image(name: str, a, shape: tuple[int, ...] | None, path) -> np.n
     return np.ascontiguousarray(arr, dtype=np.float32)
 
 
+@stage("write image")
 def write_exr(
     path: str | os.PathLike,
     illuminance: np.ndarray,

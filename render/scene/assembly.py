@@ -19,6 +19,7 @@ import numpy as np
 
 from render.scene.face_winding import orient_faces
 from render.scene.model import FILE_TO_LOCAL, Camera, LoadReport, Scene, SceneError, Site, choose_origin
+from render.stages import stage
 
 #: A bare mesh wider than this [m] in the default units gets a note: a model in millimetres read
 #: as metres is 1000× too big (a 160 m block becomes 160 km).
@@ -57,6 +58,40 @@ def _file_notes(used_file: np.ndarray, unit_scale: float, mesh_format: str, unit
     return notes
 
 
+@stage("load: check and assemble")
+def unique_rows(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(rows, axis=0, return_inverse=True)`` (the same rows, order and inverse) by one
+    lexicographic sort of the columns: several times faster for a million vertices."""
+    rows = np.asarray(rows)
+    if len(rows) == 0:
+        return rows.copy(), np.zeros(0, dtype=np.int64)
+    order = np.lexsort(rows.T[::-1])
+    ordered = rows[order]
+    new = np.ones(len(rows), dtype=bool)
+    new[1:] = (ordered[1:] != ordered[:-1]).any(axis=1)
+    inverse = np.empty(len(rows), dtype=np.int64)
+    inverse[order] = np.cumsum(new) - 1
+    return ordered[new], inverse
+
+
+def used_vertices(faces: np.ndarray, vertex_count: int) -> np.ndarray:
+    """The sorted indices of the vertices some face uses (``np.unique(faces)`` by counting)."""
+    return np.flatnonzero(np.bincount(np.asarray(faces).reshape(-1), minlength=vertex_count))
+
+
+def first_seen_codes(values) -> tuple[tuple[str, ...], np.ndarray]:
+    """The distinct names of ``values`` in the order they first appear, and each value's index
+    among them (int32): a sort, not a Python loop over a million faces."""
+    text = np.asarray([str(v) for v in values] if not isinstance(values, np.ndarray) else values.astype(str))
+    if len(text) == 0:
+        return (), np.zeros(0, dtype=np.int32)
+    distinct, first, inverse = np.unique(text, return_index=True, return_inverse=True)
+    rank = np.argsort(first, kind="stable")
+    code = np.empty(len(distinct), dtype=np.int32)
+    code[rank] = np.arange(len(distinct), dtype=np.int32)
+    return tuple(str(n) for n in distinct[rank]), code[inverse.reshape(-1)]
+
+
 def build_scene(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,
            groups: list[str], *, unit_scale: float, up_axis: str,
            albedo_by_material: dict[str, float], default_albedo: float,
@@ -80,7 +115,7 @@ def build_scene(name: str, source: Path, world_file: np.ndarray, faces: np.ndarr
                          f"(the mesh has {len(world_file)} vertices; first bad face "
                          f"{int(np.nonzero(bad_f)[0][0]) + 1})")
 
-    used = np.unique(faces)   # vertices used by faces only
+    used = used_vertices(faces, len(world_file))   # vertices used by faces only
     notes.extend(_file_notes(world_file[used], unit_scale, mesh_format.lower(), units_defaulted))
     # units and axes, in float64, then the local origin (before any float32 use)
     world = (world_file * unit_scale) @ FILE_TO_LOCAL[up_axis].T
@@ -88,7 +123,7 @@ def build_scene(name: str, source: Path, world_file: np.ndarray, faces: np.ndarr
     local = world - origin
 
     # merge exact duplicates (in the local frame, float64)
-    uniq, inverse = np.unique(local[used], axis=0, return_inverse=True)
+    uniq, inverse = unique_rows(local[used])
     remap = np.full(len(local), -1, dtype=np.int64)
     remap[used] = inverse.reshape(-1)
     dup_merged = int(len(used) - len(uniq))
@@ -113,7 +148,7 @@ def build_scene(name: str, source: Path, world_file: np.ndarray, faces: np.ndarr
     if n_zero:
         notes.append(f"dropped {n_zero} zero-area face(s)")
     # drop vertices no longer referenced
-    used = np.unique(faces)
+    used = used_vertices(faces, len(local))
     remap = np.full(len(local), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     local = local[used]
@@ -130,9 +165,7 @@ def build_scene(name: str, source: Path, world_file: np.ndarray, faces: np.ndarr
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     n /= np.linalg.norm(n, axis=1, keepdims=True)
 
-    names = tuple(dict.fromkeys(str(g) for g in groups_arr))
-    index = {m: i for i, m in enumerate(names)}
-    face_material = np.array([index[str(g)] for g in groups_arr], dtype=np.int32)
+    names, face_material = first_seen_codes(groups_arr)
     mat_albedo = np.array([albedo_by_material.get(m, default_albedo) for m in names],
                           dtype=np.float32)
     unknown = sorted(set(albedo_by_material) - set(names) - {"default"})

@@ -8,7 +8,10 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from render.stages import stage
 
+
+@stage("load: orient faces")
 def orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
     """Make winding consistent per edge-connected component; orient closed components outward.
 
@@ -24,7 +27,9 @@ def orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, i
     key = lo.astype(np.int64) * (int(e.max()) + 1) + hi
     order = np.argsort(key, kind="stable")
     ks = key[order]
-    uniq, start, counts = np.unique(ks, return_index=True, return_counts=True)
+    start = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])    # the sorted keys' runs: one per edge
+    counts = np.diff(np.r_[start, len(ks)])
+    uniq = ks[start]
     # (edges used by more than two faces, e.g. where boxes touch, join no faces)
     # manifold edges: exactly two faces. Pair them up.
     two = counts == 2
@@ -63,11 +68,13 @@ def orient_faces(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, i
     # a component is closed when each of its edges is used by exactly two of its faces
     edge_id = np.empty(len(e), dtype=np.int64)
     edge_id[order] = np.repeat(np.arange(len(uniq)), counts)
-    ck, ccount = np.unique(labels[fid].astype(np.int64) * len(uniq) + edge_id,
-                           return_counts=True)
+    # (the faces of an edge are adjacent in ``order``: count each edge's faces per component)
+    ck = np.sort(labels[fid].astype(np.int64) * len(uniq) + edge_id, kind="stable")
+    runs = np.flatnonzero(np.r_[True, ck[1:] != ck[:-1]])
+    ccount = np.diff(np.r_[runs, len(ck)])
     closed = np.ones(ncomp, dtype=bool)
-    closed[np.unique(ck[ccount != 2] // len(uniq))] = False
-    closed[np.unique(labels[lab2[:nf] == lab2[nf:]])] = False   # non-orientable: no outside to keep
+    closed[ck[runs][ccount != 2] // len(uniq)] = False
+    closed[labels[lab2[:nf] == lab2[nf:]]] = False   # non-orientable: no outside to keep
     # closed components: signed volume must be positive (outward normals)
     if closed.any():
         tri = vertices[new]

@@ -1,4 +1,5 @@
-"""Geometric queries on a scene's triangles: bounded distances to the nearest face, orthonormal frames."""
+"""Geometric queries on a scene's triangles: bounded distances to the nearest face, orthonormal frames,
+the extreme points of a point set."""
 from __future__ import annotations
 
 import numpy as np
@@ -32,3 +33,38 @@ def orthonormal_basis(directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     u /= np.linalg.norm(u, axis=1, keepdims=True)
     v = np.cross(d, u)
     return u, v
+
+
+def extreme_points(points: np.ndarray) -> np.ndarray:
+    """The vertices of the convex hull of ``points`` (N, 3): the same minimum and maximum of any
+    linear function as all the points, from far fewer of them (Qhull, O(n log n)).
+
+    Flat and straight sets (a grid of receivers, a single wall) have no 3-D hull: their 2-D hull
+    in their plane, or their two ends, are taken instead.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(p) <= 8:
+        return np.unique(p, axis=0)
+    centre = p.mean(axis=0)
+    variance, vectors = np.linalg.eigh(np.cov((p - centre).T))
+    spread = np.sqrt(np.clip(variance[::-1], 0.0, None))        # largest first
+    axes = vectors[:, ::-1].T
+    scale = max(float(spread[0]), 1e-300)
+    rank = int(np.count_nonzero(spread > 1e-9 * scale))
+    if rank <= 1:
+        t = (p - centre) @ axes[0]
+        return p[[int(np.argmin(t)), int(np.argmax(t))]]
+    try:
+        if rank == 3:
+            return p[ConvexHull(p).vertices]
+    except QhullError:
+        pass    # nearly flat: the plane's hull below, with every point within rounding of it kept
+    flat = (p - centre) @ axes[:2].T
+    try:
+        keep = ConvexHull(flat).vertices
+    except QhullError:
+        return p
+    off_plane = np.abs((p - centre) @ axes[2]) > 1e-9 * scale
+    return p[np.union1d(keep, np.nonzero(off_plane)[0])]

@@ -9,6 +9,7 @@ Validation and the local frame come after, in :mod:`render.scene.assembly`.
 """
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ import numpy as np
 from render.scene.model import SceneError
 from render.scene.rad_reader import is_radiance_text, read_rad
 from render.scene.rad_tessellation import CHORDAL_ERROR_M
+from render.stages import stage
 
 #: Mesh formats the loader accepts.
 MESH_SUFFIXES = (".obj", ".gltf", ".glb", ".stl", ".ply", ".rad")
@@ -29,13 +31,74 @@ def _read_obj(path: Path):
         text = path.read_text(encoding="utf-8", errors="replace")
     except OSError as exc:
         raise SceneError(f"{path}: cannot read mesh file ({exc.strerror or exc})") from exc
+    fast = _read_plain_obj(text)
+    return fast if fast is not None else _read_obj_lines(path, text.splitlines())
+
+
+#: Lines the fast reader reads or passes over (normals, texture coordinates, smoothing, libraries).
+_PLAIN_OBJ_LINE = re.compile(r"^(?!(?:v|f|vn|vt|vp|s|mtllib|usemtl|o|g|l)(?:[ \t]|$)|#|[ \t]*$)", re.M)
+_OBJ_NAME = re.compile(r"^(usemtl|o|g)(?:[ \t]+(.*?))?[ \t]*$", re.M)
+_OBJ_VERTEX = re.compile(r"^v[ \t]+(.*)$", re.M)
+_OBJ_FACE = re.compile(r"^f[ \t]+(.*)$", re.M)
+
+
+def _read_plain_obj(text: str):
+    """The common OBJ (``v x y z``, triangles ``f i j k`` of positive indices, names) read with
+    regular expressions and numpy's parser in O(n), or None for anything else (then the
+    line-by-line reader reads it and names any problem)."""
+    import warnings
+
+    # Every line is one the fast reader knows (counted quickly; searched only when the count differs).
+    lines = text.count("\n") + (not text.endswith("\n"))
+    padded = "\n" + text
+    known = sum(padded.count("\n" + start) for start in
+                ("v ", "f ", "vn ", "vt ", "vp ", "s ", "mtllib ", "usemtl ", "o ", "g ", "l ", "#", "\n"))
+    del padded
+    if known != lines and _PLAIN_OBJ_LINE.search(text):
+        return None
+    pieces = _OBJ_NAME.split(text)          # text, tag, name, text, tag, name, ..., text
+    vertices, faces, counts, names = [], [], [], []
+    material, obj_name = None, "default"
+    for k in range(0, len(pieces), 3):
+        if k:
+            tag, name = pieces[k - 2], " ".join((pieces[k - 1] or "").split())
+            if tag == "usemtl":
+                material = name or None
+            else:
+                obj_name = name or "default"
+        segment = pieces[k]
+        v, f = _OBJ_VERTEX.findall(segment), _OBJ_FACE.findall(segment)
+        vertices.extend(v)
+        faces.extend(f)
+        counts.append(len(f))
+        names.append(material or obj_name)
+    v_text, f_text = " ".join(vertices), " ".join(faces)
+    if any(c in v_text for c in "#/") or any(c in f_text for c in "#/-"):
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)   # a word that is not a number
+        try:
+            v = np.fromstring(v_text, sep=" ") if vertices else np.zeros(0)
+            f = np.fromstring(f_text, sep=" ", dtype=np.int64) if faces else np.zeros(0, np.int64)
+        except (DeprecationWarning, ValueError):
+            return None
+    if len(v) != 3 * len(vertices) or len(f) != 3 * len(faces) \
+            or (f.size and (f.min() < 1 or f.max() > len(vertices))):
+        return None
+    groups = list(np.repeat(np.array(names, dtype=object), counts))
+    return v.reshape(-1, 3), f.reshape(-1, 3) - 1, groups
+
+
+def _read_obj_lines(path: Path, lines: list[str]):
+    """The line-by-line OBJ reader: polygons, ``v/vt/vn`` indices, negative indices, and errors
+    that name the line."""
     verts: list[tuple[float, float, float]] = []
     faces: list[tuple[int, int, int]] = []
     face_group: list[str] = []
     face_line: list[int] = []
     obj_name = "default"
     material: str | None = None
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    for lineno, raw in enumerate(lines, start=1):
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
@@ -129,6 +192,7 @@ def mesh_format(path: Path) -> str:
     return suffix
 
 
+@stage("load: read mesh file")
 def read_mesh_files(paths: list[Path], chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: float = 1.0
                     ) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, float], list[str]]:
     """Vertices, faces, per-face group names, reflectance per group read from the file, and the

@@ -3,6 +3,7 @@
 and sites, and the plan's sun messages."""
 from __future__ import annotations
 
+import re
 import numpy as np
 import pytest
 
@@ -209,3 +210,27 @@ def test_sun_only_below_the_horizon_is_an_error(tmp_path, capsys, gl_context):
     assert main(["render", OPEN, "--out", str(out), "--sky", "none", "--sun-altitude", "-5", "--sun-azimuth", "180",
                  "--sun-illuminance", "80000", "--width", "16", "--height", "12"]) == 2
     assert "below the horizon" in capsys.readouterr().err and not out.exists()
+
+
+def test_verbose_prints_where_the_time_and_memory_went(tmp_path, capsys):
+    """--verbose: a table of the stages (load, receivers, occluders, shadow maps, summation, output),
+    each with calls, seconds and peak memory, whose own times add up to no more than the run."""
+    out = tmp_path / "v.png"
+    assert main(["render", "sample_scenes/courtyard", "--out", str(out), "--verbose", *FAST,
+                 "--width", "64", "--height", "48"]) == 0
+    err = capsys.readouterr().err
+    table = err[err.index("where the time went"):].splitlines()[1:]
+    assert table[0].split()[:3] == ["stage", "calls", "time"]
+    rows = {cells[0]: cells[1:] for cells in (re.split(r"\s{2,}", line.strip()) for line in table[1:])}
+    for name in ("load: read mesh file", "load: orient faces", "receivers: camera view (G-buffer)",
+                 "occluders: boxes", "light frames: fit", "shadow maps: draw", "visibility bits", "summation",
+                 "write image", "whole run"):
+        assert name in rows, name
+    whole = float(rows.pop("whole run")[0])
+    own = sum(float(v[1]) for k, v in rows.items() if not k.startswith("other"))
+    assert float(rows["other (imports, set-up)"][0]) >= 0.0
+    assert 0.0 < own <= whole * 1.001
+    assert int(rows["write image"][0]) == 1 and out.exists()
+    # without the flag, no table
+    assert main(["plan", "sample_scenes/courtyard", *FAST]) == 0
+    assert "where the time went" not in capsys.readouterr().err
