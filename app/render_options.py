@@ -99,6 +99,10 @@ def add_accuracy_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--sun-resolution", type=int, help="the sun's shadow-map resolution [texels] (default 2048; probes and grids "
                        "use at least 8192: one map over the probes' spread, 6 mm texels over 50 m)")
     group.add_argument("--no-sun", action="store_true", help="no direct-sun pass")
+    group.add_argument("--memory-budget", type=float, metavar="GB",
+                       help="the most a request may take [GB] (default: half this machine's memory); a request "
+                            "predicted to need more streams its visibility, then uses smaller atlases and coarser "
+                            "maps, with a note, or is refused before any work")
 
 
 def add_display_arguments(parser: argparse.ArgumentParser) -> None:
@@ -163,7 +167,8 @@ def settings_from_args(args: argparse.Namespace, scene=None) -> Settings:
         note_place(args, sun.latitude_deg, sun.longitude_deg, site, source)
     acc = settings.accuracy
     for flag, attr in (("mode", "mode"), ("slices", "slices"), ("bits", "bits"),
-                       ("shadow_resolution", "shadow_resolution"), ("sun_resolution", "sun_resolution")):
+                       ("shadow_resolution", "shadow_resolution"), ("sun_resolution", "sun_resolution"),
+                       ("memory_budget", "memory_budget_gb")):
         value = getattr(args, flag, None)
         if value is not None:
             setattr(acc, attr, value)
@@ -262,6 +267,15 @@ def sun_not_drawn_note(plan) -> str | None:
                     "gives no direct normal illuminance; add --sun-illuminance LUX (e.g. from a weather file's "
                     "DNI × luminous efficacy) to include it")
     return None
+
+
+def print_measured_memory(plan, file=None) -> None:
+    """The run's measured peak memory beside the plan's prediction (``render.gpu.memory``)."""
+    from render.stages import peak_rss_bytes
+
+    if plan.predicted_peak_bytes:
+        print(f"memory: measured peak {peak_rss_bytes() / 1e6:.0f} MB (predicted {plan.predicted_peak_bytes / 1e6:.0f} MB)",
+              file=file)
 
 
 class ProgressLine:

@@ -6,6 +6,7 @@ state replays headless (``skylight render SCENE --settings FILE``).
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
@@ -66,6 +67,7 @@ class AccuracySettings:
     shadow_resolution: int = RenderSettings.shadow_resolution
     sun_resolution: int = RenderSettings.sun_resolution
     refine_levels: int = REFINE_LEVELS       # edge refinement of probes and grids (0: none)
+    memory_budget_gb: float | None = None    # the most a request may take [GB]; None: half the machine's memory
 
 
 @dataclass
@@ -196,6 +198,10 @@ class Settings:
         levels = acc.refine_levels
         if isinstance(levels, bool) or not isinstance(levels, int) or not 0 <= levels <= MAX_REFINE_LEVELS:
             raise InputError(f"refine_levels must be an integer from 0 to {MAX_REFINE_LEVELS}, got {json.dumps(levels)}")
+        budget = acc.memory_budget_gb
+        if budget is not None and (isinstance(budget, bool) or not isinstance(budget, (int, float))
+                                   or not math.isfinite(budget) or budget <= 0):
+            raise InputError(f"memory_budget_gb must be a positive number of gigabytes, got {json.dumps(budget)}")
         self.render_settings().validate()
         if self.display.view not in ("falsecolor", "shaded"):
             raise InputError(f"view must be 'falsecolor' or 'shaded', got {self.display.view!r}")
@@ -213,7 +219,9 @@ class Settings:
     def render_settings(self) -> RenderSettings:
         acc = self.accuracy
         return RenderSettings(mode=acc.mode, slices=int(acc.slices), bits=int(acc.bits),
-                              shadow_resolution=int(acc.shadow_resolution), sun_resolution=int(acc.sun_resolution))
+                              shadow_resolution=int(acc.shadow_resolution), sun_resolution=int(acc.sun_resolution),
+                              memory_budget_bytes=None if acc.memory_budget_gb is None
+                              else int(float(acc.memory_budget_gb) * 1e9))
 
     def false_colour_settings(self) -> FalseColourSettings:
         d = self.display

@@ -28,6 +28,9 @@ class EffectPlan:
     error_bound_lux: float = 0.0
     warning: str = ""               # the mode's arithmetic loses much here (SlicePlan.warning)
     kept: set = field(default_factory=set)  # components whose last sum is reused or scaled, not formed again
+    memory: str = ""                # the predicted peak memory and the budget (render.gpu.memory)
+    memory_notes: list = field(default_factory=list)  # what was made cheaper to fit the budget
+    predicted_peak_bytes: int = 0
 
     def run(self, name: str, count: int, reason: str) -> None:
         self.passes.append(PlannedPass(name, int(count), reason))
@@ -57,6 +60,8 @@ class EffectPlan:
             "skipped": [p.__dict__ for p in self.skipped],
             "mode": self.mode_summary,
             "error_bound_lux": self.error_bound_lux,
+            "predicted_peak_bytes": self.predicted_peak_bytes,
+            "memory_notes": list(self.memory_notes),
         }
 
     def format(self) -> str:
@@ -66,4 +71,7 @@ class EffectPlan:
         lines += [f"    {p.count:>7}  {p.name}: {p.reason}" for p in self.skipped] or ["    (nothing)"]
         if self.mode_summary:
             lines.append(f"  accumulation: {self.mode_summary}")
+        if self.memory:
+            lines.append(f"  memory: {self.memory}")
+        lines += [f"  memory note: {note}" for note in self.memory_notes]
         return "\n".join(lines)

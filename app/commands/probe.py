@@ -51,7 +51,7 @@ def run(args) -> int:
     import csv
 
     from app.pipeline import check_output_path
-    from app.render_options import print_accuracy_notes, print_sky_and_sun, sun_requested_from_args
+    from app.render_options import print_accuracy_notes, print_measured_memory, print_sky_and_sun, sun_requested_from_args
     from render.analysis.solids import buried_probes
     from render.output.csv_files import write_csv
     from render.scene import read_probe_table
@@ -80,6 +80,7 @@ def run(args) -> int:
     result.illuminance[buried] = 0.0
     print(result.plan.format(), file=sys.stderr)
     print_accuracy_notes(result.plan, settings, args, file=sys.stderr, where="probe")
+    print_measured_memory(result.plan, file=sys.stderr)
     out_header = [*header, "illuminance_lx"]
     rows = [[*row, f"{float(e):.6f}"] for row, e in zip(table, np.asarray(result.illuminance, dtype=float))]
     if args.out:

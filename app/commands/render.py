@@ -17,7 +17,7 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     from app.pipeline import check_output_path, export_image, render_scene_image
-    from app.render_options import print_accuracy_notes, print_sky_and_sun, sun_requested_from_args
+    from app.render_options import print_accuracy_notes, print_measured_memory, print_sky_and_sun, sun_requested_from_args
 
     check_output_path(args.out)  # before anything is loaded or rendered
     scene = load_scene_from_args(args, "render")
@@ -37,6 +37,7 @@ def run(args) -> int:
         print(f"visibility: {stats.visibility_lookups:,} of {stats.visibility_pairs:,} receiver × element pairs tested "
               f"({stats.visibility_lookups / stats.visibility_pairs:.0%}); the others see no occluder that high")
     print(f"wrote {args.out}")
+    print_measured_memory(result.plan)
     return 0
 
 

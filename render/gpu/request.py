@@ -13,12 +13,15 @@ import numpy as np
 
 from render.gpu.accumulation import SlicePlan, plan_accumulation
 from render.gpu.kept_sums import KeptState
+from render.gpu.memory import MemoryEstimate, default_budget_bytes, degraded_settings, request_items
 from render.gpu.receivers import Receivers, contributing
 from render.gpu.resources import Gpu, digest
 from render.gpu.settings import RenderSettings
 from render.gpu.shadow_maps import tiles_per_batch
 from render.gpu.visibility import VisibilityPass, compact_order, segment_lengths, visibility_key
 from render.plan import EffectPlan
+from render.stages import current_rss_bytes
+from sky_models.errors import InputError
 
 
 @dataclass
@@ -101,18 +104,54 @@ def plan_request(gpu: Gpu, visibility: VisibilityPass, kept: KeptState, receiver
     """Plan a request on ``receivers`` against the renderer's ``kept`` state (no map is drawn;
     the light frames are fitted, and kept for the run)."""
     settings.validate()
-    effects = EffectPlan()
-    effects.run("receiver buffer", 1, what)
-    if probes:
-        effects.skip("camera image", 1, "probe-only request")
-    sky = _plan_sky(gpu, visibility, kept, receivers, sky_elements, settings, effects, spread)
-    if sky_elements is None or not len(sky_elements.directions):
-        effects.skip("sky", 1, "no sky in these settings (sun only)")
-    sun_part = _plan_sun(kept, receivers, sun, settings, effects)
-    effects.skip("ground-reflected light", 1, "not computed: these values hold no reflected light (a daylight "
-                 "factor from them is its sky component)")
-    effects.skip("interreflections", 1, "not computed")
+    budget = settings.memory_budget_bytes or default_budget_bytes()
+
+    def plan(settings):
+        effects = EffectPlan()
+        effects.run("receiver buffer", 1, what)
+        if probes:
+            effects.skip("camera image", 1, "probe-only request")
+        sky = _plan_sky(gpu, visibility, kept, receivers, sky_elements, settings, effects, spread)
+        if sky_elements is None or not len(sky_elements.directions):
+            effects.skip("sky", 1, "no sky in these settings (sun only)")
+        sun_part = _plan_sun(kept, receivers, sun, settings, effects)
+        effects.skip("ground-reflected light", 1, "not computed: these values hold no reflected light (a daylight "
+                     "factor from them is its sky component)")
+        effects.skip("interreflections", 1, "not computed")
+        return settings, effects, sky, sun_part, _memory(gpu, visibility, receivers, sky, sun_part, effects,
+                                                          settings, budget)
+
+    planned, notes, step = plan(settings), [], 0
+    while not planned[4].fits:
+        # Over the budget: each cheaper variant that lowers the peak is kept, with its note.
+        cheaper, note = degraded_settings(planned[0], step)
+        step += 1
+        if cheaper is None:
+            estimate = planned[4]
+            raise InputError(f"this request would need about {estimate.peak_bytes / 1e6:.0f} MB, over the memory "
+                             f"budget of {budget / 1e6:.0f} MB ({estimate.summary()}; "
+                             f"{'made cheaper: ' + '; '.join(notes) if notes else 'nothing left to make cheaper'}): "
+                             "give a smaller image or fewer probes, a coarser Δ, or a larger --memory-budget")
+        trial = plan(cheaper)
+        if trial[4].peak_bytes < planned[4].peak_bytes:
+            planned = trial
+            notes.append(note)
+    settings, effects, sky, sun_part, estimate = planned
+    effects.memory = estimate.summary()
+    effects.memory_notes = notes
+    effects.predicted_peak_bytes = estimate.peak_bytes
     return RenderRequest(receivers, settings, what, effects, sky, sun_part, sky_elements)
+
+
+def _memory(gpu: Gpu, visibility: VisibilityPass, receivers: Receivers, sky: SkyPart | None, sun: SunPart | None,
+            effects: EffectPlan, settings: RenderSettings, budget: int) -> MemoryEstimate:
+    """The predicted peak of the request just planned (``render.gpu.memory``)."""
+    mapped = effects.count("shadow map")
+    sun_resolution = sun.resolution if sun is not None and sun.level is None else None
+    items = request_items(receivers.texels, receivers.count, receivers.size, visibility.occluders.face_count,
+                          mapped, sky.resolution if sky is not None else 0, sky is not None and sky.spread is not None,
+                          sun_resolution, settings, gpu.groups_per_pass(settings.slices), visibility_kept=not mapped)
+    return MemoryEstimate(current_rss_bytes(), items, budget)
 
 
 def _plan_sky(gpu: Gpu, visibility: VisibilityPass, kept: KeptState, receivers: Receivers, sky_elements,

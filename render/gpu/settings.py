@@ -53,6 +53,9 @@ class RenderSettings:
     # at 2048², −1.5 % at 4096² (CIE 15). At levels that search, the search's reach sets the texels
     # (fit_light_frames): the finer resolution pays at the last level.
     refine_shadow_resolution: int = 4096
+    # The most a request may take [bytes], predicted before it runs (render.gpu.memory); None: half
+    # this machine's memory. A request over it is planned again more cheaply, with a note.
+    memory_budget_bytes: int | None = None
 
     def map_resolution(self, base: int, sparse: bool) -> int:
         """The shadow-map resolution used: ``base``, raised for sparse probe requests."""
