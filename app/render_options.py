@@ -6,6 +6,7 @@ defaults), then apply every flag given on the command line.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -183,8 +184,68 @@ def settings_from_args(args: argparse.Namespace, scene=None) -> Settings:
         disp.lux_range = _parse_range(args.range)
     if getattr(args, "log", None):
         disp.log = True
+    if scene is not None:
+        apply_camera_arguments(args, settings, scene)
     settings.validate()
     return settings
+
+
+def add_camera_arguments(parser: argparse.ArgumentParser) -> None:
+    from render.scene.views import NAMED_VIEWS
+
+    group = parser.add_argument_group("camera (default: the scene file's [camera], else a view framing the "
+                                      "buildings from the south-east)")
+    group.add_argument("--camera", choices=("scene", *NAMED_VIEWS), metavar="VIEW",
+                       help="a named view framing the buildings (their walls, not the terrain): "
+                            f"{', '.join(NAMED_VIEWS)}; or scene (the scene file's [camera])")
+    group.add_argument("--eye", metavar="X,Y,Z", type=_triple, help="camera position in scene coordinates and units")
+    group.add_argument("--target", metavar="X,Y,Z", type=_triple, help="point looked at, scene coordinates and units")
+    group.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view [°] (default 50)")
+
+
+def _triple(text: str) -> tuple[float, float, float]:
+    try:
+        values = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected three numbers X,Y,Z, got {text!r}") from None
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected three finite numbers X,Y,Z, got {text!r}")
+    return values
+
+
+def apply_camera_arguments(args: argparse.Namespace, settings: Settings, scene) -> None:
+    """--camera VIEW, or --eye and --target (scene coordinates), and --fov, into ``settings.camera``."""
+    import numpy as np
+
+    from app.settings import CameraSettings
+    from render.scene.views import named_view
+
+    view, eye, target, fov = (getattr(args, name, None) for name in ("camera", "eye", "target", "fov"))
+    if (eye is None) != (target is None):
+        raise InputError("--eye and --target go together: give both (scene coordinates), or --camera VIEW")
+    if eye is not None and view is not None:
+        raise InputError("give --camera VIEW or --eye/--target, not both")
+    if fov is not None and not 1.0 <= fov <= 170.0:
+        raise InputError(f"--fov must be from 1 to 170 degrees, got {fov:g}")
+    if eye is not None:
+        position, look_at = scene.points_to_local(np.array(eye)), scene.points_to_local(np.array(target))
+        if np.allclose(position, look_at):
+            raise InputError("--eye and --target coincide")
+        camera = CameraSettings(position.tolist(), look_at.tolist(), [0.0, 0.0, 1.0], fov or 50.0)
+    elif view is not None and view != "scene":
+        c = named_view(scene, view, fov or 50.0)
+        camera = CameraSettings(c.position.tolist(), c.target.tolist(), c.up.tolist(), c.fov_deg)
+    elif fov is not None:
+        base = settings.camera
+        if base is None:
+            c = scene.camera
+            base = CameraSettings(c.position.tolist(), c.target.tolist(), c.up.tolist(), c.fov_deg)
+        camera = CameraSettings(list(base.position), list(base.target), list(base.up), fov)
+    elif view == "scene":
+        camera = None
+    else:
+        return
+    settings.camera = camera
 
 
 def check_sun_position_given(args: argparse.Namespace, settings: Settings) -> None:
@@ -279,26 +340,52 @@ def print_measured_memory(plan, file=None) -> None:
 
 
 class ProgressLine:
-    """A one-line progress bar on stderr (redrawn in place on a terminal)."""
+    """A one-line progress bar on stderr with the time so far and the time left: redrawn in place at
+    most every ``TTY_INTERVAL_S`` on a terminal; without one (a log, CI), a new line every
+    ``LOG_INTERVAL_S`` whatever the progress, so a long run never looks hung."""
 
-    def __init__(self, label: str, stream=None):
+    TTY_INTERVAL_S = 0.2
+    LOG_INTERVAL_S = 10.0
+
+    def __init__(self, label: str, stream=None, clock=time.perf_counter):
         self.label = label
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty()
-        self._last = -1.0
-        self._start = time.perf_counter()
+        self.clock = clock
+        self._start = clock()
+        self._shown = None      # when the last line was written
 
     def __call__(self, fraction: float, message: str = "") -> None:
-        if not self.tty and fraction < 1.0 and fraction - self._last < 0.25:
+        now = self.clock()
+        interval = self.TTY_INTERVAL_S if self.tty else self.LOG_INTERVAL_S
+        if fraction < 1.0 and self._shown is not None and now - self._shown < interval:
             return
-        self._last = fraction
+        self._shown = now
+        fraction = max(0.0, min(1.0, fraction))
+        elapsed = now - self._start
         width = 30
-        filled = int(round(width * max(0.0, min(1.0, fraction))))
+        filled = int(round(width * fraction))
         bar = "#" * filled + "-" * (width - filled)
-        text = f"{self.label} [{bar}] {100 * fraction:5.1f}% {message} ({time.perf_counter() - self._start:.1f} s)"
+        if fraction >= 1.0:
+            timing = f"{elapsed:.1f} s"
+        elif fraction > 0.02 and elapsed > 0.5:
+            timing = f"{elapsed:.1f} s, about {_duration(elapsed * (1.0 - fraction) / fraction)} left"
+        else:
+            timing = f"{elapsed:.1f} s"
+        text = f"{self.label} [{bar}] {100 * fraction:5.1f}% {message} ({timing})"
         end = "\r" if self.tty and fraction < 1.0 else "\n"
         self.stream.write(text.ljust(100) + end if self.tty else text + "\n")
         self.stream.flush()
+
+
+def _duration(seconds: float) -> str:
+    """``42 s``, ``3 min 5 s``, ``1 h 20 min``."""
+    seconds = max(0.0, seconds)
+    if seconds < 60:
+        return f"{seconds:.0f} s"
+    if seconds < 3600:
+        return f"{int(seconds // 60)} min {int(seconds % 60)} s"
+    return f"{int(seconds // 3600)} h {int(seconds % 3600 // 60)} min"
 
 
 def apply_sky_arguments(args: argparse.Namespace, settings: Settings, site=None) -> None:

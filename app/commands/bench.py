@@ -29,6 +29,14 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--scenes", type=_name_list, metavar="NAME,...",
                         help="sweep only these sample scenes (default: open_ground,courtyard,atrium)")
     parser.add_argument("--repeats", type=int, metavar="N", help="frames per sweep point (median; default 1 quick, 3 full)")
+    parser.add_argument("--large", action="store_true",
+                        help="only the large-models part: generated models of 10k, 100k and 1M triangles loaded, "
+                             "planned, rendered and probed at the defaults, each command in its own process "
+                             "(time and peak memory; up to about 30 min on 2 cores)")
+    parser.add_argument("--large-sizes", type=_int_list, metavar="N,N,...",
+                        help="the large models' sizes [triangles] (default 10000,100000,1000000)")
+    parser.add_argument("--large-limit", type=float, default=300.0, metavar="S",
+                        help="seconds after which one large-model command is stopped (default 300)")
     parser.set_defaults(handler=run)
 
 
@@ -73,6 +81,8 @@ def run(args) -> int:
     from render.validation.paper_and_update_paths import paper_and_update_paths
 
     out = Path(args.out)
+    if args.large:
+        return run_large(args, out)
     config = bm.BenchConfig.make(args.quick)
     overrides = {name: value for name, value in (("deltas", args.deltas), ("shadow_resolutions", args.resolutions),
                                                  ("scenes", args.scenes), ("repeats", args.repeats)) if value is not None}
@@ -121,6 +131,28 @@ def run(args) -> int:
     print(format_report(rows, checks, paper, paths, radiance, goals, label))
     print(f"\nwrote {out / 'bench.csv'}, {out / 'bench.png'}, {out / 'bench.json'} "
           f"({time.perf_counter() - t0:.0f} s in all)")
+    return 0
+
+
+def run_large(args, out: Path) -> int:
+    """``--large``: the large-models table (``app.commands.bench_large``), printed and written."""
+    from app.commands.bench_large import LARGE_SIZES, format_large, run_large_models
+    from render.gpu.context import create_headless_context
+
+    ctx = create_headless_context()
+    label = machine_label(ctx)
+    ctx.release()
+    out.mkdir(parents=True, exist_ok=True)
+    sizes = args.large_sizes or LARGE_SIZES
+    _log(f"skylight bench --large on {label}: {', '.join(f'{n:,}' for n in sizes)} triangles, "
+         f"each command stopped after {args.large_limit:.0f} s")
+    t0 = time.perf_counter()
+    rows = run_large_models(out / "large_models", sizes, args.large_limit, log=_log)
+    table = format_large(rows, label, args.large_limit)
+    (out / "large_models.md").write_text(table + "\n", encoding="utf-8")
+    print()
+    print(table)
+    print(f"\nwrote {out / 'large_models.md'} ({time.perf_counter() - t0:.0f} s in all)")
     return 0
 
 

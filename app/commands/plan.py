@@ -1,9 +1,18 @@
 """``skylight plan SCENE``: the effect plan (passes run and skipped, with reasons) without rendering."""
 from __future__ import annotations
 
-from app.render_options import (ANALYSIS_DELTA_DEG, add_accuracy_arguments, add_display_arguments, add_refine_arguments,
-                                add_scene_arguments, add_sky_and_scene_defaults, apply_analysis_discretisation,
-                                load_scene_from_args, settings_from_args)
+from app.render_options import (
+    ANALYSIS_DELTA_DEG,
+    add_accuracy_arguments,
+    add_camera_arguments,
+    add_display_arguments,
+    add_refine_arguments,
+    add_scene_arguments,
+    add_sky_and_scene_defaults,
+    apply_analysis_discretisation,
+    load_scene_from_args,
+    settings_from_args,
+)
 from app.settings import REFINE_OFF
 
 
@@ -16,6 +25,7 @@ def add_parser(subparsers) -> None:
     add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     add_display_arguments(parser)
+    add_camera_arguments(parser)
     for action in parser._actions:     # the view's Δ, or the probes' with --points
         if action.dest in ("dtheta", "dphi"):
             action.help = action.help.rstrip(")") + f"; {ANALYSIS_DELTA_DEG:g} with --points, as `skylight probe`)"

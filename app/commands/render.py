@@ -1,8 +1,16 @@
 """``skylight render SCENE --out FILE.png|FILE.exr``: an illuminance image of the scene's view."""
 from __future__ import annotations
 
-from app.render_options import (ProgressLine, add_accuracy_arguments, add_display_arguments, add_scene_arguments,
-                                add_sky_and_scene_defaults, load_scene_from_args, settings_from_args)
+from app.render_options import (
+    ProgressLine,
+    add_accuracy_arguments,
+    add_camera_arguments,
+    add_display_arguments,
+    add_scene_arguments,
+    add_sky_and_scene_defaults,
+    load_scene_from_args,
+    settings_from_args,
+)
 
 
 def add_parser(subparsers) -> None:
@@ -12,12 +20,18 @@ def add_parser(subparsers) -> None:
     add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     add_display_arguments(parser)
+    add_camera_arguments(parser)
     parser.set_defaults(handler=run)
 
 
 def run(args) -> int:
     from app.pipeline import check_output_path, export_image, render_scene_image
-    from app.render_options import print_accuracy_notes, print_measured_memory, print_sky_and_sun, sun_requested_from_args
+    from app.render_options import (
+        print_accuracy_notes,
+        print_measured_memory,
+        print_sky_and_sun,
+        sun_requested_from_args,
+    )
 
     check_output_path(args.out)  # before anything is loaded or rendered
     scene = load_scene_from_args(args, "render")

@@ -28,7 +28,9 @@ class Occluders:
         self.scene = scene
         self.triangles = triangles          # (F,3,3) every face of the scene
         self.key: str | None = None
-        self.buffer: moderngl.Buffer | None = None
+        self.buffer: moderngl.Buffer | None = None        # the scene's vertices (float32)
+        self.index_buffer: moderngl.Buffer | None = None  # the occluding faces' vertex indices, solids first
+        self.index_count = 0
         self.vao: moderngl.VertexArray | None = None
         self.windowed_vao: moderngl.VertexArray | None = None
         self.points = np.zeros((0, 3))      # (P,3) the occluders' extreme points (their hull's vertices)
@@ -50,13 +52,19 @@ class Occluders:
         solid = scene.face_closed if scene.face_closed is not None else np.zeros(len(scene.faces), bool)
         order = np.concatenate([np.nonzero(mask & solid)[0], np.nonzero(mask & ~solid)[0]])
         self.solid_vertices = 3 * int((mask & solid).sum())
-        tri = self.triangles[order].reshape(-1, 3).astype("f4")
+        # Shared vertices and an index buffer: the driver transforms each vertex once per map, not
+        # once per face corner (llvmpipe's vertex cache), and the buffer is a third of the size.
         ctx = self.gpu.ctx
-        self.buffer = ctx.buffer(tri.tobytes() if len(tri) else np.zeros(9, "f4").tobytes())
-        self.vao = ctx.vertex_array(self.gpu.program("shadow_depth.glsl"), [(self.buffer, "3f", "in_position")])
+        indices = scene.faces[order].astype("u4").reshape(-1)
+        self.buffer = ctx.buffer(scene.vertices.astype("f4").tobytes())
+        self.index_buffer = ctx.buffer(indices.tobytes() if len(indices) else np.zeros(3, "u4").tobytes())
+        self.index_count = len(indices)
+        self.vao = ctx.vertex_array(self.gpu.program("shadow_depth.glsl"), [(self.buffer, "3f", "in_position")],
+                                    index_buffer=self.index_buffer, index_element_size=4)
         windowed = self.windowed_programs()
         self.windowed_vao = None if windowed is None else \
-            ctx.vertex_array(windowed[1], [(self.buffer, "3f", "in_position")])
+            ctx.vertex_array(windowed[1], [(self.buffer, "3f", "in_position")], index_buffer=self.index_buffer,
+                             index_element_size=4)
         occluding = self.triangles[mask]
         # The light frames need only each axis's extremes: the hull's vertices give the same.
         self.points = extreme_points(scene.vertices[np.unique(scene.faces[mask])]) if mask.any() else np.zeros((0, 3))
@@ -102,7 +110,7 @@ class Occluders:
         at the foot of a wall), for half the fill.
         """
         ctx = self.gpu.ctx
-        total = self.buffer.size // 12
+        total = self.index_count
         solid = self.solid_vertices
         if solid:
             ctx.enable(moderngl.CULL_FACE)
@@ -171,10 +179,10 @@ class Occluders:
         return out
 
     def _release_buffers(self) -> None:
-        for obj in (self.windowed_vao, self.vao, self.buffer):
+        for obj in (self.windowed_vao, self.vao, self.index_buffer, self.buffer):
             if obj is not None:
                 obj.release()
-        self.windowed_vao = self.vao = self.buffer = None
+        self.windowed_vao = self.vao = self.index_buffer = self.buffer = None
         self.key = None
 
     def release(self) -> None:

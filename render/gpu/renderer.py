@@ -33,7 +33,7 @@ from render.gpu.settings import RenderSettings
 from render.gpu.shadow_maps import ShadowAtlas
 from render.gpu.summation import Summation
 from render.gpu.visibility import Visibility, VisibilityPass
-from render.plan import EffectPlan
+from render.plan import EffectPlan, PlannedPass
 from sky_models.errors import InputError
 
 __all__ = ["Renderer", "RenderSettings", "RenderResult", "RenderStats", "RenderCancelled", "RenderRequest"]
@@ -263,7 +263,9 @@ class Renderer:
                 vis.release()
         stats.seconds["summation"] = time.perf_counter() - t
         if not reused:
-            stats.visibility_lookups, stats.visibility_pairs = vis.lookups
+            stats.visibility_lookups, stats.visibility_pairs, stats.maps_not_needed = vis.lookups
+            stats.shadow_maps_drawn -= stats.maps_not_needed
+            _note_maps_not_needed(request.effects, stats.maps_not_needed)
         if not vis.cacheable:
             stats.seconds["visibility"] = stats.seconds["summation"]  # interleaved with the summation
         return sky
@@ -346,6 +348,16 @@ class Renderer:
         if vis is None or vis.key is None or receivers is None or not vis.cacheable:
             raise RuntimeError("render first: no cached visibility")
         return self.summation.element_contributions(vis, self.kept.sky_vectors, receivers)
+
+
+def _note_maps_not_needed(effects, count: int) -> None:
+    """Move the planned maps that no receiver needed (found by the occluder ceilings) to the skips."""
+    if not count:
+        return
+    effects.passes = [PlannedPass(p.name, p.count - count, p.reason) if p.name == "shadow map" else p
+                      for p in effects.passes]
+    effects.skip("shadow map", count, "no receiver's occluder ceiling reaches these elements (found as the maps "
+                 "were drawn): not drawn, every receiver sees them (H = 1)")
 
 
 def _describe_refinement(plan: EffectPlan, refinement: Refinement) -> None:

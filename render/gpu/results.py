@@ -37,6 +37,7 @@ class RenderStats:
     # of all pairs of valid receivers and mapped elements: for the others the element lies above
     # the receiver's occluder ceiling (occluder_ceiling.glsl).
     visibility_lookups: int = 0
+    maps_not_needed: int = 0        # planned maps not drawn: no receiver's occluder ceiling reaches them
     visibility_pairs: int = 0
     seconds: dict = field(default_factory=dict)
 

@@ -194,7 +194,7 @@ class VisibilityPass:
         if len(mapped):
             self.last_max_texel_size = float(frames.texel_size(resolution)[mapped].max())
         always = compact_order(directions, np.nonzero(~needs_map & contributes)[0])
-        lookups = [0, 0]
+        lookups = [0, 0, 0]
         chunks = self.chunks(frames, mapped, receivers, resolution, settings, progress, cancel, progress_span, wanted,
                              spread, lookups)
         total_bytes = visibility_bytes(receivers.texels, len(mapped), spread is not None)
@@ -218,11 +218,13 @@ class VisibilityPass:
         at the height of one of its elements within its azimuths (their occluder ceiling,
         ``Occluders.ceilings``): a prefix of its segment of the ``ReceiverQueue``. The other
         receivers keep the buffer's fill: all seen, none seen partly.
-        ``lookups`` ([read, all] receiver × element pairs) is counted up as the chunks are made.
+        ``lookups`` ([read, all] receiver × element pairs, maps not drawn) is counted up as the chunks
+        are made. A batch of maps that no receiver looks up (each one's elements above every
+        receiver's occluder ceiling) is not drawn: its bits keep the fill, all seen, which is exact.
         """
         if not len(mapped):
             return
-        lookups = [0, 0] if lookups is None else lookups
+        lookups = [0, 0, 0] if lookups is None else lookups
         texels = receivers.texels
         ctx = self.gpu.ctx
         per_chunk = chunk_size(texels)
@@ -277,6 +279,17 @@ class VisibilityPass:
                         if cancel is not None and cancel():
                             raise RenderCancelled()
                         batch = elements[b0:b0 + tiles]
+                        batch_runs = list(word_runs(b0, b0 + len(batch)))
+                        if not any(queue.runs[next_run + i][1] for i in range(len(batch_runs))):
+                            # No receiver's ceiling reaches these elements: every bit stays "seen".
+                            for s0, s1 in batch_runs:
+                                lookups[1] += queue.receivers * (s1 - s0)
+                            lookups[2] += len(batch)
+                            next_run += len(batch_runs)
+                            if progress is not None:
+                                done = (c0 + b0 + len(batch)) / len(mapped)
+                                progress(t_lo + (t_hi - t_lo) * done, f"shadow maps {c0 + b0 + len(batch)}/{len(mapped)}")
+                            continue
                         _, atlas, fbo = self.atlas.atlas_for(tiles, resolution)
                         cols = atlas.size[0] // resolution
                         origins = np.array([[(i % cols) * resolution, (i // cols) * resolution] for i in range(len(batch))],

@@ -19,6 +19,7 @@ import numpy as np
 
 from render.scene.face_winding import orient_faces
 from render.scene.model import FILE_TO_LOCAL, Camera, LoadReport, Scene, SceneError, Site, choose_origin
+from render.scene.views import framed_bounds, framing_camera
 from render.stages import stage
 
 #: A bare mesh wider than this [m] in the default units gets a note: a model in millimetres read
@@ -179,19 +180,10 @@ def build_scene(name: str, source: Path, world_file: np.ndarray, faces: np.ndarr
                   up_axis=up_axis, site=site,
                   camera=Camera(np.zeros(3), np.zeros(3), np.array([0.0, 0.0, 1.0]), 50.0),
                   report=LoadReport(n_zero, n_fixed, dup_merged, tuple(notes)), face_closed=face_closed)
+    # The default view frames the buildings (their walls), not a terrain round them.
     camera = _camera_from_spec(proto, camera_spec, where) if camera_spec is not None \
-        else _default_camera(proto.bounds)
+        else framing_camera(framed_bounds(local, faces, n))
     return replace(proto, camera=camera)
-
-
-def _default_camera(bounds: np.ndarray) -> Camera:
-    """A view of the bounds from the south-east, above, 50° vertical field of view."""
-    centre = bounds.mean(axis=0)
-    radius = max(0.5 * float(np.linalg.norm(bounds[1] - bounds[0])), 1.0)
-    direction = np.array([1.0, -1.0, 0.8])
-    direction /= np.linalg.norm(direction)
-    dist = radius / math.sin(math.radians(25.0))
-    return Camera(centre + dist * direction, centre, np.array([0.0, 0.0, 1.0]), 50.0)
 
 
 def _vec3(value, where: str, key: str) -> np.ndarray:

@@ -234,3 +234,49 @@ def test_verbose_prints_where_the_time_and_memory_went(tmp_path, capsys):
     # without the flag, no table
     assert main(["plan", "sample_scenes/courtyard", *FAST]) == 0
     assert "where the time went" not in capsys.readouterr().err
+
+
+def test_progress_without_a_terminal_is_a_line_at_a_steady_interval_with_the_time_left():
+    import io
+
+    from app.render_options import ProgressLine
+
+    now = [0.0]
+    stream = io.StringIO()          # not a terminal: a log, CI
+    progress = ProgressLine("render", stream=stream, clock=lambda: now[0])
+    for t, fraction in [(0.0, 0.0), (1.0, 0.001), (4.0, 0.01), (10.0, 0.1), (12.0, 0.11), (25.0, 0.25), (26.0, 0.9),
+                        (100.0, 0.99), (101.0, 1.0)]:
+        now[0] = t
+        progress(fraction, "shadow maps")
+    lines = stream.getvalue().splitlines()
+    # one line at the start, then one per 10 s whatever the progress (0.1 % in the first 10 s), and the end
+    assert [line.split("%")[0].split()[-1] for line in lines] == ["0.0", "10.0", "25.0", "99.0", "100.0"]
+    assert "(10.0 s, about 1 min 30 s left)" in lines[1]        # 10 s for 10 %: 90 s to go
+    assert "(25.0 s, about 1 min 15 s left)" in lines[2]
+    assert lines[-1].endswith("(101.0 s)")
+
+
+def test_camera_flags_are_in_scene_coordinates_and_units(tmp_path, capsys):
+    from app.cli import build_parser
+    from app.render_options import settings_from_args
+    from render.scene import load_scene
+    from sky_models.errors import InputError
+
+    parser, _ = build_parser()
+    scene = load_scene("sample_scenes/courtyard/courtyard.obj", up="z", units="ft")
+    args = parser.parse_args(["render", "x", "--out", "x.png", "--eye", "100,0,10", "--target", "0,0,0", "--fov", "30"])
+    camera = settings_from_args(args, scene).camera
+    np.testing.assert_allclose(camera.position, scene.points_to_local(np.array([100.0, 0.0, 10.0])))
+    np.testing.assert_allclose(np.array(camera.position) - camera.target, [30.48, 0.0, 3.048], atol=1e-9)
+    assert camera.fov_deg == 30
+    plan = settings_from_args(parser.parse_args(["render", "x", "--out", "x.png", "--camera", "plan"]), scene).camera
+    assert plan.position[2] > plan.target[2] and np.allclose(plan.position[:2], plan.target[:2])
+    for bad, message in ((["--eye", "1,2,3"], "go together"), (["--camera", "plan", "--eye", "1,2,3", "--target", "0,0,0"],
+                                                               "not both"), (["--fov", "200"], "--fov")):
+        with pytest.raises(InputError, match=message):
+            settings_from_args(parser.parse_args(["render", "x", "--out", "x.png", *bad]), scene)
+    # end to end: a plan view of the courtyard renders
+    assert main(["render", "sample_scenes/courtyard", "--out", str(tmp_path / "plan.png"), "--camera", "plan", *FAST,
+                 "--width", "64", "--height", "48"]) == 0
+    assert (tmp_path / "plan.png").exists()
+    capsys.readouterr()
