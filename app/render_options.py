@@ -198,9 +198,11 @@ def add_camera_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--camera", choices=("scene", *NAMED_VIEWS), metavar="VIEW",
                        help="a named view framing the buildings (their walls, not the terrain): "
                             f"{', '.join(NAMED_VIEWS)}; or scene (the scene file's [camera])")
-    group.add_argument("--eye", metavar="X,Y,Z", type=_triple, help="camera position in scene coordinates and units")
-    group.add_argument("--target", metavar="X,Y,Z", type=_triple, help="point looked at, scene coordinates and units")
-    group.add_argument("--fov", type=float, metavar="DEG", help="vertical field of view [°] (default 50)")
+    group.add_argument("--eye", dest="camera_eye", metavar="X,Y,Z", type=_triple,
+                       help="camera position in scene coordinates and units")
+    group.add_argument("--target", dest="camera_target", metavar="X,Y,Z", type=_triple,
+                       help="point looked at, scene coordinates and units")
+    group.add_argument("--fov", dest="camera_fov", type=float, metavar="DEG", help="vertical field of view [°] (default 50)")
 
 
 def _triple(text: str) -> tuple[float, float, float]:
@@ -220,7 +222,8 @@ def apply_camera_arguments(args: argparse.Namespace, settings: Settings, scene) 
     from app.settings import CameraSettings
     from render.scene.views import named_view
 
-    view, eye, target, fov = (getattr(args, name, None) for name in ("camera", "eye", "target", "fov"))
+    view, eye, target, fov = (getattr(args, name, None) for name in ("camera", "camera_eye", "camera_target",
+                                                                     "camera_fov"))
     if (eye is None) != (target is None):
         raise InputError("--eye and --target go together: give both (scene coordinates), or --camera VIEW")
     if eye is not None and view is not None:

@@ -62,6 +62,8 @@ def add_scene_arguments(parser) -> None:
                         help="units of a bare mesh (given with a scene.toml: overrides its mesh.units)")
     parser.add_argument("--settings", metavar="FILE",
                         help="JSON settings file (as saved by the GUI): its sky, sun and accuracy; flags override it")
+    parser.add_argument("--verbose", action="store_true",
+                        help="at the end, print a table of where the time and memory went, stage by stage (stderr)")
 
 
 def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) -> None:
@@ -70,20 +72,21 @@ def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) ->
     ``--spacing`` (and ``--out`` where ``out_required``) are checked by :func:`run_analysis`, so
     that ``--list-faces`` needs neither.
     """
-    group = parser.add_argument_group("sensor grid")
-    group.add_argument("--plane", type=float, metavar="HEIGHT",
-                       help=f"work plane height [m] above ground level (lowest z of the scene), or above the "
-                            f"--face boundary (default {DEFAULT_PLANE_M} m)")
-    group.add_argument("--spacing", type=float, metavar="S", help="distance between sensors [m] (required)")
-    group.add_argument("--wall-margin", type=float, metavar="M",
-                       help="drop work-plane sensors nearer than M [m] to a wall (the perimeter band a daylight "
-                            "assessment leaves out, commonly 0.5); default 0: none")
+    group = parser.add_argument_group("sensor grid (lengths in the scene's units, or with a unit: 0.85m, 85cm, 2.8ft)")
+    group.add_argument("--plane", type=length, metavar="HEIGHT",
+                       help=f"work plane height above the floor under the grid (the lowest level of horizontal "
+                            f"faces under a quarter of its points; else the lowest z), or above the --face "
+                            f"boundary (default {DEFAULT_PLANE_M} m)")
+    group.add_argument("--spacing", type=length, metavar="S", help="distance between sensors (required)")
+    group.add_argument("--wall-margin", type=length, metavar="M",
+                       help="drop work-plane sensors nearer than M to a wall (the perimeter band a daylight "
+                            "assessment leaves out, commonly 0.5 m); default 0: none")
     where = group.add_mutually_exclusive_group()
     where.add_argument("--face", metavar="INDEX|MATERIAL",
                        help="boundary from a face of the model: a face index (its coplanar connected polygon) "
                             "or a material name (its upward-facing horizontal faces)")
-    where.add_argument("--rect", type=float, nargs=4, metavar=("XMIN", "YMIN", "XMAX", "YMAX"),
-                       help="boundary rectangle, world metres east/north")
+    where.add_argument("--rect", type=length, nargs=4, metavar=("XMIN", "YMIN", "XMAX", "YMAX"),
+                       help="boundary rectangle east/north in world coordinates (the scene's units, or with a unit)")
     where.add_argument("--facade", metavar="INDEX|MATERIAL[:DIR]",
                        help="a facade grid instead of a work plane: a wall polygon (face index, see --list-faces), "
                             "a material's coplanar walls, or MATERIAL:DIR, its walls facing DIR (N, NE, ..., NW "
@@ -118,19 +121,56 @@ def add_parser(subparsers) -> None:
     parser.set_defaults(handler=run)
 
 
+@dataclass(frozen=True)
+class Length:
+    """A length flag as given: a number, and its unit where one was written (else the scene's)."""
+
+    value: float
+    unit: str | None
+
+    def metres(self, scene) -> float:
+        from render.scene.model import UNITS
+
+        return self.value * (UNITS[self.unit] if self.unit else float(scene.unit_scale))
+
+
+def length(text: str) -> Length:
+    """``0.85`` (the scene's units), ``0.85m``, ``85cm``, ``850mm``, ``2.8ft``, ``33in``."""
+    import argparse
+    import math
+    import re
+
+    from render.scene.model import UNITS
+
+    found = re.fullmatch(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([a-z]*)\s*", text)
+    if not found or (found.group(2) and found.group(2) not in UNITS):
+        raise argparse.ArgumentTypeError(f"expected a length such as 0.85, 0.85m, 85cm or 2.8ft "
+                                         f"(units: {', '.join(UNITS)}), got {text!r}")
+    value = float(found.group(1))
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite length, got {text!r}")
+    return Length(value, found.group(2) or None)
+
+
+def _metres(value, scene):
+    return None if value is None else value.metres(scene) if isinstance(value, Length) else float(value)
+
+
 def make_grid(args, scene):
-    """The SensorGrid the flags describe."""
+    """The SensorGrid the flags describe (lengths in the scene's units unless they name one)."""
     from render.analysis.placement import facade_grid, work_plane_grid
 
+    spacing, plane, margin = (_metres(getattr(args, name, None), scene) for name in ("spacing", "plane", "wall_margin"))
+    rect = None if args.rect is None else [_metres(v, scene) for v in args.rect]
+
     if args.facade is not None:
-        if args.plane is not None:
+        if plane is not None:
             raise InputError("--plane does not apply to a facade grid (--facade): sensors sit 1 cm in front of the wall")
-        if getattr(args, "wall_margin", None):
+        if margin:
             raise InputError("--wall-margin applies to a work plane, not to a facade grid (--facade)")
-        return facade_grid(scene, args.facade, args.spacing)
-    height = DEFAULT_PLANE_M if args.plane is None else args.plane
-    return work_plane_grid(scene, height, args.spacing, face=args.face, rect=args.rect,
-                           wall_margin=getattr(args, "wall_margin", None) or 0.0)
+        return facade_grid(scene, args.facade, spacing)
+    height = DEFAULT_PLANE_M if plane is None else plane
+    return work_plane_grid(scene, height, spacing, face=args.face, rect=rect, wall_margin=margin or 0.0)
 
 
 def _out_dir(path) -> Path | None:

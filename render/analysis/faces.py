@@ -19,6 +19,8 @@ __all__ = [
     "FaceGroup",
     "face_groups",
     "format_face_groups",
+    "plane_groups",
+    "PlaneGroup",
     "compass",
     "select_faces",
 ]
@@ -122,12 +124,77 @@ def face_groups(scene, faces=None) -> list[FaceGroup]:
     return sorted(groups, key=lambda g: g.index)
 
 
-def format_face_groups(scene, groups=None) -> str:
-    """Lines for ``--list-faces``: one planar face group a line (centroid in world metres)."""
+@dataclass(frozen=True)
+class PlaneGroup:
+    """The faces of one material in one plane, connected or not (a facade's windows, a floor's tiles)."""
+
+    material: str
+    normal: np.ndarray      # outward unit normal
+    offset: float           # n · x of the plane, local frame [m]
+    area: float             # [m²]
+    polygons: list          # its planar polygons (FaceGroup), by face index
+
+    @property
+    def index(self) -> int:
+        return self.polygons[0].index
+
+    def describe(self, origin=None) -> str:
+        area = f"{self.area:.0f}" if self.area >= 10 else f"{self.area:.2f}"
+        first = self.polygons[0]
+        many = len(self.polygons) > 1
+        return (f"{first.orientation}, {area} m² in {len(self.polygons)} polygon"
+                f"{'s' if many else ''}" + (f" (faces {', '.join(str(g.index) for g in self.polygons[:4])}"
+                                            f"{', …' if len(self.polygons) > 4 else ''})" if many else
+                                            f" (face {first.index})")
+                + f", centroid of the first ({(first.centroid + (0 if origin is None else np.asarray(origin)))[0]:.2f}, "
+                  f"{(first.centroid + (0 if origin is None else np.asarray(origin)))[1]:.2f}, "
+                  f"{(first.centroid + (0 if origin is None else np.asarray(origin)))[2]:.2f}) m")
+
+
+#: Planes per material listed in full; the rest (curved surfaces' facets, small parts) are summed.
+PLANES_LISTED = 12
+
+
+def plane_groups(scene, groups=None) -> list[PlaneGroup]:
+    """The planar face groups gathered by material and plane (normal within 1e-3, offset within
+    ``PLANE_TOL_M``), largest first within each material."""
     groups = face_groups(scene) if groups is None else groups
-    lines = [f"{scene.name}: {len(groups)} planar face group{'s' if len(groups) != 1 else ''} "
-             f"({len(scene.faces)} triangles); give a group's face index to --face (floors) or --facade (walls)"]
-    lines += [f"  {g.describe(scene.origin)}" for g in groups]
+    if not groups:
+        return []
+    normal = np.array([g.normal for g in groups])
+    offset = np.einsum("ij,ij->i", normal, np.array([g.centroid for g in groups]))
+    names = sorted({g.material for g in groups})
+    key = np.stack([np.array([names.index(g.material) for g in groups], float), *np.round(normal.T * 1e3),
+                    np.round(offset / PLANE_TOL_M)], axis=1)
+    _, label = np.unique(key, axis=0, return_inverse=True)
+    label = label.reshape(-1)
+    planes = []
+    for lab in np.unique(label):
+        members = [groups[i] for i in np.flatnonzero(label == lab)]
+        planes.append(PlaneGroup(members[0].material, members[0].normal, float(offset[label == lab][0]),
+                                 float(sum(g.area for g in members)), sorted(members, key=lambda g: g.index)))
+    return sorted(planes, key=lambda p: (p.material, -p.area))
+
+
+def format_face_groups(scene, groups=None) -> str:
+    """Lines for ``--list-faces``: per material, its planes (its polygons in one plane gathered,
+    largest first, the first ``PLANES_LISTED``), the rest summed; centroids in world metres."""
+    groups = face_groups(scene) if groups is None else groups
+    planes = plane_groups(scene, groups)
+    materials = list(dict.fromkeys(p.material for p in planes))
+    lines = [f"{scene.name}: {len(groups)} planar polygon{'s' if len(groups) != 1 else ''} in {len(planes)} "
+             f"plane{'s' if len(planes) != 1 else ''} of {len(materials)} material{'s' if len(materials) != 1 else ''} "
+             f"({len(scene.faces)} triangles); give a face index to --face (floors) or --facade (walls), or "
+             "MATERIAL:DIRECTION to --facade"]
+    for material in materials:
+        mine = [p for p in planes if p.material == material]
+        total = sum(p.area for p in mine)
+        lines.append(f"  {material}: {len(mine)} plane{'s' if len(mine) != 1 else ''}, {total:.1f} m²")
+        lines += [f"    {p.describe(scene.origin)}" for p in mine[:PLANES_LISTED]]
+        rest = mine[PLANES_LISTED:]
+        if rest:
+            lines.append(f"    … and {len(rest)} smaller planes, {sum(p.area for p in rest):.2f} m² in all "
+                         f"({sum(len(p.polygons) for p in rest)} polygons: curved surfaces' facets, small parts)")
     return "\n".join(lines)
 
 

@@ -17,6 +17,7 @@ from render.analysis.solids import (
     _inside_triangles_2d,
     _top,
     footprint,
+    floor_level,
     ground_level,
     inside_solids,
     wall_distance,
@@ -123,19 +124,22 @@ def work_plane_grid(scene, height: float, spacing: float, *, face=None, rect=Non
             raise GridError(f"rectangle needs xmin < xmax and ymin < ymax, got {r[0]:g} {r[1]:g} {r[2]:g} {r[3]:g}")
         ox, oy = float(scene.origin[0]), float(scene.origin[1])
         box = (r[0] - ox, r[1] - oy, r[2] - ox, r[3] - oy)
-        base = ground_level(scene)
         boundary = f"rectangle x {r[0]:g}..{r[2]:g} m, y {r[1]:g}..{r[3]:g} m (world)"
     else:
         box = footprint(scene)
-        base = ground_level(scene)
         boundary = ("scene footprint (XY bounds of the non-ground geometry)" if _top(scene) is not None
                     else "the scene's XY bounds (ground only)")
+    u, v = _grid_2d(box[0], box[1], box[2], box[3], spacing)
+    if tri2d is None:
+        # Above the floor under the grid, not the lowest z (a terrain can lie far below the floor).
+        base, found = floor_level(scene, np.stack([u, v], axis=1))
+        boundary = f"{boundary}, height above {found} (z {base + float(scene.origin[2]):g} m)"
     plane_z = base + height
     top = _top(scene)
     if top is not None and plane_z >= top - 1e-9:
         raise GridError(f"plane at {plane_z - ground_level(scene):g} m is above the model's top at "
-                        f"{top - ground_level(scene):g} m (heights above ground level): nothing could shade it")
-    u, v = _grid_2d(box[0], box[1], box[2], box[3], spacing)
+                        f"{top - ground_level(scene):g} m (heights above ground level, the lowest z): nothing could "
+                        "shade it")
     if tri2d is not None:
         keep = _inside_triangles_2d(np.stack([u, v], axis=1), tri2d)
         u, v = u[keep], v[keep]

@@ -10,6 +10,7 @@ import math
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+from render.scene.views import WALL_NZ
 
 __all__ = [
     "ground_level",
@@ -48,12 +49,45 @@ def _top(scene) -> float | None:
     return float(np.asarray(scene.vertices)[np.asarray(scene.faces)[other]][:, :, 2].max())
 
 
+def _terrain_faces(scene) -> np.ndarray:
+    """Sloped faces (between 0.5 and 0.999 in |n_z|) of a scene that has walls: a terrain round the
+    buildings (pitched roofs too, which the walls under them bound anyway)."""
+    nz = np.abs(np.asarray(scene.face_normals)[:, 2])
+    walls = nz < WALL_NZ
+    return (nz >= WALL_NZ) & (nz <= HORIZONTAL_NZ) if walls.any() else np.zeros(len(nz), dtype=bool)
+
+
 def footprint(scene) -> tuple[float, float, float, float]:
-    """Default boundary, local frame: XY bounding rectangle of the non-ground faces (else all)."""
-    other = ~_ground_faces(scene)
+    """Default boundary, local frame: XY bounding rectangle of the non-ground faces, a terrain's
+    sloped faces left out (``_terrain_faces``) (else all)."""
+    other = ~_ground_faces(scene) & ~_terrain_faces(scene)
     tri = np.asarray(scene.vertices)[np.asarray(scene.faces)[other] if other.any() else np.asarray(scene.faces)]
     lo, hi = tri.reshape(-1, 3).min(axis=0), tri.reshape(-1, 3).max(axis=0)
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+
+
+#: A level is the floor under a grid where its horizontal faces hold at least this share of the points.
+FLOOR_SHARE_LEAST = 0.25
+
+
+def floor_level(scene, points_xy: np.ndarray) -> tuple[float, str]:
+    """Local z of the floor under the grid points ``points_xy`` (N, 2), and how it was found: the
+    lowest level of horizontal faces under at least a quarter of the points (a floor slab, a
+    courtyard's paving; a terrain round the building is sloped and is not one); the ground level
+    (lowest z) where no level is."""
+    vertices, faces = np.asarray(scene.vertices), np.asarray(scene.faces)
+    flat = np.abs(np.asarray(scene.face_normals)[:, 2]) > HORIZONTAL_NZ
+    if flat.any() and len(points_xy):
+        tri = vertices[faces[flat]]
+        lo, hi = points_xy.min(axis=0), points_xy.max(axis=0)
+        near = ((tri[:, :, :2].max(axis=1) >= lo) & (tri[:, :, :2].min(axis=1) <= hi)).all(axis=1)
+        tri = tri[near]
+        z = np.round(tri[:, :, 2].mean(axis=1) / PLANE_TOL_M) * PLANE_TOL_M
+        for level in np.unique(z):
+            under = _inside_triangles_2d(points_xy, tri[z == level][:, :, :2])
+            if under.mean() >= FLOOR_SHARE_LEAST:
+                return float(tri[z == level][:, :, 2].mean()), "the floor under the grid"
+    return ground_level(scene), "ground level (lowest z: no floor under the grid)"
 
 
 def _inside_triangles_2d(p: np.ndarray, tri: np.ndarray, tol: float = 1e-9) -> np.ndarray:

@@ -408,3 +408,23 @@ def test_grid_places_the_sun_from_the_scenes_site_and_its_elevation():
     assert abs(expected.altitude_deg - at_sea_level.altitude_deg) > 5e-6   # the test can tell them apart
     assert sun.altitude_deg == pytest.approx(expected.altitude_deg, abs=1e-9)
     assert sun.azimuth_deg == pytest.approx(expected.azimuth_deg, abs=1e-9)
+
+
+def test_grid_lengths_are_in_the_scenes_units_unless_they_name_one(capsys):
+    """A model in feet: --spacing 10 is 10 ft; --spacing 3m is 3 m; --plane 2.8ft above the floor."""
+    import argparse
+
+    from app.cli import build_parser
+    from app.commands.grid import length, make_grid
+    from render.scene import load_scene
+
+    scene = load_scene("sample_scenes/courtyard/courtyard.obj", up="z", units="ft")
+    parser, _ = build_parser()
+    feet = make_grid(parser.parse_args(["grid", "x", "--spacing", "10", "--plane", "2.8", "--out", "o"]), scene)
+    assert feet.spacing == pytest.approx(3.048)
+    assert feet.points[0, 2] - scene.bounds[0, 2] == pytest.approx(2.8 * 0.3048)
+    metres = make_grid(parser.parse_args(["grid", "x", "--spacing", "3m", "--plane", "85cm", "--out", "o"]), scene)
+    assert metres.spacing == 3.0 and metres.points[0, 2] - scene.bounds[0, 2] == pytest.approx(0.85)
+    for bad in ("3 parsecs", "ft", "1e999"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            length(bad)

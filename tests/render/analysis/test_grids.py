@@ -218,8 +218,11 @@ def test_facade_by_material_and_direction():
     groups = face_groups(scene)
     assert sum(len(g.faces) for g in groups) == len(scene.faces)
     text = format_face_groups(scene)
-    assert "face 12: walls, facing E (azimuth 90°), 1800 m², centroid (-6.00, 0.00, 7.50) m" in text
-    assert "facing up" in text
+    # by material, then plane: the two rows' south ends share the plane y = -60 m, one line
+    assert "  walls: 8 planes, 13680.0 m²" in text
+    assert "    facing E (azimuth 90°), 1800 m² in 1 polygon (face 12), centroid of the first (-6.00, 0.00, 7.50) m" in text
+    assert "    facing S (azimuth 180°), 360 m² in 2 polygons (faces 3, 15)" in text
+    assert "  ground: 1 plane, 40000.0 m²" in text and "facing up" in text
 
 
 def test_house_interior_grid_drops_outdoor_and_in_wall_sensors():
@@ -301,3 +304,60 @@ def test_facade_frames_in_two_planes_with_no_grid_point_say_so():
     with pytest.raises(GridError, match=r"no grid point falls inside material 'walls' .*2 planar polygons\) at spacing 3 m"):
         facade_grid(scene, "walls", 3.0)
     assert len(facade_grid(scene, "walls", 0.1)) > 0
+
+
+def test_the_work_plane_stands_on_the_floor_under_the_grid_not_the_lowest_terrain():
+    """A 10 × 8 m room (floor slab at z = 1.2 m, walls, flat roof) on a sloping terrain that falls
+    to z = −3 m: --plane is measured from the floor, and the footprint is the room's, not the terrain's."""
+    import numpy as np
+
+    from render.analysis.solids import floor_level, footprint
+    from render.scene import scene_from_arrays
+
+    def quad(a, b, c, d):
+        return [a, b, c, d]
+
+    floor_z, top = 1.2, 4.2
+    corners = [(0, 0), (10, 0), (10, 8), (0, 8)]
+    quads = [quad(*[(x, y, floor_z) for x, y in corners])[::-1], quad(*[(x, y, top) for x, y in corners])]
+    for (x0, y0), (x1, y1) in zip(corners, corners[1:] + corners[:1]):
+        quads.append([(x0, y0, floor_z), (x1, y1, floor_z), (x1, y1, top), (x0, y0, top)])
+    # terrain: a 60 m square sloping 5 % down to the west, in 4 × 4 tiles
+    xs = np.linspace(-25, 35, 5)
+    for i in range(4):
+        for j in range(4):
+            pts = [(xs[i], xs[j]), (xs[i + 1], xs[j]), (xs[i + 1], xs[j + 1]), (xs[i], xs[j + 1])]
+            quads.append([(x, y, 0.05 * x - 1.25) for x, y in pts])
+    vertices = np.array([p for q in quads for p in q], float)
+    faces = np.array([[4 * k, 4 * k + 1, 4 * k + 2] for k in range(len(quads))] +
+                     [[4 * k, 4 * k + 2, 4 * k + 3] for k in range(len(quads))])
+    scene = scene_from_arrays(vertices, faces)
+    assert scene.bounds[0, 2] == pytest.approx(-2.5 - scene.origin[2])          # the terrain's low corner
+    lo_x, lo_y, hi_x, hi_y = footprint(scene)
+    assert (lo_x, lo_y, hi_x, hi_y) == pytest.approx((0.0, 0.0, 10.0, 8.0))
+    grid = work_plane_grid(scene, 0.85, 1.0, exclude_inside=False)   # (the room is one closed box)
+    assert len(grid) == 80
+    assert grid.points[:, 2] == pytest.approx(np.full(len(grid), floor_z + 0.85 - scene.origin[2]))
+    assert "floor under the grid" in grid.boundary
+    level, found = floor_level(scene, np.array([[50.0, 50.0]]))   # nothing under this point
+    assert level == scene.bounds[0, 2] and "ground level" in found
+
+
+def test_list_faces_sums_a_curved_surfaces_facets_and_gathers_a_facades_windows():
+    from render.analysis.faces import PLANES_LISTED, format_face_groups, plane_groups
+    from render.scene import scene_from_arrays
+    from render.validation.large_models import COLUMN_SEGMENTS, generated_model
+
+    model = generated_model(1, storeys=2, bays=3)
+    names = sorted(set(model.groups))
+    scene = scene_from_arrays(model.vertices, model.faces, materials=[names.index(g) for g in model.groups],
+                              material_names=names)
+    planes = plane_groups(scene)
+    glass = [p for p in planes if p.material == "glass"]
+    # the panes of each facade lie in one plane: two planes (south and north), 3 bays × 2 storeys each
+    assert len(glass) == 2 and all(len(p.polygons) == 6 for p in glass)
+    columns = [p for p in planes if p.material == "column"]
+    assert len(columns) == 3 * COLUMN_SEGMENTS + 2        # each of the 3 columns' facets its own plane; caps shared
+    text = format_face_groups(scene)
+    assert f"… and {3 * COLUMN_SEGMENTS + 2 - PLANES_LISTED} smaller planes" in text
+    assert len(text.splitlines()) < 60
