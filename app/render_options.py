@@ -87,6 +87,9 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--settings", metavar="FILE", help="JSON settings file (as saved by the GUI); flags override it")
     parser.add_argument("--verbose", action="store_true",
                         help="at the end, print a table of where the time and memory went, stage by stage (stderr)")
+    parser.add_argument("--skip-instances", action="store_true",
+                        help="leave a Radiance scene's octree instances and meshes out (noted: the daylight is then "
+                             "overstated) instead of refusing them")
 
 
 def add_accuracy_arguments(parser: argparse.ArgumentParser) -> None:
@@ -309,7 +312,7 @@ def load_scene_from_args(args, stem: str = "scene"):
     """The scene of ``args`` (SCENE, --up, --units), its loader's notes printed as ``note:`` lines."""
     from render.scene import load_scene
 
-    scene = load_scene(args.scene, up=args.up, units=args.units)
+    scene = load_scene(args.scene, up=args.up, units=args.units, skip_instances=getattr(args, "skip_instances", False))
     print_scene_notes(scene, stem)
     return scene
 

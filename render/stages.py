@@ -18,7 +18,16 @@ _CURRENT: contextvars.ContextVar["StageLog | None"] = contextvars.ContextVar("sk
 
 
 def peak_rss_bytes() -> int:
-    """The process's peak resident memory so far [bytes] (``getrusage``: kB on Linux, bytes on macOS)."""
+    """The process's peak resident memory so far [bytes]: ``VmHWM`` of ``/proc/self/status`` where
+    there is one (``getrusage``'s maximum survives ``exec``, so a command started from a large
+    process would report its parent's peak), else ``getrusage`` (kB on Linux, bytes on macOS)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return int(peak) if sys.platform == "darwin" else int(peak) * 1024
 

@@ -64,6 +64,9 @@ def add_scene_arguments(parser) -> None:
                         help="JSON settings file (as saved by the GUI): its sky, sun and accuracy; flags override it")
     parser.add_argument("--verbose", action="store_true",
                         help="at the end, print a table of where the time and memory went, stage by stage (stderr)")
+    parser.add_argument("--skip-instances", action="store_true",
+                        help="leave a Radiance scene's octree instances and meshes out (noted: the daylight is then "
+                             "overstated) instead of refusing them")
 
 
 def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) -> None:
@@ -228,7 +231,7 @@ def run_analysis(args, *, daylight_factor: bool, stem: str, with_sun: bool = Tru
     from render.scene import load_scene
 
     apply_analysis_discretisation(args)
-    scene = load_scene(args.scene, up=args.up, units=args.units)
+    scene = load_scene(args.scene, up=args.up, units=args.units, skip_instances=args.skip_instances)
     print_scene_notes(scene, stem)
     if getattr(args, "list_faces", False):
         print(format_face_groups(scene))

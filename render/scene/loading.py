@@ -50,7 +50,7 @@ def _check_up(up: str | None, where: str, key: str = "up") -> str:
 
 # --------------------------------------------------------------------------- public loaders
 
-def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
+def load_scene(path, up: str | None = None, units: str | None = None, skip_instances: bool = False) -> Scene:
     """Load a scene file (``scene.toml``), a folder holding one, or a bare mesh.
 
     Parameters
@@ -63,6 +63,10 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
     units : {'m', 'cm', 'mm', 'ft', 'in'}, optional
         Units of a bare mesh (the CLI's ``--units``); default metres. For a scene file it
         overrides ``mesh.units``.
+    skip_instances : bool
+        Leave a Radiance scene's octree instances and meshes out, with a note that the daylight is
+        overstated, instead of refusing them (the CLI's ``--skip-instances``; scene.toml's
+        ``mesh.skip_instances``).
 
     Returns
     -------
@@ -103,7 +107,7 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
     if p.is_dir():
         p = p / "scene.toml"
     if p.suffix.lower() == ".toml":
-        return _load_scene_toml(p, up, units)
+        return _load_scene_toml(p, up, units, skip_instances)
     where = str(p)
     suffix = mesh_format(p)
     notes: list[str] = []
@@ -134,13 +138,13 @@ def load_scene(path, up: str | None = None, units: str | None = None) -> Scene:
         units = "m"
         notes.append("units m (default for a bare mesh)")
     scale = _check_units(units, where)
-    v, f, g, reflectance, file_notes = read_mesh_files([p], metres_per_unit=scale)
+    v, f, g, reflectance, file_notes = read_mesh_files([p], metres_per_unit=scale, skip_instances=skip_instances)
     return build_scene(p.stem, p, v, f, g, unit_scale=scale, up_axis=up_axis,
                   albedo_by_material=reflectance, default_albedo=DEFAULT_ALBEDO, site=None,
                   camera_spec=None, notes=notes + file_notes, where=where, mesh_format=suffix, units_defaulted=units_defaulted)
 
 
-def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
+def _load_scene_toml(p: Path, up: str | None, units: str | None, skip_instances: bool = False) -> Scene:
     where = str(p)
     if not p.exists():
         raise SceneError(f"{where}: scene file not found")
@@ -164,6 +168,10 @@ def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
     chordal_error = config_number(mesh.get("chordal_error", CHORDAL_ERROR_M), where, "mesh.chordal_error")
     if not chordal_error > 0.0:
         raise SceneError(f"{where}: mesh.chordal_error must be > 0 m, got {chordal_error:g} m")
+    skip = mesh.get("skip_instances", False)
+    if not isinstance(skip, bool):
+        raise SceneError(f"{where}: mesh.skip_instances must be true or false, got {skip!r}")
+    skip_instances = skip_instances or skip
     name = data.get("name", p.parent.name)
     if not isinstance(name, str):
         raise SceneError(f"{where}: name must be a string")
@@ -220,7 +228,7 @@ def _load_scene_toml(p: Path, up: str | None, units: str | None) -> Scene:
     mesh_paths = [Path(item) if Path(item).is_absolute() else (p.parent / item).resolve() for item in listed]
     mesh_path = mesh_paths[-1]
     try:
-        v, f, g, reflectance, file_notes = read_mesh_files(mesh_paths, chordal_error, scale)
+        v, f, g, reflectance, file_notes = read_mesh_files(mesh_paths, chordal_error, scale, skip_instances)
     except SceneError as exc:
         raise SceneError(f"{where}: mesh.path: {exc}") from exc
     return build_scene(name, p, v, f, g, unit_scale=scale, up_axis=up_axis,

@@ -193,8 +193,8 @@ def mesh_format(path: Path) -> str:
 
 
 @stage("load: read mesh file")
-def read_mesh_files(paths: list[Path], chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: float = 1.0
-                    ) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, float], list[str]]:
+def read_mesh_files(paths: list[Path], chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: float = 1.0,
+                    skip_instances: bool = False) -> tuple[np.ndarray, np.ndarray, list[str], dict[str, float], list[str]]:
     """Vertices, faces, per-face group names, reflectance per group read from the file, and the
     reader's notes, of one mesh file or of Radiance files read as one (materials first; their
     curved surfaces within ``chordal_error_m`` [m], the files' lengths ``metres_per_unit`` m)."""
@@ -212,6 +212,6 @@ def read_mesh_files(paths: list[Path], chordal_error_m: float = CHORDAL_ERROR_M,
         raise SceneError(f"{path}: unsupported mesh format {suffix!r} "
                          f"(supported: {', '.join(MESH_SUFFIXES)})")
     if suffix in RADIANCE_SUFFIXES:
-        rad = read_rad(paths, chordal_error_m, metres_per_unit)
+        rad = read_rad(paths, chordal_error_m, metres_per_unit, skip_instances)
         return rad.vertices, rad.faces, rad.groups, rad.reflectance, rad.notes
     return (*(_read_obj(path) if suffix == ".obj" else _read_trimesh(path)), {}, [])

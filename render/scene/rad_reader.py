@@ -311,10 +311,12 @@ def _grey(material: Primitive | None) -> float | None:
     return float(np.clip(np.dot(BRIGHT_RGB, material.reals[:3]), 0.0, 1.0))
 
 
-def read_rad(paths, chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: float = 1.0) -> RadMesh:
+def read_rad(paths, chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: float = 1.0,
+             skip_instances: bool = False) -> RadMesh:
     """Read Radiance scene files' surfaces as triangles, the files in order as one (see the module
     doc); curved surfaces within ``chordal_error_m`` [m] of their triangles, the files' lengths
-    being ``metres_per_unit`` metres."""
+    being ``metres_per_unit`` metres; ``skip_instances``: leave octree instances and Radiance
+    meshes out (with a note that the daylight is overstated) instead of refusing them."""
     tolerance = float(chordal_error_m) / float(metres_per_unit)   # in the files' units
     files = [Path(p) for p in (paths if isinstance(paths, (list, tuple)) else [paths])]
     texts = []
@@ -337,9 +339,10 @@ def read_rad(paths, chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: f
     for prim in _primitives(_Words(files, texts), counts):
         if prim.kind not in SURFACES:
             if prim.kind in REFUSED_SURFACES:
-                raise SceneError(f"{prim.where}: {prim.kind} {prim.ident!r} refers to another file (an octree or a "
-                                 "Radiance mesh), which this reader does not read; leaving it out would overstate "
-                                 "the daylight: convert it to polygons (e.g. obj2rad) and load those")
+                if skip_instances:
+                    count(f"skipped {prim.kind}")
+                    continue
+                raise SceneError(_refused_instance(prim))
             if prim.kind == "source":
                 count("source")
             else:
@@ -390,8 +393,33 @@ def read_rad(paths, chordal_error_m: float = CHORDAL_ERROR_M, metres_per_unit: f
     return RadMesh(vertices, faces, groups, {k: v for k, v in reflectance.items() if k in drawn}, notes)
 
 
+def _refused_instance(prim: Primitive) -> str:
+    """The refusal of an ``instance`` or ``mesh``, with the commands that flatten its source."""
+    source = prim.strings[0] if prim.strings else "?"
+    transform = " ".join(shlex.quote(w) for w in prim.strings[1:])
+    stem = Path(source).with_suffix("")
+    if prim.kind == "instance":
+        how = (f"`getinfo {shlex.quote(source)}` shows the oconv command that built it; run Radiance's xform on "
+               f"those source files with this instance's transform, e.g. `xform {transform + ' ' if transform else ''}"
+               f"{shlex.quote(str(stem))}.rad > {shlex.quote(stem.name)}_flat.rad`, and list that file in the scene "
+               "instead of the instance")
+    else:
+        how = (f"convert its source (the .obj that obj2mesh read) with obj2rad and xform it with this mesh's "
+               f"transform: `obj2rad {shlex.quote(str(stem))}.obj | xform {transform + ' ' if transform else ''}- > "
+               f"{shlex.quote(stem.name)}_flat.rad`")
+    return (f"{prim.where}: {prim.kind} {prim.ident!r} places the compiled file {source!r}, which this reader "
+            f"cannot read; leaving it out would overstate the daylight. Flatten it: {how}. Or leave every instance "
+            "out with --skip-instances (scene.toml: mesh.skip_instances = true); the loader then notes that the "
+            "daylight is overstated")
+
+
 def _notes(counts: dict, undefined: set[str]) -> list[str]:
     notes = []
+    skipped = {k.split(" ", 1)[1]: n for k, n in counts.items() if k.startswith("skipped ")}
+    if skipped:
+        listed = ", ".join(f"{n} {kind}{'s' if n != 1 else ''}" for kind, n in sorted(skipped.items()))
+        notes.append(f"left out {listed} (--skip-instances): what they would block is not blocked, so the daylight "
+                     "computed here is OVERSTATED near them")
     openings = {k: n for k, n in counts.items() if k in OPENING_MATERIALS}
     if openings:
         listed = ", ".join(f"{n} {m}" for m, n in sorted(openings.items()))

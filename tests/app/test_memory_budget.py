@@ -85,9 +85,10 @@ def test_a_request_over_the_budget_is_made_cheaper_with_notes(capsys):
     assert main(["plan", "sample_scenes/courtyard", "--memory-budget", "100"]) == 0
     generous = capsys.readouterr().out
     assert "memory: predicted peak" in generous and "memory note" not in generous
-    peak = int(re.search(r"predicted peak (\d+) MB", generous).group(1))
+    value, unit = re.search(r"predicted peak ([\d.]+) (MB|GB)", generous).groups()
+    peak_gb = float(value) / (1000.0 if unit == "MB" else 1.0)
     # a budget just under that peak: the maps are coarsened, and the plan says so
-    assert main(["plan", "sample_scenes/courtyard", "--memory-budget", f"{(peak - 30) / 1000}"]) == 0
+    assert main(["plan", "sample_scenes/courtyard", "--memory-budget", f"{peak_gb - 0.03}"]) == 0
     tight = capsys.readouterr().out
     assert "memory note: shadow maps coarsened to 512² texels" in tight
     assert "shadow map: sky elements some occluder can block (512² each)" in tight
@@ -95,3 +96,17 @@ def test_a_request_over_the_budget_is_made_cheaper_with_notes(capsys):
     assert main(["plan", "sample_scenes/courtyard", "--memory-budget", "0.05"]) == 2
     err = capsys.readouterr().err
     assert "over the memory budget of 50 MB" in err and "--memory-budget" in err
+
+
+def test_the_peak_is_the_commands_own_not_its_parents():
+    """A command started from a large process (a test run, the GUI) reports its own peak: the
+    kernel's getrusage maximum survives exec, /proc's VmHWM does not."""
+    from render.stages import peak_rss_bytes
+
+    ballast = bytearray(600 * 1024 * 1024)       # this process: over 600 MB resident
+    ballast[::4096] = b"x" * len(ballast[::4096])
+    assert peak_rss_bytes() > 600e6
+    done = subprocess.run([sys.executable, "-c", "from render.stages import peak_rss_bytes; print(peak_rss_bytes())"],
+                          capture_output=True, text=True, timeout=60)
+    assert int(done.stdout) < 300e6
+    del ballast

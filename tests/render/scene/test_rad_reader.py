@@ -178,7 +178,7 @@ wall_mat tube shaft 0 0 7  8 0 0  8 0 3  0.25
 
 @pytest.mark.parametrize("text, match", [
     ("void plastic m 0 0 5 .5 .5 .5 0 0\nm polgon p 0 0 9 0 0 0 1 0 0 0 1 0\n", r"scene\.rad:2: unknown primitive type 'polgon'"),
-    ("void instance room 1 room.oct 0 0\n", r"scene\.rad:1: instance 'room' refers to another file"),
+    ("void instance room 1 room.oct 0 0\n", r"scene\.rad:1: instance 'room' places the compiled file 'room.oct'"),
     ("void glass g 0 0 3 .9 .9 .9\ng polygon p 0 0 9 0 0 0 1 0 0 0 1 0\n",
      r"no opaque surface to draw \(surfaces that let light through .*1 glass"),
 ])
@@ -422,3 +422,22 @@ bumps polygon e 0 0 12  8 0 0 9 0 0 9 1 0 8 1 0
     plain = " ".join(read_rad(write(tmp_path, MATERIALS + "wall_mat polygon a 0 0 12  0 0 0 1 0 0 1 1 0 0 1 0\n",
                                     name="plain.rad")).notes)
     assert "textures" not in plain and "specular" not in plain
+
+
+def test_an_octree_instance_is_refused_with_commands_that_flatten_it_or_left_out_on_request(tmp_path):
+    text = ("void plastic m 0 0 5 .5 .5 .5 0 0\n"
+            "m polygon floor 0 0 12  0 0 0 4 0 0 4 4 0 0 4 0\n"
+            "void instance chairs 7 furniture/chairs.oct -t 1 2 0 -rz 90 0 0\n")
+    path = write(tmp_path, text)
+    with pytest.raises(SceneError) as refused:
+        load_scene(path)
+    message = str(refused.value)
+    assert "getinfo furniture/chairs.oct" in message                      # shows the oconv line that made it
+    assert "xform -t 1 2 0 -rz 90 furniture/chairs.rad > chairs_flat.rad" in message
+    assert "--skip-instances" in message and "overstate" in message
+    scene = load_scene(path, skip_instances=True)
+    assert len(scene.faces) == 2
+    assert any("left out 1 instance" in n and "OVERSTATED" in n for n in scene.report.notes)
+    toml = write(tmp_path, '[mesh]\npath = "scene.rad"\nunits = "m"\nup = "z"\nskip_instances = true\n',
+                 name="scene.toml")
+    assert len(load_scene(toml).faces) == 2
