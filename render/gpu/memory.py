@@ -52,7 +52,7 @@ class MemoryItem:
 
 @dataclass
 class MemoryEstimate:
-    """The predicted peak of a request: the process now plus what the run adds (docs/design.md §9)."""
+    """The predicted peak of a request: the process now plus what the run adds (docs/design.md §8)."""
 
     now_bytes: int
     items: list[MemoryItem]
