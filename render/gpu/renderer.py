@@ -34,6 +34,7 @@ from render.gpu.shadow_maps import ShadowAtlas
 from render.gpu.summation import Summation
 from render.gpu.visibility import Visibility, VisibilityPass
 from render.plan import EffectPlan, PlannedPass
+from render.scene.model import Simplification
 from sky_models.errors import InputError
 
 __all__ = ["Renderer", "RenderSettings", "RenderResult", "RenderStats", "RenderCancelled", "RenderRequest"]
@@ -124,6 +125,7 @@ class Renderer:
                                f"camera view {width}×{height}")
         request.image_size = (width, height)
         request.generation = self._generation
+        _note_simplifications(request.effects, self.scene)
         return request
 
     def probe_request(self, points, normals, sky_elements, sun, settings: RenderSettings | None = None,
@@ -139,6 +141,7 @@ class Renderer:
         if refine:
             request.refined = list(refined) if isinstance(refined, (list, tuple)) else [refined]
         request.generation = self._generation
+        _note_simplifications(request.effects, self.scene)
         return request
 
     def plan_image(self, camera, width, height, sky_elements, sun, settings: RenderSettings | None = None) -> EffectPlan:
@@ -348,6 +351,14 @@ class Renderer:
         if vis is None or vis.key is None or receivers is None or not vis.cacheable:
             raise RuntimeError("render first: no cached visibility")
         return self.summation.element_contributions(vis, self.kept.sky_vectors, receivers)
+
+
+def _note_simplifications(effects, scene) -> None:
+    """List in the plan what of the model is not simulated as it is (the loader's ``Simplification``
+    notes: textures, mirrors, glass transmission, parts left out)."""
+    for note in getattr(getattr(scene, "report", None), "notes", ()):
+        if isinstance(note, Simplification):
+            effects.skip("model feature", 1, str(note))
 
 
 def _note_maps_not_needed(effects, count: int) -> None:

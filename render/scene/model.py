@@ -28,6 +28,11 @@ FILE_TO_LOCAL = {
 }
 
 
+class Simplification(str):
+    """A loader note naming what of the model is not simulated as it is (a texture, a mirror, glass
+    transmission, a part left out): every command prints it, and the effect plan lists it."""
+
+
 class SceneError(InputError):
     """A mesh, scene file or probe file that cannot be used; the message names file and problem."""
 

@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from render.scene.model import SceneError
+from render.scene.model import SceneError, Simplification
 from render.scene.rad_tessellation import (
     CHORDAL_ERROR_M,
     circle_segments,
@@ -418,18 +418,18 @@ def _notes(counts: dict, undefined: set[str]) -> list[str]:
     skipped = {k.split(" ", 1)[1]: n for k, n in counts.items() if k.startswith("skipped ")}
     if skipped:
         listed = ", ".join(f"{n} {kind}{'s' if n != 1 else ''}" for kind, n in sorted(skipped.items()))
-        notes.append(f"left out {listed} (--skip-instances): what they would block is not blocked, so the daylight "
-                     "computed here is OVERSTATED near them")
+        notes.append(Simplification(f"left out {listed} (--skip-instances): what they would block is not blocked, "
+                                    "so the daylight computed here is OVERSTATED near them"))
     openings = {k: n for k, n in counts.items() if k in OPENING_MATERIALS}
     if openings:
         listed = ", ".join(f"{n} {m}" for m, n in sorted(openings.items()))
-        notes.append(f"surfaces that let light through or emit it are openings ({listed}): "
-                     "no transmission loss is applied")
+        notes.append(Simplification(f"surfaces that let light through or emit it are openings ({listed}): "
+                                    "no transmission loss is applied"))
     if undefined:
         names = sorted(undefined)
-        notes.append(f"modifier(s) not defined in these files, read as opaque: {', '.join(names[:8])}"
-                     + (", …" if len(names) > 8 else "") + " (a separate materials file is read with the model "
-                     "when scene.toml's mesh.path lists both, materials first)")
+        notes.append(Simplification(f"modifier(s) not defined in these files, read as opaque: {', '.join(names[:8])}"
+                                    + (", …" if len(names) > 8 else "") + " (a separate materials file is read with "
+                                    "the model when scene.toml's mesh.path lists both, materials first)"))
     left_out = [(counts.get("void", 0), "surfaces modified by void (invisible in Radiance)"),
                 (counts.get("antimatter", 0), "antimatter surfaces (the volumes they cut are not cut)"),
                 (counts.get("degenerate", 0), "degenerate curved surfaces (zero radius or axis)"),
@@ -440,16 +440,16 @@ def _notes(counts: dict, undefined: set[str]) -> list[str]:
     if listed:
         notes.append("left out: " + "; ".join(listed))
     if counts.get("mixture"):
-        notes.append(f"{counts['mixture']} surfaces with a mixture of materials are read as opaque")
+        notes.append(Simplification(f"{counts['mixture']} surfaces with a mixture of materials are read as opaque"))
     if counts.get("patterns"):
         kinds = ", ".join(f"{kind} ×{n}" for kind, n in sorted(counts["patterns"].items()))
-        notes.append(f"textures and patterns ignored ({kinds}): their surfaces take their material's plain "
-                     "reflectance")
+        notes.append(Simplification(f"textures and patterns ignored ({kinds}): their surfaces take their "
+                                    "material's plain reflectance"))
     specular = [(counts.get(kind, 0), kind) for kind in ("mirror", "metal", "metal2")]
     if any(n for n, _ in specular):
         listed = ", ".join(f"{n} {kind}" for n, kind in specular if n)
-        notes.append(f"specular surfaces read as diffuse and opaque ({listed}): no mirror reflection (direct "
-                     "skylight only)")
+        notes.append(Simplification(f"specular surfaces read as diffuse and opaque ({listed}): no mirror "
+                                    "reflection (direct skylight only)"))
     return notes
 
 

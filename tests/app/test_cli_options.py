@@ -280,3 +280,22 @@ def test_camera_flags_are_in_scene_coordinates_and_units(tmp_path, capsys):
                  "--width", "64", "--height", "48"]) == 0
     assert (tmp_path / "plan.png").exists()
     capsys.readouterr()
+
+
+def test_the_plan_names_every_material_feature_not_simulated(tmp_path, capsys):
+    """Glass transmission, textures and patterns, mirrors, and instances left out: each in the
+    loader's notes and in the effect plan's skips."""
+    (tmp_path / "room.rad").write_text(
+        "void plastic m 0 0 5 .5 .5 .5 0 0\nvoid mirror mir 0 0 3 .9 .9 .9\nvoid glass g 0 0 3 .9 .9 .9\n"
+        "void brightfunc pat 2 f f.cal 0 0\npat plastic pm 0 0 5 .3 .3 .3 0 0\n"
+        "m polygon floor 0 0 12  -5 -5 0 5 -5 0 5 5 0 -5 5 0\nmir polygon w 0 0 12  0 0 0 1 0 0 1 0 2 0 0 2\n"
+        "g polygon w2 0 0 12  0 1 0 1 1 0 1 1 2 0 1 2\npm polygon w3 0 0 12  0 2 0 1 2 0 1 2 2 0 2 2\n"
+        "void instance sofa 1 sofa.oct 0 0\n")
+    assert main(["plan", str(tmp_path / "room.rad"), "--skip-instances", *FAST]) == 0
+    captured = capsys.readouterr()
+    skips = [line for line in captured.out.splitlines() if "model feature:" in line]
+    assert len(skips) == 4
+    for words in ("openings (1 glass): no transmission loss", "textures and patterns ignored (brightfunc",
+                  "1 mirror", "left out 1 instance (--skip-instances)"):
+        assert any(words in line for line in skips), words
+        assert words in captured.err                    # and the loader's note
