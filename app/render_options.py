@@ -242,7 +242,7 @@ def apply_camera_arguments(args: argparse.Namespace, settings: Settings, scene) 
         c = named_view(scene, view, fov or 50.0)
         camera = CameraSettings(c.position.tolist(), c.target.tolist(), c.up.tolist(), c.fov_deg)
     elif fov is not None:
-        base = settings.camera
+        base = None if view == "scene" else settings.camera      # --camera scene: the scene file's camera
         if base is None:
             c = scene.camera
             base = CameraSettings(c.position.tolist(), c.target.tolist(), c.up.tolist(), c.fov_deg)

@@ -89,7 +89,9 @@ def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) ->
                        help="boundary from a face of the model: a face index (its coplanar connected polygon) "
                             "or a material name (its upward-facing horizontal faces)")
     where.add_argument("--rect", type=length, nargs=4, metavar=("XMIN", "YMIN", "XMAX", "YMAX"),
-                       help="boundary rectangle east/north in world coordinates (the scene's units, or with a unit)")
+                       help="boundary rectangle east/north in world coordinates, in the scene's units or with a unit "
+                            "(a negative corner with a unit, -10m, reads as an option: give negative corners as plain "
+                            "numbers)")
     where.add_argument("--facade", metavar="INDEX|MATERIAL[:DIR]",
                        help="a facade grid instead of a work plane: a wall polygon (face index, see --list-faces), "
                             "a material's coplanar walls, or MATERIAL:DIR, its walls facing DIR (N, NE, ..., NW "

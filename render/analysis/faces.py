@@ -163,8 +163,8 @@ def plane_groups(scene, groups=None) -> list[PlaneGroup]:
         return []
     normal = np.array([g.normal for g in groups])
     offset = np.einsum("ij,ij->i", normal, np.array([g.centroid for g in groups]))
-    names = sorted({g.material for g in groups})
-    key = np.stack([np.array([names.index(g.material) for g in groups], float), *np.round(normal.T * 1e3),
+    code = {name: i for i, name in enumerate(sorted({g.material for g in groups}))}
+    key = np.stack([np.array([code[g.material] for g in groups], float), *np.round(normal.T * 1e3),
                     np.round(offset / PLANE_TOL_M)], axis=1)
     _, label = np.unique(key, axis=0, return_inverse=True)
     label = label.reshape(-1)

@@ -68,6 +68,8 @@ def footprint(scene) -> tuple[float, float, float, float]:
 
 #: A level is the floor under a grid where its horizontal faces hold at least this share of the points.
 FLOOR_SHARE_LEAST = 0.25
+#: The share is measured on at most about this many of the grid's points (evenly taken).
+FLOOR_SAMPLE_POINTS = 1000
 
 
 def floor_level(scene, points_xy: np.ndarray) -> tuple[float, str]:
@@ -83,10 +85,17 @@ def floor_level(scene, points_xy: np.ndarray) -> tuple[float, str]:
         near = ((tri[:, :, :2].max(axis=1) >= lo) & (tri[:, :, :2].min(axis=1) <= hi)).all(axis=1)
         tri = tri[near]
         z = np.round(tri[:, :, 2].mean(axis=1) / PLANE_TOL_M) * PLANE_TOL_M
+        edges = tri[:, 1, :2] - tri[:, 0, :2], tri[:, 2, :2] - tri[:, 0, :2]
+        area = 0.5 * np.abs(edges[0][:, 0] * edges[1][:, 1] - edges[0][:, 1] * edges[1][:, 0])
+        box_area = float(np.prod(np.maximum(hi - lo, 1e-6)))
+        sample = points_xy[::max(1, len(points_xy) // FLOOR_SAMPLE_POINTS)]     # a share needs no more
         for level in np.unique(z):
-            under = _inside_triangles_2d(points_xy, tri[z == level][:, :, :2])
+            at = z == level
+            if area[at].sum() < FLOOR_SHARE_LEAST * box_area and len(points_xy) > 1:
+                continue            # too small to lie under a quarter of the points, whatever its place
+            under = _inside_triangles_2d(sample, tri[at][:, :, :2])
             if under.mean() >= FLOOR_SHARE_LEAST:
-                return float(tri[z == level][:, :, 2].mean()), "the floor under the grid"
+                return float(tri[at][:, :, 2].mean()), "the floor under the grid"
     return ground_level(scene), "ground level (lowest z: no floor under the grid)"
 
 

@@ -119,16 +119,18 @@ def request_items(texels: int, valid_texels: int, size: tuple[int, int], occlude
 
 def degraded_settings(settings, step: int):
     """The ``step``-th cheaper variant of ``settings`` (None past the last) and the note naming it:
-    stream the visibility bits, then quarter the atlas, then halve the maps' resolution (to 256²)."""
+    stream the visibility bits, then quarter the atlas, then halve the maps' resolution (to 256²).
+    Each step applies to the variant before it, so that the steps end."""
     from dataclasses import replace
 
     if step == 0:
         return (replace(settings, visibility_cache_bytes=0),
                 "visibility bits streamed in chunks of at most "
                 f"{SSBO_LIMIT_BYTES >> 20} MiB instead of kept (the next render recomputes them)")
-    if step == 1 and settings.atlas_bytes > 16 * MIB:
-        return (replace(settings, atlas_bytes=max(16 * MIB, settings.atlas_bytes // 4)),
-                f"shadow-map atlas cut to {max(16 * MIB, settings.atlas_bytes // 4) >> 20} MiB (more, smaller batches)")
+    if step == 1:
+        atlas = max(16 * MIB, settings.atlas_bytes // 4)
+        return (replace(settings, atlas_bytes=atlas),
+                f"shadow-map atlas cut to {atlas >> 20} MiB (more, smaller batches)")
     resolution = settings.shadow_resolution
     if resolution > 256:
         return (replace(settings, shadow_resolution=resolution // 2, probe_shadow_resolution=max(

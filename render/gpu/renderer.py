@@ -266,9 +266,9 @@ class Renderer:
                 vis.release()
         stats.seconds["summation"] = time.perf_counter() - t
         if not reused:
-            stats.visibility_lookups, stats.visibility_pairs, stats.maps_not_needed = vis.lookups
+            stats.visibility_lookups, stats.visibility_pairs, stats.maps_not_needed, batches = vis.lookups
             stats.shadow_maps_drawn -= stats.maps_not_needed
-            _note_maps_not_needed(request.effects, stats.maps_not_needed)
+            _note_maps_not_needed(request.effects, stats.maps_not_needed, batches)
         if not vis.cacheable:
             stats.seconds["visibility"] = stats.seconds["summation"]  # interleaved with the summation
         return sky
@@ -361,11 +361,13 @@ def _note_simplifications(effects, scene) -> None:
             effects.skip("model feature", 1, str(note))
 
 
-def _note_maps_not_needed(effects, count: int) -> None:
-    """Move the planned maps that no receiver needed (found by the occluder ceilings) to the skips."""
+def _note_maps_not_needed(effects, count: int, batches: int) -> None:
+    """Move the planned maps that no receiver needed (found by the occluder ceilings), and their
+    batches' visibility passes, to the skips."""
     if not count:
         return
-    effects.passes = [PlannedPass(p.name, p.count - count, p.reason) if p.name == "shadow map" else p
+    less = {"shadow map": count, "visibility pass": batches}
+    effects.passes = [PlannedPass(p.name, p.count - less[p.name], p.reason) if p.name in less else p
                       for p in effects.passes]
     effects.skip("shadow map", count, "no receiver's occluder ceiling reaches these elements (found as the maps "
                  "were drawn): not drawn, every receiver sees them (H = 1)")

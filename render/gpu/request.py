@@ -104,7 +104,7 @@ def plan_request(gpu: Gpu, visibility: VisibilityPass, kept: KeptState, receiver
     """Plan a request on ``receivers`` against the renderer's ``kept`` state (no map is drawn;
     the light frames are fitted, and kept for the run)."""
     settings.validate()
-    budget = settings.memory_budget_bytes or default_budget_bytes()
+    budget = default_budget_bytes() if settings.memory_budget_bytes is None else settings.memory_budget_bytes
 
     def plan(settings):
         effects = EffectPlan()
@@ -122,9 +122,12 @@ def plan_request(gpu: Gpu, visibility: VisibilityPass, kept: KeptState, receiver
                                                           settings, budget)
 
     planned, notes, step = plan(settings), [], 0
+    trial = planned
     while not planned[4].fits:
-        # Over the budget: each cheaper variant that lowers the peak is kept, with its note.
-        cheaper, note = degraded_settings(planned[0], step)
+        # Over the budget: each cheaper variant is tried in turn (from the last one tried); one that
+        # lowers what the run adds is kept, with its note. ``run_bytes``, not the peak: the process's
+        # memory now is measured again for each plan, and its noise must not hide a saving.
+        cheaper, note = degraded_settings(trial[0], step)
         step += 1
         if cheaper is None:
             estimate = planned[4]
@@ -133,7 +136,7 @@ def plan_request(gpu: Gpu, visibility: VisibilityPass, kept: KeptState, receiver
                              f"{'made cheaper: ' + '; '.join(notes) if notes else 'nothing left to make cheaper'}): "
                              "give a smaller image or fewer probes, a coarser Δ, or a larger --memory-budget")
         trial = plan(cheaper)
-        if trial[4].peak_bytes < planned[4].peak_bytes:
+        if trial[4].run_bytes < planned[4].run_bytes:
             planned = trial
             notes.append(note)
     settings, effects, sky, sun_part, estimate = planned

@@ -72,7 +72,7 @@ class Visibility:
     maps_drawn: int
     mapped: np.ndarray           # elements with a shadow map, in summation order
     stream: object = None        # generator of chunks, computed as the summation reaches them
-    lookups: list = field(default_factory=lambda: [0, 0])   # receiver × element pairs: read, all
+    lookups: list = field(default_factory=lambda: [0, 0, 0, 0])   # pairs read, all; maps, batches not drawn
 
     @property
     def cacheable(self) -> bool:
@@ -194,7 +194,7 @@ class VisibilityPass:
         if len(mapped):
             self.last_max_texel_size = float(frames.texel_size(resolution)[mapped].max())
         always = compact_order(directions, np.nonzero(~needs_map & contributes)[0])
-        lookups = [0, 0, 0]
+        lookups = [0, 0, 0, 0]
         chunks = self.chunks(frames, mapped, receivers, resolution, settings, progress, cancel, progress_span, wanted,
                              spread, lookups)
         total_bytes = visibility_bytes(receivers.texels, len(mapped), spread is not None)
@@ -218,13 +218,13 @@ class VisibilityPass:
         at the height of one of its elements within its azimuths (their occluder ceiling,
         ``Occluders.ceilings``): a prefix of its segment of the ``ReceiverQueue``. The other
         receivers keep the buffer's fill: all seen, none seen partly.
-        ``lookups`` ([read, all] receiver × element pairs, maps not drawn) is counted up as the chunks
+        ``lookups`` ([read, all] receiver × element pairs, maps and batches not drawn) is counted up as the chunks
         are made. A batch of maps that no receiver looks up (each one's elements above every
         receiver's occluder ceiling) is not drawn: its bits keep the fill, all seen, which is exact.
         """
         if not len(mapped):
             return
-        lookups = [0, 0, 0] if lookups is None else lookups
+        lookups = [0, 0, 0, 0] if lookups is None else lookups
         texels = receivers.texels
         ctx = self.gpu.ctx
         per_chunk = chunk_size(texels)
@@ -285,6 +285,7 @@ class VisibilityPass:
                             for s0, s1 in batch_runs:
                                 lookups[1] += queue.receivers * (s1 - s0)
                             lookups[2] += len(batch)
+                            lookups[3] += 1
                             next_run += len(batch_runs)
                             if progress is not None:
                                 done = (c0 + b0 + len(batch)) / len(mapped)

@@ -82,15 +82,10 @@ def used_vertices(faces: np.ndarray, vertex_count: int) -> np.ndarray:
 
 def first_seen_codes(values) -> tuple[tuple[str, ...], np.ndarray]:
     """The distinct names of ``values`` in the order they first appear, and each value's index
-    among them (int32): a sort, not a Python loop over a million faces."""
-    text = np.asarray([str(v) for v in values] if not isinstance(values, np.ndarray) else values.astype(str))
-    if len(text) == 0:
-        return (), np.zeros(0, dtype=np.int32)
-    distinct, first, inverse = np.unique(text, return_index=True, return_inverse=True)
-    rank = np.argsort(first, kind="stable")
-    code = np.empty(len(distinct), dtype=np.int32)
-    code[rank] = np.arange(len(distinct), dtype=np.int32)
-    return tuple(str(n) for n in distinct[rank]), code[inverse.reshape(-1)]
+    among them (int32), in one pass (a dict: no fixed-width copy of long names)."""
+    index: dict[str, int] = {}
+    codes = np.fromiter((index.setdefault(str(v), len(index)) for v in values), dtype=np.int32, count=len(values))
+    return tuple(index), codes
 
 
 def build_scene(name: str, source: Path, world_file: np.ndarray, faces: np.ndarray,

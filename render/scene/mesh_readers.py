@@ -38,8 +38,12 @@ def _read_obj(path: Path):
 #: Lines the fast reader reads or passes over (normals, texture coordinates, smoothing, libraries).
 _PLAIN_OBJ_LINE = re.compile(r"^(?!(?:v|f|vn|vt|vp|s|mtllib|usemtl|o|g|l)(?:[ \t]|$)|#|[ \t]*$)", re.M)
 _OBJ_NAME = re.compile(r"^(usemtl|o|g)(?:[ \t]+(.*?))?[ \t]*$", re.M)
-_OBJ_VERTEX = re.compile(r"^v[ \t]+(.*)$", re.M)
-_OBJ_FACE = re.compile(r"^f[ \t]+(.*)$", re.M)
+# Exactly three words (a vertex's coordinates, a triangle's indices); any other v or f line is
+# left to the line reader, which reads polygons and names a malformed line.
+_OBJ_VERTEX = re.compile(r"^v[ \t]+(\S+[ \t]+\S+[ \t]+\S+)[ \t\r]*$", re.M)
+_OBJ_FACE = re.compile(r"^f[ \t]+(\S+[ \t]+\S+[ \t]+\S+)[ \t\r]*$", re.M)
+#: Line breaks that ``str.splitlines`` (the line reader) knows and the fast reader does not.
+_OTHER_BREAKS = re.compile("\r(?!\n)|[\x0b\x0c\x1c-\x1e\x85\u2028\u2029]")
 
 
 def _read_plain_obj(text: str):
@@ -48,11 +52,16 @@ def _read_plain_obj(text: str):
     line-by-line reader reads it and names any problem)."""
     import warnings
 
+    if _OTHER_BREAKS.search(text):
+        return None
     # Every line is one the fast reader knows (counted quickly; searched only when the count differs).
     lines = text.count("\n") + (not text.endswith("\n"))
     padded = "\n" + text
     known = sum(padded.count("\n" + start) for start in
                 ("v ", "f ", "vn ", "vt ", "vp ", "s ", "mtllib ", "usemtl ", "o ", "g ", "l ", "#", "\n"))
+    # every v and f line, to be matched by the three-word patterns
+    v_lines = sum(padded.count("\n" + start) for start in ("v ", "v\t", "v\n", "v\r")) + padded.endswith("\nv")
+    f_lines = sum(padded.count("\n" + start) for start in ("f ", "f\t", "f\n", "f\r")) + padded.endswith("\nf")
     del padded
     if known != lines and _PLAIN_OBJ_LINE.search(text):
         return None
@@ -61,7 +70,7 @@ def _read_plain_obj(text: str):
     material, obj_name = None, "default"
     for k in range(0, len(pieces), 3):
         if k:
-            tag, name = pieces[k - 2], " ".join((pieces[k - 1] or "").split())
+            tag, name = pieces[k - 2], " ".join((pieces[k - 1] or "").split("#", 1)[0].split())
             if tag == "usemtl":
                 material = name or None
             else:
@@ -72,6 +81,8 @@ def _read_plain_obj(text: str):
         faces.extend(f)
         counts.append(len(f))
         names.append(material or obj_name)
+    if len(vertices) != v_lines or len(faces) != f_lines:
+        return None
     v_text, f_text = " ".join(vertices), " ".join(faces)
     if any(c in v_text for c in "#/") or any(c in f_text for c in "#/-"):
         return None

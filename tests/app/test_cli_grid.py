@@ -221,7 +221,7 @@ def test_grid_facade_walls_in_several_planes_and_list_faces(gl_context, tmp_path
     assert np.all(lux > 0.05 * np.pi * 1000.0) and np.all(lux < 0.5 * np.pi * 1000.0 + 1.0)  # a vertical facade sees at most half
     rc = main(["grid", f"{SAMPLES}/house", "--list-faces"])
     captured = capsys.readouterr()
-    assert rc == 0 and "planar face groups" in captured.out and "facing S (azimuth 180°)" in captured.out
+    assert rc == 0 and "planar polygons in" in captured.out and "  walls: " in captured.out and "facing S (azimuth 180°)" in captured.out
     rc = main(["grid", f"{SAMPLES}/house", "--sky", "cie", "--out", str(tmp_path / "x")])
     assert rc == 2 and "--spacing" in capsys.readouterr().err
 

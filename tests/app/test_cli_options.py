@@ -270,6 +270,11 @@ def test_camera_flags_are_in_scene_coordinates_and_units(tmp_path, capsys):
     np.testing.assert_allclose(np.array(camera.position) - camera.target, [30.48, 0.0, 3.048], atol=1e-9)
     assert camera.fov_deg == 30
     plan = settings_from_args(parser.parse_args(["render", "x", "--out", "x.png", "--camera", "plan"]), scene).camera
+    # --camera scene --fov: the scene's own camera with that field of view, even over a settings file's
+    wide = settings_from_args(parser.parse_args(["render", "x", "--out", "x.png", "--camera", "scene", "--fov", "70"]),
+                              scene).camera
+    np.testing.assert_allclose(wide.position, scene.camera.position)
+    assert wide.fov_deg == 70
     assert plan.position[2] > plan.target[2] and np.allclose(plan.position[:2], plan.target[:2])
     for bad, message in ((["--eye", "1,2,3"], "go together"), (["--camera", "plan", "--eye", "1,2,3", "--target", "0,0,0"],
                                                                "not both"), (["--fov", "200"], "--fov")):

@@ -110,3 +110,10 @@ def test_the_peak_is_the_commands_own_not_its_parents():
                           capture_output=True, text=True, timeout=60)
     assert int(done.stdout) < 300e6
     del ballast
+
+
+def test_a_request_with_nothing_to_make_cheaper_is_refused_at_once(capsys):
+    """Open ground under a uniform sky: no shadow map, so no cheaper variant lowers the need; the
+    degradation ends and refuses instead of trying forever."""
+    assert main(["plan", "sample_scenes/open_ground", "--sky", "uniform", "--no-sun", "--memory-budget", "0.05"]) == 2
+    assert "nothing left to make cheaper" in capsys.readouterr().err

@@ -53,9 +53,22 @@ def test_the_fast_obj_reader_reads_what_the_line_reader_reads(tmp_path):
     "v 0 0 0\nv 1 0 0\nv 0 1 0\ncurv 0 1 1 2\nf 1 2 3\n",  # a statement it does not know
     "v 0 0 zero\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",           # not a number
     "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n",              # an index out of range
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2\nf 3 2 1 3\n",  # uneven faces whose words add up
+    "v 0 0 0 1\nv 1 0\nv 0 1 0\nf 1 2 3\n",           # uneven vertices whose words add up
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\nf\nf 1 2 3\n",         # a bare f line
+    "g a\rv 0 0 0\rv 1 0 0\rv 0 1 0\rf 1 2 3\r",       # classic Mac line ends
+    "v 0 0 0\nv 1 0 0\nv 0 1 0\ng caf\u2028e\nf 1 2 3\n",  # a break splitlines knows
 ])
 def test_the_fast_obj_reader_leaves_everything_else_to_the_line_reader(text):
     assert _read_plain_obj(text) is None
+
+
+@pytest.mark.parametrize("names", ["usemtl brick # red", "g # none", "g wall#2", "o my thing\ng", "usemtl a\ng"])
+def test_the_fast_obj_reader_names_groups_as_the_line_reader(names):
+    text = f"v 0 0 0\nv 1 0 0\nv 0 1 0\n{names}\nf 1 2 3\n"
+    fast = _read_plain_obj(text)
+    assert fast is not None
+    assert fast[2] == _read_obj_lines(None, text.splitlines())[2]
 
 
 def test_unique_rows_and_codes_match_numpys_unique():
