@@ -5,9 +5,17 @@ import sys
 
 import numpy as np
 
-from app.render_options import (ProgressLine, add_accuracy_arguments, add_refine_arguments, add_scene_arguments,
-                                add_sky_and_scene_defaults, apply_analysis_discretisation, load_scene_from_args,
-                                settings_from_args, use_analysis_discretisation)
+from app.render_options import (
+    ProgressLine,
+    add_accuracy_arguments,
+    add_refine_arguments,
+    add_scene_arguments,
+    add_sky_and_scene_defaults,
+    apply_analysis_discretisation,
+    load_scene_from_args,
+    settings_from_args,
+    use_analysis_discretisation,
+)
 from app.settings import REFINE_OFF
 
 
@@ -51,7 +59,12 @@ def run(args) -> int:
     import csv
 
     from app.pipeline import check_output_path
-    from app.render_options import print_accuracy_notes, print_measured_memory, print_sky_and_sun, sun_requested_from_args
+    from app.render_options import (
+        print_accuracy_notes,
+        print_measured_memory,
+        print_sky_and_sun,
+        sun_requested_from_args,
+    )
     from render.analysis.solids import buried_probes
     from render.output.csv_files import write_csv
     from render.scene import read_probe_table

@@ -10,6 +10,7 @@ import math
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
+
 from render.scene.views import WALL_NZ
 
 __all__ = [

@@ -4,6 +4,7 @@ and sites, and the plan's sun messages."""
 from __future__ import annotations
 
 import re
+
 import numpy as np
 import pytest
 
