@@ -35,8 +35,15 @@ def make_gui(qtbot, tmp_path, gl_context):
         return gui
 
     yield make
+    from PySide6.QtCore import QCoreApplication, QEvent
+
     for gui in made:
         gui.close()
+        gui.window.deleteLater()
+    # Deleted now, while Qt's GLX context can still be made current (the widget's compositor frees
+    # its resources on it); with the EGL context current first, Qt fails to ("QRhiGles2: Failed to
+    # make context current") at the exit of the test run.
+    QCoreApplication.sendPostedEvents(None, QEvent.Type.DeferredDelete)
     gl_context.__enter__()
 
 
