@@ -48,6 +48,7 @@ class MemoryItem:
     name: str
     bytes: int
     where: str          # "GPU" (device memory; host memory on llvmpipe) or "host"
+    phase: str = "run"  # alive for the whole run, or only while the "visibility" or the "summation" phase runs
 
 
 @dataclass
@@ -58,27 +59,33 @@ class MemoryEstimate:
     items: list[MemoryItem]
     budget_bytes: int
     notes: list[str] = field(default_factory=list)
+    peak_so_far_bytes: int = 0      # the process's peak before the plan (e.g. while loading the model)
+
+    def _phase(self, phase: str) -> int:
+        return sum(item.bytes for item in self.items if item.phase == phase)
 
     @property
     def run_bytes(self) -> int:
-        return sum(item.bytes for item in self.items)
+        """What the run adds at its fullest: the whole run's buffers and the larger phase's."""
+        return self._phase("run") + max(self._phase("visibility"), self._phase("summation"))
 
     @property
     def peak_bytes(self) -> int:
-        return self.now_bytes + self.run_bytes
+        return max(self.peak_so_far_bytes, self.now_bytes + self.run_bytes)
 
     @property
     def fits(self) -> bool:
-        return self.peak_bytes <= self.budget_bytes
+        """What is still to come fits the budget (a higher peak while loading is past)."""
+        return self.now_bytes + self.run_bytes <= self.budget_bytes
 
     def summary(self) -> str:
-        """One line: the predicted peak, its parts, the budget."""
-        gpu = sum(i.bytes for i in self.items if i.where == "GPU")
-        host = self.run_bytes - gpu
+        """One line: the predicted peak, its largest parts, the budget."""
         largest = sorted(self.items, key=lambda i: -i.bytes)[:3]
-        parts = ", ".join(f"{i.name} {_mb(i.bytes)}" for i in largest if i.bytes)
-        return (f"predicted peak {_mb(self.peak_bytes)} = {_mb(self.now_bytes)} now (scene, receivers, libraries) + "
-                f"{_mb(gpu)} GPU buffers + {_mb(host)} host arrays ({parts}); budget {_mb(self.budget_bytes)}")
+        parts = ", ".join(f"{i.name} {_mb(i.bytes)}{' (GPU)' if i.where == 'GPU' else ''}" for i in largest if i.bytes)
+        earlier = (f"; the loading's peak, {_mb(self.peak_so_far_bytes)}, is higher"
+                   if self.peak_so_far_bytes > self.now_bytes + self.run_bytes else "")
+        return (f"predicted peak {_mb(self.peak_bytes)}: {_mb(self.now_bytes)} now (scene, receivers, libraries) + "
+                f"up to {_mb(self.run_bytes)} for the run (largest: {parts}){earlier}; budget {_mb(self.budget_bytes)}")
 
 
 def _mb(value: int) -> str:
@@ -102,17 +109,20 @@ def request_items(texels: int, valid_texels: int, size: tuple[int, int], occlude
             bits = visibility_bytes(texels, min(mapped, chunk_size(texels)), search)
         items.append(MemoryItem("visibility bits", bits, "GPU"))
         rows = min(MAX_WEDGES, -(-mapped // 32)) + 1
-        items.append(MemoryItem("receiver queue and ceilings", (4 * rows + 8 * min(rows, 4)) * valid_texels, "host"))
-        items.append(MemoryItem("GL driver (triangle bins)", DRIVER_BYTES_PER_TRIANGLE * occluder_triangles, "host"))
+        items.append(MemoryItem("receiver queue and ceilings", (4 * rows + 8 * min(rows, 4)) * valid_texels, "host",
+                                "visibility"))
+        items.append(MemoryItem("GL driver (triangle bins)", DRIVER_BYTES_PER_TRIANGLE * occluder_triangles, "host",
+                                "visibility"))
     if sun_resolution:
         items.append(MemoryItem("sun's shadow map", 4 * sun_resolution * sun_resolution, "GPU"))
     if settings.mode == "float":
-        items.append(MemoryItem("summation buffers", 2 * 4 * texels, "GPU"))
+        items.append(MemoryItem("summation buffers", 2 * 4 * texels, "GPU", "summation"))
     else:
         targets = -(-settings.slices // 4) if settings.mode == "bits" else 1
         per_pass = groups_per_pass if settings.mode == "bits" else 1
-        items.append(MemoryItem("summation targets", w * h * (4 * per_pass * targets + 16 * targets), "GPU"))
-    items.append(MemoryItem("results", RESULT_BYTES_PER_TEXEL * texels, "host"))
+        items.append(MemoryItem("summation targets", w * h * (4 * per_pass * targets + 16 * targets), "GPU",
+                                "summation"))
+    items.append(MemoryItem("results", RESULT_BYTES_PER_TEXEL * texels, "host", "summation"))
     items.append(MemoryItem("GL driver (shaders, working memory)", DRIVER_WORKING_BYTES, "host"))
     return items
 

@@ -20,7 +20,7 @@ from render.gpu.settings import RenderSettings
 from render.gpu.shadow_maps import tiles_per_batch
 from render.gpu.visibility import VisibilityPass, compact_order, segment_lengths, visibility_key
 from render.plan import EffectPlan
-from render.stages import current_rss_bytes
+from render.stages import current_rss_bytes, peak_rss_bytes
 from sky_models.errors import InputError
 
 
@@ -131,7 +131,8 @@ def plan_request(gpu: Gpu, visibility: VisibilityPass, kept: KeptState, receiver
         step += 1
         if cheaper is None:
             estimate = planned[4]
-            raise InputError(f"this request would need about {estimate.peak_bytes / 1e6:.0f} MB, over the memory "
+            raise InputError(f"this request would need about {(estimate.now_bytes + estimate.run_bytes) / 1e6:.0f} MB, "
+                             "over the memory "
                              f"budget of {budget / 1e6:.0f} MB ({estimate.summary()}; "
                              f"{'made cheaper: ' + '; '.join(notes) if notes else 'nothing left to make cheaper'}): "
                              "give a smaller image or fewer probes, a coarser Δ, or a larger --memory-budget")
@@ -154,7 +155,7 @@ def _memory(gpu: Gpu, visibility: VisibilityPass, receivers: Receivers, sky: Sky
     items = request_items(receivers.texels, receivers.count, receivers.size, visibility.occluders.face_count,
                           mapped, sky.resolution if sky is not None else 0, sky is not None and sky.spread is not None,
                           sun_resolution, settings, gpu.groups_per_pass(settings.slices), visibility_kept=not mapped)
-    return MemoryEstimate(current_rss_bytes(), items, budget)
+    return MemoryEstimate(current_rss_bytes(), items, budget, peak_so_far_bytes=peak_rss_bytes())
 
 
 def _plan_sky(gpu: Gpu, visibility: VisibilityPass, kept: KeptState, receivers: Receivers, sky_elements,

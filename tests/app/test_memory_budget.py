@@ -117,3 +117,17 @@ def test_a_request_with_nothing_to_make_cheaper_is_refused_at_once(capsys):
     degradation ends and refuses instead of trying forever."""
     assert main(["plan", "sample_scenes/open_ground", "--sky", "uniform", "--no-sun", "--memory-budget", "0.05"]) == 2
     assert "nothing left to make cheaper" in capsys.readouterr().err
+
+
+def test_the_phases_peak_apart_and_a_past_peak_does_not_count_against_the_budget():
+    from render.gpu.memory import MemoryEstimate, MemoryItem
+
+    mb = 1_000_000
+    estimate = MemoryEstimate(100 * mb, [MemoryItem("atlas", 60 * mb, "GPU"),
+                                         MemoryItem("queue", 40 * mb, "host", "visibility"),
+                                         MemoryItem("results", 30 * mb, "host", "summation")],
+                              budget_bytes=205 * mb, peak_so_far_bytes=400 * mb)
+    assert estimate.run_bytes == 100 * mb            # the atlas, and the queue (the larger phase)
+    assert estimate.peak_bytes == 400 * mb           # the loading's peak was higher
+    assert estimate.fits                             # what is still to come: 200 MB
+    assert "the loading's peak, 400 MB, is higher" in estimate.summary()
