@@ -85,10 +85,13 @@ def test_a_request_over_the_budget_is_made_cheaper_with_notes(capsys):
     assert main(["plan", "sample_scenes/courtyard", "--memory-budget", "100"]) == 0
     generous = capsys.readouterr().out
     assert "memory: predicted peak" in generous and "memory note" not in generous
-    value, unit = re.search(r"predicted peak ([\d.]+) (MB|GB)", generous).groups()
-    peak_gb = float(value) / (1000.0 if unit == "MB" else 1.0)
-    # a budget just under that peak: the maps are coarsened, and the plan says so
-    assert main(["plan", "sample_scenes/courtyard", "--memory-budget", f"{peak_gb - 0.03}"]) == 0
+    # what is still to come: the process now and the run (a test run's own earlier peak is past)
+    now, now_unit, run, run_unit = re.search(r"([\d.]+) (MB|GB) now .*? up to ([\d.]+) (MB|GB) for the run",
+                                             generous).groups()
+    gigabytes = {"MB": 1e-3, "GB": 1.0}
+    coming_gb = float(now) * gigabytes[now_unit] + float(run) * gigabytes[run_unit]
+    # a budget just under it: the maps are coarsened, and the plan says so
+    assert main(["plan", "sample_scenes/courtyard", "--memory-budget", f"{coming_gb - 0.03}"]) == 0
     tight = capsys.readouterr().out
     assert "memory note: shadow maps coarsened to 512² texels" in tight
     assert "shadow map: sky elements some occluder can block (512² each)" in tight
