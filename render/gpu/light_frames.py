@@ -239,7 +239,7 @@ def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.nda
         largest = int(np.argmax(volumes))
         if volumes[largest] < 0:
             break   # every box holds one triangle
-        group, best = groups[largest], None
+        group, best, halves_volumes = groups[largest], None, None
         # A large group's cut is chosen on a sample of its pieces; every piece then goes to the
         # side of the cut its centre is on, so the boxes still hold every piece.
         chosen = group if len(group) <= SPLIT_SAMPLE else np.sort(sampler.choice(group, SPLIT_SAMPLE, replace=False))
@@ -256,17 +256,18 @@ def occluder_boxes(triangles: np.ndarray, count: int = OCCLUDER_BOXES) -> np.nda
             if below.all() or not below.any():
                 best = (np.inf,)            # no parting on this sample: halve below
             else:
-                best = (float(volume(lo[group[below]].min(0), hi[group[below]].max(0))
-                              + volume(lo[group[~below]].min(0), hi[group[~below]].max(0))),
-                        group[below], group[~below])
+                halves = group[below], group[~below]
+                sizes = [float(volume(lo[h].min(0), hi[h].max(0))) for h in halves]
+                best = (sizes[0] + sizes[1], *halves)
+                halves_volumes = [v if len(h) > 1 else -1.0 for v, h in zip(sizes, halves)]   # as group_volume
         if best[0] > SPLIT_GAIN_LEAST * volumes[largest]:
             # No cut saves volume (a ring of blocks: each half still spans the whole box); halve
             # the pieces along the box's longest side instead, so that the next cuts can.
             axis = int(np.argmax(hi[group].max(0) - lo[group].min(0)))
             order = group[np.argsort(centre[group, axis], kind="stable")]
-            best = (None, order[:len(order) // 2], order[len(order) // 2:])
+            best, halves_volumes = (None, order[:len(order) // 2], order[len(order) // 2:]), None
         groups[largest:largest + 1] = [best[1], best[2]]
-        volumes[largest:largest + 1] = [group_volume(best[1]), group_volume(best[2])]
+        volumes[largest:largest + 1] = halves_volumes or [group_volume(best[1]), group_volume(best[2])]
     return np.array([[lo[g].min(0), hi[g].max(0)] for g in groups])
 
 
