@@ -93,8 +93,10 @@ def test_a_request_over_the_budget_is_made_cheaper_with_notes(capsys):
     # a budget just under it: the maps are coarsened, and the plan says so
     assert main(["plan", "sample_scenes/courtyard", "--memory-budget", f"{coming_gb - 0.03}"]) == 0
     tight = capsys.readouterr().out
-    assert "memory note: shadow maps coarsened to 512² texels" in tight
-    assert "shadow map: sky elements some occluder can block (512² each)" in tight
+    # the process may have grown between the two plans, so the maps may be coarsened further
+    coarsened = [int(r) for r in re.findall(r"memory note: shadow maps coarsened to (\d+)² texels", tight)]
+    assert coarsened and coarsened[0] == 512 and coarsened == sorted(coarsened, reverse=True)
+    assert f"shadow map: sky elements some occluder can block ({coarsened[-1]}² each)" in tight
     # one that nothing can meet: refused before any work, naming the figures
     assert main(["plan", "sample_scenes/courtyard", "--memory-budget", "0.05"]) == 2
     err = capsys.readouterr().err
