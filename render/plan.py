@@ -31,6 +31,8 @@ class EffectPlan:
     memory: str = ""                # the predicted peak memory and the budget (render.gpu.memory)
     memory_notes: list = field(default_factory=list)  # what was made cheaper to fit the budget
     predicted_peak_bytes: int = 0
+    method: str = ""                # probes and grids: which method computes them, and why (docs/design.md §9)
+    bound_note: str = ""            # what error_bound_lux covers, where it is not the accumulation's rounding
 
     def run(self, name: str, count: int, reason: str) -> None:
         self.passes.append(PlannedPass(name, int(count), reason))
@@ -62,10 +64,11 @@ class EffectPlan:
             "error_bound_lux": self.error_bound_lux,
             "predicted_peak_bytes": self.predicted_peak_bytes,
             "memory_notes": list(self.memory_notes),
+            "method": self.method,
         }
 
     def format(self) -> str:
-        lines = ["Effect plan", "  runs:"]
+        lines = ["Effect plan"] + ([f"  method: {self.method}"] if self.method else []) + ["  runs:"]
         lines += [f"    {p.count:>7}  {p.name}: {p.reason}" for p in self.passes]
         lines.append("  skips:")
         lines += [f"    {p.count:>7}  {p.name}: {p.reason}" for p in self.skipped] or ["    (nothing)"]

@@ -17,7 +17,7 @@ any Δθ, Δφ (to round-off).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -93,6 +93,9 @@ class SkyElements:
         for a uniform sky; for a graded sky it keeps where inside the element the light comes
         from, which the product L_k V_k loses (an O(Δ²) error of about 0.1–0.3 % of the
         horizontal illuminance at Δ = 5° for the CIE clear skies).
+    model : SkyModel or None
+        The model the elements were cut from: the per-receiver maps integrate it texel by
+        texel (docs/design.md §9) instead of element by element.
     """
 
     dtheta_deg: float
@@ -105,6 +108,7 @@ class SkyElements:
     luminance: np.ndarray
     subsamples: np.ndarray
     luminous_vectors: np.ndarray
+    model: SkyModel | None = field(default=None, compare=False, repr=False)
 
     def __len__(self) -> int:
         return int(self.luminance.shape[0])
@@ -298,7 +302,7 @@ def discretise_sky(model: SkyModel, dtheta_deg: float, dphi_deg: float,
         sel = counts == c
         lum[sel], wvec[sel] = _element_integrals(model, tb[sel], pb[sel], int(c))
     return SkyElements(float(dtheta_deg), float(dphi_deg), tb, pb, dirs, solid, vec, lum, counts,
-                       wvec)
+                       wvec, model)
 
 
 def horizontal_illuminance_quadrature(model: SkyModel, rtol: float = 1e-8) -> float:

@@ -37,6 +37,7 @@ class Occluders:
         self.face_count = 0                 # occluding faces
         self.boxes = np.zeros((0, 2, 3))    # occluder_boxes of them
         self.solid_vertices = 0             # vertices of faces of closed solids, drawn first
+        self.order = np.zeros(0, dtype=np.int64)  # the scene's face index of each face drawn, in draw order
         self._use_windowed = True
         self._windowed = None
 
@@ -52,6 +53,7 @@ class Occluders:
         solid = scene.face_closed if scene.face_closed is not None else np.zeros(len(scene.faces), bool)
         order = np.concatenate([np.nonzero(mask & solid)[0], np.nonzero(mask & ~solid)[0]])
         self.solid_vertices = 3 * int((mask & solid).sum())
+        self.order = order
         # Shared vertices and an index buffer: the driver transforms each vertex once per map, not
         # once per face corner (llvmpipe's vertex cache), and the buffer is a third of the size.
         ctx = self.gpu.ctx

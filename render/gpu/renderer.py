@@ -24,9 +24,11 @@ import numpy as np
 from render.gpu.context import ensure_current
 from render.gpu.kept_sums import KeptState, KeptSum
 from render.gpu.occluders import Occluders
+from render.gpu.point_methods import choose as choose_point_method
+from render.gpu.receiver_maps import ReceiverMaps, ReceiverRequest, plan_receivers
 from render.gpu.receivers import ReceiverBuffers, Receivers, SceneMesh
 from render.gpu.refinement import EdgeRefinement, Refinement
-from render.gpu.request import RenderRequest, plan_request
+from render.gpu.request import RenderRequest, plan_request, sun_vector
 from render.gpu.resources import Gpu
 from render.gpu.results import CancelCallback, ProgressCallback, RenderCancelled, RenderResult, RenderStats
 from render.gpu.settings import RenderSettings
@@ -66,6 +68,7 @@ class Renderer:
         self.visibility = VisibilityPass(self.gpu, self.occluders, self.atlas, self.receiver_buffers)
         self.summation = Summation(self.gpu)
         self.refinement = EdgeRefinement(self.visibility)
+        self.receiver_maps = ReceiverMaps(self.gpu, self.occluders)
         self.kept = KeptState()
         self._generation = 0          # counts changes of the kept state: a request is planned against one
         self._running = False         # a request is running (its progress callback may run events)
@@ -94,6 +97,7 @@ class Renderer:
         """Forget cached visibility (the next render redraws every shadow map)."""
         ensure_current(self.ctx)
         self.kept.forget()
+        self.receiver_maps.forget()
         self._generation += 1
 
     def release(self) -> None:
@@ -101,6 +105,7 @@ class Renderer:
         ensure_current(self.ctx)
         self.gpu.park()
         self.kept.forget()
+        self.receiver_maps.release()
         self.receiver_buffers.release()
         self.occluders.release()
         self.atlas.release()
@@ -129,14 +134,36 @@ class Renderer:
         return request
 
     def probe_request(self, points, normals, sky_elements, sun, settings: RenderSettings | None = None,
-                      refined=None) -> RenderRequest:
-        """Plan a render of probe points (``refined``: see ``render_probes``)."""
+                      refined=None) -> RenderRequest | ReceiverRequest:
+        """Plan a render of probe points (``refined``: see ``render_probes``) with the cheaper of
+        the two methods (``point_methods.choose``), or the one ``settings.point_method`` forces."""
         settings = settings or self.settings
-        receivers = self.prepare_probes(points, normals, settings)
+        settings.validate()
         refine = refined is not None and sky_elements is not None and len(sky_elements.directions)
+        elements = len(sky_elements.directions) if sky_elements is not None else 0
+        levels = (len(refined) if isinstance(refined, (list, tuple)) else 1) if refine else 0
+        has_sky = elements > 0
+        choice = choose_point_method(settings.point_method, len(points), elements, len(self.scene.faces),
+                                     settings.receiver_map_resolution, levels,
+                                     not has_sky or getattr(sky_elements, "model", None) is not None)
+        if choice.method == "receivers":
+            ensure_current(self.ctx)
+            points = np.asarray(points, dtype=np.float64)
+            normals = np.asarray(normals, dtype=np.float64)
+            self.receiver_maps.occluders.prepare(points)
+            effects = EffectPlan()
+            effects.method = choice.reason
+            _, sun_skip = sun_vector(sun)
+            request = plan_receivers(self.receiver_maps, points, normals, sky_elements, sun, settings, effects,
+                                     sun_skip, bool(refine))
+            request.generation = self._generation
+            _note_simplifications(request.effects, self.scene)
+            return request
+        receivers = self.prepare_probes(points, normals, settings)
+        spread = self.refinement.search_spread(sky_elements) if refine else None
         request = plan_request(self.gpu, self.visibility, self.kept, receivers, sky_elements, sun, settings,
-                               f"{len(points)} probe points", self.refinement.search_spread(sky_elements) if refine else None,
-                               probes=True)
+                               f"{len(points)} probe points", spread, probes=True)
+        request.effects.method = choice.reason
         request.probes = len(points)
         if refine:
             request.refined = list(refined) if isinstance(refined, (list, tuple)) else [refined]
@@ -183,12 +210,15 @@ class Renderer:
             raise RuntimeError("this render request has already run: plan another")
         if self._running:
             raise RuntimeError("a render request is already running on this renderer")
-        if request.generation != self._generation or request.receivers is not self.receivers:
+        receivers_planned = isinstance(request, ReceiverRequest) or request.receivers is self.receivers
+        if request.generation != self._generation or not receivers_planned:
             raise RuntimeError("this render request was planned before another request ran, or before the "
                                "renderer's kept state was invalidated or released: plan it again")
         request.consumed = True
         self._running = True
         try:
+            if isinstance(request, ReceiverRequest):
+                return self._run_receivers(request, progress, cancel, started)
             return self._run(request, progress, cancel, started)
         finally:
             self._running = False
@@ -211,6 +241,26 @@ class Renderer:
         else:
             self._as_image(request, result)
         result.stats.seconds["total"] = time.perf_counter() - t0
+        return result
+
+    def _run_receivers(self, request: ReceiverRequest, progress, cancel, started) -> RenderResult:
+        """A probe request by per-receiver maps (``receiver_maps``): sky and sun per probe, each
+        probe's stated bound."""
+        ensure_current(self.ctx)
+        t0 = time.perf_counter() if started is None else started
+        self._generation += 1
+        maps = self.receiver_maps.run(request.points, request.normals, request.model, request.sun,
+                                      request.settings.receiver_map_resolution, progress, cancel)
+        stats = RenderStats()
+        stats.seconds.update(maps.seconds)
+        stats.visibility_reused = maps.reused
+        bounds = maps.sky_bound + maps.sun_bound
+        request.effects.error_bound_lux = float(bounds.max(initial=0.0))
+        result = RenderResult(maps.sky + maps.sun, maps.sky, maps.sun, request.effects, stats, None,
+                              method="receivers", error_bounds=bounds, receiver_visibility=maps.visibility)
+        if progress is not None:
+            progress(1.0, "done")
+        stats.seconds["total"] = time.perf_counter() - t0
         return result
 
     def _components(self, request: RenderRequest, progress, cancel) -> RenderResult:

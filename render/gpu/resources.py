@@ -40,7 +40,7 @@ OFFSET_NONE_TEXELS = 2.0
 SEARCH_STEPS = 4
 SEARCH_TEXELS = 16.0
 
-COMPUTE_SHADERS = ("visibility.glsl", "sum_float.glsl", "occluder_ceiling.glsl")
+COMPUTE_SHADERS = ("visibility.glsl", "sum_float.glsl", "occluder_ceiling.glsl", "receiver_sum.glsl")
 
 
 def shader_defines(name: str) -> dict:

@@ -56,4 +56,7 @@ class RenderResult:
     normals: np.ndarray | None = None    # image: (H,W,3) normal facing the camera
     positions: np.ndarray | None = None  # image: (H,W,3) local world position [m]
     albedo: np.ndarray | None = None     # image: (H,W) reflectance
+    method: str = "elements"             # probes: "elements" (per-element maps) or "receivers" (per-receiver maps)
+    error_bounds: np.ndarray | None = None  # per-receiver maps: (N,) each probe's stated bound [lx]
+    receiver_visibility: object = None   # per-receiver maps: what each probe saw (receiver_maps.ReceiverVisibility)
 

@@ -7,6 +7,10 @@ from dataclasses import dataclass
 from render.gpu.accumulation import MODES, validate_bits
 from render.gpu.resources import MIB
 from sky_models.errors import InputError
+from sky_models.hemicube import check_resolution
+
+#: How probes and grids are computed (docs/design.md §9): the planner's choice, or either path forced.
+POINT_METHODS = ("auto", "elements", "receivers")
 
 #: The shadow-map resolutions a render accepts [texels a side]: powers of two in this range.
 RESOLUTION_RANGE = (16, 8192)
@@ -56,6 +60,17 @@ class RenderSettings:
     # The most a request may take [bytes], predicted before it runs (render.gpu.memory); None: half
     # this machine's memory. A request over it is planned again more cheaply, with a note.
     memory_budget_bytes: int | None = None
+    # Probes and grids: per-element shadow maps, per-receiver maps (a hemicube drawn from each
+    # receiver, docs/design.md §9), or "auto", the planner's cheaper one (render.gpu.point_methods).
+    # The renderer does as told, per-element by default; the application's settings ask for "auto"
+    # (app.settings.Accuracy.point_method).
+    point_method: str = "elements"
+    # The per-receiver maps' texels a face side: 512 is 0.22° at a face's centre, and the tiles an
+    # edge crosses are drawn again 8× finer (0.028°; receiver_maps.REFINE). Sample scenes' probes
+    # against a 0.1° ray cast (llvmpipe, 2026-12-25), mean / worst: house 0.08 % / 0.39 %, atrium
+    # 0.09 % / 0.36 %, courtyard 0.03 % / 0.12 %; at 1024: 0.04 / 0.34, 0.10 / 0.37, 0.02 / 0.05, in
+    # twice the time.
+    receiver_map_resolution: int = 512
 
     def map_resolution(self, base: int, sparse: bool) -> int:
         """The shadow-map resolution used: ``base``, raised for sparse probe requests."""
@@ -75,6 +90,9 @@ class RenderSettings:
             raise InputError(f"unknown accumulation mode {self.mode!r}; choose one of {', '.join(MODES)}")
         if self.mode == "bits":
             validate_bits(self.bits, self.slices)
+        if self.point_method not in POINT_METHODS:
+            raise InputError(f"unknown point method {self.point_method!r}; choose one of {', '.join(POINT_METHODS)}")
+        check_resolution(self.receiver_map_resolution)
         for name in ("shadow_resolution", "sun_resolution", "probe_shadow_resolution", "probe_sun_resolution",
                      "refine_shadow_resolution"):
             res = getattr(self, name)

@@ -1,0 +1,84 @@
+"""Which of the two dual methods computes a probe or grid request (docs/design.md §9).
+
+Per-element shadow maps (the paper's method) cost about one map per sky element, whatever the
+receivers; per-receiver maps cost five windows per receiver, whatever the elements. The planner
+predicts both from counts and the constants below, measured on this machine, and runs the
+cheaper; ``RenderSettings.point_method`` forces either.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from sky_models.errors import InputError
+
+
+@dataclass(frozen=True)
+class PointCosts:
+    """Seconds per unit of work on llvmpipe with 2 cores (2026-12-25), fitted to probe requests on
+    the sample scenes and a 256-sensor grid (docs/benchmarks.md, "Points: two methods"). Each
+    prediction is a sum of counts times these; the choice needs the ratio right, not the seconds."""
+
+    element_map: float = 4.5e-4            # per shadow map drawn (setup, clear, one batch's share)
+    element_triangle: float = 5.6e-7       # per occluding triangle per shadow map
+    element_pair: float = 3.1e-6           # per receiver × element past the sparse probes (whole maps, lookups)
+    element_refinement: float = 3.5        # the edge refinement's extra, per unit of the unrefined time
+    receiver_probe: float = 0.02           # per receiver at 512² faces: its texels' fill and integration
+    receiver_draws: int = 45               # draws per receiver: 5 windows and about 40 refined edge tiles
+    receiver_draw: float = 1.5e-4          # per draw (a draw call, a viewport)
+    receiver_triangle: float = 8.0e-8      # per occluding triangle per draw
+    receiver_setup: float = 0.4            # per process and sky at 512² faces: texel geometry, sky luminance
+
+
+COSTS = PointCosts()
+
+
+@dataclass(frozen=True)
+class PointPlan:
+    """The chosen method, its reason and both predictions [s]."""
+
+    method: str                 # "elements" or "receivers"
+    reason: str
+    elements_seconds: float
+    receivers_seconds: float
+
+
+def predict_elements(receivers: int, elements: int, triangles: int, refine_levels: int,
+                     costs: PointCosts = COSTS, sparse_limit: int = 16) -> float:
+    """[s] per-element maps for ``receivers`` × ``elements`` (all elements mapped: the most); past
+    ``sparse_limit`` receivers (``RenderSettings.sparse_probe_limit``) whole maps are drawn."""
+    unrefined = elements * (costs.element_map + triangles * costs.element_triangle) + \
+        max(0, receivers - sparse_limit) * elements * costs.element_pair
+    return unrefined * (1.0 + (costs.element_refinement if refine_levels else 0.0))
+
+
+def predict_receivers(receivers: int, triangles: int, resolution: int, costs: PointCosts = COSTS) -> float:
+    """[s] per-receiver maps: five windows and the refined edge tiles per receiver."""
+    scale = (resolution / 512) ** 2
+    per_receiver = costs.receiver_probe * scale + costs.receiver_draws * (
+        costs.receiver_draw + triangles * costs.receiver_triangle)
+    return costs.receiver_setup * scale + receivers * per_receiver
+
+
+def choose(requested: str, receivers: int, elements: int, triangles: int, resolution: int, refine_levels: int,
+           sky_model_known: bool) -> PointPlan:
+    """The method for a probe request: ``requested`` ("auto", "elements", "receivers")."""
+    by_elements = predict_elements(receivers, elements, triangles, refine_levels)
+    by_receivers = predict_receivers(receivers, triangles, resolution)
+    figures = (f"predicted {by_receivers:.2g} s with per-receiver maps ({receivers} receivers × 5 windows of "
+               f"{resolution}² texels, {triangles} triangles) against {by_elements:.2g} s with "
+               f"per-element maps ({elements} elements{', edge refinement' if refine_levels else ''})")
+    if not sky_model_known:
+        if requested == "receivers":
+            raise InputError("per-receiver maps integrate the sky model texel by texel, and this sky was given as "
+                             "elements only: use point method 'elements' or 'auto'")
+        return PointPlan("elements", "per-element maps: the sky was given as elements only (no sky model to "
+                         "integrate per texel)", by_elements, by_receivers)
+    if requested == "elements":
+        return PointPlan("elements", f"per-element maps, as asked (point method 'elements'; {figures})",
+                         by_elements, by_receivers)
+    if requested == "receivers":
+        return PointPlan("receivers", f"per-receiver maps, as asked (point method 'receivers'; {figures})",
+                         by_elements, by_receivers)
+    method = "receivers" if by_receivers < by_elements else "elements"
+    return PointPlan(method, f"{'per-receiver' if method == 'receivers' else 'per-element'} maps, the cheaper: "
+                     f"{figures}", by_elements, by_receivers)
