@@ -79,6 +79,21 @@ def add_refine_arguments(parser) -> None:
                        help="keep every element whole (= --refine-levels 0)")
 
 
+def add_point_method_arguments(parser) -> None:
+    """``--point-method`` and ``--receiver-resolution`` of probe, grid, df and plan --points."""
+    from render.gpu.settings import POINT_METHODS, RenderSettings
+
+    parser.add_argument("--point-method", choices=POINT_METHODS, default=None,
+                        help="how the points are computed: 'elements' (a shadow map per sky element, the paper's "
+                             "method), 'receivers' (a hemicube drawn from each point, the sky integrated texel by "
+                             "texel), or 'auto' (default, unless a --settings file says otherwise): the one the "
+                             "planner predicts cheaper, printed in the effect plan with the reason")
+    parser.add_argument("--receiver-resolution", type=int, default=None, metavar="N",
+                        help=f"the per-receiver maps' texels a face side, a power of two (default "
+                             f"{RenderSettings.receiver_map_resolution}: 0.22° at a face's centre; the tiles an edge "
+                             "crosses are drawn 8× finer)")
+
+
 def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene", metavar="SCENE", help="scene.toml, a folder holding one, or a bare mesh (OBJ, glTF/GLB, STL, PLY) or Radiance scene file (.rad)")
     parser.add_argument("--up", choices=("z", "y"), help="up axis of a bare mesh (given with a scene.toml: overrides its mesh.up)")
@@ -172,7 +187,8 @@ def settings_from_args(args: argparse.Namespace, scene=None) -> Settings:
     acc = settings.accuracy
     for flag, attr in (("mode", "mode"), ("slices", "slices"), ("bits", "bits"),
                        ("shadow_resolution", "shadow_resolution"), ("sun_resolution", "sun_resolution"),
-                       ("memory_budget", "memory_budget_gb")):
+                       ("memory_budget", "memory_budget_gb"), ("point_method", "point_method"),
+                       ("receiver_resolution", "receiver_map_resolution")):
         value = getattr(args, flag, None)
         if value is not None:
             setattr(acc, attr, value)
@@ -287,7 +303,9 @@ def sun_requested_from_args(args) -> bool | None:
 def print_accuracy_notes(plan, settings: Settings, args=None, file=None, where: str = "pixel") -> None:
     """The accumulation error bound per ``where`` (pixel, probe, sensor), named as such; the
     mode's warning where its arithmetic loses much; a note where --slices/--bits do nothing."""
-    if plan.error_bound_lux:
+    if getattr(plan, "bound_note", ""):
+        print(f"largest stated bound {plan.error_bound_lux:.4g} lx per {where}: {plan.bound_note}", file=file)
+    elif plan.error_bound_lux:
         print(f"accumulation error bound {plan.error_bound_lux:.4g} lx per {where} (rounding of the sum only; "
               "the Δθ×Δφ discretisation error is separate: compare with a finer Δ)", file=file)
     if getattr(plan, "warning", ""):

@@ -68,6 +68,9 @@ class AccuracySettings:
     sun_resolution: int = RenderSettings.sun_resolution
     refine_levels: int = REFINE_LEVELS       # edge refinement of probes and grids (0: none)
     memory_budget_gb: float | None = None    # the most a request may take [GB]; None: half the machine's memory
+    # probes and grids: "auto" (the planner's cheaper method), "elements" or "receivers" (docs/design.md §9)
+    point_method: str = "auto"
+    receiver_map_resolution: int = RenderSettings.receiver_map_resolution
 
 
 @dataclass
@@ -221,7 +224,8 @@ class Settings:
         return RenderSettings(mode=acc.mode, slices=int(acc.slices), bits=int(acc.bits),
                               shadow_resolution=int(acc.shadow_resolution), sun_resolution=int(acc.sun_resolution),
                               memory_budget_bytes=None if acc.memory_budget_gb is None
-                              else int(float(acc.memory_budget_gb) * 1e9))
+                              else int(float(acc.memory_budget_gb) * 1e9),
+                              point_method=acc.point_method, receiver_map_resolution=acc.receiver_map_resolution)
 
     def false_colour_settings(self) -> FalseColourSettings:
         d = self.display

@@ -41,6 +41,7 @@ from pathlib import Path
 from app.render_options import (
     ProgressLine,
     add_accuracy_arguments,
+    add_point_method_arguments,
     add_refine_arguments,
     add_sky_and_scene_defaults,
     apply_analysis_discretisation,
@@ -109,6 +110,7 @@ def add_grid_arguments(parser, *, out_required: bool, interior: bool = False) ->
                        help="also write surfaces.vtp: illuminance at every triangle corner of the model (not edge-refined)")
     group.add_argument("--no-picture", action="store_true", help="do not render the 3D picture")
     add_refine_arguments(group)
+    add_point_method_arguments(group)
     group.add_argument("--out", metavar="DIR",
                        help="folder for the CSV, VTK and PNG files (created if missing)"
                             + (" (required)" if out_required else ""))

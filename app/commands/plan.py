@@ -6,6 +6,7 @@ from app.render_options import (
     add_accuracy_arguments,
     add_camera_arguments,
     add_display_arguments,
+    add_point_method_arguments,
     add_refine_arguments,
     add_scene_arguments,
     add_sky_and_scene_defaults,
@@ -22,6 +23,7 @@ def add_parser(subparsers) -> None:
     parser.add_argument("--points", metavar="FILE.csv", help="plan a probe request for these points instead of the view "
                                                               "(as `skylight probe` does it: 2° elements by default)")
     add_refine_arguments(parser)
+    add_point_method_arguments(parser)
     add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     add_display_arguments(parser)

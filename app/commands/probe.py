@@ -8,6 +8,7 @@ import numpy as np
 from app.render_options import (
     ProgressLine,
     add_accuracy_arguments,
+    add_point_method_arguments,
     add_refine_arguments,
     add_scene_arguments,
     add_sky_and_scene_defaults,
@@ -28,6 +29,7 @@ def add_parser(subparsers) -> None:
                              "to the output")
     parser.add_argument("--out", metavar="FILE.csv", help="write the CSV here instead of standard output")
     add_refine_arguments(parser)
+    add_point_method_arguments(parser)
     add_sky_and_scene_defaults(parser)
     add_accuracy_arguments(parser)
     use_analysis_discretisation(parser)
@@ -94,8 +96,16 @@ def run(args) -> int:
     print(result.plan.format(), file=sys.stderr)
     print_accuracy_notes(result.plan, settings, args, file=sys.stderr, where="probe")
     print_measured_memory(result.plan, file=sys.stderr)
-    out_header = [*header, "illuminance_lx"]
-    rows = [[*row, f"{float(e):.6f}"] for row, e in zip(table, np.asarray(result.illuminance, dtype=float))]
+    # Which method produced each value, and its stated bound: per-receiver maps, each probe's
+    # (its texels on an open/blocked edge); per-element maps, the accumulation's rounding only
+    # (the Δθ × Δφ discretisation is separate).
+    method = "per-receiver" if result.method == "receivers" else "per-element"
+    bounds = result.error_bounds if result.error_bounds is not None else \
+        np.full(len(points), float(result.plan.error_bound_lux))
+    bounds = np.where(np.isin(np.arange(len(points)), buried), 0.0, bounds)
+    out_header = [*header, "illuminance_lx", "method", "error_bound_lx"]
+    rows = [[*row, f"{float(e):.6f}", method, f"{float(b):.6f}"]
+            for row, e, b in zip(table, np.asarray(result.illuminance, dtype=float), bounds)]
     if args.out:
         write_csv(args.out, out_header, rows)
         print(f"wrote {len(rows)} probe{'s' if len(rows) != 1 else ''} to {args.out}", file=sys.stderr)

@@ -235,7 +235,8 @@ def test_grid_notes_outdoor_sensors(gl_context, tmp_path, capsys):
 
 
 def test_analysis_commands_default_to_two_degree_elements(gl_context, tmp_path, capsys):
-    """probe, grid and df use Δ = 2° unless told otherwise; a settings file's Δ stands."""
+    """probe, grid and df use Δ = 2° unless told otherwise; a settings file's Δ stands (probe and
+    plan --points with per-element maps, whose plan counts the elements)."""
     from app.settings import Settings
 
     points = tmp_path / "p.csv"
@@ -243,16 +244,18 @@ def test_analysis_commands_default_to_two_degree_elements(gl_context, tmp_path, 
     assert main(["df", f"{SAMPLES}/open_ground/scene.toml", "--plane", "0.8", "--spacing", "50", "--no-picture"]) == 0
     assert "Δθ 2° × Δφ 2°" in capsys.readouterr().out
     elements = re.compile(r"^\s*(\d+)\s+shadow map: no geometry can block", re.M)  # the plan's line
-    assert main(["probe", f"{SAMPLES}/open_ground/scene.toml", "--points", str(points), "--sky", "uniform"]) == 0
+    assert main(["probe", f"{SAMPLES}/open_ground/scene.toml", "--points", str(points), "--sky", "uniform",
+                 "--point-method", "elements"]) == 0
     assert elements.search(capsys.readouterr().err)[1] == "8100"  # 90/2 × 360/2 elements
-    assert main(["plan", f"{SAMPLES}/open_ground/scene.toml", "--points", str(points), "--sky", "uniform"]) == 0
+    assert main(["plan", f"{SAMPLES}/open_ground/scene.toml", "--points", str(points), "--sky", "uniform",
+                 "--point-method", "elements"]) == 0
     planned = capsys.readouterr().out
     assert elements.search(planned)[1] == "8100"  # the plan of that probe request
     assert re.search(r"^\s*2\s+edge refinement: levels", planned, re.M)  # and its refinement, two levels
     assert main(["plan", f"{SAMPLES}/open_ground/scene.toml", "--sky", "uniform", "--no-refine"]) == 2
     assert "plan a probe request: give --points" in capsys.readouterr().err
     assert main(["probe", f"{SAMPLES}/open_ground/scene.toml", "--points", str(points), "--sky", "uniform",
-                 "--dtheta", "10", "--dphi", "10"]) == 0
+                 "--dtheta", "10", "--dphi", "10", "--point-method", "elements"]) == 0
     assert elements.search(capsys.readouterr().err)[1] == "324"
     settings = tmp_path / "s.json"
     Settings().save(settings)  # the GUI's defaults: 5°
@@ -275,7 +278,8 @@ def test_df_refines_the_elements_a_sensor_sees_partly(gl_context, tmp_path, caps
     for label, flags in (("refined", []), ("plain", ["--no-refine"])):
         out = tmp_path / label
         rc = main(["df", f"{SAMPLES}/house/scene.toml", "--plane", "0.8", "--spacing", "0.5", "--dtheta", "5",
-                   "--dphi", "5", "--mode", "float", "--no-picture", "--out", str(out), *flags])
+                   "--dphi", "5", "--mode", "float", "--no-picture", "--out", str(out), "--point-method", "elements",
+                   *flags])
         captured = capsys.readouterr()
         assert rc == 0, captured.err
         assert ("edge refinement: shadow maps of children" in captured.err) == (label == "refined")

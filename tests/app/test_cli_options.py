@@ -180,7 +180,8 @@ def test_probe_keeps_extra_columns_and_refuses_extra_values(tmp_path, capsys, gl
     assert main(["probe", OPEN, "--points", str(points), "--out", str(out), "--sky", "uniform",
                  "--luminance", "1000", *FAST]) == 0
     rows = list(csv.DictReader(out.open()))
-    assert list(rows[0]) == ["label", "x", "y", "z", "nx", "ny", "nz", "illuminance_lx"]
+    assert list(rows[0]) == ["label", "x", "y", "z", "nx", "ny", "nz", "illuminance_lx", "method", "error_bound_lx"]
+    assert {r["method"] for r in rows} <= {"per-element", "per-receiver"}
     assert [r["label"] for r in rows] == ["centre", "wall"] and rows[1]["nx"] == "1"
     np.testing.assert_allclose([float(r["illuminance_lx"]) for r in rows], [np.pi * 1000, np.pi * 500], rtol=5e-3)
     err = capsys.readouterr().err

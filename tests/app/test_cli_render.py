@@ -198,8 +198,8 @@ def test_probe_reads_a_radiance_points_file(tmp_path, gl_context):
     out = tmp_path / "out.csv"
     assert main(["probe", OPEN, "--points", str(points), "--out", str(out), "--sky", "uniform",
                  "--luminance", "1000", "--no-sun", *FAST]) == 0
-    rows = np.genfromtxt(out, delimiter=",", names=True)
-    assert rows.dtype.names == ("x", "y", "z", "nx", "ny", "nz", "illuminance_lx")
+    rows = np.genfromtxt(out, delimiter=",", names=True, dtype=None, encoding="utf-8")
+    assert rows.dtype.names == ("x", "y", "z", "nx", "ny", "nz", "illuminance_lx", "method", "error_bound_lx")
     np.testing.assert_allclose(rows["illuminance_lx"], [np.pi * 1000, np.pi * 1000 / 2], rtol=5e-3)
 
 
@@ -291,7 +291,7 @@ def test_probe_refines_partly_seen_elements_unless_told_not_to(tmp_path, capsys,
     points = tmp_path / "p.csv"
     points.write_text("x,y,z,nx,ny,nz\n0,0,0.8,0,0,1\n0,-9.99,3,0,1,0\n")
     common = ["probe", "sample_scenes/courtyard", "--points", str(points), "--sky", "cie-overcast",
-              "--dtheta", "10", "--dphi", "10", "--mode", "float"]
+              "--dtheta", "10", "--dphi", "10", "--mode", "float", "--point-method", "elements"]
     values = {}
     for label, flags in (("two", []), ("one", ["--refine-levels", "1"]), ("none", ["--no-refine"])):
         assert main([*common, *flags]) == 0
@@ -299,7 +299,7 @@ def test_probe_refines_partly_seen_elements_unless_told_not_to(tmp_path, capsys,
         assert ("edge refinement: shadow maps of children" in captured.err) == (label != "none")
         assert ("edge refinement: off" in captured.err) == (label == "none")
         assert ("2 levels deep" in captured.err) == (label == "two")
-        values[label] = np.array([float(line.split(",")[-1]) for line in captured.out.splitlines()[1:]])
+        values[label] = np.array([float(line.split(",")[-3]) for line in captured.out.splitlines()[1:]])  # illuminance_lx
     assert np.all(values["none"] > 0) and not np.allclose(values["one"], values["none"])
     assert not np.allclose(values["two"], values["one"])
     np.testing.assert_allclose(values["one"], values["none"], rtol=0.1)

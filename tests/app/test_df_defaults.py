@@ -57,7 +57,8 @@ def _reference_df(scene, points, normals, delta_deg):
 
 
 @pytest.mark.slow
-def test_df_at_defaults_matches_a_converged_ray_cast(gl_context, tmp_path, capsys):
+@pytest.mark.parametrize("method", ["auto", "elements"])
+def test_df_at_defaults_matches_a_converged_ray_cast(gl_context, tmp_path, capsys, method):
     """The house's daylight factor at the command's defaults is within 0.01 pp (mean) and 0.02 pp
     (90th percentile) of the 0.25° ray cast of the same 24 sensors.
 
@@ -72,18 +73,25 @@ def test_df_at_defaults_matches_a_converged_ray_cast(gl_context, tmp_path, capsy
     the test the 0.5° ray cast must lie within CONVERGED_MEAN_PP / CONVERGED_P90_PP of the 0.25°
     one (measured 0.0022 / 0.0048 pp): the reference's own error is then a fraction of the bounds.
     The bits accumulation's own error bound is 0.18 lx = 0.0018 pp (the plan's line).
+
+    At the defaults the planner picks per-receiver maps for these 24 sensors (the plan says so);
+    ``elements`` forces the per-element maps with their edge refinement: both must meet the bounds.
     """
     from render.scene import load_scene
 
     out = tmp_path / "df"
-    rc = main(["df", f"{SAMPLES}/house", "--spacing", SPACING, "--no-picture", "--out", str(out)])
+    forced = [] if method == "auto" else ["--point-method", method]
+    rc = main(["df", f"{SAMPLES}/house", "--spacing", SPACING, "--no-picture", "--out", str(out), *forced])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     # the defaults this test is about, as the command reports them
     assert "sky: cie-overcast (diffuse_illuminance 10000 lx), Δθ 2° × Δφ 2°" in captured.out
-    assert "edge refinement: shadow maps of children" in captured.err and "2 levels deep" in captured.err
     assert "sun: a daylight factor is the sky's alone: no sun pass" in captured.err
-    assert "bits: B = 16, S = 8" in captured.err
+    if method == "auto":
+        assert "method: per-receiver maps, the cheaper" in captured.err
+    else:
+        assert "edge refinement: shadow maps of children" in captured.err and "2 levels deep" in captured.err
+        assert "bits: B = 16, S = 8" in captured.err
 
     rows = _read_csv(out / "df.csv")
     assert len(rows) == 24
