@@ -53,9 +53,11 @@ class Probes:
         self.last_probe = (point, normal, value)
         self.last_plan = probe.plan
         shown = app.scene.points_from_local(point[None])[0]
+        how = (f" ± {float(probe.error_bounds[0]):.1f} lx (per-receiver maps)" if probe.method == "receivers"
+               else " (per-element maps)")
         app.window.probe_label.setText(
             f"Probe ({shown[0]:.2f}, {shown[1]:.2f}, {shown[2]:.2f}) m, normal ({normal[0]:.2f}, {normal[1]:.2f}, "
-            f"{normal[2]:.2f}): E = {value:.1f} lx")
+            f"{normal[2]:.2f}): E = {value:.1f} lx{how}")
         return value
 
     def missed(self) -> None:

@@ -51,19 +51,22 @@ def predict_elements(receivers: int, elements: int, triangles: int, refine_level
     return unrefined * (1.0 + (costs.element_refinement if refine_levels else 0.0))
 
 
-def predict_receivers(receivers: int, triangles: int, resolution: int, costs: PointCosts = COSTS) -> float:
-    """[s] per-receiver maps: five windows and the refined edge tiles per receiver."""
+def predict_receivers(receivers: int, triangles: int, resolution: int, costs: PointCosts = COSTS,
+                      warm: bool = False) -> float:
+    """[s] per-receiver maps: five windows and the refined edge tiles per receiver, and (unless
+    ``warm``: the texel geometry and this sky's luminances are there already) the set-up."""
     scale = (resolution / 512) ** 2
     per_receiver = costs.receiver_probe * scale + costs.receiver_draws * (
         costs.receiver_draw + triangles * costs.receiver_triangle)
-    return costs.receiver_setup * scale + receivers * per_receiver
+    return (0.0 if warm else costs.receiver_setup * scale) + receivers * per_receiver
 
 
 def choose(requested: str, receivers: int, elements: int, triangles: int, resolution: int, refine_levels: int,
-           sky_model_known: bool) -> PointPlan:
-    """The method for a probe request: ``requested`` ("auto", "elements", "receivers")."""
+           sky_model_known: bool, warm: bool = False) -> PointPlan:
+    """The method for a probe request: ``requested`` ("auto", "elements", "receivers"); ``warm``:
+    the per-receiver maps' set-up for this sky is done."""
     by_elements = predict_elements(receivers, elements, triangles, refine_levels)
-    by_receivers = predict_receivers(receivers, triangles, resolution)
+    by_receivers = predict_receivers(receivers, triangles, resolution, warm=warm)
     figures = (f"predicted {by_receivers:.2g} s with per-receiver maps ({receivers} receivers × 5 windows of "
                f"{resolution}² texels, {triangles} triangles) against {by_elements:.2g} s with "
                f"per-element maps ({elements} elements{', edge refinement' if refine_levels else ''})")

@@ -79,6 +79,14 @@ def sun_disc_texels(radius_rad: float) -> np.ndarray:
     return (np.arctan(np.hypot(s, t)) <= radius_rad).ravel()
 
 
+def sky_key(model) -> str:
+    """What a sky model's luminance depends on: its kind, its parameters (the sky level among them)
+    and its sun's position (a GUI or CLI request builds a new model object for the same sky)."""
+    sun = getattr(model, "sun", None)
+    where = None if sun is None else (sun.position.altitude_deg, sun.position.azimuth_deg)
+    return f"{type(model).__name__}:{model.parameters!r}:{where!r}"
+
+
 def batch_receivers(resolution: int) -> int:
     """Receivers whose hemicubes one id target holds: colour and depth, 24 bytes per R² texels."""
     return max(1, min(16384 // resolution, BATCH_BYTES // (24 * resolution * resolution)))
@@ -283,7 +291,7 @@ class ReceiverMaps:
         self.kept: ReceiverVisibility | None = None
         self._key: str | None = None
         self._vectors: tuple | None = None  # (resolution, Φ_t texture)
-        self._sky: tuple | None = None      # (sky model, resolution, L_t texture)
+        self._sky: tuple | None = None      # (sky_key of the model, resolution, L_t texture)
 
     def key(self, points, normals, resolution: int) -> str:
         """What the kept maps depend on: receivers, occluders, resolution, the refinement's rule."""
@@ -332,6 +340,11 @@ class ReceiverMaps:
             seconds["sun"] = time.perf_counter() - t0
         return ReceiverMapResult(sky, sun_value, sky_bound, sun_bound, visibility, maps,
                                  len(visibility.refined_tiles), reused, seconds)
+
+    def warm(self, model, resolution: int) -> bool:
+        """Whether this sky's texel luminances at this resolution are on the GPU already."""
+        return self._sky is not None and model is not None and self._sky[0] == sky_key(model) \
+            and self._sky[1] == resolution
 
     def forget(self) -> None:
         """Release the kept id maps."""
@@ -503,13 +516,13 @@ class ReceiverMaps:
     def _sky_texture(self, cube: Hemicube, model) -> moderngl.Texture:
         """L(ω_t) [cd/m²] of every texel in a receiver's region layout (kept while the sky model
         and the resolution are the same)."""
-        if self._sky is None or self._sky[0] is not model or self._sky[1] != cube.resolution:
+        if not self.warm(model, cube.resolution):
             if self._sky is not None:
                 self._sky[2].release()
             region = to_region(cube.luminance(model).astype("f4"), cube)
             texture = self.gpu.ctx.texture((3 * cube.resolution, cube.resolution), 1, region.tobytes(), dtype="f4")
             texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            self._sky = (model, cube.resolution, texture)
+            self._sky = (sky_key(model), cube.resolution, texture)
         return self._sky[2]
 
     def _normals(self, visibility: ReceiverVisibility) -> moderngl.Buffer:

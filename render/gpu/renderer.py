@@ -143,9 +143,10 @@ class Renderer:
         elements = len(sky_elements.directions) if sky_elements is not None else 0
         levels = (len(refined) if isinstance(refined, (list, tuple)) else 1) if refine else 0
         has_sky = elements > 0
+        model = getattr(sky_elements, "model", None) if has_sky else None
         choice = choose_point_method(settings.point_method, len(points), elements, len(self.scene.faces),
-                                     settings.receiver_map_resolution, levels,
-                                     not has_sky or getattr(sky_elements, "model", None) is not None)
+                                     settings.receiver_map_resolution, levels, not has_sky or model is not None,
+                                     warm=self.receiver_maps.warm(model, settings.receiver_map_resolution))
         if choice.method == "receivers":
             ensure_current(self.ctx)
             points = np.asarray(points, dtype=np.float64)

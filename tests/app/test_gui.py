@@ -202,6 +202,33 @@ def test_accuracy_panel_sets_the_probe_clicks_refinement_levels(make_gui, qtbot)
     assert len(set(seen.values())) == 3                      # each level changes the value
 
 
+def test_accuracy_panel_chooses_the_method_of_probe_clicks(make_gui, qtbot, gl_context):
+    """The panel's "Points" box is the settings' point_method: a click by per-receiver maps says so
+    with its bound in the probe label and equals `skylight probe` with the same settings."""
+    from app.commands.probe import probe_values
+
+    gui = make_gui()
+    result = gui.last_result
+    upward = result.mask & (result.normals[..., 2] > 0.9) & (result.illuminance > 0.0)
+    rows, cols = np.nonzero(upward)
+    k = int(np.argmin(result.illuminance[rows, cols]))
+    panel = gui.window.accuracy_panel
+    assert panel.points.currentData() == gui.settings.accuracy.point_method == "auto"
+    panel.points.setCurrentIndex(panel.points.findData("receivers"))
+    assert gui.settings.accuracy.point_method == "receivers"
+    settle(qtbot, gui)
+    qtbot.mouseClick(gui.viewport, Qt.MouseButton.LeftButton, pos=gui.viewport.pixel_to_widget(cols[k], rows[k]))
+    qtbot.waitUntil(lambda: gui.last_probe is not None, timeout=TIMEOUT_MS)
+    point, normal, value = gui.last_probe
+    label = gui.window.probe_label.text()
+    assert re.search(r"E = [\d.]+ lx ± [\d.]+ lx \(per-receiver maps\)", label), label
+    assert "method: per-receiver maps, as asked" in gui.last_probe_plan.format()
+    with gl_context:
+        reference = probe_values(gui.settings, gui.scene, point[None], normal[None], ctx=gl_context)
+    assert reference.method == "receivers"
+    assert value == pytest.approx(reference.illuminance[0], rel=1e-6)
+
+
 def test_export_equals_skylight_render(make_gui, qtbot, tmp_path):
     from app.cli import main
     from render.output.image_files import read_exr

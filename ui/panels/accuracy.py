@@ -1,5 +1,6 @@
-"""Accuracy panel: discretisation Δθ/Δφ, accumulation mode, slices, bits, shadow resolution, and
-the levels of edge refinement of probe clicks and grids.
+"""Accuracy panel: discretisation Δθ/Δφ, accumulation mode, slices, bits, shadow resolution, the
+levels of edge refinement, and the method of probe clicks and grids (per-element or per-receiver
+maps, or the planner's choice; docs/design.md §9).
 
 Shows the planner's pass count and error bound before a render and the measured time after;
 warns that ``naive8`` loses light in its 8-bit target (the planner's figures once planned), and says
@@ -94,12 +95,14 @@ class AccuracyPanel(QWidget):
         for m in MODES:
             self.mode.addItem(m, m)
             self.mode.setItemData(self.mode.count() - 1, MODE_TIPS[m], 3)  # Qt.ToolTipRole
-        self.mode.setToolTip("Accumulation mode (docs/design.md §3)")
+        self.mode.setToolTip("Accumulation mode of the per-element maps (docs/design.md §3): the image, and probes "
+                             "and grids when they use per-element maps")
         form.addRow("Mode", self.mode)
         self.slices = SliceSpinBox(lambda: self.bits.value()); self.slices.setRange(*SLICES_RANGE)
-        self.slices.setToolTip("Bit-decomposition slices S (bits mode); the arrows give the S that split B")
+        self.slices.setToolTip("Bit-decomposition slices S (bits mode, per-element maps); the arrows give the S "
+                               "that split B")
         self.bits = QSpinBox(); self.bits.setRange(*BITS_RANGE)
-        self.bits.setToolTip("Fixed-point bits B (bits mode)")
+        self.bits.setToolTip("Fixed-point bits B (bits mode, per-element maps)")
         self.shadow = QComboBox()
         for r in (128, 256, 512, 1024, 2048):
             self.shadow.addItem(f"{r}²", r)
@@ -116,6 +119,15 @@ class AccuracyPanel(QWidget):
                                "(e.g. at a window's edge) is replaced by its four Δ/2 children, those still on an "
                                "edge by theirs (Δ/4), … — levels; more is more accurate and slower")
         form.addRow("Edge refinement", self.refine)
+        self.points = QComboBox()
+        for label, value in (("auto (the planner's cheaper)", "auto"), ("per-element maps", "elements"),
+                             ("per-receiver maps", "receivers")):
+            self.points.addItem(label, value)
+        self.points.setToolTip("How probe clicks and grids are computed: a shadow map per sky element (the paper's "
+                               "method; mode, slices and refinement apply), a hemicube drawn from each point (the sky "
+                               "integrated texel by texel), or the one the planner predicts cheaper. The image always "
+                               "uses per-element maps")
+        form.addRow("Points", self.points)
         self.warning = QLabel(); self.warning.setWordWrap(True); self.warning.setStyleSheet("color: #b45309")
         self.plan_label = QLabel(); self.plan_label.setWordWrap(True)
         self.plan_label.setTextInteractionFlags(Qt.TextInteractionFlag.TextSelectableByMouse)
@@ -134,6 +146,7 @@ class AccuracyPanel(QWidget):
         self.mode.currentIndexChanged.connect(self._edited)
         self.shadow.currentIndexChanged.connect(self._edited)
         self.refine.valueChanged.connect(self._edited)
+        self.points.currentIndexChanged.connect(self._edited)
 
     @staticmethod
     def _angle(total_deg: float, tip: str) -> QDoubleSpinBox:
@@ -147,7 +160,7 @@ class AccuracyPanel(QWidget):
         return box
 
     def _widgets(self):
-        return (self.dtheta, self.dphi, self.mode, self.slices, self.bits, self.shadow, self.refine)
+        return (self.dtheta, self.dphi, self.mode, self.slices, self.bits, self.shadow, self.refine, self.points)
 
     def sync(self) -> None:
         a = self.settings.accuracy
@@ -164,6 +177,7 @@ class AccuracyPanel(QWidget):
             index = self.shadow.count() - 1
         self.shadow.setCurrentIndex(index)
         self.refine.setValue(int(a.refine_levels))
+        self.points.setCurrentIndex(max(0, self.points.findData(a.point_method)))
         for w in self._widgets():
             w.blockSignals(False)
         self._update()
@@ -192,6 +206,7 @@ class AccuracyPanel(QWidget):
         a.bits = int(self.bits.value())
         a.shadow_resolution = int(self.shadow.currentData())
         a.refine_levels = int(self.refine.value())
+        a.point_method = self.points.currentData()
         self._update()
         self.changed(False)
 
