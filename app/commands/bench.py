@@ -118,17 +118,22 @@ def run(args) -> int:
                                resolutions=(256, 512) if config.quick else (256, 512, 1024), log=_log)
         except RuntimeError as exc:
             _log(f"  skipped: {exc}")
+    _log("points: per-receiver against per-element maps, and Radiance:")
+    from render.validation.points_bench import format_points, points_bench
+
+    points = points_bench(ctx, log=_log, radiance=not args.no_radiance, quick=config.quick)
     goals = speed_goals(rows, paper, paths, radiance)
     ctx.release()
 
     write_csv(rows, out / "bench.csv", COLUMNS)
     draw_chart(rows, out / "bench.png", f"skylight bench{' --quick' if config.quick else ''}: {label}")
     report = {"machine": label, "quick": config.quick, "config": dataclasses.asdict(config), "reference_checks": checks,
-              "paper": paper, "update_paths": paths, "radiance": radiance, "goals": goals,
+              "paper": paper, "update_paths": paths, "radiance": radiance, "points": points, "goals": goals,
               "seconds": time.perf_counter() - t0}
     (out / "bench.json").write_text(json.dumps(report, indent=2, default=str))
     print()
     print(format_report(rows, checks, paper, paths, radiance, goals, label))
+    print("\n".join(format_points(points)))
     print(f"\nwrote {out / 'bench.csv'}, {out / 'bench.png'}, {out / 'bench.json'} "
           f"({time.perf_counter() - t0:.0f} s in all)")
     return 0

@@ -120,3 +120,18 @@ def test_sweep_reports_every_frame_with_the_time_left(gl_context):
     assert [line.strip().split(":")[0] for line in lines if "median" in line] == [
         "open_ground Δ=15° float res 256", "open_ground Δ=15° bits S=4 res 256",
         "open_ground Δ=10° float res 256", "open_ground Δ=10° bits S=4 res 256"]
+
+
+def test_the_points_benchs_reference_is_the_rectangles_closed_form():
+    """The roof-light room's reference (quadrature over the opening) equals the closed form of a
+    rectangle's view for floor probes under a uniform sky (render.validation.points_bench)."""
+    from render.validation.points_bench import OPENING, ROOM, opening_illuminance, roof_light_room
+    from render.validation.radiance_compare import rectangle_view
+    from sky_models.registry import create_sky_model
+
+    scene, points, normals = roof_light_room()
+    assert len(points) == 14 and len(scene.faces) == 18
+    floor = normals[:, 2] == 1.0
+    uniform = create_sky_model("uniform", luminance=1000.0)
+    exact = 1000.0 * rectangle_view(points[floor, :2], OPENING / 2, OPENING / 2, ROOM[2] - points[floor, 2])
+    np.testing.assert_allclose(opening_illuminance(uniform, points[floor], normals[floor]), exact, rtol=1e-9)
