@@ -12,6 +12,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from render.scene.views import WALL_NZ
+from render.stages import stage
 
 __all__ = [
     "ground_level",
@@ -143,7 +144,9 @@ def _closed_components(scene) -> list[np.ndarray]:
     open_face = (counts[edge_ids] != 2).any(axis=1)
     closed = np.ones(ncomp, dtype=bool)
     closed[np.unique(labels[open_face])] = False
-    return [np.flatnonzero(labels == c) for c in np.flatnonzero(closed)]
+    # the faces of each component by one sort (a comparison per component would be components × faces)
+    members = np.split(np.argsort(labels, kind="stable"), np.cumsum(np.bincount(labels, minlength=ncomp))[:-1])
+    return [members[c] for c in np.flatnonzero(closed)]
 
 
 def inside_solids(scene, points) -> np.ndarray:
@@ -186,6 +189,7 @@ def inside_solids(scene, points) -> np.ndarray:
 BURIED_PROBE_OFFSET_M = 5.0 * SURFACE_TOL_M
 
 
+@stage("probes: inside closed solids?")
 def buried_probes(scene, points, normals) -> np.ndarray:
     """Whether each probe (point and normal, local frame) lies inside a closed solid (tested
     ``BURIED_PROBE_OFFSET_M`` along its normal, so a probe on a face looking out is not) or under

@@ -13,11 +13,13 @@ import numpy as np
 from render.gpu.light_frames import OCCLUDER_BOXES, occluder_boxes, occluder_face_mask
 from render.gpu.receivers import Receivers
 from render.gpu.resources import MAX_WEDGES, SSBO_LIMIT_BYTES, Gpu, digest, set_uniforms
-from render.scene.geometry import extreme_points
+from render.scene.geometry import extreme_points, morton_order
 from render.stages import stage
 
 #: What one dispatch binds: a run's window of the receiver queue, a slice of ceilings.
 BLOCK_BYTES = SSBO_LIMIT_BYTES
+#: Faces per cluster of the draw order (a box each, for views that draw only what they see).
+CLUSTER_FACES = 256
 
 
 class Occluders:
@@ -51,9 +53,14 @@ class Occluders:
             return self
         self._release_buffers()
         solid = scene.face_closed if scene.face_closed is not None else np.zeros(len(scene.faces), bool)
-        order = np.concatenate([np.nonzero(mask & solid)[0], np.nonzero(mask & ~solid)[0]])
+        # Solids first; each group along a Morton curve of the faces' centroids, in clusters of
+        # CLUSTER_FACES with their boxes: a narrow view draws only the clusters it can see.
+        groups = [np.nonzero(mask & solid)[0], np.nonzero(mask & ~solid)[0]]
+        groups = [g[morton_order(self.triangles[g].mean(axis=1))] for g in groups]
+        order = np.concatenate(groups)
         self.solid_vertices = 3 * int((mask & solid).sum())
         self.order = order
+        self._clusters(groups)
         # Shared vertices and an index buffer: the driver transforms each vertex once per map, not
         # once per face corner (llvmpipe's vertex cache), and the buffer is a third of the size.
         ctx = self.gpu.ctx
@@ -74,6 +81,54 @@ class Occluders:
         self.boxes = occluder_boxes(occluding)
         self.key = key
         return self
+
+    def _clusters(self, groups) -> None:
+        """The draw order's clusters: first vertex, vertex count, box (lo, hi), solid or not."""
+        first, count, lo, hi, solid = [], [], [], [], []
+        start = 0
+        for closed, group in zip((True, False), groups):
+            for k in range(0, len(group), CLUSTER_FACES):
+                part = self.triangles[group[k:k + CLUSTER_FACES]].reshape(-1, 3)
+                first.append(3 * (start + k))
+                count.append(len(part))
+                lo.append(part.min(axis=0))
+                hi.append(part.max(axis=0))
+                solid.append(closed)
+            start += len(group)
+        self.cluster_first = np.array(first, dtype=np.int64)
+        self.cluster_count = np.array(count, dtype=np.int64)
+        self.cluster_lo = np.array(lo).reshape(-1, 3)
+        self.cluster_hi = np.array(hi).reshape(-1, 3)
+        self.cluster_solid = np.array(solid, dtype=bool)
+
+    def clusters_in_view(self, eye: np.ndarray, planes: np.ndarray) -> np.ndarray:
+        """(C,) bool: the clusters whose box is on the inner side of every plane (P,4) of a view,
+        n·(x − eye) ≥ d (a box wholly outside one plane is out of view)."""
+        centre = (self.cluster_lo + self.cluster_hi) / 2.0 - eye
+        half = (self.cluster_hi - self.cluster_lo) / 2.0
+        reach = centre @ planes[:, :3].T + half @ np.abs(planes[:, :3]).T      # (C, P) the box's largest n·(x − eye)
+        return np.all(reach >= planes[:, 3], axis=1)
+
+    def render_clusters(self, vao, selected: np.ndarray, first_face_uniform=None) -> None:
+        """Draw the ``selected`` clusters (runs of consecutive ones in one draw each), of solids only
+        the faces towards the viewer, as ``render``; ``first_face_uniform(first)`` is called before
+        each draw with its first face's place in the draw order."""
+        ctx = self.gpu.ctx
+        index = np.flatnonzero(selected)
+        if not len(index):
+            return
+        breaks = np.flatnonzero((np.diff(index) != 1) | (np.diff(self.cluster_solid[index]) != 0)) + 1
+        for run in np.split(index, breaks):
+            first = int(self.cluster_first[run[0]])
+            count = int(self.cluster_first[run[-1]] + self.cluster_count[run[-1]]) - first
+            if self.cluster_solid[run[0]]:
+                ctx.enable(moderngl.CULL_FACE)
+                ctx.cull_face = "back"
+            if first_face_uniform is not None:
+                first_face_uniform(first // 3)
+            vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+            if self.cluster_solid[run[0]]:
+                ctx.disable(moderngl.CULL_FACE)
 
     @property
     def use_windowed(self) -> bool:

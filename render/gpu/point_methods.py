@@ -7,6 +7,7 @@ cheaper; ``RenderSettings.point_method`` forces either.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from sky_models.errors import InputError
@@ -23,9 +24,10 @@ class PointCosts:
     element_pair: float = 3.1e-6           # per receiver × element past the sparse probes (whole maps, lookups)
     element_refinement: float = 3.5        # the edge refinement's extra, per unit of the unrefined time
     receiver_probe: float = 0.02           # per receiver at 512² faces: its texels' fill and integration
-    receiver_draws: int = 45               # draws per receiver: 5 windows and about 40 refined edge tiles
-    receiver_draw: float = 1.5e-4          # per draw (a draw call, a viewport)
-    receiver_triangle: float = 8.0e-8      # per occluding triangle per draw
+    # per receiver and √(occluding triangles): its windows and refined edge tiles draw only the
+    # clusters of faces they see, and a larger model has more edges (fitted to 10k, 100k and 700k
+    # triangle districts: 0.08, 0.22 and 0.49 s a probe)
+    receiver_sqrt_triangles: float = 5.2e-4
     receiver_setup: float = 0.4            # per process and sky at 512² faces: texel geometry, sky luminance
 
 
@@ -53,11 +55,10 @@ def predict_elements(receivers: int, elements: int, triangles: int, refine_level
 
 def predict_receivers(receivers: int, triangles: int, resolution: int, costs: PointCosts = COSTS,
                       warm: bool = False) -> float:
-    """[s] per-receiver maps: five windows and the refined edge tiles per receiver, and (unless
+    """[s] per-receiver maps: the windows and refined edge tiles of each receiver, and (unless
     ``warm``: the texel geometry and this sky's luminances are there already) the set-up."""
     scale = (resolution / 512) ** 2
-    per_receiver = costs.receiver_probe * scale + costs.receiver_draws * (
-        costs.receiver_draw + triangles * costs.receiver_triangle)
+    per_receiver = costs.receiver_probe * scale + costs.receiver_sqrt_triangles * math.sqrt(triangles)
     return (0.0 if warm else costs.receiver_setup * scale) + receivers * per_receiver
 
 

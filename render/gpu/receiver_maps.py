@@ -373,22 +373,18 @@ class ReceiverMaps:
                                         index_buffer=occluders.index_buffer, index_element_size=4)
         return prog, vao
 
-    def _draw(self, prog, vao, occluders: Occluders, eye, matrix) -> None:
-        """Draw the occluders from ``eye`` through one window (the viewport set by the caller)."""
+    def _draw(self, prog, vao, occluders: Occluders, eye, frustum, far: float) -> None:
+        """Draw the occluders from ``eye`` through one window, ``frustum`` = (right, up, along,
+        s range, t range) on the plane at distance 1 (the viewport set by the caller): only the
+        clusters of faces whose box the window can see (``Occluders.clusters_in_view``)."""
+        right, up, along, (s0, s1), (t0, t1) = frustum
         set_uniforms(prog, eye=tuple(float(v) for v in eye))
-        prog["view_projection"].write(matrix.T.astype("f4").tobytes())
-        ctx = self.gpu.ctx
-        solid, total = occluders.solid_vertices, occluders.index_count
-        # Of a closed solid only the faces towards the receiver: they hide the same texels.
-        if solid:
-            ctx.enable(moderngl.CULL_FACE)
-            ctx.cull_face = "back"
-            set_uniforms(prog, first_face=0)
-            vao.render(moderngl.TRIANGLES, vertices=solid, first=0)
-            ctx.disable(moderngl.CULL_FACE)
-        if total > solid:
-            set_uniforms(prog, first_face=solid // 3)
-            vao.render(moderngl.TRIANGLES, vertices=total - solid, first=solid)
+        prog["view_projection"].write(perspective(right, up, along, (s0, s1), (t0, t1), NEAR, far).T
+                                      .astype("f4").tobytes())
+        planes = np.array([[*(right - s0 * along), 0.0], [*(s1 * along - right), 0.0],
+                           [*(up - t0 * along), 0.0], [*(t1 * along - up), 0.0], [*along, NEAR]])
+        selected = occluders.clusters_in_view(np.asarray(eye, float), planes)
+        occluders.render_clusters(vao, selected, lambda first: set_uniforms(prog, first_face=first))
 
     def _draw_all(self, occluders, eyes, normals, cube, far, model, progress, cancel):
         """(visibility, tile sums (P, R/TILE, 3R/TILE, 4), as ``_tile_sums``): every receiver's hemicube drawn batch
@@ -420,11 +416,10 @@ class ReceiverMaps:
     def _draw_batch(self, occluders, eyes, cube, far) -> moderngl.Texture:
         """The id target of a batch of receivers: receiver i's region at rows [i R, (i + 1) R)."""
         r = cube.resolution
-        matrices = [perspective(w.right, w.up, w.along, (-1.0, 1.0), (w.t_low, w.t_high), NEAR, far)
-                    for w in cube.windows]
-        views = [(i, (x, i * r + y, columns, rows), matrix) for i in range(len(eyes))
-                 for (x, y, columns, rows), matrix in zip(window_layout(cube), matrices)]
-        return self._draw_views(occluders, eyes, (3 * r, r * len(eyes)), views)
+        frusta = [(w.right, w.up, w.along, (-1.0, 1.0), (w.t_low, w.t_high)) for w in cube.windows]
+        views = [(i, (x, i * r + y, columns, rows), frustum) for i in range(len(eyes))
+                 for (x, y, columns, rows), frustum in zip(window_layout(cube), frusta)]
+        return self._draw_views(occluders, eyes, (3 * r, r * len(eyes)), views, far)
 
     def _targets(self, size):
         """(colour, depth, framebuffer) of an id target of ``size``: uint32 ids, 0 where nothing is drawn."""
@@ -434,8 +429,8 @@ class ReceiverMaps:
         depth = ctx.depth_texture(size)
         return colour, depth, ctx.framebuffer([colour], depth)
 
-    def _draw_views(self, occluders, eyes, size, views) -> moderngl.Texture:
-        """An id target of ``size`` with each view (eye index, viewport, matrix) drawn into it."""
+    def _draw_views(self, occluders, eyes, size, views, far: float) -> moderngl.Texture:
+        """An id target of ``size`` with each view (eye index, viewport, frustum) drawn into it."""
         ctx = self.gpu.ctx
         colour, depth, fbo = self._targets(size)
         prog, vao = self._vertex_array(occluders)
@@ -444,9 +439,9 @@ class ReceiverMaps:
             fbo.clear(0, 0, 0, 0, depth=1.0)
             ctx.enable(moderngl.DEPTH_TEST)
             ctx.depth_func = "<"
-            for i, viewport, matrix in views:
+            for i, viewport, frustum in views:
                 ctx.viewport = viewport
-                self._draw(prog, vao, occluders, eyes[i], matrix)
+                self._draw(prog, vao, occluders, eyes[i], frustum, far)
         except BaseException:
             colour.release()
             raise
@@ -479,13 +474,12 @@ class ReceiverMaps:
                 window = cube.windows[w]
                 rx, ry = layout[w][0], layout[w][1]
                 s0, t0 = -1.0 + (x - rx) * h, window.t_low + (y - ry) * h
-                matrix = perspective(window.right, window.up, window.along, (s0, s0 + TILE * h),
-                                     (t0, t0 + TILE * h), NEAR, far)
+                frustum = (window.right, window.up, window.along, (s0, s0 + TILE * h), (t0, t0 + TILE * h))
                 views.append((receiver, ((k % REFINED_SQUARES) * side, (k // REFINED_SQUARES) * side, side, side),
-                              matrix))
+                              frustum))
             rows = -(-len(part) // REFINED_SQUARES)
             visibility.refined_targets.append(
-                self._draw_views(occluders, eyes, (REFINED_SQUARES * side, rows * side), views))
+                self._draw_views(occluders, eyes, (REFINED_SQUARES * side, rows * side), views, far))
         visibility.refined_tiles = tiles
         self._replace_refined(visibility, model, sums)
         kept = sum(4 * t.width * t.height for t in visibility.refined_targets)
@@ -608,7 +602,7 @@ class ReceiverMaps:
         direction = sun.position.direction
         radius = math.radians(sun.angular_diameter_deg) / 2.0
         right, up, along, half = sun_window(direction, radius)
-        matrix = perspective(right, up, along, (-half, half), (-half, half), NEAR, far)
+        frustum = (right, up, along, (-half, half), (-half, half))
         disc = sun_disc_texels(radius)
         cosine = np.maximum(0.0, normals @ along)
         per_row = 16384 // SUN_TEXELS
@@ -627,7 +621,7 @@ class ReceiverMaps:
                     for i, eye in enumerate(part):
                         if cosine[start + i] > 0.0:
                             ctx.viewport = (i * SUN_TEXELS, 0, SUN_TEXELS, SUN_TEXELS)
-                            self._draw(prog, vao, occluders, eye, matrix)
+                            self._draw(prog, vao, occluders, eye, frustum, far)
                     raw = np.frombuffer(fbo.read(components=1, dtype="u4"), dtype=np.uint32)
                 finally:
                     ctx.disable(moderngl.DEPTH_TEST)

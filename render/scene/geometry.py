@@ -68,3 +68,25 @@ def extreme_points(points: np.ndarray) -> np.ndarray:
         return p
     off_plane = np.abs((p - centre) @ axes[2]) > 1e-9 * scale
     return p[np.union1d(keep, np.nonzero(off_plane)[0])]
+
+
+def _spread_bits(v: np.ndarray) -> np.ndarray:
+    """The 10 low bits of ``v`` (uint64) spread to every third bit (Morton interleaving)."""
+    v = v & 0x3FF
+    v = (v | (v << 16)) & 0x030000FF
+    v = (v | (v << 8)) & 0x0300F00F
+    v = (v | (v << 4)) & 0x030C30C3
+    v = (v | (v << 2)) & 0x09249249
+    return v
+
+
+def morton_order(points: np.ndarray) -> np.ndarray:
+    """Indices that sort ``points`` (N,3) along a Morton (Z-order) curve over their bounds, 1024
+    cells an axis: consecutive runs of the order are spatially compact (for culling by boxes)."""
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) == 0:
+        return np.zeros(0, dtype=np.int64)
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    cells = np.clip(((p - lo) / np.maximum(hi - lo, 1e-300) * 1023.0).astype(np.uint64), 0, 1023)
+    code = _spread_bits(cells[:, 0]) | (_spread_bits(cells[:, 1]) << np.uint64(1)) | (_spread_bits(cells[:, 2]) << np.uint64(2))
+    return np.argsort(code, kind="stable")

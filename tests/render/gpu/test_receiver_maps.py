@@ -267,3 +267,28 @@ def test_the_planner_chooses_the_cheaper_method_and_obeys_a_forced_one():
     assert choose("auto", 14, 8100, 100, 512, 2, False).method == "elements"
     with pytest.raises(InputError, match="per-receiver maps integrate the sky model"):
         choose("receivers", 14, 8100, 100, 512, 2, False)
+
+
+def test_views_draw_only_the_clusters_they_see_and_see_the_same(gl_context, cie_clear, monkeypatch):
+    """On a generated district (10k triangles in clusters of 256 along a Morton curve), drawing only
+    the clusters whose box a window can see gives the same ids, hence the same values, as drawing
+    every cluster in every window."""
+    from render.gpu.occluders import Occluders
+    from render.validation.large_models import generated_model
+
+    model = generated_model(10_000)
+    scene = scene_from_arrays(model.vertices, model.faces, name="district")
+    points, normals = model.probes[:4, :3], model.probes[:4, 3:]      # in the streets and on facades
+    renderer = Renderer(gl_context, scene)
+    try:
+        culled = _render(renderer, points, normals, cie_clear)
+        culled_ids = culled.receiver_visibility.ids.copy()
+        assert len(renderer.occluders.cluster_first) > 10
+        renderer.receiver_maps.forget()
+        monkeypatch.setattr(Occluders, "clusters_in_view", lambda self, eye, planes: np.ones(len(self.cluster_first), bool))
+        everything = _render(renderer, points, normals, cie_clear)
+        everything_ids = everything.receiver_visibility.ids
+    finally:
+        renderer.release()
+    np.testing.assert_array_equal(culled_ids, everything_ids)
+    np.testing.assert_allclose(culled.illuminance, everything.illuminance, rtol=1e-12)
