@@ -26,6 +26,8 @@ from sky_models.registry import create_sky_model
 from sky_models.sun import SunPosition
 
 ROOM = (4.0, 4.0, 3.0)        # [m] the roof-light room
+#: The per-receiver maps' resolutions set against Radiance (the default, 512, and two coarser).
+RADIANCE_RESOLUTIONS = (128, 256, 512)
 OPENING = 1.0                 # [m] its roof opening, centred
 
 
@@ -119,10 +121,10 @@ def points_bench(ctx, log: Log = print, radiance: bool = True, quick: bool = Fal
 
 
 def _room_against_radiance(ctx, scene, points, normals, log: Log) -> dict:
-    """The room under a uniform sky (the one sky both programs draw alike): per-receiver maps (the
-    maps kept from the CIE run above are not: a fresh renderer, after one untimed request that
-    builds the texel geometry) against ``rtrace -I -ab 1 -aa 0`` on the same points, both timed
-    here and both against the quadrature."""
+    """The room under a uniform sky (the one sky both programs draw alike): per-receiver maps at
+    RADIANCE_RESOLUTIONS (each on a fresh renderer, after one untimed request that builds the
+    texel geometry) against ``rtrace -I -ab 1 -aa 0`` on the same points, both timed here and both
+    against the quadrature."""
     try:
         from render.validation.radiance_compare import radiance_uniform_sky, run_rtrace
     except ImportError as exc:
@@ -131,17 +133,19 @@ def _room_against_radiance(ctx, scene, points, normals, log: Log) -> dict:
     uniform = create_sky_model("uniform", luminance=10000.0 / np.pi)
     exact = opening_illuminance(uniform, points, normals)
     rows = {}
-    renderer = Renderer(ctx, scene)
     sky = discretise_sky(uniform, 2.0, 2.0)
-    settings = RenderSettings(point_method="receivers")
-    try:
-        renderer.render_probes(points[:1], normals[:1], sky, None, settings)
-        t = time.perf_counter()
-        result = renderer.render_probes(points, normals, sky, None, settings)
-        rows["uniform sky: per-receiver maps"] = {"time_s": time.perf_counter() - t,
-                                                  **_errors(result.illuminance, exact)}
-    finally:
-        renderer.release()
+    for resolution in RADIANCE_RESOLUTIONS:
+        renderer = Renderer(ctx, scene)
+        settings = RenderSettings(point_method="receivers", receiver_map_resolution=resolution)
+        try:
+            renderer.render_probes(points[:1], normals[:1], sky, None, settings)
+            t = time.perf_counter()
+            result = renderer.render_probes(points, normals, sky, None, settings)
+            name = f"uniform sky: per-receiver maps, {resolution}² a face"
+            rows[name] = {"time_s": time.perf_counter() - t, **_errors(result.illuminance, exact)}
+            log(f"  roof-light room, {name}: {rows[name]['time_s']:.2f} s, mean error {rows[name]['mean_pct']:.3f} %")
+        finally:
+            renderer.release()
     triangles = scene.vertices[scene.faces]
     try:
         for ad in (16384, 65536):
@@ -213,12 +217,16 @@ def format_points(points: dict) -> list[str]:
         lines.append(f"  {name:58s} {row['time_s']:7.2f} s  {row['mean_pct']:6.3f}% {row['p90_pct']:6.3f}% "
                      f"{row['worst_pct']:6.3f}%")
     radiance = [r for n, r in room.items() if n.startswith("uniform sky: Radiance")]
-    receivers = room.get("uniform sky: per-receiver maps")
-    if radiance and receivers:
-        best = min(radiance, key=lambda r: r["mean_pct"])
-        lines.append(f"  uniform sky, per-receiver maps against Radiance's most accurate row: "
-                     f"{best['time_s'] / receivers['time_s']:.1f}× its speed at "
-                     f"{receivers['mean_pct'] / max(best['mean_pct'], 1e-12):.2f}× its mean error")
+    ours = [r for n, r in room.items() if n.startswith("uniform sky: per-receiver")]
+    for theirs in sorted(radiance, key=lambda r: r["time_s"]):
+        matching = [r for r in ours if r["mean_pct"] <= theirs["mean_pct"]]
+        if matching:
+            fastest = min(matching, key=lambda r: r["time_s"])
+            lines.append(f"  uniform sky: at a mean error of at most Radiance's {theirs['mean_pct']:.3f} % "
+                         f"({theirs['time_s']:.2f} s), our fastest per-receiver row takes {fastest['time_s']:.2f} s: "
+                         f"{theirs['time_s'] / fastest['time_s']:.1f}× faster")
+        else:
+            lines.append(f"  uniform sky: no per-receiver row is at or below Radiance's {theirs['mean_pct']:.3f} %")
     lines.append(f"  a probe click (courtyard, per-receiver maps, the sky set): {points['probe_click_s'] * 1000:.0f} ms")
     house = points["house_grid"]
     lines.append(f"  house DF grid ({house['sensors']} sensors, CIE overcast, Δ 2°; |ΔDF|/DF against the 0.25° ray cast):")
