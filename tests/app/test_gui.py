@@ -20,7 +20,7 @@ from PySide6.QtWidgets import QMessageBox
 from app.gui import DEFAULT_SCENE, GuiApp
 from app.settings import Settings
 from tests.support import REPO_ROOT
-from tests.support.gui import TIMEOUT_MS, lit, settle, small_settings
+from tests.support.gui import TIMEOUT_MS, darkest_upward_pixel, lit, settle, small_settings
 from ui.viewport import release_current_egl
 
 ROOT = REPO_ROOT
@@ -44,7 +44,7 @@ def test_window_shows_the_courtyard_in_false_colour(make_gui, qtbot):
     assert image.shape[1] > 160  # legend beside the render
     rows, cols = np.nonzero(result.mask)
     k = len(rows) // 2
-    p = gui.viewport.pixel_to_widget(cols[k], rows[k]) * gui.viewport.devicePixelRatioF()
+    p = gui.viewport.pixel_to_widget(col, row) * gui.viewport.devicePixelRatioF()
     c = frame.pixelColor(p)
     assert np.allclose([c.red(), c.green(), c.blue()], image[rows[k], cols[k]], atol=40)
     # The image's edges show its own edge rows and columns (not blended with the opposite edge).
@@ -140,15 +140,12 @@ def test_probe_click_matches_skylight_probe(make_gui, qtbot, gl_context, tmp_pat
 
     gui = make_gui()
     result = gui.last_result
-    # the darkest upward-facing lit pixel: the court's ground by a wall, which sees the wall tops
-    # cut through sky elements (so the click's edge refinement has pairs to refine)
-    upward = result.mask & (result.normals[..., 2] > 0.9) & (result.illuminance > 0.0)
-    rows, cols = np.nonzero(upward)
-    k = int(np.argmin(result.illuminance[rows, cols]))
-    qtbot.mouseClick(gui.viewport, Qt.MouseButton.LeftButton, pos=gui.viewport.pixel_to_widget(cols[k], rows[k]))
+    # the court's ground by a wall (so the click's edge refinement has pairs to refine)
+    col, row = darkest_upward_pixel(result)
+    qtbot.mouseClick(gui.viewport, Qt.MouseButton.LeftButton, pos=gui.viewport.pixel_to_widget(col, row))
     qtbot.waitUntil(lambda: gui.last_probe is not None, timeout=TIMEOUT_MS)
     point, normal, value = gui.last_probe
-    np.testing.assert_allclose(point, result.positions[rows[k], cols[k]], atol=1e-5)
+    np.testing.assert_allclose(point, result.positions[row, col], atol=1e-5)
     assert "lx" in gui.window.probe_label.text()
     refinement = re.search(r"edge refinement: .*?(\d+) probe × element pairs seen partly", gui.last_probe_plan.format())
     assert refinement and int(refinement[1]) > 0, gui.last_probe_plan.format()
@@ -183,9 +180,7 @@ def test_accuracy_panel_sets_the_probe_clicks_refinement_levels(make_gui, qtbot)
     """The panel's "Edge refinement" box is the settings' refine_levels: off, one level, two."""
     gui = make_gui()
     result = gui.last_result
-    upward = result.mask & (result.normals[..., 2] > 0.9) & (result.illuminance > 0.0)
-    rows, cols = np.nonzero(upward)
-    k = int(np.argmin(result.illuminance[rows, cols]))
+    col, row = darkest_upward_pixel(result)
     panel = gui.window.accuracy_panel
     assert panel.refine.value() == gui.settings.accuracy.refine_levels == 2
     seen = {}
@@ -194,7 +189,7 @@ def test_accuracy_panel_sets_the_probe_clicks_refinement_levels(make_gui, qtbot)
         assert gui.settings.accuracy.refine_levels == levels
         settle(qtbot, gui)
         gui.last_probe = None
-        qtbot.mouseClick(gui.viewport, Qt.MouseButton.LeftButton, pos=gui.viewport.pixel_to_widget(cols[k], rows[k]))
+        qtbot.mouseClick(gui.viewport, Qt.MouseButton.LeftButton, pos=gui.viewport.pixel_to_widget(col, row))
         qtbot.waitUntil(lambda: gui.last_probe is not None, timeout=TIMEOUT_MS)
         plan = gui.last_probe_plan.format()
         assert ("edge refinement" in plan) == (levels > 0) and ("2 levels deep" in plan) == (levels == 2), plan
@@ -209,15 +204,13 @@ def test_accuracy_panel_chooses_the_method_of_probe_clicks(make_gui, qtbot, gl_c
 
     gui = make_gui()
     result = gui.last_result
-    upward = result.mask & (result.normals[..., 2] > 0.9) & (result.illuminance > 0.0)
-    rows, cols = np.nonzero(upward)
-    k = int(np.argmin(result.illuminance[rows, cols]))
+    col, row = darkest_upward_pixel(result)
     panel = gui.window.accuracy_panel
     assert panel.points.currentData() == gui.settings.accuracy.point_method == "auto"
     panel.points.setCurrentIndex(panel.points.findData("receivers"))
     assert gui.settings.accuracy.point_method == "receivers"
     settle(qtbot, gui)
-    qtbot.mouseClick(gui.viewport, Qt.MouseButton.LeftButton, pos=gui.viewport.pixel_to_widget(cols[k], rows[k]))
+    qtbot.mouseClick(gui.viewport, Qt.MouseButton.LeftButton, pos=gui.viewport.pixel_to_widget(col, row))
     qtbot.waitUntil(lambda: gui.last_probe is not None, timeout=TIMEOUT_MS)
     point, normal, value = gui.last_probe
     label = gui.window.probe_label.text()

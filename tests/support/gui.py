@@ -33,3 +33,15 @@ def settle(qtbot, gui):
 def lit(result) -> np.ndarray:
     """The illuminance [lx] of the pixels that show geometry."""
     return result.illuminance[result.mask]
+
+
+def darkest_upward_pixel(result) -> tuple[int, int]:
+    """(column, row) of the darkest lit pixel facing up: on the courtyard, the ground by a wall,
+    which sees the wall tops cut through sky elements."""
+    import numpy as np
+
+    upward = result.mask & (result.normals[..., 2] > 0.9) & (result.illuminance > 0.0)
+    rows, cols = np.nonzero(upward)
+    k = int(np.argmin(result.illuminance[rows, cols]))
+    return int(cols[k]), int(rows[k])
+
