@@ -44,7 +44,7 @@ def test_window_shows_the_courtyard_in_false_colour(make_gui, qtbot):
     assert image.shape[1] > 160  # legend beside the render
     rows, cols = np.nonzero(result.mask)
     k = len(rows) // 2
-    p = gui.viewport.pixel_to_widget(col, row) * gui.viewport.devicePixelRatioF()
+    p = gui.viewport.pixel_to_widget(cols[k], rows[k]) * gui.viewport.devicePixelRatioF()
     c = frame.pixelColor(p)
     assert np.allclose([c.red(), c.green(), c.blue()], image[rows[k], cols[k]], atol=40)
     # The image's edges show its own edge rows and columns (not blended with the opposite edge).
