@@ -88,5 +88,6 @@ def morton_order(points: np.ndarray) -> np.ndarray:
         return np.zeros(0, dtype=np.int64)
     lo, hi = p.min(axis=0), p.max(axis=0)
     cells = np.clip(((p - lo) / np.maximum(hi - lo, 1e-300) * 1023.0).astype(np.uint64), 0, 1023)
-    code = _spread_bits(cells[:, 0]) | (_spread_bits(cells[:, 1]) << np.uint64(1)) | (_spread_bits(cells[:, 2]) << np.uint64(2))
+    code = (_spread_bits(cells[:, 0]) | (_spread_bits(cells[:, 1]) << np.uint64(1))
+            | (_spread_bits(cells[:, 2]) << np.uint64(2)))
     return np.argsort(code, kind="stable")
