@@ -298,6 +298,10 @@ class ReceiverMaps:
         return digest(np.asarray(points, np.float64), np.asarray(normals, np.float64), resolution,
                       self.occluders.key, TILE, REFINE, REFINE_TARGET, MAX_REFINED_TILES)
 
+    def holds(self, points, normals, resolution: int) -> bool:
+        """Whether the kept maps are these receivers' at this resolution (a new sky draws none)."""
+        return self.kept is not None and self._key == self.key(points, normals, resolution)
+
     @stage("per-receiver maps")
     def run(self, points: np.ndarray, normals: np.ndarray, model, sun, resolution: int,
             progress: ProgressCallback | None = None, cancel: CancelCallback | None = None) -> ReceiverMapResult:
@@ -315,9 +319,8 @@ class ReceiverMaps:
         maps, reused = 0, False
         visibility = ReceiverVisibility(cube, normals, None)
         if model is not None:
-            key = self.key(points, normals, resolution)
             t0 = time.perf_counter()
-            if self.kept is not None and self._key == key:
+            if self.holds(points, normals, resolution):
                 visibility, reused = self.kept, True
                 sums = self._tile_sums(visibility, model)
                 self._replace_refined(visibility, model, sums)
@@ -327,7 +330,7 @@ class ReceiverMaps:
                 self._refine(occluders, eyes, visibility, far, model, sums, cancel)
                 maps = 5 * count + len(visibility.refined_tiles)
                 if visibility.kept:
-                    self.kept, self._key = visibility, key
+                    self.kept, self._key = visibility, self.key(points, normals, resolution)
                 else:
                     visibility.release()
             sky, sky_bound = sums[..., 0].sum(axis=(1, 2)), sums[..., 1].sum(axis=(1, 2))
@@ -668,7 +671,7 @@ def plan_receivers(maps: ReceiverMaps, points, normals, sky_elements, sun, setti
     effects.run("receiver buffer", 1, f"{count} probe points")
     effects.skip("camera image", 1, "probe-only request")
     if model is not None:
-        if maps.kept is not None and maps._key == maps.key(points, normals, resolution):
+        if maps.holds(points, normals, resolution):
             effects.skip("per-receiver map", 5 * count, "receivers and geometry unchanged since the last request: "
                          "the kept maps are integrated under this sky, none drawn")
         else:

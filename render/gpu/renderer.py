@@ -151,7 +151,7 @@ class Renderer:
             ensure_current(self.ctx)
             points = np.asarray(points, dtype=np.float64)
             normals = np.asarray(normals, dtype=np.float64)
-            self.receiver_maps.occluders.prepare(points)
+            self.occluders.prepare(points)
             effects = EffectPlan()
             effects.method = choice.reason
             _, sun_skip = sun_vector(sun)
